@@ -1,0 +1,52 @@
+#pragma once
+// The measurement stages wired together:
+//   segment -> boundary band -> Zernike edges -> undistort points ->
+//   robust ellipse fit -> eccentricity correction / 3D centre -> ids, distances.
+// Pipeline is stateful only in its tracking (ROIs from the previous frame);
+// call measure() from one thread (the measurement thread).
+#include <string>
+#include <vector>
+
+#include "sphered/camera_model.hpp"
+#include "sphered/frame.hpp"
+#include "sphered/measure/conic_fit.hpp"
+#include "sphered/measure/segment.hpp"
+#include "sphered/measure/sphere.hpp"
+#include "sphered/measure/zernike.hpp"
+#include "sphered/measurement.hpp"
+
+namespace sphered {
+
+struct PipelineParams {
+  double radius_mm = 14.0;                      // sphere.radius_mm
+  SegmentParams segment;                        // segmentation.*
+  zernike::EdgeParams edges;                    // edges.*
+  FitParams fit;                                // fit.*
+  CenterMethod center_method = CenterMethod::cone;  // geometry.center_method
+  int band_half_width_px = 3;                   // edges.band_half_width_px
+  bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
+  double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
+  int expected_spheres = 0;                     // sphere.expected_count (0 = any)
+  double max_radius_error = 0.25;               // sphere.max_size_error: |fitted size / size expected at that range - 1|
+};
+
+class Pipeline {
+ public:
+  Pipeline(CameraModel camera, PipelineParams params);
+  Measurement measure(const Frame& frame);      // never throws on bad data
+  void reset_tracking() { prior_.clear(); }
+  const CameraModel& camera() const { return camera_; }
+  const PipelineParams& params() const { return params_; }
+
+ private:
+  CameraModel camera_;
+  PipelineParams params_;
+  zernike::EdgeDetector edges_;
+  std::vector<Blob> prior_;
+  // scratch buffers reused frame to frame (no per-frame allocation in steady state)
+  std::vector<cv::Point> band_;
+  std::vector<zernike::EdgePoint> edge_pts_;
+  std::vector<cv::Point2d> dist_pts_, undist_pts_;
+};
+
+}  // namespace sphered

@@ -1,0 +1,46 @@
+#pragma once
+// Stage 1: find each sphere's blob cheaply. Cold search works on a decimated
+// view of the frame (never per-pixel work on all 5 MP); steady-state search
+// only looks inside the previous frame's regions. Pure; thread-safe.
+#include <span>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace sphered {
+
+enum class Polarity { automatic, bright, dark };
+const char* to_string(Polarity p);
+
+struct SegmentParams {
+  Polarity polarity = Polarity::automatic;  // segmentation.polarity: auto | bright | dark
+  int decimation = 4;                       // segmentation.decimation (1..16)
+  double threshold = -1;                    // segmentation.threshold: grey level, < 0 = automatic
+  double min_radius_px = 8;                 // segmentation.min_radius_px
+  double max_radius_px = 1200;              // segmentation.max_radius_px
+  double min_fill = 0.6;                    // segmentation.min_fill: blob area / enclosing-circle area
+  int max_blobs = 16;                       // segmentation.max_blobs
+  int border_margin_px = 6;                 // segmentation.border_margin_px
+};
+
+struct Blob {
+  cv::Rect roi;                 // full-resolution region containing the blob and a margin
+  cv::Point2d center_px;        // rough centre (distorted image)
+  double radius_px = 0;         // rough radius
+  bool bright = true;           // bright-on-dark
+  double level_in = 0, level_out = 0;  // grey levels inside / outside
+  double threshold = 0;         // grey level between them
+  bool touches_border = false;  // cut by the image border: reported invalid, not measured
+};
+
+// Cold: whole frame (decimated).
+std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& params);
+// Steady state: re-find blobs inside (enlarged) prior ROIs. Returns an empty
+// vector if any prior blob is lost, so the caller falls back to segment_frame.
+std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params,
+                                  std::span<const Blob> prior);
+// Candidate pixels for the edge operator: pixels within half_width of the
+// blob's boundary (threshold crossing), found on the grey image in blob.roi.
+void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out);
+
+}  // namespace sphered

@@ -1,0 +1,48 @@
+#pragma once
+// The result of measuring one frame. A value type: produced by Pipeline on the
+// measurement thread, then published (immutable) through ResultStore.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "sphered/frame.hpp"
+#include "sphered/measure/conic_fit.hpp"
+
+namespace sphered {
+
+enum class MeasureStatus : std::uint8_t { ok, no_sphere, error };
+const char* to_string(MeasureStatus s);
+
+struct SphereResult {
+  int id = 0;                 // 0..N-1 by ascending u of center_px
+  bool valid = false;
+  std::string reason;         // why !valid (plausibility, fit, border, ...)
+  Ellipse ellipse;            // undistorted pixels
+  Conic conic;                // undistorted pixels
+  cv::Point2d center_px;      // corrected projected sphere centre, undistorted px
+  cv::Point2d ellipse_center_px;
+  cv::Vec3d position_mm;      // camera frame (valid spheres only)
+  int edge_points = 0;        // inliers used by the fit
+  double fit_rms_px = 0;
+  double edge_width_px = 0;   // estimated blur width used for the ramp correction
+  cv::Rect roi;               // distorted-image region searched
+};
+
+struct SphereDistance {
+  int a = 0, b = 0;
+  double d_mm = 0;
+};
+
+struct Measurement {
+  FrameMetadata frame;        // the frame this came from
+  MeasureStatus status = MeasureStatus::no_sphere;
+  std::string error;          // status == error: why
+  std::vector<SphereResult> spheres;
+  std::vector<SphereDistance> distances;  // every pair of valid spheres, a < b
+  double total_ms = 0;        // processing time of Pipeline::measure
+  std::uint16_t trigger_tag = 0;  // echoed from the PLC trigger (0 in continuous mode)
+};
+
+}  // namespace sphered

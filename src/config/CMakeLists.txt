@@ -1,0 +1,1 @@
+target_sources(sphered_core PRIVATE config_reader.cpp config.cpp)

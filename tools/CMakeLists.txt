@@ -1,0 +1,6 @@
+# Each tool lives in its own folder with its own CMakeLists.txt.
+foreach(tool sphered-calibrate sphered-fake-camera accuracy-report)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${tool}/CMakeLists.txt)
+    add_subdirectory(${tool})
+  endif()
+endforeach()
