@@ -1,1 +1,1 @@
-target_sources(sphered_core PRIVATE frame.cpp)
+target_sources(sphered_core PRIVATE frame.cpp camera_model.cpp)

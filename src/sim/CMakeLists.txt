@@ -1,1 +1,3 @@
-# Sources of this area are added here with target_sources(sphered_core PRIVATE ...).
+target_sources(sphered_core PRIVATE
+  renderer.cpp     # spheres and plain ellipses with exact ground truth
+  checkerboard.cpp)  # calibration boards at known poses

@@ -1,0 +1,1 @@
+#include "sphered/measure/pipeline.hpp"

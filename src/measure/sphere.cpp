@@ -1,0 +1,1 @@
+#include "sphered/measure/sphere.hpp"

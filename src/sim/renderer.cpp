@@ -1,0 +1,1 @@
+#include "sphered/sim/renderer.hpp"

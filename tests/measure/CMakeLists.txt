@@ -1,0 +1,6 @@
+sphered_add_test(test_camera_model SOURCES test_camera_model.cpp LABELS unit)
+sphered_add_test(test_zernike SOURCES test_zernike.cpp LABELS unit)
+sphered_add_test(test_conic_fit SOURCES test_conic_fit.cpp LABELS unit)
+sphered_add_test(test_sphere SOURCES test_sphere.cpp LABELS unit)
+sphered_add_test(test_segment SOURCES test_segment.cpp LABELS unit)
+sphered_add_test(test_pipeline SOURCES test_pipeline.cpp LABELS unit)
