@@ -1,16 +1,60 @@
 #pragma once
-// modbus.* keys. Each field's comment names its config key.
+// modbus.* keys. Each field's comment names its config key. Parsed once at
+// start-up by parse_modbus_config(); every bad value throws ConfigError
+// naming the key, the value and the rule (see docs/modbus.md, "Configuration").
+#include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+
+struct sockaddr;
 
 namespace sphered {
 class ConfigSection;
 
+// An IPv4 or IPv6 network in CIDR notation ("10.1.2.0/24", "::1/128"; a bare
+// address means a single host). IPv4-mapped IPv6 peers ("::ffff:10.1.2.3")
+// match IPv4 networks.
+struct IpNetwork {
+  bool v6 = false;
+  std::array<std::uint8_t, 16> addr{};  // network bytes (4 used for IPv4), host bits zeroed
+  int prefix = 0;                       // 0..32 (IPv4) or 0..128 (IPv6)
+  std::string text;                     // as configured, for logs
+
+  bool contains(const sockaddr* peer) const;
+};
+// nullopt if `text` is not an address or address/prefix.
+std::optional<IpNetwork> parse_ip_network(const std::string& text);
+// true if `list` is empty (= allow every client) or a network contains `peer`.
+bool network_list_allows(const std::vector<IpNetwork>& list, const sockaddr* peer);
+
+enum class FloatWordOrder : std::uint8_t {
+  abcd = 0,  // high word first (big-endian float, the Modbus convention)
+  cdab = 1,  // low word first ("word swapped")
+};
+
 struct ModbusConfig {
-  bool enabled = false;             // modbus.enabled
-  std::string listen = "127.0.0.1"; // modbus.listen
-  int port = 1502;                  // modbus.port
+  bool enabled = false;                 // modbus.enabled
+  std::string listen = "127.0.0.1";     // modbus.listen: IPv4 or IPv6 address to bind
+  int port = 1502;                      // modbus.port: 1..65535 (0 = ephemeral, only for in-process tests)
+  int max_clients = 8;                  // modbus.max_clients: concurrent connections; further ones are closed at accept
+  std::vector<IpNetwork> allow;         // modbus.allow: client networks; empty = everyone
+  std::optional<std::vector<IpNetwork>> write_allow;  // modbus.write_allow: clients that may write; unset = same as allow
+  FloatWordOrder float_word_order = FloatWordOrder::abcd;  // modbus.float_word_order: ABCD | CDAB
+  int plc_watchdog_ms = 0;              // modbus.plc_watchdog_ms: PLC heartbeat (holding 2) timeout; 0 = off
+  int result_queue_depth = 16;          // modbus.result_queue_depth: buffered-results queue, >= 8
+  int idle_timeout_ms = 60000;          // modbus.idle_timeout_ms: close a connection without requests; 0 = never
+  int request_timeout_ms = 2000;        // modbus.request_timeout_ms: close if a started request is not complete in time
+  int max_requests_per_s = 2000;        // modbus.max_requests_per_s: per connection; excess requests wait (backpressure)
+  std::vector<std::pair<int, int>> distance_pairs;  // modbus.distance_pairs: [[a,b],...] <= 8; empty = 0-1, 1-2, ..., 6-7
+  int unit_id = -1;                     // modbus.unit_id: "any" (-1, default) or 0..255; other ids get exception 0x0B
+
+  // The pairs actually served in distance slots 0..7 (configured or default).
+  std::vector<std::pair<int, int>> effective_distance_pairs() const;
+  // Whether `peer` may write holding registers.
+  bool may_write(const sockaddr* peer) const;
 };
 
 ModbusConfig parse_modbus_config(ConfigSection& modbus);
