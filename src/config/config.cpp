@@ -73,7 +73,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     if (!s.has("radius_mm")) s.fail("radius_mm", "<missing>", "required: the reference sphere's radius in mm, > 0");
     p.radius_mm = s.number("radius_mm", 14.0, 0.1, 1000.0);
     p.expected_spheres = static_cast<int>(s.integer("expected_count", 0, 0, 64));
-    p.max_radius_error = s.number("max_size_error", p.max_radius_error, 0.001, 1.0);
+    p.max_shape_error_px = s.number("max_shape_error_px", p.max_shape_error_px, 0.001, 100.0);
     s.finish();
   }
   {
@@ -82,6 +82,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.segment.polarity = pol == "bright" ? Polarity::bright : pol == "dark" ? Polarity::dark : Polarity::automatic;
     p.segment.decimation = static_cast<int>(s.integer("decimation", p.segment.decimation, 1, 16));
     p.segment.threshold = s.number("threshold", p.segment.threshold, -1, 255);
+    p.segment.level_fraction = s.number("level_fraction", p.segment.level_fraction, 0.05, 0.95);
     p.segment.min_radius_px = s.number("min_radius_px", p.segment.min_radius_px, 3, 5000);
     p.segment.max_radius_px = s.number("max_radius_px", p.segment.max_radius_px, 3, 5000);
     if (p.segment.max_radius_px < p.segment.min_radius_px)
@@ -90,6 +91,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.segment.max_blobs = static_cast<int>(s.integer("max_blobs", p.segment.max_blobs, 1, 64));
     p.segment.border_margin_px = static_cast<int>(s.integer("border_margin_px", p.segment.border_margin_px, 0, 100));
     p.tracking = s.boolean("tracking", p.tracking);
+    p.redetect_every = static_cast<int>(s.integer("redetect_every", p.redetect_every, 0, 1000000));
     s.finish();
   }
   {

@@ -1,1 +1,1 @@
-# Sources of this area are added here with target_sources(sphered_core PRIVATE ...).
+target_sources(sphered_core PRIVATE jsonl.cpp replay.cpp)

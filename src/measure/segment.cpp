@@ -1,1 +1,203 @@
 #include "sphered/measure/segment.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace sphered {
+
+const char* to_string(Polarity p) {
+  switch (p) {
+    case Polarity::automatic: return "auto";
+    case Polarity::bright: return "bright";
+    case Polarity::dark: return "dark";
+  }
+  return "?";
+}
+
+namespace {
+
+// Median of a small sample (nth_element on a scratch copy).
+double median_of(std::vector<std::uint8_t>& v) {
+  if (v.empty()) return 0;
+  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// Local grey levels of a blob from a full-resolution ROI: the background is the
+// median of the ROI's outer ring (outside the blob by construction of the ROI),
+// the sphere level the median of a disc of half the rough radius around the
+// centre. Cheap: a few hundred samples, not every pixel.
+void estimate_levels(const cv::Mat& gray, Blob& b, double level_fraction) {
+  std::vector<std::uint8_t> out, in;
+  const cv::Rect r = b.roi;
+  const int step = std::max(1, std::min(r.width, r.height) / 64);
+  for (int x = r.x; x < r.x + r.width; x += step) {
+    out.push_back(gray.at<std::uint8_t>(r.y, x));
+    out.push_back(gray.at<std::uint8_t>(r.y + r.height - 1, x));
+  }
+  for (int y = r.y; y < r.y + r.height; y += step) {
+    out.push_back(gray.at<std::uint8_t>(y, r.x));
+    out.push_back(gray.at<std::uint8_t>(y, r.x + r.width - 1));
+  }
+  const double rin = 0.5 * b.radius_px;
+  const int istep = std::max(1, static_cast<int>(rin / 12));
+  for (double dy = -rin; dy <= rin; dy += istep) {
+    for (double dx = -rin; dx <= rin; dx += istep) {
+      if (dx * dx + dy * dy > rin * rin) continue;
+      const int x = static_cast<int>(std::lround(b.center_px.x + dx));
+      const int y = static_cast<int>(std::lround(b.center_px.y + dy));
+      if (x >= 0 && y >= 0 && x < gray.cols && y < gray.rows) in.push_back(gray.at<std::uint8_t>(y, x));
+    }
+  }
+  b.level_out = median_of(out);
+  b.level_in = median_of(in);
+  b.threshold = b.level_out + level_fraction * (b.level_in - b.level_out);
+}
+
+cv::Rect padded_roi(cv::Point2d c, double radius, double pad, cv::Size size) {
+  const double half = radius + pad;
+  cv::Rect r(static_cast<int>(std::floor(c.x - half)), static_cast<int>(std::floor(c.y - half)),
+             static_cast<int>(std::ceil(2 * half)) + 1, static_cast<int>(std::ceil(2 * half)) + 1);
+  return r & cv::Rect(0, 0, size.width, size.height);
+}
+
+// Margin around a blob: enough for the boundary band, the 9x9 Zernike window,
+// blur and the background ring used for levels.
+double roi_pad(double radius) { return 12.0 + 0.08 * radius; }
+
+bool touches_border(const cv::Rect& tight, cv::Size size, int margin) {
+  return tight.x < margin || tight.y < margin || tight.x + tight.width > size.width - margin ||
+         tight.y + tight.height > size.height - margin;
+}
+
+}  // namespace
+
+std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
+  std::vector<Blob> blobs;
+  if (gray.empty() || gray.type() != CV_8UC1) return blobs;
+  const int d = std::max(1, p.decimation);
+  cv::Mat small;
+  if (d == 1) small = gray;
+  else cv::resize(gray, small, cv::Size(gray.cols / d, gray.rows / d), 0, 0, cv::INTER_AREA);
+
+  cv::Mat mask;
+  double t = p.threshold;
+  if (t < 0) t = cv::threshold(small, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  else cv::threshold(small, mask, t, 255, cv::THRESH_BINARY);
+  bool bright = true;
+  if (p.polarity == Polarity::dark) bright = false;
+  else if (p.polarity == Polarity::automatic) bright = cv::countNonZero(mask) * 2 < static_cast<int>(mask.total());
+  if (!bright) cv::bitwise_not(mask, mask);
+  // A median pass removes isolated noise pixels so they do not split or pad blobs.
+  cv::medianBlur(mask, mask, 3);
+
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  for (int i = 1; i < n; ++i) {
+    const int area = stats.at<int>(i, cv::CC_STAT_AREA);
+    const cv::Rect bb(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP),
+                      stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
+    const double radius_small = 0.5 * std::max(bb.width, bb.height);
+    const double radius = radius_small * d;
+    if (radius < p.min_radius_px || radius > p.max_radius_px) continue;
+    const double fill = area / (M_PI * radius_small * radius_small);
+    Blob b;
+    b.bright = bright;
+    b.center_px = {(centroids.at<double>(i, 0) + 0.5) * d - 0.5, (centroids.at<double>(i, 1) + 0.5) * d - 0.5};
+    b.radius_px = radius;
+    const cv::Rect tight(bb.x * d, bb.y * d, bb.width * d, bb.height * d);
+    b.touches_border = touches_border(tight, gray.size(), p.border_margin_px + d);
+    // A blob cut by the border has a low fill; keep it (reported invalid) rather
+    // than silently dropping it, but reject genuinely non-round shapes.
+    if (!b.touches_border && fill < p.min_fill) continue;
+    b.roi = padded_roi(b.center_px, radius, roi_pad(radius) + d, gray.size());
+    estimate_levels(gray, b, p.level_fraction);
+    blobs.push_back(b);
+  }
+  std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) { return a.radius_px > b.radius_px; });
+  if (static_cast<int>(blobs.size()) > p.max_blobs) blobs.resize(static_cast<std::size_t>(p.max_blobs));
+  std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) { return a.center_px.x < b.center_px.x; });
+  return blobs;
+}
+
+namespace {
+
+// The external contour of the blob inside its ROI at the blob's own threshold:
+// the one enclosing the rough centre, else the largest. Offsets to full image.
+bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>& contour) {
+  // A 3x3 median first: impulse noise (salt and pepper up to ~20 %) would
+  // otherwise glue stray pixels to the contour and fray the band.
+  cv::Mat bin;
+  cv::medianBlur(gray(blob.roi), bin, 3);
+  cv::threshold(bin, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, blob.roi.tl());
+  const cv::Point2f c(static_cast<float>(blob.center_px.x), static_cast<float>(blob.center_px.y));
+  int best = -1;
+  double best_area = 0;
+  for (int i = 0; i < static_cast<int>(contours.size()); ++i) {
+    const double area = cv::contourArea(contours[static_cast<std::size_t>(i)]);
+    const bool encloses = cv::pointPolygonTest(contours[static_cast<std::size_t>(i)], c, false) >= 0;
+    const double score = area + (encloses ? 1e12 : 0);
+    if (score > best_area) {
+      best_area = score;
+      best = i;
+    }
+  }
+  if (best < 0) return false;
+  contour = std::move(contours[static_cast<std::size_t>(best)]);
+  return true;
+}
+
+}  // namespace
+
+std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, std::span<const Blob> prior) {
+  std::vector<Blob> out;
+  if (gray.empty() || gray.type() != CV_8UC1) return out;
+  std::vector<cv::Point> contour;
+  for (const Blob& old : prior) {
+    Blob b = old;
+    // Search a generous window: the sphere may have moved since the last frame.
+    b.roi = padded_roi(old.center_px, old.radius_px, roi_pad(old.radius_px) + 0.25 * old.radius_px + 8, gray.size());
+    if (b.roi.width < 8 || b.roi.height < 8) return {};
+    if (!blob_contour(gray, b, contour)) return {};
+    const cv::Moments m = cv::moments(contour);
+    if (m.m00 <= 0) return {};
+    const cv::Rect tight = cv::boundingRect(contour);
+    b.center_px = {m.m10 / m.m00, m.m01 / m.m00};
+    b.radius_px = 0.5 * std::max(tight.width, tight.height);
+    const double fill = m.m00 / (M_PI * b.radius_px * b.radius_px);
+    if (b.radius_px < p.min_radius_px || b.radius_px > p.max_radius_px) return {};
+    // Lost, changed shape, or merged with something: let the cold search decide.
+    if (std::abs(b.radius_px - old.radius_px) > 0.2 * old.radius_px + 2 || fill < p.min_fill) return {};
+    b.touches_border = touches_border(tight, gray.size(), p.border_margin_px);
+    b.roi = padded_roi(b.center_px, b.radius_px, roi_pad(b.radius_px), gray.size());
+    estimate_levels(gray, b, p.level_fraction);
+    out.push_back(b);
+  }
+  return out;
+}
+
+void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out) {
+  out.clear();
+  std::vector<cv::Point> contour;
+  if (blob.roi.empty() || !blob_contour(gray, blob, contour)) return;
+  // Paint the contour with the band's thickness into a ROI-sized mask, then
+  // collect its pixels: each candidate appears once, in raster order.
+  cv::Mat mask = cv::Mat::zeros(blob.roi.size(), CV_8UC1);
+  std::vector<std::vector<cv::Point>> polys(1);
+  polys[0].reserve(contour.size());
+  for (const cv::Point& q : contour) polys[0].push_back(q - blob.roi.tl());
+  cv::polylines(mask, polys, true, cv::Scalar(255), 2 * half_width_px + 1, cv::LINE_8);
+  out.reserve(static_cast<std::size_t>(contour.size()) * static_cast<std::size_t>(2 * half_width_px + 1));
+  for (int y = 0; y < mask.rows; ++y) {
+    const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x)
+      if (row[x]) out.emplace_back(x + blob.roi.x, y + blob.roi.y);
+  }
+}
+
+}  // namespace sphered

@@ -4,6 +4,7 @@
 //   robust ellipse fit -> eccentricity correction / 3D centre -> ids, distances.
 // Pipeline is stateful only in its tracking (ROIs from the previous frame);
 // call measure() from one thread (the measurement thread).
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -27,7 +28,11 @@ struct PipelineParams {
   bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
   double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
   int expected_spheres = 0;                     // sphere.expected_count (0 = any)
-  double max_radius_error = 0.25;               // sphere.max_size_error: |fitted size / size expected at that range - 1|
+  // sphere.max_shape_error_px: the fitted ellipse's semi-axes may differ from those a
+  // sphere at the solved position would project by at most this much (rejects
+  // non-spherical blobs: reflections, holes, two spheres merged).
+  double max_shape_error_px = 0.5;
+  int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
 };
 
 class Pipeline {
@@ -43,10 +48,11 @@ class Pipeline {
   PipelineParams params_;
   zernike::EdgeDetector edges_;
   std::vector<Blob> prior_;
+  std::uint64_t frames_since_cold_ = 0;
   // scratch buffers reused frame to frame (no per-frame allocation in steady state)
   std::vector<cv::Point> band_;
   std::vector<zernike::EdgePoint> edge_pts_;
-  std::vector<cv::Point2d> dist_pts_, undist_pts_;
+  std::vector<cv::Point2d> dist_pts_, undist_pts_, inlier_pts_;
 };
 
 }  // namespace sphered

@@ -15,7 +15,12 @@ const char* to_string(Polarity p);
 struct SegmentParams {
   Polarity polarity = Polarity::automatic;  // segmentation.polarity: auto | bright | dark
   int decimation = 4;                       // segmentation.decimation (1..16)
-  double threshold = -1;                    // segmentation.threshold: grey level, < 0 = automatic
+  double threshold = -1;                    // segmentation.threshold: grey level for the coarse search, < 0 = Otsu
+  // segmentation.level_fraction: the band is centred on the crossing of
+  // background + f * (sphere - background), measured locally per blob. Below 0.5
+  // so that shaded spheres (whose level drops toward the limb) keep their
+  // silhouette inside the band.
+  double level_fraction = 0.3;
   double min_radius_px = 8;                 // segmentation.min_radius_px
   double max_radius_px = 1200;              // segmentation.max_radius_px
   double min_fill = 0.6;                    // segmentation.min_fill: blob area / enclosing-circle area
