@@ -110,6 +110,9 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
     b.radius_px = radius;
     const cv::Rect tight(bb.x * d, bb.y * d, bb.width * d, bb.height * d);
     b.touches_border = touches_border(tight, gray.size(), p.border_margin_px + d);
+    // Something spanning the frame is background seen with the wrong polarity
+    // (or a lighting failure), never a sphere we could measure.
+    if (tight.width >= gray.cols * 9 / 10 || tight.height >= gray.rows * 9 / 10) continue;
     // A blob cut by the border has a low fill; keep it (reported invalid) rather
     // than silently dropping it, but reject genuinely non-round shapes.
     if (!b.touches_border && fill < p.min_fill) continue;
@@ -191,7 +194,10 @@ void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std
   std::vector<std::vector<cv::Point>> polys(1);
   polys[0].reserve(contour.size());
   for (const cv::Point& q : contour) polys[0].push_back(q - blob.roi.tl());
-  cv::polylines(mask, polys, true, cv::Scalar(255), 2 * half_width_px + 1, cv::LINE_8);
+  // A thick polyline of width w covers pixels up to w/2 from the contour, and the
+  // contour itself runs along the inner boundary pixels: width 2h - 1 gives a
+  // band reaching about h pixels either side of the threshold crossing.
+  cv::polylines(mask, polys, true, cv::Scalar(255), std::max(1, 2 * half_width_px - 1), cv::LINE_8);
   out.reserve(static_cast<std::size_t>(contour.size()) * static_cast<std::size_t>(2 * half_width_px + 1));
   for (int y = 0; y < mask.rows; ++y) {
     const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
