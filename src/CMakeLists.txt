@@ -18,10 +18,12 @@ add_subdirectory(common)
 add_subdirectory(config)
 add_subdirectory(measure)
 add_subdirectory(sim)
+add_subdirectory(calib)
 add_subdirectory(io)
 add_subdirectory(capture)
 add_subdirectory(runtime)
 add_subdirectory(modbus)
+add_subdirectory(eval)
 
 # The daemon: main.cpp only parses arguments and hands over to the core.
 add_executable(sphered main.cpp)

@@ -106,6 +106,8 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.edges.ramp_correction = s.boolean("ramp_correction", p.edges.ramp_correction);
     p.edges.edge_width_px = s.number("edge_width_px", p.edges.edge_width_px, -1, 10);
     p.band_half_width_px = static_cast<int>(s.integer("band_half_width_px", p.band_half_width_px, 1, 10));
+    p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
+    p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);
     s.finish();
   }
   {

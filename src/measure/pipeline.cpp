@@ -26,6 +26,50 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 
 }  // namespace
 
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const zernike::EdgeDetector& edges,
+                 const PipelineParams& params, BlobScratch& s) {
+  BlobFit out;
+  boundary_band(gray, blob, params.band_half_width_px, s.band);
+  s.edge_pts.clear();
+  if (params.impulse_filter) {
+    // Work on a cleaned copy of the ROI; candidates and results shift by its origin.
+    const cv::Mat roi = gray(blob.roi);
+    roi.copyTo(s.roi_clean);
+    cv::medianBlur(roi, s.roi_median, 3);
+    const int thr = static_cast<int>(params.impulse_threshold);
+    for (int y = 0; y < roi.rows; ++y) {
+      std::uint8_t* c = s.roi_clean.ptr<std::uint8_t>(y);
+      const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
+      for (int x = 0; x < roi.cols; ++x)
+        if ((c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr) c[x] = md[x];
+    }
+    s.band_local.resize(s.band.size());
+    for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
+    out.edges = edges.detect(s.roi_clean, s.band_local, s.edge_pts);
+    for (auto& e : s.edge_pts) {
+      e.x += blob.roi.x;
+      e.y += blob.roi.y;
+    }
+  } else {
+    out.edges = edges.detect(gray, s.band, s.edge_pts);
+  }
+  if (static_cast<int>(s.edge_pts.size()) < params.fit.min_points) {
+    out.reason = "too few edge points (" + std::to_string(s.edge_pts.size()) + " < fit.min_points " +
+                 std::to_string(params.fit.min_points) + ")";
+    return out;
+  }
+  s.dist_pts.resize(s.edge_pts.size());
+  for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
+  camera.undistort_pixels(s.dist_pts, s.undist_pts);
+  out.fit = fit_ellipse_robust(s.undist_pts, params.fit);
+  if (!out.fit.ok) {
+    out.reason = "ellipse fit failed: " + out.fit.reason;
+    return out;
+  }
+  out.ok = true;
+  return out;
+}
+
 Measurement Pipeline::measure(const Frame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   Measurement m;
@@ -79,25 +123,14 @@ Measurement Pipeline::measure(const Frame& frame) {
       reject("cut by the image border");
       continue;
     }
-    boundary_band(img, blob, params_.band_half_width_px, band_);
-    edge_pts_.clear();
-    const zernike::EdgeStats st = edges_.detect(img, band_, edge_pts_);
-    r.edge_width_px = st.edge_width_px;
-    r.edge_points = st.accepted;
-    if (static_cast<int>(edge_pts_.size()) < params_.fit.min_points) {
-      reject("too few edge points (" + std::to_string(edge_pts_.size()) + " < fit.min_points " +
-             std::to_string(params_.fit.min_points) + ")");
+    const BlobFit bf = fit_blob(img, blob, camera_, edges_, params_, scratch_);
+    r.edge_width_px = bf.edges.edge_width_px;
+    r.edge_points = bf.edges.accepted;
+    if (!bf.ok) {
+      reject(bf.reason);
       continue;
     }
-    dist_pts_.resize(edge_pts_.size());
-    for (std::size_t i = 0; i < edge_pts_.size(); ++i) dist_pts_[i] = {edge_pts_[i].x, edge_pts_[i].y};
-    camera_.undistort_pixels(dist_pts_, undist_pts_);
-
-    const EllipseFit fit = fit_ellipse_robust(undist_pts_, params_.fit);
-    if (!fit.ok) {
-      reject("ellipse fit failed: " + fit.reason);
-      continue;
-    }
+    const EllipseFit& fit = bf.fit;
     r.ellipse = fit.ellipse;
     r.conic = fit.conic;
     r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
@@ -108,12 +141,12 @@ Measurement Pipeline::measure(const Frame& frame) {
       continue;
     }
     // The tangent-ray method uses the inlier edge points only.
-    inlier_pts_.clear();
+    auto& inliers = scratch_.inlier_pts;
+    inliers.clear();
     if (params_.center_method == CenterMethod::tangent)
-      for (std::size_t i = 0; i < undist_pts_.size(); ++i)
-        if (fit.inlier_mask[i]) inlier_pts_.push_back(undist_pts_[i]);
-    const SphereSolution sol =
-        solve_sphere(params_.center_method, fit.conic, inlier_pts_, camera_, params_.radius_mm);
+      for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
+        if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
+    const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
     if (!sol.ok) {
       reject("sphere solution failed: " + sol.reason);
       continue;
@@ -130,7 +163,7 @@ Measurement Pipeline::measure(const Frame& frame) {
 
     // Track from the distorted edge points' extent: exact even near the corners.
     Blob next = blob;
-    const cv::Rect ext = cv::boundingRect(band_);
+    const cv::Rect ext = cv::boundingRect(scratch_.band);
     next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
     next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
     tracked.push_back(next);

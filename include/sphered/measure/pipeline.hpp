@@ -25,6 +25,13 @@ struct PipelineParams {
   FitParams fit;                                // fit.*
   CenterMethod center_method = CenterMethod::cone;  // geometry.center_method
   int band_half_width_px = 3;                   // edges.band_half_width_px
+  // edges.impulse_filter: before the moments, replace impulse-noise pixels
+  // (saturated 0 / 255 values that differ from their 3x3 median by more than
+  // edges.impulse_threshold grey levels) by that median, inside the blob's ROI
+  // only. Clean pixels are left bit-exact, so it costs no accuracy on clean
+  // images; saturated sphere interiors are kept (their median is saturated too).
+  bool impulse_filter = true;
+  double impulse_threshold = 40;                // edges.impulse_threshold
   bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
   double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
   int expected_spheres = 0;                     // sphere.expected_count (0 = any)
@@ -34,6 +41,26 @@ struct PipelineParams {
   double max_shape_error_px = 0.5;
   int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
 };
+
+// Stages 2-4 for one blob: band -> edges -> undistort -> robust fit. Shared by
+// Pipeline::measure and the evaluation code (plain-ellipse experiments).
+struct BlobFit {
+  bool ok = false;
+  std::string reason;                 // why !ok
+  zernike::EdgeStats edges;
+  EllipseFit fit;                     // in undistorted pixels
+};
+
+// Scratch buffers reused from call to call (no allocation in steady state).
+struct BlobScratch {
+  cv::Mat roi_clean, roi_median;
+  std::vector<cv::Point> band, band_local;
+  std::vector<zernike::EdgePoint> edge_pts;
+  std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+};
+
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const zernike::EdgeDetector& edges,
+                 const PipelineParams& params, BlobScratch& scratch);
 
 class Pipeline {
  public:
@@ -49,10 +76,7 @@ class Pipeline {
   zernike::EdgeDetector edges_;
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
-  // scratch buffers reused frame to frame (no per-frame allocation in steady state)
-  std::vector<cv::Point> band_;
-  std::vector<zernike::EdgePoint> edge_pts_;
-  std::vector<cv::Point2d> dist_pts_, undist_pts_, inlier_pts_;
+  BlobScratch scratch_;
 };
 
 }  // namespace sphered

@@ -1,0 +1,1 @@
+target_sources(sphered_core PRIVATE experiments.cpp)
