@@ -1,0 +1,113 @@
+#pragma once
+// Register map v1: the contract between sphered and the PLC, as data.
+// The server (register_image.cpp, plc_state.cpp), the documentation table in
+// docs/modbus.md (checked by tests/modbus/test_register_map.cpp against
+// register_map_markdown()) and the tests all derive from these constants and
+// tables. Addresses are 0-based PDU addresses. Changing a number here is a
+// breaking change for every PLC program: append, never move.
+#include <cstdint>
+#include <span>
+#include <string>
+
+namespace sphered::modbus {
+
+inline constexpr std::uint16_t kMagic = 0x5350;    // "SP"
+inline constexpr std::uint16_t kMapVersion = 1;
+inline constexpr int kMaxSpheres = 8;
+inline constexpr int kMaxDistances = 8;
+
+// Input registers (FC04) 0..kBlockSize-1; mirrored read-only as holding
+// registers kMirrorBase.. (FC03).
+inline constexpr std::uint16_t kBlockSize = 122;
+inline constexpr std::uint16_t kMirrorBase = 1000;
+// Holding registers 0..kWritableCount-1 are the only writable ones.
+inline constexpr std::uint16_t kWritableCount = 10;
+
+namespace ir {  // input register addresses
+inline constexpr std::uint16_t magic = 0;
+inline constexpr std::uint16_t map_version = 1;
+inline constexpr std::uint16_t status = 2;
+inline constexpr std::uint16_t error_code = 3;
+inline constexpr std::uint16_t heartbeat = 4;       // u32
+inline constexpr std::uint16_t seq_begin = 6;       // u32
+inline constexpr std::uint16_t frame_counter = 8;   // u32
+inline constexpr std::uint16_t timestamp_us = 10;   // u64
+inline constexpr std::uint16_t latency_us = 14;     // u32
+inline constexpr std::uint16_t n_spheres = 16;
+inline constexpr std::uint16_t n_distances = 17;
+inline constexpr std::uint16_t valid_bits = 18;
+inline constexpr std::uint16_t word_order = 19;
+inline constexpr std::uint16_t spheres = 20;        // + kSphereStride * i: x, y, z, rms (float32 each)
+inline constexpr std::uint16_t kSphereStride = 8;
+inline constexpr std::uint16_t distances = 84;      // + 2 * j (float32)
+inline constexpr std::uint16_t trigger_tag = 100;   // tag of the trigger this result answers
+inline constexpr std::uint16_t reserved = 101;      // 101..119 read 0 (target pose, later)
+inline constexpr std::uint16_t reserved_end = 119;
+inline constexpr std::uint16_t seq_end = 120;       // u32
+}  // namespace ir
+
+namespace hr {  // writable holding register addresses
+inline constexpr std::uint16_t control = 0;
+inline constexpr std::uint16_t trigger_tag = 1;
+inline constexpr std::uint16_t plc_heartbeat = 2;
+// 3..9: reserved; writes are stored and read back, and have no effect.
+}  // namespace hr
+
+namespace status_bit {  // bits of input register 2
+inline constexpr int running = 0;
+inline constexpr int camera_ok = 1;
+inline constexpr int calibration_valid = 2;
+inline constexpr int result_valid = 3;
+inline constexpr int busy = 4;
+inline constexpr int trigger_ready = 5;
+inline constexpr int trigger_ack = 6;
+inline constexpr int error = 7;
+inline constexpr int inspection_completed = 8;
+inline constexpr int heartbeat = 9;
+inline constexpr int results_overrun = 10;
+inline constexpr int offline = 11;
+}  // namespace status_bit
+
+namespace control_bit {  // bits of holding register 0
+inline constexpr int trigger_enable = 0;
+inline constexpr int trigger = 1;
+inline constexpr int result_ack = 2;
+inline constexpr int clear_error = 3;
+inline constexpr int set_offline = 4;
+inline constexpr int buffer_results = 5;
+inline constexpr std::uint16_t kDefinedMask = 0x003F;  // other bits set -> exception 03
+}  // namespace control_bit
+
+enum class RegType : std::uint8_t { u16, bits, u32, u64, f32 };
+const char* to_string(RegType t);
+
+struct RegisterEntry {
+  std::uint16_t first;
+  std::uint16_t count;    // registers covered
+  RegType type;
+  const char* content;
+};
+
+struct BitEntry {
+  int bit;
+  const char* name;
+  const char* meaning;
+};
+
+struct ErrorEntry {
+  std::uint16_t code;
+  const char* name;       // to_string(ErrorCode)
+  const char* meaning;
+};
+
+std::span<const RegisterEntry> input_register_table();
+std::span<const RegisterEntry> holding_register_table();
+std::span<const BitEntry> status_bit_table();
+std::span<const BitEntry> control_bit_table();
+std::span<const ErrorEntry> error_code_table();
+
+// The markdown tables of docs/modbus.md ("Register map v1" ... "Error codes"),
+// generated from the tables above.
+std::string register_map_markdown();
+
+}  // namespace sphered::modbus

@@ -1,0 +1,110 @@
+#include "sphered/modbus/register_image.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+
+namespace sphered::modbus {
+
+void put_u32(std::uint16_t* r, std::uint32_t v) {
+  r[0] = static_cast<std::uint16_t>(v >> 16);
+  r[1] = static_cast<std::uint16_t>(v & 0xFFFF);
+}
+
+void put_u64(std::uint16_t* r, std::uint64_t v) {
+  put_u32(r, static_cast<std::uint32_t>(v >> 32));
+  put_u32(r + 2, static_cast<std::uint32_t>(v & 0xFFFFFFFFu));
+}
+
+// Packed by hand: libmodbus 3.1.6's modbus_set_float_abcd() & co. are
+// mislabelled (they byte-swap on little-endian hosts), so we do not use them.
+void put_f32(std::uint16_t* r, float v, FloatWordOrder order) {
+  const auto bits = std::bit_cast<std::uint32_t>(v);
+  const auto hi = static_cast<std::uint16_t>(bits >> 16), lo = static_cast<std::uint16_t>(bits & 0xFFFF);
+  if (order == FloatWordOrder::abcd) {
+    r[0] = hi, r[1] = lo;
+  } else {
+    r[0] = lo, r[1] = hi;
+  }
+}
+
+std::uint32_t get_u32(const std::uint16_t* r) { return (static_cast<std::uint32_t>(r[0]) << 16) | r[1]; }
+std::uint64_t get_u64(const std::uint16_t* r) { return (static_cast<std::uint64_t>(get_u32(r)) << 32) | get_u32(r + 2); }
+
+float get_f32(const std::uint16_t* r, FloatWordOrder order) {
+  const std::uint32_t bits = order == FloatWordOrder::abcd ? (static_cast<std::uint32_t>(r[0]) << 16) | r[1]
+                                                           : (static_cast<std::uint32_t>(r[1]) << 16) | r[0];
+  return std::bit_cast<float>(bits);
+}
+
+namespace {
+
+template <typename T>
+T clamp_to(std::int64_t v) {
+  return static_cast<T>(std::clamp<std::int64_t>(v, 0, static_cast<std::int64_t>(std::numeric_limits<T>::max())));
+}
+
+const SphereResult* slot(const Measurement& m, int i) {
+  return i < static_cast<int>(m.spheres.size()) ? &m.spheres[static_cast<std::size_t>(i)] : nullptr;
+}
+
+}  // namespace
+
+void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>> pairs, FloatWordOrder order,
+                   RegisterBlock& b) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::uint16_t status = b[ir::status], error = b[ir::error_code];
+  const std::uint16_t hb0 = b[ir::heartbeat], hb1 = b[ir::heartbeat + 1];
+  b.fill(0);
+  b[ir::status] = status, b[ir::error_code] = error, b[ir::heartbeat] = hb0, b[ir::heartbeat + 1] = hb1;
+  b[ir::magic] = kMagic;
+  b[ir::map_version] = kMapVersion;
+  b[ir::word_order] = static_cast<std::uint16_t>(order);
+  for (int i = 0; i < kMaxSpheres; ++i)
+    for (int k = 0; k < 4; ++k) put_f32(&b[ir::spheres + ir::kSphereStride * i + 2 * k], nan, order);
+  for (int j = 0; j < kMaxDistances; ++j) put_f32(&b[ir::distances + 2 * j], nan, order);
+  if (!r) return;
+
+  const Measurement& m = r->measurement;
+  const auto seq = static_cast<std::uint32_t>(r->result_seq);
+  put_u32(&b[ir::seq_begin], seq);
+  put_u32(&b[ir::seq_end], seq);
+  put_u32(&b[ir::frame_counter], static_cast<std::uint32_t>(m.frame.source_frame_id));
+  put_u64(&b[ir::timestamp_us], static_cast<std::uint64_t>(std::max<std::int64_t>(0, m.frame.t_realtime_ns / 1000)));
+  put_u32(&b[ir::latency_us], clamp_to<std::uint32_t>(r->latency_us));
+  b[ir::n_spheres] = clamp_to<std::uint16_t>(static_cast<std::int64_t>(m.spheres.size()));
+  b[ir::trigger_tag] = m.trigger_tag;
+
+  std::uint16_t valid = 0;
+  for (int i = 0; i < kMaxSpheres; ++i) {
+    const SphereResult* s = slot(m, i);
+    if (!s) continue;
+    std::uint16_t* base = &b[ir::spheres + ir::kSphereStride * i];
+    if (s->valid) {
+      valid = static_cast<std::uint16_t>(valid | (1u << i));
+      for (int k = 0; k < 3; ++k) put_f32(base + 2 * k, static_cast<float>(s->position_mm[k]), order);
+    }
+    // The fit residual is served for rejected spheres too: it often says why.
+    if (std::isfinite(s->fit_rms_px) && (s->valid || s->edge_points > 0))
+      put_f32(base + 6, static_cast<float>(s->fit_rms_px), order);
+  }
+  b[ir::valid_bits] = valid;
+
+  std::uint16_t n_dist = 0;
+  for (std::size_t j = 0; j < pairs.size() && j < static_cast<std::size_t>(kMaxDistances); ++j) {
+    const auto [ia, ib] = pairs[j];
+    const SphereResult* a = slot(m, ia);
+    const SphereResult* c = slot(m, ib);
+    if (!a || !c || !a->valid || !c->valid) continue;
+    double d = cv::norm(a->position_mm - c->position_mm);
+    const int lo = std::min(ia, ib), hi = std::max(ia, ib);
+    for (const auto& sd : m.distances)
+      if (sd.a == lo && sd.b == hi) d = sd.d_mm;
+    put_f32(&b[ir::distances + 2 * j], static_cast<float>(d), order);
+    ++n_dist;
+  }
+  b[ir::n_distances] = n_dist;
+}
+
+}  // namespace sphered::modbus

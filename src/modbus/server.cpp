@@ -1,0 +1,462 @@
+#include "sphered/modbus/server.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <deque>
+#include <list>
+#include <mutex>
+
+#include "sphered/error.hpp"
+#include "sphered/modbus/mbap.hpp"
+#include "sphered/modbus/plc_state.hpp"
+
+namespace sphered {
+
+using modbus::SteadyTime;
+using std::chrono::milliseconds;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+// Room for a few pipelined requests; when full we stop reading (backpressure).
+constexpr std::size_t kInputCapacity = 4 * modbus::kMaxFrameSize;
+// A client that does not read its replies is dropped once this much is queued.
+constexpr std::size_t kMaxPendingOutput = 64 * 1024;
+// Results queued between the measurement thread and the poll thread; the poll
+// thread drains it every loop, so this bound only matters if it is stuck.
+constexpr std::size_t kMaxInbox = 4096;
+constexpr milliseconds kMaxPollWait{250};
+
+std::string peer_to_string(const sockaddr_storage& ss) {
+  char host[INET6_ADDRSTRLEN] = "?";
+  unsigned port = 0;
+  if (ss.ss_family == AF_INET) {
+    const auto* a = reinterpret_cast<const sockaddr_in*>(&ss);
+    inet_ntop(AF_INET, &a->sin_addr, host, sizeof host);
+    port = ntohs(a->sin_port);
+    return std::string(host) + ":" + std::to_string(port);
+  }
+  if (ss.ss_family == AF_INET6) {
+    const auto* a = reinterpret_cast<const sockaddr_in6*>(&ss);
+    inet_ntop(AF_INET6, &a->sin6_addr, host, sizeof host);
+    port = ntohs(a->sin6_port);
+  }
+  return "[" + std::string(host) + "]:" + std::to_string(port);
+}
+
+// Refused connections are logged, but a scanner must not flood the journal.
+class LogThrottle {
+ public:
+  bool allow(SteadyTime now) {
+    if (now - window_ >= std::chrono::seconds(1)) {
+      if (suppressed_) spdlog::warn("modbus: {} more refused connections not logged", suppressed_);
+      window_ = now, count_ = 0, suppressed_ = 0;
+    }
+    if (++count_ <= 10) return true;
+    ++suppressed_;
+    return false;
+  }
+
+ private:
+  SteadyTime window_{};
+  int count_ = 0;
+  std::uint64_t suppressed_ = 0;
+};
+
+}  // namespace
+
+// Shared with the ResultStore listener, which may outlive the server.
+struct ResultInbox {
+  std::mutex mu;
+  bool closed = false;
+  int wake_fd = -1;
+  std::deque<modbus::ResultEvent> events;
+  std::uint64_t dropped = 0;
+};
+
+struct Connection {
+  int fd = -1;
+  std::string peer;
+  modbus::RequestPolicy policy;
+  std::array<std::uint8_t, kInputCapacity> in{};
+  std::size_t in_len = 0;
+  std::vector<std::uint8_t> out;
+  std::size_t out_off = 0;
+  SteadyTime last_request{};
+  SteadyTime partial_since{};
+  bool partial = false;
+  double tokens = 1;
+  SteadyTime tokens_at{};
+  bool dead = false;
+};
+
+struct ModbusServer::Impl {
+  Impl(const ModbusConfig& c, ResultStore& r, StatusBoard& s, MeasurementControl& m)
+      : cfg(c), results(r), status(s), control(m), gate(std::make_shared<modbus::TriggerGate>(m)),
+        inbox(std::make_shared<ResultInbox>()) {}
+
+  ModbusConfig cfg;
+  ResultStore& results;
+  StatusBoard& status;
+  MeasurementControl& control;
+  std::shared_ptr<modbus::TriggerGate> gate;
+  std::shared_ptr<ResultInbox> inbox;
+  std::unique_ptr<modbus::PlcStateMachine> sm;
+  int listen_fd = -1;
+  std::thread thread;
+  std::atomic<bool> stop{false};
+  bool started = false;
+  std::list<Connection> conns;
+  LogThrottle refuse_log;
+  double bucket_size = 1;
+
+  mutable std::mutex stats_mu;
+  ModbusServerStats st;
+
+  void bump(std::uint64_t ModbusServerStats::* f, std::uint64_t n = 1) {
+    std::lock_guard lk(stats_mu);
+    st.*f += n;
+  }
+
+  void run();
+  void accept_all(SteadyTime now);
+  void read_from(Connection& c);
+  void process(Connection& c, SteadyTime now);
+  void flush(Connection& c);
+  void close_conn(Connection& c, const char* why);
+  void drain_inbox();
+};
+
+ModbusServer::ModbusServer(const ModbusConfig& config, ResultStore& results, StatusBoard& status,
+                           MeasurementControl& control)
+    : impl_(std::make_unique<Impl>(config, results, status, control)) {}
+
+ModbusServer::~ModbusServer() {
+  stop();
+  std::lock_guard lk(impl_->inbox->mu);
+  impl_->inbox->closed = true;
+  if (impl_->inbox->wake_fd >= 0) ::close(impl_->inbox->wake_fd);
+  impl_->inbox->wake_fd = -1;
+}
+
+void ModbusServer::start() {
+  Impl& d = *impl_;
+  if (d.started) throw StartupError("modbus: server already started");
+  sockaddr_storage ss{};
+  socklen_t len = 0;
+  auto* a4 = reinterpret_cast<sockaddr_in*>(&ss);
+  auto* a6 = reinterpret_cast<sockaddr_in6*>(&ss);
+  if (inet_pton(AF_INET, d.cfg.listen.c_str(), &a4->sin_addr) == 1) {
+    a4->sin_family = AF_INET;
+    a4->sin_port = htons(static_cast<std::uint16_t>(d.cfg.port));
+    len = sizeof(sockaddr_in);
+  } else if (inet_pton(AF_INET6, d.cfg.listen.c_str(), &a6->sin6_addr) == 1) {
+    a6->sin6_family = AF_INET6;
+    a6->sin6_port = htons(static_cast<std::uint16_t>(d.cfg.port));
+    len = sizeof(sockaddr_in6);
+  } else {
+    throw StartupError("modbus: listen address '" + d.cfg.listen + "' is not an IPv4 or IPv6 address");
+  }
+  if (d.cfg.port < 0 || d.cfg.port > 65535) throw StartupError("modbus: port " + std::to_string(d.cfg.port) + " out of range");
+  const std::string where = d.cfg.listen + ":" + std::to_string(d.cfg.port);
+  int fd = ::socket(ss.ss_family, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw StartupError("modbus: socket(): " + std::string(std::strerror(errno)));
+  int one = 1, zero = 0;
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  if (ss.ss_family == AF_INET6) ::setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &zero, sizeof zero);
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&ss), len) != 0 || ::listen(fd, 16) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw StartupError("modbus: cannot listen on " + where + ": " + std::strerror(e));
+  }
+  sockaddr_storage bound{};
+  socklen_t blen = sizeof bound;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &blen);
+  bound_port_ = ntohs(bound.ss_family == AF_INET ? reinterpret_cast<sockaddr_in*>(&bound)->sin_port
+                                                 : reinterpret_cast<sockaddr_in6*>(&bound)->sin6_port);
+  int efd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (efd < 0) {
+    ::close(fd);
+    throw StartupError("modbus: eventfd(): " + std::string(std::strerror(errno)));
+  }
+  d.listen_fd = fd;
+  d.inbox->wake_fd = efd;
+  d.bucket_size = std::max(1.0, d.cfg.max_requests_per_s / 10.0);
+  const SteadyTime now = Clock::now();
+  d.sm = std::make_unique<modbus::PlcStateMachine>(d.cfg, d.status, d.control, *d.gate, now);
+  if (auto r = d.results.latest()) d.sm->on_result({r, d.gate->observe()});
+
+  // Runs on the measurement thread: queue and wake, nothing else.
+  d.results.add_listener([inbox = d.inbox, gate = d.gate](const std::shared_ptr<const PublishedResult>& r) {
+    std::lock_guard lk(inbox->mu);
+    if (inbox->closed) return;
+    if (inbox->events.size() >= kMaxInbox) {
+      inbox->events.pop_front();
+      ++inbox->dropped;
+    }
+    inbox->events.push_back({r, gate->observe()});
+    const std::uint64_t one_event = 1;
+    if (inbox->wake_fd >= 0) [[maybe_unused]] auto n = ::write(inbox->wake_fd, &one_event, sizeof one_event);
+  });
+  d.started = true;
+  d.thread = std::thread([&d] { d.run(); });
+  spdlog::info("modbus: serving register map v{} on {} (port {}), max {} clients, float word order {}",
+               modbus::kMapVersion, d.cfg.listen, bound_port_.load(), d.cfg.max_clients,
+               d.cfg.float_word_order == FloatWordOrder::abcd ? "ABCD" : "CDAB");
+}
+
+void ModbusServer::stop() {
+  Impl& d = *impl_;
+  if (!d.thread.joinable()) return;
+  d.stop = true;
+  {
+    std::lock_guard lk(d.inbox->mu);
+    d.inbox->closed = true;
+    const std::uint64_t one = 1;
+    if (d.inbox->wake_fd >= 0) [[maybe_unused]] auto n = ::write(d.inbox->wake_fd, &one, sizeof one);
+  }
+  d.thread.join();
+  for (auto& c : d.conns) ::close(c.fd);
+  d.conns.clear();
+  if (d.listen_fd >= 0) ::close(d.listen_fd);
+  d.listen_fd = -1;
+  spdlog::info("modbus: server stopped");
+}
+
+ModbusServerStats ModbusServer::stats() const {
+  std::lock_guard lk(impl_->stats_mu);
+  return impl_->st;
+}
+
+void ModbusServer::Impl::drain_inbox() {
+  std::deque<modbus::ResultEvent> events;
+  std::uint64_t dropped = 0;
+  {
+    std::lock_guard lk(inbox->mu);
+    events.swap(inbox->events);
+    std::swap(dropped, inbox->dropped);
+    if (inbox->wake_fd >= 0) {
+      std::uint64_t v = 0;
+      [[maybe_unused]] auto n = ::read(inbox->wake_fd, &v, sizeof v);
+    }
+  }
+  if (dropped) spdlog::warn("modbus: poll thread fell behind, {} results skipped", dropped);
+  for (const auto& e : events) sm->on_result(e);
+  if (!events.empty() || dropped) {
+    const auto& c = sm->counters();
+    std::lock_guard lk(stats_mu);
+    st.results_seen = c.results_seen;
+    st.results_dropped_overrun = c.results_dropped_overrun + dropped;
+  }
+}
+
+void ModbusServer::Impl::close_conn(Connection& c, const char* why) {
+  if (c.dead) return;
+  spdlog::info("modbus: closing {}: {}", c.peer, why);
+  ::close(c.fd);
+  c.fd = -1;
+  c.dead = true;
+}
+
+void ModbusServer::Impl::accept_all(SteadyTime now) {
+  for (;;) {
+    sockaddr_storage ss{};
+    socklen_t len = sizeof ss;
+    int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&ss), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+    if (fd < 0) {
+      if (errno == EINTR || errno == ECONNABORTED) continue;
+      if (errno != EAGAIN && errno != EWOULDBLOCK) spdlog::warn("modbus: accept(): {}", std::strerror(errno));
+      return;
+    }
+    const std::string peer = peer_to_string(ss);
+    const auto* sa = reinterpret_cast<const sockaddr*>(&ss);
+    if (!network_list_allows(cfg.allow, sa)) {
+      ::close(fd);
+      bump(&ModbusServerStats::connections_refused);
+      if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: not in modbus.allow", peer);
+      continue;
+    }
+    if (conns.size() >= static_cast<std::size_t>(cfg.max_clients)) {
+      ::close(fd);
+      bump(&ModbusServerStats::connections_refused);
+      if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
+      continue;
+    }
+    int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    Connection& c = conns.emplace_back();
+    c.fd = fd;
+    c.peer = peer;
+    c.policy.may_write = cfg.may_write(sa);
+    c.policy.unit_id = cfg.unit_id;
+    c.last_request = c.tokens_at = now;
+    c.tokens = bucket_size;
+    bump(&ModbusServerStats::connections_accepted);
+    spdlog::info("modbus: client {} connected{}", peer, c.policy.may_write ? "" : " (read-only)");
+  }
+}
+
+void ModbusServer::Impl::read_from(Connection& c) {
+  while (c.in_len < c.in.size()) {
+    const ssize_t n = ::recv(c.fd, c.in.data() + c.in_len, c.in.size() - c.in_len, 0);
+    if (n > 0) {
+      c.in_len += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n == 0) return close_conn(c, "peer closed");
+    if (errno == EINTR) continue;
+    if (errno != EAGAIN && errno != EWOULDBLOCK) close_conn(c, std::strerror(errno));
+    return;
+  }
+}
+
+void ModbusServer::Impl::flush(Connection& c) {
+  while (!c.dead && c.out_off < c.out.size()) {
+    const ssize_t n = ::send(c.fd, c.out.data() + c.out_off, c.out.size() - c.out_off, MSG_NOSIGNAL);
+    if (n > 0) {
+      c.out_off += static_cast<std::size_t>(n);
+    } else if (n < 0 && errno == EINTR) {
+      continue;
+    } else if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      break;
+    } else {
+      close_conn(c, n < 0 ? std::strerror(errno) : "send failed");
+      return;
+    }
+  }
+  if (c.out_off == c.out.size()) {
+    c.out.clear();
+    c.out_off = 0;
+  } else if (c.out.size() - c.out_off > kMaxPendingOutput) {
+    close_conn(c, "does not read its replies");
+  }
+}
+
+void ModbusServer::Impl::process(Connection& c, SteadyTime now) {
+  // Token bucket: refill, then handle complete frames while tokens last and
+  // the previous replies have left (a client that does not read is not served).
+  const double dt = std::chrono::duration<double>(now - c.tokens_at).count();
+  c.tokens = std::min(bucket_size, c.tokens + dt * cfg.max_requests_per_s);
+  c.tokens_at = now;
+  std::size_t off = 0;
+  while (!c.dead && c.out.empty() && c.tokens >= 1.0) {
+    const auto scan = modbus::scan_frame(std::span<const std::uint8_t>(c.in.data() + off, c.in_len - off));
+    if (scan.status == modbus::ScanStatus::need_more) break;
+    if (scan.status != modbus::ScanStatus::frame) {
+      bump(&ModbusServerStats::connections_closed_protocol);
+      close_conn(c, scan.status == modbus::ScanStatus::bad_protocol ? "MBAP protocol id is not 0"
+                                                                    : "MBAP length outside 2..254");
+      return;
+    }
+    sm->tick(now);
+    const auto res = modbus::handle_frame(std::span<const std::uint8_t>(c.in.data() + off, scan.size), *sm, c.policy, c.out);
+    off += scan.size;
+    c.tokens -= 1.0;
+    c.last_request = now;
+    if (res.close) {
+      bump(&ModbusServerStats::connections_closed_protocol);
+      close_conn(c, "PDU length does not match the MBAP length (possible smuggled request)");
+      return;
+    }
+    {
+      std::lock_guard lk(stats_mu);
+      ++st.requests;
+      if (res.exception != modbus::ex::none) ++st.exceptions;
+      if (res.write && res.exception == modbus::ex::illegal_function && !c.policy.may_write) ++st.writes_refused;
+    }
+    flush(c);
+  }
+  if (off > 0) {
+    std::memmove(c.in.data(), c.in.data() + off, c.in_len - off);
+    c.in_len -= off;
+  }
+  // A frame that has started but is not complete arms the partial-request timer.
+  const bool head_partial =
+      c.in_len > 0 && modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status ==
+                          modbus::ScanStatus::need_more;
+  if (head_partial && !c.partial) c.partial_since = now;
+  c.partial = head_partial;
+}
+
+void ModbusServer::Impl::run() {
+  std::vector<pollfd> fds;
+  std::vector<Connection*> polled;
+  while (!stop.load()) {
+    SteadyTime now = Clock::now();
+    drain_inbox();
+    sm->tick(now);
+
+    SteadyTime wake = std::min(sm->next_deadline(), now + kMaxPollWait);
+    for (auto& c : conns) {
+      if (c.dead) continue;
+      process(c, now);
+      if (c.dead) continue;
+      if (c.partial && now - c.partial_since >= milliseconds(cfg.request_timeout_ms)) {
+        bump(&ModbusServerStats::connections_closed_timeout);
+        close_conn(c, "incomplete request timed out (modbus.request_timeout_ms)");
+        continue;
+      }
+      if (cfg.idle_timeout_ms > 0 && now - c.last_request >= milliseconds(cfg.idle_timeout_ms)) {
+        bump(&ModbusServerStats::connections_closed_timeout);
+        close_conn(c, "idle (modbus.idle_timeout_ms)");
+        continue;
+      }
+      if (c.partial) wake = std::min(wake, c.partial_since + milliseconds(cfg.request_timeout_ms));
+      if (cfg.idle_timeout_ms > 0) wake = std::min(wake, c.last_request + milliseconds(cfg.idle_timeout_ms));
+      if (c.tokens < 1.0 && c.in_len > 0) {
+        const double wait_s = (1.0 - c.tokens) / cfg.max_requests_per_s;
+        wake = std::min(wake, now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(wait_s)));
+      }
+    }
+    conns.remove_if([](const Connection& c) { return c.dead; });
+    {
+      std::lock_guard lk(stats_mu);
+      st.clients_now = static_cast<std::uint32_t>(conns.size());
+    }
+
+    fds.clear();
+    polled.clear();
+    fds.push_back({listen_fd, POLLIN, 0});
+    {
+      std::lock_guard lk(inbox->mu);
+      fds.push_back({inbox->wake_fd, POLLIN, 0});
+    }
+    for (auto& c : conns) {
+      short ev = 0;
+      if (c.in_len < c.in.size()) ev |= POLLIN;
+      if (!c.out.empty()) ev |= POLLOUT;
+      fds.push_back({c.fd, ev, 0});
+      polled.push_back(&c);
+    }
+    const auto wait_ms = std::chrono::ceil<milliseconds>(wake - Clock::now()).count();
+    const int r = ::poll(fds.data(), fds.size(), static_cast<int>(std::clamp<long long>(wait_ms, 0, kMaxPollWait.count())));
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      spdlog::error("modbus: poll(): {}", std::strerror(errno));
+      std::this_thread::sleep_for(milliseconds(10));
+      continue;
+    }
+    now = Clock::now();
+    if (fds[0].revents & POLLIN) accept_all(now);
+    for (std::size_t i = 0; i < polled.size(); ++i) {
+      Connection& c = *polled[i];
+      const short re = fds[i + 2].revents;
+      if (re & POLLOUT) flush(c);
+      if (!c.dead && (re & (POLLIN | POLLHUP | POLLERR))) read_from(c);
+    }
+  }
+}
+
+}  // namespace sphered
