@@ -1,0 +1,133 @@
+// Speed of the measurement core on one rendered 2592x1944 frame with three
+// spheres (paper camera, blur 1.2 px, noise 2). One thread (cv::setNumThreads(1)).
+//   ./build/bench/pipeline_bench            all figures + ratios
+// Figures, not pass/fail: these machines are shared and noisy.
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "sphered/measure/pipeline.hpp"
+#include "sphered/sim/renderer.hpp"
+
+using namespace sphered;
+
+namespace {
+
+const sim::RenderedFrame& frame() {
+  static const sim::RenderedFrame f = [] {
+    sim::SceneSpec s;
+    s.camera = sim::paper_camera();
+    s.size = {2592, 1944};
+    s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
+    s.blur_sigma_px = 1.2;
+    s.noise.gaussian_sigma = 2;
+    s.noise.seed = 5;
+    return sim::render_spheres(s);
+  }();
+  return f;
+}
+
+Frame as_frame() {
+  Frame f;
+  f.image = frame().image;
+  return f;
+}
+
+void BM_PipelineCold(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  Pipeline pipe(sim::paper_camera(), p);
+  const Frame f = as_frame();
+  std::size_t valid = 0;
+  for (auto _ : st) {
+    Measurement m = pipe.measure(f);
+    valid = m.spheres.size();
+    benchmark::DoNotOptimize(m);
+  }
+  st.counters["spheres"] = static_cast<double>(valid);
+}
+
+void BM_PipelineSteadyState(benchmark::State& st) {
+  Pipeline pipe(sim::paper_camera(), PipelineParams{});
+  const Frame f = as_frame();
+  pipe.measure(f);  // prime the ROIs
+  std::size_t valid = 0;
+  for (auto _ : st) {
+    Measurement m = pipe.measure(f);
+    valid = m.spheres.size();
+    benchmark::DoNotOptimize(m);
+  }
+  st.counters["spheres"] = static_cast<double>(valid);
+}
+
+void BM_ThresholdFloor(benchmark::State& st) {
+  cv::Mat out;
+  for (auto _ : st) {
+    cv::threshold(frame().image, out, 100, 255, cv::THRESH_BINARY);
+    benchmark::DoNotOptimize(out.data);
+  }
+}
+
+// What an engineer would write with plain OpenCV: threshold, contours, fitEllipse.
+void BM_PlainOpenCV(benchmark::State& st) {
+  cv::Mat bin;
+  std::vector<std::vector<cv::Point>> contours;
+  std::size_t n = 0;
+  for (auto _ : st) {
+    cv::threshold(frame().image, bin, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+    cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    n = 0;
+    for (const auto& c : contours)
+      if (c.size() > 100) {
+        benchmark::DoNotOptimize(cv::fitEllipse(c));
+        ++n;
+      }
+  }
+  st.counters["spheres"] = static_cast<double>(n);
+}
+
+BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
+
+// Console output as usual, plus the ratios the README quotes.
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  std::map<std::string, double> ms;
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const auto& r : runs)
+      if (r.run_type == Run::RT_Iteration && r.iterations > 0)
+        ms[r.benchmark_name()] = r.real_accumulated_time * 1e3 / static_cast<double>(r.iterations);
+    ConsoleReporter::ReportRuns(runs);
+  }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cv::setNumThreads(1);
+  benchmark::Initialize(&argc, argv);
+  RatioReporter rep;
+  benchmark::RunSpecifiedBenchmarks(&rep);
+  const auto get = [&](const char* n) { return rep.ms.count(n) ? rep.ms[n] : 0.0; };
+  const double cold = get("BM_PipelineCold"), steady = get("BM_PipelineSteadyState");
+  const double floor = get("BM_ThresholdFloor"), plain = get("BM_PlainOpenCV");
+  if (cold > 0 && steady > 0 && floor > 0 && plain > 0) {
+    std::printf("\nper frame (2592x1944, 3 spheres, 1 thread):\n");
+    std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
+    std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
+    std::printf("  cv::threshold floor    %8.3f ms\n", floor);
+    std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
+    std::printf("  steady / threshold     %8.2f x\n", steady / floor);
+    std::printf("  plain OpenCV / steady  %8.2f x faster than plain OpenCV\n", plain / steady);
+    std::printf("  plain OpenCV / cold    %8.2f x\n", plain / cold);
+  }
+  benchmark::Shutdown();
+  return 0;
+}

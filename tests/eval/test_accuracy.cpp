@@ -1,0 +1,138 @@
+// Accuracy targets of the measurement core, asserted on the project's own
+// simulator with fixed seeds (the figures tools/accuracy-report prints).
+#include <gtest/gtest.h>
+
+#include "sphered/eval/experiments.hpp"
+
+using namespace sphered;
+using namespace sphered::eval;
+
+namespace {
+
+EllipseProtocol protocol(int size, std::uint64_t seed) {
+  EllipseProtocol p;
+  p.image_size = size;
+  p.a = size * 45.0 / 140.0;
+  p.b = size * 30.0 / 140.0;
+  p.seed = seed;
+  return p;
+}
+
+void expect_axis(const AxisStats& s, double mean_bound, double max_bound, const char* what) {
+  EXPECT_EQ(s.failed, 0) << what;
+  EXPECT_GT(s.n, 40) << what;
+  EXPECT_LE(s.mean_x, mean_bound) << what;
+  EXPECT_LE(s.mean_y, mean_bound) << what;
+  EXPECT_LE(s.max_x, max_bound) << what;
+  EXPECT_LE(s.max_y, max_bound) << what;
+  std::printf("%-40s mean %.4f / %.4f  max %.4f / %.4f px (n=%d)\n", what, s.mean_x, s.mean_y, s.max_x, s.max_y, s.n);
+}
+
+StepExperiment paper_steps(std::vector<cv::Vec3d> positions, std::uint64_t seed) {
+  StepExperiment e;
+  e.camera = sim::paper_camera();
+  e.positions_mm = std::move(positions);
+  e.radius_mm = 14;
+  e.blur_sigma_px = 1.2;
+  e.noise_sigma = 2;
+  e.seed = seed;
+  return e;
+}
+
+}  // namespace
+
+TEST(Accuracy, EllipseCentreProtocolImprovedZernike) {
+  expect_axis(ellipse_centre_protocol(protocol(140, 11), EdgeMethod::improved_zernike), 0.005, 0.02, "140x140 improved");
+  expect_axis(ellipse_centre_protocol(protocol(280, 12), EdgeMethod::improved_zernike), 0.005, 0.02, "280x280 improved");
+}
+
+TEST(Accuracy, EllipseCentreProtocolSaltAndPepper) {
+  for (int size : {140, 280}) {
+    EllipseProtocol p = protocol(size, 13 + static_cast<std::uint64_t>(size));
+    p.salt_pepper = {0.0, 0.05, 0.10, 0.15, 0.20};
+    p.offsets_per_angle = 1;
+    expect_axis(ellipse_centre_protocol(p, EdgeMethod::improved_zernike), 0.01, 0.04,
+                size == 140 ? "140x140 improved, s&p 0-0.2" : "280x280 improved, s&p 0-0.2");
+  }
+}
+
+TEST(Accuracy, ImprovedBeatsClassicAndPixelContours) {
+  const auto improved = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::improved_zernike);
+  const auto classic = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::classic_zernike);
+  const auto contour = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::pixel_contour);
+  EXPECT_LT(improved.mean_x + improved.mean_y, classic.mean_x + classic.mean_y);
+  EXPECT_LT(improved.mean_x + improved.mean_y, contour.mean_x + contour.mean_y);
+}
+
+TEST(Accuracy, DistanceExperimentTenMillimetreSteps) {
+  for (const auto& group : {stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6),
+                            stage_positions({40, -25, 295}, {0, 1, 0}, 10, 6)}) {
+    const StepStats s = distance_experiment(paper_steps(group, 31), EdgeMethod::improved_zernike, CenterMethod::cone);
+    ASSERT_EQ(s.failed, 0);
+    ASSERT_EQ(s.step_error_mm.size(), 5u);
+    EXPECT_LE(s.mean_abs_step, 0.002);
+    EXPECT_LE(s.max_abs_step, 0.005);
+    EXPECT_LE(s.max_position, 0.05);
+    std::printf("10 mm steps: mean %.5f max %.5f mm, 3D max %.4f mm\n", s.mean_abs_step, s.max_abs_step, s.max_position);
+  }
+}
+
+TEST(Accuracy, DistanceExperimentFiveMillimetreSteps) {
+  const StepStats s = distance_experiment(paper_steps(stage_positions({-25, -30, 305}, {1, 0, 0}, 5, 11), 41),
+                                          EdgeMethod::improved_zernike, CenterMethod::cone);
+  ASSERT_EQ(s.failed, 0);
+  ASSERT_EQ(s.step_error_mm.size(), 10u);
+  EXPECT_LE(s.mean_abs_step, 0.002);
+  EXPECT_LE(s.max_abs_step, 0.005);
+  EXPECT_LE(s.max_position, 0.05);
+  std::printf("5 mm steps: sum %.5f mean %.5f max %.5f mm\n", s.sum_abs_step, s.mean_abs_step, s.max_abs_step);
+}
+
+TEST(Accuracy, PositionNearImageCornersAndCorrectionMatters) {
+  const CameraModel cam = sim::paper_camera();
+  std::vector<cv::Vec3d> corners;
+  for (cv::Point2d px : {cv::Point2d(210, 190), cv::Point2d(2382, 190), cv::Point2d(210, 1754), cv::Point2d(2382, 1754)}) {
+    const cv::Point2d xn = cam.undistort_to_normalized(px);
+    corners.push_back({xn.x * 300, xn.y * 300, 300});
+  }
+  const StepExperiment e = paper_steps(corners, 51);
+  const StepStats corrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+  const StepStats uncorrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::ellipse_centre);
+  ASSERT_EQ(corrected.failed, 0);
+  ASSERT_EQ(uncorrected.failed, 0);
+  EXPECT_LE(corrected.max_position, 0.05);
+  // Several pixels of eccentricity at the corners: without the correction the
+  // 3D error is an order of magnitude larger.
+  EXPECT_GT(uncorrected.mean_position, 5 * corrected.mean_position);
+  EXPECT_GT(uncorrected.max_position, 0.2);
+  std::printf("corners: corrected max %.4f mm, uncorrected max %.4f mm\n", corrected.max_position,
+              uncorrected.max_position);
+}
+
+TEST(Accuracy, CorrectionReducesStepErrorOffAxis) {
+  const StepExperiment e = paper_steps(stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6), 61);
+  const StepStats corrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+  const StepStats uncorrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::ellipse_centre);
+  EXPECT_GT(uncorrected.mean_abs_step, 3 * corrected.mean_abs_step);
+}
+
+TEST(Accuracy, ShadedAndBacklitSpheresAtSeveralRanges) {
+  const CameraModel cam = sim::paper_camera();
+  for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
+    for (double z : {250.0, 400.0, 600.0}) {
+      MultiSphereExperiment e;
+      e.camera = cam;
+      e.look = look;
+      e.radius_mm = 14;
+      const double s = z / 300.0;
+      e.centres_mm = {{-110 * s, -20 * s, z}, {5 * s, 35 * s, z + 20}, {105 * s, -45 * s, z - 15}};
+      e.seed = static_cast<std::uint64_t>(z) + (look == sim::Look::lambert ? 1 : 2);
+      const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+      ASSERT_TRUE(st.all_found) << sim::to_string(look) << " z=" << z;
+      EXPECT_EQ(st.pairs, 3);
+      EXPECT_LE(st.max_distance_error_mm, 0.02) << sim::to_string(look) << " z=" << z;
+      std::printf("%s z=%.0f: distance error max %.4f mm, 3D max %.4f mm\n", sim::to_string(look), z,
+                  st.max_distance_error_mm, st.max_position_error_mm);
+    }
+  }
+}
