@@ -1,0 +1,2 @@
+add_executable(accuracy-report main.cpp)
+target_link_libraries(accuracy-report PRIVATE sphered::core sphered_warnings)
