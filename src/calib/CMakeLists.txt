@@ -1,0 +1,1 @@
+target_sources(sphered_core PRIVATE calibrate.cpp)  # Zhang calibration around OpenCV (sphered-calibrate)
