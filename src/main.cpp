@@ -1,1 +1,153 @@
-int main() { return 0; }
+// sphered: argument parsing, configuration, logging set-up; the work is in
+// run_daemon() (live) and run_replay() (offline). Exit codes: 0 clean,
+// 1 start-up failure, 2 bad arguments or configuration.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "sphered/capture/frame_source.hpp"
+#include "sphered/config.hpp"
+#include "sphered/error.hpp"
+#include "sphered/io/replay.hpp"
+#include "sphered/runtime/daemon.hpp"
+#include "sphered/version.hpp"
+
+namespace {
+
+constexpr const char* kDefaultConfig = "/etc/sphered/sphered.yaml";
+
+void usage(std::FILE* out) {
+  std::fprintf(out,
+               "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
+               "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
+               "       sphered --version | --help\n"
+               "\n"
+               "  --config FILE      configuration (default %s)\n"
+               "  --log-level LEVEL  trace | debug | info | warn | error (overrides log_level)\n"
+               "  --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
+               "  --replay DIR       measure the images in DIR offline, JSON Lines out\n"
+               "  --output FILE      replay output (default: stdout)\n"
+               "  --version          print the version and exit\n",
+               kDefaultConfig);
+}
+
+struct Args {
+  std::string config = kDefaultConfig;
+  std::string log_level;
+  bool check = false, version = false, help = false;
+  std::string replay, output;
+  bool has_output = false;
+};
+
+// Throws std::invalid_argument with a message for the user.
+Args parse_args(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    std::string value;
+    bool inline_value = false;
+    if (auto eq = arg.find('='); arg.rfind("--", 0) == 0 && eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+      inline_value = true;
+    }
+    const auto take = [&]() -> std::string {
+      if (inline_value) return value;
+      if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
+      return argv[++i];
+    };
+    const auto flag = [&] {
+      if (inline_value) throw std::invalid_argument(arg + " takes no value");
+    };
+    if (arg == "--config" || arg == "-c") a.config = take();
+    else if (arg == "--log-level") a.log_level = take();
+    else if (arg == "--check-config") flag(), a.check = true;
+    else if (arg == "--version" || arg == "-V") flag(), a.version = true;
+    else if (arg == "--help" || arg == "-h") flag(), a.help = true;
+    else if (arg == "--replay") a.replay = take();
+    else if (arg == "--output" || arg == "-o") a.output = take(), a.has_output = true;
+    else throw std::invalid_argument("unknown argument '" + arg + "'");
+  }
+  if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
+  if (a.check && !a.replay.empty()) throw std::invalid_argument("--check-config and --replay exclude each other");
+  if (!a.log_level.empty() && spdlog::level::from_str(a.log_level) == spdlog::level::off && a.log_level != "off")
+    throw std::invalid_argument("--log-level '" + a.log_level + "': must be trace | debug | info | warn | error");
+  return a;
+}
+
+void setup_logging(const std::string& level) {
+  // stderr only: under systemd it goes to the journal, and stdout stays free
+  // for JSON Lines. Colour only on a terminal.
+  auto logger = spdlog::stderr_color_mt("sphered");
+  spdlog::set_default_logger(logger);
+  // journald stamps every line itself; a terminal or a file wants the time.
+  if (std::getenv("JOURNAL_STREAM")) spdlog::set_pattern("[%l] %v");
+  else spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e [%^%l%$] %v");
+  spdlog::set_level(spdlog::level::from_str(level));
+  spdlog::flush_on(spdlog::level::info);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  try {
+    args = parse_args(argc, argv);
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "sphered: %s\n", e.what());
+    usage(stderr);
+    return 2;
+  }
+  if (args.help) {
+    usage(stdout);
+    return 0;
+  }
+  if (args.version) {
+    std::printf("sphered %s\n", sphered::kVersion);
+    return 0;
+  }
+  setup_logging(args.log_level.empty() ? "info" : args.log_level);
+
+  sphered::Config cfg;
+  try {
+    cfg = sphered::load_config(args.config);
+    if (args.check) {
+      // A backend that is not compiled in is a configuration error too.
+      resolve_sim_radius(cfg.camera, cfg.pipeline.radius_mm);
+      (void)sphered::make_frame_source(cfg.camera);
+      std::printf("%s: configuration valid (camera.backend %s)\n", args.config.c_str(), cfg.camera.backend.c_str());
+      return 0;
+    }
+  } catch (const sphered::ConfigError& e) {
+    spdlog::error("{}: {}", args.config, e.what());
+    return 2;
+  } catch (const sphered::StartupError& e) {
+    spdlog::error("{}: {}", args.config, e.what());
+    return 2;
+  }
+  if (args.log_level.empty()) spdlog::set_level(spdlog::level::from_str(cfg.log_level));
+
+  try {
+    if (!args.replay.empty()) {
+      sphered::ReplayOptions opts;
+      opts.dir = args.replay;
+      opts.output = args.output;
+      return sphered::run_replay(cfg, opts);
+    }
+    return sphered::run_daemon(cfg);
+  } catch (const sphered::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  } catch (const sphered::StartupError& e) {
+    spdlog::error("start-up failed: {}", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    spdlog::critical("unexpected error: {}", e.what());
+    return 1;
+  }
+}

@@ -1,6 +1,12 @@
 #pragma once
 // camera.* keys: which frame source to run and its settings. Each field's
 // comment names its config key. Owned by the capture layer.
+//
+// Hardware keys (device, roi, exposure_us, ...) sit directly under camera: and
+// are shared by the aravis and v4l2 backends, so switching camera.backend is a
+// one-line change; a backend ignores the keys that do not apply to it.
+// camera.sim.* and camera.folder.* only matter for their backends but are
+// always validated.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -17,7 +23,7 @@ struct AravisConfig {
   int roi_width = 0, roi_height = 0;
   double exposure_us = 10000;       // camera.exposure_us
   double gain_db = 0;               // camera.gain_db
-  double frame_rate_hz = 25;        // camera.frame_rate_hz (free-run)
+  double frame_rate_hz = 25;        // camera.frame_rate_hz (free-run; default camera.fps)
   std::string trigger = "free_run"; // camera.trigger: free_run | software | line
   std::string trigger_line = "Line0";  // camera.trigger_line (trigger: line)
   int buffer_count = 8;             // camera.buffer_count
@@ -25,13 +31,17 @@ struct AravisConfig {
   int packet_timeout_ms = 20;       // camera.gige.packet_timeout_ms
   int frame_retention_ms = 200;     // camera.gige.frame_retention_ms
   int socket_buffer_bytes = 0;      // camera.gige.socket_buffer_bytes: 0 = auto
+  bool packet_resend = true;        // camera.gige.packet_resend: ask the camera to resend lost GVSP packets
 };
 
 struct V4l2Config {
-  std::string device = "/dev/video0";  // camera.device
-  int width = 0, height = 0;           // camera.roi width/height (0 = driver default)
-  double frame_rate_hz = 25;           // camera.frame_rate_hz
+  std::string device = "/dev/video0";  // camera.device ("" = /dev/video0)
+  int width = 0, height = 0;           // camera.roi width/height (0 = driver default; x, y must be 0)
+  double frame_rate_hz = 25;           // camera.frame_rate_hz (default camera.fps)
   int buffer_count = 4;                // camera.buffer_count
+  // camera.pixel_format: auto | GREY | YUYV | UYVY | NV12 | NV21 | YU12 | YV12 | BA81 | GBRG | GRBG | RGGB.
+  // auto = the first the driver offers in that order (GREY first: no conversion).
+  std::string pixel_format = "auto";
 };
 
 struct SimMotion {
@@ -43,19 +53,24 @@ struct SimMotion {
 };
 
 struct SimConfig {
-  sim::SceneSpec scene;             // camera.sim.{spheres, look, blur_sigma_px, noise_sigma, ...}
+  // camera.sim.{image_size, look, background, foreground, lambert_ambient, blur_sigma_px,
+  // noise_sigma, salt_pepper, seed, supersample, spheres[].center_mm, spheres[].radius_mm}.
+  // A sphere radius of 0 means "camera.sim.radius_mm, else sphere.radius_mm"; the
+  // daemon fills it in (resolve_sim_radius) before the source starts.
+  sim::SceneSpec scene;
   SimMotion motion;                 // camera.sim.motion
   bool use_own_calibration = false; // true when camera.sim.calibration was given
+  std::string truth_jsonl;          // camera.sim.truth_jsonl: ground truth per frame, JSON Lines ("" = off)
 };
 
 struct FolderConfig {
-  std::string path;                 // camera.folder.path
-  bool loop = true;                 // camera.folder.loop
+  std::string path;                 // camera.folder.path (required for backend folder)
+  bool loop = true;                 // camera.folder.loop: start over after the last image
 };
 
 struct CameraConfig {
   std::string backend = "sim";      // camera.backend: aravis | v4l2 | sim | folder
-  double fps = 25;                  // camera.fps (sim / folder pacing)
+  double fps = 25;                  // camera.fps (sim / folder pacing; default for camera.frame_rate_hz)
   int frame_timeout_ms = 2000;      // camera.frame_timeout_ms: no frame for this long = stalled
   int reopen_after_ms = 5000;       // camera.reopen_after_ms: stalled this long = reopen
   int reconnect_backoff_max_ms = 10000;  // camera.reconnect_backoff_max_ms
@@ -66,7 +81,13 @@ struct CameraConfig {
 };
 
 // Reads the camera section; `calibration` is the daemon's calibration (the sim
-// renders with it unless camera.sim.calibration overrides).
-CameraConfig parse_camera_config(ConfigSection& camera, const CameraModel& calibration);
+// renders with it unless camera.sim.calibration overrides). `sphere_radius_mm`
+// (sphere.radius_mm, when the caller has parsed it) is the default sim sphere
+// radius; 0 leaves unspecified radii at 0 for resolve_sim_radius().
+CameraConfig parse_camera_config(ConfigSection& camera, const CameraModel& calibration,
+                                 double sphere_radius_mm = 0);
+
+// Gives every sim sphere without a radius `sphere_radius_mm` (sphere.radius_mm).
+void resolve_sim_radius(CameraConfig& cfg, double sphere_radius_mm);
 
 }  // namespace sphered

@@ -1,0 +1,283 @@
+#include "sphered/runtime/runtime.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+
+#include <spdlog/spdlog.h>
+
+#include "sphered/io/jsonl.hpp"
+#include "sphered/measure/pipeline.hpp"
+
+namespace sphered {
+
+namespace {
+
+// How long one blocking call may last: bounds the time stop() waits.
+constexpr std::chrono::milliseconds kPoll{100};
+
+ErrorCode classify(const Measurement& m, int expected) {
+  switch (m.status) {
+    case MeasureStatus::no_sphere: return ErrorCode::no_sphere;
+    case MeasureStatus::error: return ErrorCode::frame_corrupt;
+    case MeasureStatus::ok: break;
+  }
+  int valid = 0;
+  for (const auto& s : m.spheres) valid += s.valid ? 1 : 0;
+  if (expected > 0 && valid < expected) return ErrorCode::fewer_spheres;
+  if (valid < static_cast<int>(m.spheres.size())) return ErrorCode::fit_rejected;
+  return ErrorCode::none;
+}
+
+std::string describe_error(const Measurement& m, ErrorCode c, int expected) {
+  switch (c) {
+    case ErrorCode::none: return {};
+    case ErrorCode::no_sphere: return "no sphere in frame " + std::to_string(m.frame.sequence);
+    case ErrorCode::frame_corrupt:
+    case ErrorCode::internal: return m.error;
+    default: break;
+  }
+  int valid = 0;
+  std::string reasons;
+  for (const auto& s : m.spheres) {
+    if (s.valid) ++valid;
+    else reasons += (reasons.empty() ? "" : "; ") + ("sphere " + std::to_string(s.id) + ": " + s.reason);
+  }
+  if (c == ErrorCode::fewer_spheres)
+    return std::to_string(valid) + " of " + std::to_string(expected) + " expected spheres valid" +
+           (reasons.empty() ? "" : " (" + reasons + ")");
+  return reasons;
+}
+
+}  // namespace
+
+Runtime::Runtime(const Config& cfg, std::unique_ptr<FrameSource> source, ResultStore& results, StatusBoard& status,
+                 MeasurementControl& control, MeasureFn measure)
+    : cfg_(cfg), source_(std::move(source)), results_(results), status_(status), control_(control),
+      measure_(std::move(measure)) {
+  if (!measure_) {
+    auto pipeline = std::make_shared<Pipeline>(cfg_.calibration, cfg_.pipeline);
+    measure_ = [pipeline](const Frame& f) { return pipeline->measure(f); };
+  }
+}
+
+Runtime::~Runtime() { stop(); }
+
+void Runtime::start() {
+  if (running_) return;
+  if (!cfg_.output.jsonl.empty()) {
+    if (cfg_.output.jsonl == "-") {
+      jsonl_ = stdout;
+      jsonl_is_stdout_ = true;
+    } else {
+      jsonl_ = std::fopen(cfg_.output.jsonl.c_str(), "a");
+      if (!jsonl_)
+        throw StartupError("output.jsonl: cannot open '" + cfg_.output.jsonl + "': " + std::strerror(errno));
+    }
+  }
+  spdlog::info("camera: starting {}", source_->describe());
+  source_->start();  // StartupError propagates: nothing else is running yet
+  status_.calibration_valid = true;  // load_config validated it
+  status_.running = true;
+  {
+    std::lock_guard lk(stats_mu_);
+    run_start_ns_ = interval_start_ns_ = now_monotonic_ns();
+    run_cpu_s_ = interval_cpu_s_ = process_usage().cpu_s;
+  }
+  running_ = true;
+  measure_thread_ = std::thread([this] { measure_loop(); });
+  capture_ = std::thread([this] { capture_loop(); });
+}
+
+void Runtime::stop() {
+  if (!running_.exchange(false)) return;
+  if (capture_.joinable()) capture_.join();
+  slot_.close();
+  if (measure_thread_.joinable()) measure_thread_.join();
+  // The capture thread is gone, so the source may be used from here.
+  source_->stop();
+  refresh_source_counters();
+  status_.running = false;
+  status_.camera_ok = false;
+  if (jsonl_ && !jsonl_is_stdout_) std::fclose(jsonl_);
+  else if (jsonl_) std::fflush(jsonl_);
+  jsonl_ = nullptr;
+}
+
+void Runtime::refresh_source_counters() {
+  const SourceStats s = source_->stats();
+  std::uint64_t errors = 0;
+  for (const auto& [kind, n] : s.errors) errors += n;
+  status_.camera_errors = errors;
+  status_.reconnects = s.reconnects + stall_reopens_.load();
+}
+
+void Runtime::capture_loop() {
+  const std::int64_t timeout_ns = std::int64_t{cfg_.camera.frame_timeout_ms} * 1'000'000;
+  const std::int64_t reopen_ns = std::int64_t{cfg_.camera.reopen_after_ms} * 1'000'000;
+  const auto poll = std::min(kPoll, std::chrono::milliseconds(cfg_.camera.frame_timeout_ms));
+  std::int64_t last_frame = now_monotonic_ns(), last_reopen = 0;
+  bool stalled = false;
+  while (running_) {
+    std::optional<Frame> f;
+    try {
+      f = source_->next(poll);
+    } catch (const std::exception& e) {
+      // A backend must not throw here; if one does, say so loudly and keep going.
+      spdlog::error("camera: {} threw from next(): {}", source_->describe(), e.what());
+      status_.set_error(ErrorCode::internal, std::string("capture: ") + e.what());
+      std::this_thread::sleep_for(poll);
+      continue;
+    }
+    const std::int64_t now = now_monotonic_ns();
+    if (f) {
+      status_.frames_received.fetch_add(1);
+      if (f->meta.status == FrameStatus::incomplete) status_.frames_incomplete.fetch_add(1);
+      if (f->meta.status == FrameStatus::corrupt) status_.frames_corrupt.fetch_add(1);
+      if (stalled) {
+        spdlog::info("camera: frames flowing again after {:.1f} s", static_cast<double>(now - last_frame) / 1e9);
+        stalled = false;
+      }
+      status_.camera_ok = true;
+      last_frame = now;
+      slot_.put(std::move(*f));
+      status_.frames_dropped = slot_.dropped();
+      first_frame_ = true;
+      continue;
+    }
+    if (now - last_frame < timeout_ns) continue;
+    if (!stalled) {
+      stalled = true;
+      status_.camera_ok = false;
+      const SourceStats s = source_->stats();
+      const bool lost = !s.connected;
+      const std::string text =
+          (lost ? std::string("camera lost") : "no frame for " + std::to_string((now - last_frame) / 1'000'000) + " ms") +
+          (s.last_error.empty() ? "" : " (" + s.last_error + ")");
+      status_.set_error(lost ? ErrorCode::camera_lost : ErrorCode::frame_timeout, text);
+      spdlog::warn("camera: {}", text);
+    }
+    if (now - std::max(last_frame, last_reopen) >= reopen_ns) {
+      spdlog::warn("camera: stalled for {:.1f} s, reopening {}", static_cast<double>(now - last_frame) / 1e9,
+                   source_->describe());
+      source_->reopen();
+      stall_reopens_.fetch_add(1);
+      last_reopen = now_monotonic_ns();
+    }
+  }
+}
+
+void Runtime::publish(Measurement m, double proc_ms, bool measured, bool internal) {
+  const ErrorCode code = internal ? ErrorCode::internal : classify(m, cfg_.pipeline.expected_spheres);
+  const std::string text = describe_error(m, code, cfg_.pipeline.expected_spheres);
+  auto r = results_.publish(std::move(m));
+  published_.fetch_add(1);
+  if (measured) status_.frames_measured.fetch_add(1);
+  status_.record_processing(proc_ms, static_cast<double>(r->latency_us) / 1000.0);
+  if (code == ErrorCode::none) status_.clear_error();
+  else status_.set_error(code, text);
+  {
+    std::lock_guard lk(stats_mu_);
+    lat_interval_.record(r->latency_us);
+    lat_total_.record(r->latency_us);
+  }
+  if (jsonl_) {
+    const std::string line = to_json_line(r->measurement);
+    std::fputs(line.c_str(), jsonl_);
+    std::fputc('\n', jsonl_);
+    std::fflush(jsonl_);  // a reader tailing the file sees each result at once
+  }
+}
+
+void Runtime::measure_loop() {
+  for (;;) {
+    std::optional<Frame> f = slot_.take(kPoll);
+    if (!f) {
+      if (!running_) break;
+      continue;
+    }
+    last_processed_ns_ = now_monotonic_ns();
+    if (f->meta.status != FrameStatus::ok) {
+      Measurement m;
+      m.frame = f->meta;
+      m.status = MeasureStatus::error;
+      m.error = std::string("frame ") + to_string(f->meta.status) + (f->meta.error.empty() ? "" : ": " + f->meta.error);
+      f.reset();
+      publish(std::move(m), 0, false, false);
+      continue;
+    }
+    const MeasurementControl::Decision d = control_.on_frame();
+    if (!d.measure) {
+      skipped_.fetch_add(1);
+      continue;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    Measurement m;
+    bool internal = false;
+    try {
+      m = measure_(*f);
+    } catch (const std::exception& e) {
+      internal = true;
+      spdlog::error("measure: frame {} threw (a bug): {}", f->meta.sequence, e.what());
+      m = Measurement{};
+      m.frame = f->meta;
+      m.status = MeasureStatus::error;
+      m.error = std::string("internal error: ") + e.what();
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    f.reset();  // hand the buffer back before publishing
+    if (d.triggered) m.trigger_tag = d.tag;
+    publish(std::move(m), ms, true, internal);
+  }
+}
+
+RuntimeReport Runtime::report(bool reset_interval) {
+  refresh_source_counters();
+  RuntimeReport r;
+  const ProcessUsage u = process_usage();
+  const std::int64_t now = now_monotonic_ns();
+  const std::uint64_t published = published_.load();
+  {
+    std::lock_guard lk(stats_mu_);
+    r.interval_s = static_cast<double>(now - interval_start_ns_) / 1e9;
+    if (r.interval_s > 0) {
+      r.fps = static_cast<double>(published - interval_published_) / r.interval_s;
+      r.cpu_pct = 100.0 * (u.cpu_s - interval_cpu_s_) / r.interval_s;
+    }
+    r.latency_ms_p50 = lat_interval_.percentile_ms(0.50);
+    r.latency_ms_p99 = lat_interval_.percentile_ms(0.99);
+    r.latency_ms_max = lat_interval_.max_ms();
+    if (reset_interval) {
+      lat_interval_.reset();
+      interval_start_ns_ = now;
+      interval_cpu_s_ = u.cpu_s;
+      interval_published_ = published;
+    }
+  }
+  r.rss_mb = u.rss_mb;
+  r.max_rss_mb = u.max_rss_mb;
+  r.skipped = skipped_.load();
+  r.stall_reopens = stall_reopens_.load();
+  const SourceStats s = source_->stats();
+  r.timeouts = s.timeouts;
+  r.source_last_error = s.last_error;
+  r.status = status_.snapshot();
+  return r;
+}
+
+RuntimeReport Runtime::report_total() {
+  RuntimeReport r = report(false);
+  const ProcessUsage u = process_usage();
+  std::lock_guard lk(stats_mu_);
+  r.interval_s = static_cast<double>(now_monotonic_ns() - run_start_ns_) / 1e9;
+  if (r.interval_s > 0) {
+    r.fps = static_cast<double>(published_.load()) / r.interval_s;
+    r.cpu_pct = 100.0 * (u.cpu_s - run_cpu_s_) / r.interval_s;
+  }
+  r.latency_ms_p50 = lat_total_.percentile_ms(0.50);
+  r.latency_ms_p99 = lat_total_.percentile_ms(0.99);
+  r.latency_ms_max = lat_total_.max_ms();
+  return r;
+}
+
+}  // namespace sphered
