@@ -1,1 +1,540 @@
 #include "sphered/sim/renderer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
+
+namespace sphered::sim {
+
+const char* to_string(Look l) {
+  switch (l) {
+    case Look::bright: return "bright";
+    case Look::backlit: return "backlit";
+    case Look::lambert: return "lambert";
+  }
+  return "unknown";
+}
+
+std::optional<Look> look_from_string(std::string_view s) {
+  if (s == "bright") return Look::bright;
+  if (s == "backlit") return Look::backlit;
+  if (s == "lambert") return Look::lambert;
+  return std::nullopt;
+}
+
+CameraModel paper_camera() {
+  CameraModel c;
+  c.fx = 2303.012;
+  c.fy = 2303.633;
+  c.cx = 1344.870;
+  c.cy = 1010.973;
+  c.dist = {-0.123, 0.132, -0.000382, -0.000755, 0.027};  // k1, k2, p1, p2, k3
+  c.image_size = cv::Size(2592, 1944);
+  return c;
+}
+
+namespace {
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument("sim renderer: " + what);
+}
+
+void validate_noise(const NoiseSpec& n) {
+  require(std::isfinite(n.gaussian_sigma) && n.gaussian_sigma >= 0, "noise.gaussian_sigma must be >= 0");
+  require(n.salt_pepper_density >= 0 && n.salt_pepper_density <= 1, "noise.salt_pepper_density must be in [0, 1]");
+}
+
+void validate(const SceneSpec& s) {
+  require(s.size.width > 0 && s.size.height > 0, "size must be non-empty");
+  require(s.supersample >= 1 && s.supersample <= 64, "supersample must be in [1, 64]");
+  require(s.camera.fx > 0 && s.camera.fy > 0, "camera fx and fy must be > 0");
+  require(!s.camera.image_size || *s.camera.image_size == s.size, "camera.image_size differs from scene size");
+  require(std::isfinite(s.blur_sigma_px) && s.blur_sigma_px >= 0, "blur_sigma_px must be >= 0");
+  require(s.lambert_ambient >= 0 && s.lambert_ambient <= 1, "lambert_ambient must be in [0, 1]");
+  for (const auto& sp : s.spheres)
+    require(sp.radius_mm > 0 && std::isfinite(sp.radius_mm) && std::isfinite(sp.center_mm[0]) &&
+                std::isfinite(sp.center_mm[1]) && std::isfinite(sp.center_mm[2]),
+            "sphere radius must be > 0 and its centre finite");
+  validate_noise(s.noise);
+}
+
+// The lens model evaluated forward (normalised -> distorted pixel) with its
+// Jacobian, and inverted by Newton's method warm-started from the previous
+// pixel. Along a row the linear prediction from the neighbour is already good
+// to ~1e-5 px, so one Newton step reaches the 1e-10 px tolerance; this is what
+// makes exact per-pixel undistortion of a whole bounding box cheap. Same
+// polynomial as CameraModel::distort_normalized, so both agree to rounding.
+class Lens {
+ public:
+  explicit Lens(const CameraModel& c)
+      : cam_(c), fx_(c.fx), fy_(c.fy), cx_(c.cx), cy_(c.cy), k1_(c.dist[0]), k2_(c.dist[1]), p1_(c.dist[2]),
+        p2_(c.dist[3]), k3_(c.dist[4]), distorted_(c.has_distortion()) {}
+
+  // Pixel centre -> normalised (x, y) and J = d(x, y)/d(pixel), row-major.
+  // (x, y) holds the seed on entry; `seeded` false means "no seed, use the pinhole guess".
+  void undistort(double px, double py, bool seeded, double& x, double& y, double J[4]) const {
+    if (!distorted_) {
+      x = (px - cx_) / fx_;
+      y = (py - cy_) / fy_;
+      J[0] = 1 / fx_, J[1] = 0, J[2] = 0, J[3] = 1 / fy_;
+      return;
+    }
+    if (!seeded) {
+      x = (px - cx_) / fx_;
+      y = (py - cy_) / fy_;
+    }
+    double F[4];
+    for (int it = 0; it < 30; ++it) {
+      double u, v;
+      forward(x, y, u, v, F);
+      const double ex = u - px, ey = v - py;
+      const double det = F[0] * F[3] - F[1] * F[2];
+      if (!(std::abs(det) > 1e-300)) break;
+      if (ex * ex + ey * ey < 1e-20) {
+        J[0] = F[3] / det, J[1] = -F[1] / det, J[2] = -F[2] / det, J[3] = F[0] / det;
+        return;
+      }
+      x -= (F[3] * ex - F[1] * ey) / det;
+      y -= (-F[2] * ex + F[0] * ey) / det;
+    }
+    // Not reached for a lens that is invertible over the frame; the camera
+    // model's own (slower, globally started) inversion is the fallback.
+    const cv::Point2d n = cam_.undistort_to_normalized({px, py});
+    x = n.x, y = n.y;
+    double u, v;
+    forward(x, y, u, v, F);
+    const double det = F[0] * F[3] - F[1] * F[2];
+    J[0] = F[3] / det, J[1] = -F[1] / det, J[2] = -F[2] / det, J[3] = F[0] / det;
+  }
+
+ private:
+  void forward(double x, double y, double& u, double& v, double F[4]) const {
+    const double r2 = x * x + y * y;
+    const double radial = 1 + r2 * (k1_ + r2 * (k2_ + r2 * k3_));
+    const double dradial = k1_ + r2 * (2 * k2_ + 3 * k3_ * r2);  // d radial / d r2
+    const double xd = x * radial + 2 * p1_ * x * y + p2_ * (r2 + 2 * x * x);
+    const double yd = y * radial + p1_ * (r2 + 2 * y * y) + 2 * p2_ * x * y;
+    u = fx_ * xd + cx_;
+    v = fy_ * yd + cy_;
+    F[0] = fx_ * (radial + 2 * x * x * dradial + 2 * p1_ * y + 6 * p2_ * x);
+    F[1] = fx_ * (2 * x * y * dradial + 2 * p1_ * x + 2 * p2_ * y);
+    F[2] = fy_ * (2 * x * y * dradial + 2 * p1_ * x + 2 * p2_ * y);
+    F[3] = fy_ * (radial + 2 * y * y * dradial + 6 * p1_ * y + 2 * p2_ * x);
+  }
+
+  const CameraModel& cam_;
+  double fx_, fy_, cx_, cy_, k1_, k2_, p1_, p2_, k3_;
+  bool distorted_;
+};
+
+// Centre, semi-axes and angle of the ellipse x^T M x = 0 (M symmetric 3x3 in
+// homogeneous image coords, interior where x^T M x < 0 after sign fixing).
+// Also returns the shape matrix S (ellipse = {c + S^(1/2) w : |w| <= 1}).
+struct EllipseShape {
+  cv::Point2d c;
+  double s00 = 0, s01 = 0, s11 = 0;  // S
+  Ellipse e;
+};
+
+EllipseShape ellipse_from_conic(const cv::Matx33d& M) {
+  const double a = M(0, 0), b = M(0, 1), c = M(1, 1), d = M(0, 2), e = M(1, 2), f = M(2, 2);
+  const double det = a * c - b * b;
+  EllipseShape r;
+  // centre = -A2^-1 (d, e)
+  r.c.x = -(c * d - b * e) / det;
+  r.c.y = -(a * e - b * d) / det;
+  const double k = -(f + d * r.c.x + e * r.c.y);  // (x-c)^T A2 (x-c) = k
+  // S = k A2^-1
+  r.s00 = k * c / det;
+  r.s01 = -k * b / det;
+  r.s11 = k * a / det;
+  const double m = 0.5 * (r.s00 + r.s11), h = std::hypot(0.5 * (r.s00 - r.s11), r.s01);
+  r.e.cx = r.c.x;
+  r.e.cy = r.c.y;
+  r.e.a = std::sqrt(m + h);
+  r.e.b = std::sqrt(std::max(m - h, 0.0));
+  double ang = (h > 1e-14 * m) ? 0.5 * std::atan2(2 * r.s01, r.s00 - r.s11) * 180.0 / std::numbers::pi : 0.0;
+  if (ang < 0) ang += 180.0;
+  if (ang >= 180.0) ang -= 180.0;
+  r.e.angle_deg = ang;
+  return r;
+}
+
+// Boundary point of a shape-matrix ellipse at parameter t.
+struct ShapeRoot {
+  double l00, l01, l10, l11;  // S^(1/2) = V diag(sqrt(lambda)) (columns: axes)
+};
+ShapeRoot shape_root(const EllipseShape& s) {
+  const double th = s.e.angle_deg * std::numbers::pi / 180.0;
+  const double ct = std::cos(th), st = std::sin(th);
+  return {ct * s.e.a, -st * s.e.b, st * s.e.a, ct * s.e.b};
+}
+
+// The part [lo, hi] of t in [-1/2, 1/2] where a concave quadratic
+// At^2 + Bt + C (A < 0) is >= 0. False when that part is empty. A non-concave
+// quadratic (only from degenerate input) counts as covered where it is >= 0 at
+// the ends, which is exact for a line.
+bool covered_interval(double A, double B, double C, double& lo, double& hi) {
+  if (!(A < 0)) {
+    const double f0 = (A * 0.25 - B * 0.5) + C, f1 = (A * 0.25 + B * 0.5) + C;
+    if (f0 < 0 && f1 < 0) return false;
+    if (f0 >= 0 && f1 >= 0) {
+      lo = -0.5, hi = 0.5;
+      return true;
+    }
+    const double r = (f0 == f1) ? 0.0 : -0.5 + f0 / (f0 - f1);  // linear zero crossing
+    if (f0 >= 0) lo = -0.5, hi = r;
+    else lo = r, hi = 0.5;
+    return hi > lo;
+  }
+  const double disc = B * B - 4 * A * C;
+  if (!(disc > 0)) return false;
+  // Numerically stable roots (no cancellation between -B and sqrt(disc)).
+  const double sq = std::sqrt(disc);
+  const double qq = -0.5 * (B + std::copysign(sq, B));
+  double r1 = qq / A, r2 = (qq != 0) ? C / qq : -r1;
+  if (r1 > r2) std::swap(r1, r2);
+  lo = std::max(r1, -0.5);
+  hi = std::min(r2, 0.5);
+  return hi > lo;
+}
+
+struct SphereWork {
+  std::size_t index = 0;
+  cv::Vec3d X;
+  double R = 0, s = 0;    // s = |X|^2 - R^2
+  double min_b_px = 0;    // smallest silhouette semi-axis, px (classification margin)
+  cv::Rect region;        // pixels to visit, clipped to the frame
+};
+
+// Silhouette truth; fills work.region / min_b_px when imaged.
+SphereTruth sphere_truth(const SceneSpec& scene, const SphereSpec& sp, SphereWork& work) {
+  const CameraModel& cam = scene.camera;
+  SphereTruth t;
+  t.center_mm = sp.center_mm;
+  t.radius_mm = sp.radius_mm;
+  const cv::Vec3d X = sp.center_mm;
+  const double R = sp.radius_mm;
+  work.X = X;
+  work.R = R;
+  work.s = X.dot(X) - R * R;
+  work.region = cv::Rect();
+  if (!(X[2] > R)) {
+    t.imaged = false;
+    t.fully_visible = false;
+    t.bbox = cv::Rect();
+    return t;
+  }
+  t.projected_center_px = {cam.fx * X[0] / X[2] + cam.cx, cam.fy * X[1] / X[2] + cam.cy};
+  t.projected_center_distorted_px = cam.project(X);
+
+  // Tangent cone: x^T Q x <= 0 inside, Q = (|X|^2 - R^2) I - X X^T.
+  const cv::Matx33d Q = work.s * cv::Matx33d::eye() - X * X.t();
+  const cv::Matx33d Kinv = cam.K().inv();
+  const cv::Matx33d Cpx = Kinv.t() * Q * Kinv;
+  t.conic_undistorted = Conic{Cpx(0, 0), 2 * Cpx(0, 1), Cpx(1, 1), 2 * Cpx(0, 2), 2 * Cpx(1, 2), Cpx(2, 2)};
+  // The ellipse parameters are extracted relative to the principal point
+  // (x = x' + c): the same curve, better conditioned than raw pixel coords.
+  const cv::Matx33d T(1, 0, cam.cx, 0, 1, cam.cy, 0, 0, 1);
+  EllipseShape px = ellipse_from_conic(T.t() * Cpx * T);
+  px.e.cx += cam.cx;
+  px.e.cy += cam.cy;
+  t.ellipse_undistorted = px.e;
+  work.min_b_px = px.e.b;
+
+  // Distorted outline: sample the silhouette in normalised coordinates and
+  // distort; dense enough that the chord sagitta is < 1e-3 px.
+  const EllipseShape n = ellipse_from_conic(Q);
+  const ShapeRoot L = shape_root(n);
+  const double perimeter_px = 2 * std::numbers::pi * px.e.a;
+  const int count = std::clamp(static_cast<int>(std::ceil(perimeter_px * 4)), 256, 1 << 20);
+  double minx = 1e300, maxx = -1e300, miny = 1e300, maxy = -1e300;
+  for (int i = 0; i < count; ++i) {
+    const double th = 2 * std::numbers::pi * i / count;
+    const double ct = std::cos(th), st = std::sin(th);
+    const cv::Point2d q = cam.distort_normalized({n.c.x + L.l00 * ct + L.l01 * st, n.c.y + L.l10 * ct + L.l11 * st});
+    minx = std::min(minx, q.x), maxx = std::max(maxx, q.x);
+    miny = std::min(miny, q.y), maxy = std::max(maxy, q.y);
+  }
+  const cv::Rect frame(0, 0, scene.size.width, scene.size.height);
+  // Pixel i spans [i - 0.5, i + 0.5).
+  const auto lo = [](double v) { return static_cast<int>(std::floor(std::clamp(v, -1e9, 1e9) + 0.5)); };
+  const cv::Rect touched(cv::Point(lo(minx), lo(miny)), cv::Point(lo(maxx) + 1, lo(maxy) + 1));
+  t.bbox = touched & frame;
+  // One extra pixel all round covers sampling sagitta and rounding.
+  work.region = cv::Rect(touched.x - 1, touched.y - 1, touched.width + 2, touched.height + 2) & frame;
+  const double m = 3 * scene.blur_sigma_px;
+  t.fully_visible = minx - m >= -0.5 && miny - m >= -0.5 && maxx + m <= scene.size.width - 0.5 &&
+                    maxy + m <= scene.size.height - 0.5;
+  return t;
+}
+
+// Draws one sphere into the contrast image u (0 = background, 1 = flat
+// sphere), composited over what is there by pixel coverage.
+void draw_sphere(const SceneSpec& scene, const Lens& lens, const SphereWork& w, cv::Mat& u) {
+  const int S = scene.supersample;
+  const bool lambert = scene.look == Look::lambert;
+  const double amb = scene.lambert_ambient;
+  const double X0 = w.X[0], X1 = w.X[1], X2 = w.X[2], s = w.s, R = w.R;
+  // Cone function F(x) = (x.X)^2 - |x|^2 s on x = (nx, ny, 1); F >= 0 inside.
+  // Lambert lit from the camera: cos(gamma) at the visible hit point along x
+  // simplifies to sqrt(F) / (R |x|).
+  const auto shade = [&](double F, double xx) {
+    return lambert ? amb + (1 - amb) * std::min(1.0, std::sqrt(F / xx) / R) : 1.0;
+  };
+  // |signed distance| (first order, px) beyond which a pixel is wholly in or
+  // out: half the pixel diagonal plus room for the first-order estimate's
+  // error, which grows as the silhouette gets small.
+  const double margin = 1.0 + 2.0 / std::max(w.min_b_px, 0.25);
+  std::vector<double> offs(static_cast<std::size_t>(S));
+  for (int k = 0; k < S; ++k) offs[static_cast<std::size_t>(k)] = (k + 0.5) / S - 0.5;
+
+  for (int y = w.region.y; y < w.region.y + w.region.height; ++y) {
+    float* row = u.ptr<float>(y);
+    double nx = 0, ny = 0, J[4];
+    bool seeded = false;
+    for (int x = w.region.x; x < w.region.x + w.region.width; ++x) {
+      lens.undistort(x, y, seeded, nx, ny, J);
+      const double xX = nx * X0 + ny * X1 + X2;
+      const double xx = nx * nx + ny * ny + 1;
+      const double F = xX * xX - xx * s;
+      const double gnx = 2 * (xX * X0 - nx * s), gny = 2 * (xX * X1 - ny * s);
+      const double gpx = J[0] * gnx + J[2] * gny, gpy = J[1] * gnx + J[3] * gny;  // J^T grad
+      const double g = std::hypot(gpx, gpy);
+      const double dist = g > 0 ? F / g : (F > 0 ? 1e300 : -1e300);
+      // Next pixel's seed: linear prediction one pixel to the right.
+      seeded = true;
+      const double cnx = nx, cny = ny;
+      nx += J[0];
+      ny += J[2];
+      if (dist < -margin || xX <= 0) continue;
+      float& out = row[x];
+      if (dist > margin) {
+        out = static_cast<float>(shade(F, xx));
+        continue;
+      }
+      // Boundary pixel. The undistortion linearised at the pixel centre maps
+      // the pixel square into the normalised plane. The square is cut into S
+      // lines along the axis closer to the edge normal; along each line the
+      // cone function is a concave quadratic, so the covered part of the line
+      // is an exact interval. Integrating across the edge exactly leaves only
+      // the midpoint rule along the edge, which is exact for a straight edge.
+      const bool along_x = std::abs(gpx) >= std::abs(gpy);
+      const double dvx = along_x ? J[0] : J[1], dvy = along_x ? J[2] : J[3];  // step along the line
+      const double dfx = along_x ? J[1] : J[0], dfy = along_x ? J[3] : J[2];  // step between lines
+      const double q = dvx * X0 + dvy * X1;
+      const double dd = dvx * dvx + dvy * dvy;
+      double cov = 0, val = 0;
+      for (int i = 0; i < S; ++i) {
+        const double o = offs[static_cast<std::size_t>(i)];
+        const double px0 = cnx + dfx * o, py0 = cny + dfy * o;
+        const double p = px0 * X0 + py0 * X1 + X2;
+        const double pp = px0 * px0 + py0 * py0 + 1;
+        const double pd = px0 * dvx + py0 * dvy;
+        // F(t) = At^2 + Bt + C for t in [-1/2, 1/2]; A < 0 whenever z > r.
+        const double A = q * q - s * dd, B = 2 * (p * q - s * pd), C = p * p - s * pp;
+        double lo, hi;
+        if (!covered_interval(A, B, C, lo, hi)) continue;
+        const double len = hi - lo;
+        cov += len;
+        if (!lambert) continue;
+        double cos_sum = 0;
+        for (int k = 0; k < S; ++k) {
+          const double t = lo + len * (k + 0.5) / S;
+          const double Ft = (A * t + B) * t + C;
+          const double xt = px0 + dvx * t, yt = py0 + dvy * t;
+          cos_sum += std::sqrt(std::max(Ft, 0.0) / (xt * xt + yt * yt + 1));
+        }
+        val += len * (amb + (1 - amb) * std::min(1.0, cos_sum / (S * R)));
+      }
+      if (cov <= 0) continue;
+      cov /= S;
+      val = lambert ? val / S : cov;
+      out = static_cast<float>(static_cast<double>(out) * (1 - cov) + val);
+    }
+  }
+}
+
+int blur_halfwidth(double sigma) { return static_cast<int>(std::ceil(4 * sigma)); }
+
+// Gaussian PSF on the regions that can differ from the (zero) background:
+// blurring a constant leaves it unchanged, so only the sphere boxes grown by
+// the kernel half-width need filtering. Each output box is computed from a
+// source window one more half-width larger, so its values equal a full-frame
+// cv::GaussianBlur with BORDER_REPLICATE.
+cv::Mat blur_regions(const cv::Mat& u, const std::vector<cv::Rect>& rects, double sigma) {
+  if (sigma <= 0 || rects.empty()) return u;
+  const int h = blur_halfwidth(sigma);
+  const cv::Size k(2 * h + 1, 2 * h + 1);
+  const cv::Rect frame(0, 0, u.cols, u.rows);
+  cv::Mat out = u.clone();
+  for (const cv::Rect& r : rects) {
+    const cv::Rect outer = cv::Rect(r.x - h, r.y - h, r.width + 2 * h, r.height + 2 * h) & frame;
+    const cv::Rect src = cv::Rect(outer.x - h, outer.y - h, outer.width + 2 * h, outer.height + 2 * h) & frame;
+    if (outer.empty()) continue;
+    cv::Mat tile = u(src).clone(), blurred;
+    cv::GaussianBlur(tile, blurred, k, sigma, sigma, cv::BORDER_REPLICATE);
+    blurred(outer - src.tl()).copyTo(out(outer));
+  }
+  return out;
+}
+
+// Gaussian noise, then salt-and-pepper, in place on a CV_32F image.
+void add_noise(cv::Mat& img, const NoiseSpec& n) {
+  if (n.gaussian_sigma > 0) {
+    cv::Mat noise(img.size(), CV_32F);
+    cv::RNG rng(n.seed);
+    rng.fill(noise, cv::RNG::NORMAL, 0.0, n.gaussian_sigma);
+    img += noise;
+  }
+  const double p = n.salt_pepper_density;
+  if (p <= 0) return;
+  CV_Assert(img.isContinuous());
+  // Independent stream so that the pepper pattern does not change with sigma.
+  std::mt19937_64 gen(n.seed ^ 0x9E3779B97F4A7C15ULL);
+  float* data = img.ptr<float>();
+  const auto total = static_cast<std::uint64_t>(img.total());
+  // Each pixel is hit with probability p: jump over geometrically distributed
+  // gaps instead of drawing one number per pixel.
+  const double log_q = std::log1p(-p);
+  std::uint64_t idx = 0;
+  for (;;) {
+    if (p < 1) {
+      const double U = static_cast<double>((gen() >> 11) + 1) * 0x1.0p-53;  // (0, 1]
+      const double gap = std::floor(std::log(U) / log_q);
+      if (!(gap < static_cast<double>(total - idx))) break;
+      idx += static_cast<std::uint64_t>(gap);
+    }
+    if (idx >= total) break;
+    data[idx] = (gen() >> 63) ? 255.0f : 0.0f;
+    ++idx;
+  }
+}
+
+cv::Mat to_8bit(const cv::Mat& f) {
+  cv::Mat out;
+  f.convertTo(out, CV_8U);  // rounds to nearest and saturates
+  return out;
+}
+
+}  // namespace
+
+cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* truth_out) {
+  validate(scene);
+  std::vector<SphereTruth> truth(scene.spheres.size());
+  std::vector<SphereWork> work(scene.spheres.size());
+  for (std::size_t i = 0; i < scene.spheres.size(); ++i) {
+    work[i].index = i;
+    truth[i] = sphere_truth(scene, scene.spheres[i], work[i]);
+  }
+  // Far to near: each nearer sphere is composited over what lies behind it.
+  std::vector<const SphereWork*> order;
+  for (std::size_t i = 0; i < work.size(); ++i)
+    if (truth[i].imaged && !work[i].region.empty()) order.push_back(&work[i]);
+  std::stable_sort(order.begin(), order.end(),
+                   [](const SphereWork* a, const SphereWork* b) { return cv::norm(a->X) > cv::norm(b->X); });
+
+  cv::Mat u(scene.size, CV_32F, cv::Scalar(0));
+  const Lens lens(scene.camera);
+  std::vector<cv::Rect> rects;
+  for (const SphereWork* w : order) {
+    draw_sphere(scene, lens, *w, u);
+    rects.push_back(w->region);
+  }
+  u = blur_regions(u, rects, scene.blur_sigma_px);
+
+  double level_bg = scene.background, level_fg = scene.foreground;
+  if (scene.look == Look::backlit) std::swap(level_bg, level_fg);
+  cv::Mat img;
+  u.convertTo(img, CV_32F, level_fg - level_bg, level_bg);
+  add_noise(img, scene.noise);
+  if (truth_out) *truth_out = std::move(truth);
+  return img;
+}
+
+RenderedFrame render_spheres(const SceneSpec& scene) {
+  RenderedFrame f;
+  f.image = to_8bit(render_spheres_float(scene, &f.truth));
+  return f;
+}
+
+cv::Mat render_ellipse_image_float(const EllipseImageSpec& spec) {
+  require(spec.size.width > 0 && spec.size.height > 0, "size must be non-empty");
+  require(spec.supersample >= 1 && spec.supersample <= 64, "supersample must be in [1, 64]");
+  require(spec.ellipse.a > 0 && spec.ellipse.b > 0 && std::isfinite(spec.ellipse.a) && std::isfinite(spec.ellipse.b) &&
+              std::isfinite(spec.ellipse.cx) && std::isfinite(spec.ellipse.cy) && std::isfinite(spec.ellipse.angle_deg),
+          "ellipse semi-axes must be > 0 and all parameters finite");
+  require(spec.blur_ksize == 0 || (spec.blur_ksize > 0 && spec.blur_ksize % 2 == 1), "blur_ksize must be 0 or odd");
+  require(std::isfinite(spec.blur_sigma) && spec.blur_sigma >= 0, "blur_sigma must be >= 0");
+  validate_noise(spec.noise);
+
+  const Ellipse& e = spec.ellipse;
+  const double th = e.angle_deg * std::numbers::pi / 180.0, ct = std::cos(th), st = std::sin(th);
+  const double ia2 = 1 / (e.a * e.a), ib2 = 1 / (e.b * e.b);
+  // M = Rot diag(1/a^2, 1/b^2) Rot^T: inside where (p - c)^T M (p - c) <= 1.
+  const double m00 = ct * ct * ia2 + st * st * ib2, m01 = ct * st * (ia2 - ib2), m11 = st * st * ia2 + ct * ct * ib2;
+  // G = 1 - (q_a/a)^2 - (q_b/b)^2 in the ellipse's own axes; G >= 0 inside.
+  const auto G = [&](double px, double py, double& qa, double& qb) {
+    const double dx = px - e.cx, dy = py - e.cy;
+    qa = ct * dx + st * dy;
+    qb = -st * dx + ct * dy;
+    return 1 - qa * qa * ia2 - qb * qb * ib2;
+  };
+  const double hx = std::sqrt(e.a * e.a * ct * ct + e.b * e.b * st * st);
+  const double hy = std::sqrt(e.a * e.a * st * st + e.b * e.b * ct * ct);
+  const auto px_of = [](double v) { return static_cast<int>(std::floor(std::clamp(v, -1e9, 1e9) + 0.5)); };
+  const cv::Rect region = cv::Rect(cv::Point(px_of(e.cx - hx) - 1, px_of(e.cy - hy) - 1),
+                                   cv::Point(px_of(e.cx + hx) + 2, px_of(e.cy + hy) + 2)) &
+                          cv::Rect(0, 0, spec.size.width, spec.size.height);
+
+  const int S = spec.supersample;
+  const double margin = 1.0 + 2.0 / std::min(e.a, e.b);
+  std::vector<double> offs(static_cast<std::size_t>(S));
+  for (int k = 0; k < S; ++k) offs[static_cast<std::size_t>(k)] = (k + 0.5) / S - 0.5;
+
+  cv::Mat coverage(spec.size, CV_32F, cv::Scalar(0));
+  for (int y = region.y; y < region.y + region.height; ++y) {
+    float* row = coverage.ptr<float>(y);
+    for (int x = region.x; x < region.x + region.width; ++x) {
+      double qa, qb;
+      const double g = G(x, y, qa, qb);
+      const double grad = 2 * std::hypot(qa * ia2, qb * ib2);
+      const double dist = grad > 0 ? g / grad : 1e300;
+      if (dist < -margin) continue;
+      if (dist > margin) {
+        row[x] = 1.0f;
+        continue;
+      }
+      // Exact along the axis closer to the edge normal, S lines across it
+      // (as for the spheres). G along a line: 1 - (w + D t)^T M (w + D t).
+      const bool along_x = std::abs(ct * qa * ia2 - st * qb * ib2) >= std::abs(st * qa * ia2 + ct * qb * ib2);
+      const double A = -(along_x ? m00 : m11);
+      double cov = 0;
+      for (int i = 0; i < S; ++i) {
+        const double o = offs[static_cast<std::size_t>(i)];
+        const double wx = x - e.cx + (along_x ? 0.0 : o), wy = y - e.cy + (along_x ? o : 0.0);
+        const double Mw0 = m00 * wx + m01 * wy, Mw1 = m01 * wx + m11 * wy;
+        const double B = -2 * (along_x ? Mw0 : Mw1);
+        const double C = 1 - (wx * Mw0 + wy * Mw1);
+        double lo, hi;
+        if (covered_interval(A, B, C, lo, hi)) cov += hi - lo;
+      }
+      row[x] = static_cast<float>(cov / S);
+    }
+  }
+  cv::Mat img;
+  coverage.convertTo(img, CV_32F, spec.foreground - spec.background, spec.background);
+  if (spec.blur_ksize > 1)
+    cv::GaussianBlur(img, img, cv::Size(spec.blur_ksize, spec.blur_ksize), spec.blur_sigma, spec.blur_sigma);
+  add_noise(img, spec.noise);
+  return img;
+}
+
+cv::Mat render_ellipse_image(const EllipseImageSpec& spec) { return to_8bit(render_ellipse_image_float(spec)); }
+
+}  // namespace sphered::sim

@@ -1,8 +1,19 @@
 #pragma once
 // The simulator renderer: exact synthetic frames with analytic ground truth.
 // Ground truth is for checking only; nothing in the measurement path reads it.
-// Pure functions (deterministic for a given seed); thread-safe.
+// Pure functions (deterministic for a given seed); thread-safe: no shared
+// mutable state, so concurrent calls on different scenes (or the same one) are fine.
+//
+// Preconditions (a malformed spec is a programming or configuration error and
+// throws std::invalid_argument; validate user input before the per-frame path):
+// non-empty size, supersample in [1, 64], radius > 0, fx, fy > 0, sigmas >= 0,
+// salt_pepper_density and lambert_ambient in [0, 1], blur_ksize 0 or odd >= 1,
+// and scene.camera.image_size (when set) equal to scene.size.
+// A sphere that is not wholly in front of the camera (z <= r) is data, not an
+// error: it is not drawn and its truth says imaged = false.
 #include <cstdint>
+#include <optional>
+#include <string_view>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -18,6 +29,12 @@ enum class Look {
   lambert,  // Lambert-shaded sphere lit from the camera: contrast drops toward the limb
 };
 const char* to_string(Look l);
+std::optional<Look> look_from_string(std::string_view s);  // "bright" | "backlit" | "lambert"
+
+// The paper's calibration (2592 x 1944, 5 mm lens, 2.2 um pixels): fx 2303.012,
+// fy 2303.633, cx 1344.870, cy 1010.973, k1 -0.123, k2 0.132, p1 -0.000382,
+// p2 -0.000755, k3 0.027.
+CameraModel paper_camera();
 
 struct SphereSpec {
   cv::Vec3d center_mm;   // camera frame, x right, y down, z forward
@@ -40,7 +57,9 @@ struct SceneSpec {
   double lambert_ambient = 0.35;   // lambert: fraction of contrast kept at the silhouette
   double blur_sigma_px = 0;        // Gaussian PSF sigma, pixels (0 = none)
   NoiseSpec noise;
-  int supersample = 16;            // per-axis samples in boundary pixels
+  int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
+                                   // the edge, each integrated exactly (lambert: shaded at this many
+                                   // points per line); pixels wholly in or out cost one evaluation
 };
 
 struct SphereTruth {
@@ -49,8 +68,11 @@ struct SphereTruth {
   cv::Point2d projected_center_px;    // pinhole projection of the centre, undistorted px
   cv::Point2d projected_center_distorted_px;
   Ellipse ellipse_undistorted;        // exact silhouette ellipse, undistorted px
-  cv::Rect bbox;                      // distorted-image bounding box of the silhouette
-  bool fully_visible = true;          // silhouette (plus blur margin) inside the frame
+  Conic conic_undistorted;            // the same silhouette as a conic, undistorted px (K^-T Q K^-1)
+  cv::Rect bbox;                      // pixels the distorted silhouette touches, clipped to the frame
+                                      // (empty when it misses the frame)
+  bool fully_visible = true;          // silhouette plus 3 sigma blur margin inside the frame
+  bool imaged = true;                 // false: z <= r, not drawn, ellipse/conic/bbox empty
 };
 
 struct RenderedFrame {
@@ -58,8 +80,12 @@ struct RenderedFrame {
   std::vector<SphereTruth> truth;
 };
 
+// truth[i] belongs to scene.spheres[i]. Overlapping spheres: the nearer one
+// (smaller |centre|) is composited over the farther one by its pixel coverage.
 RenderedFrame render_spheres(const SceneSpec& scene);
-// Same scene into a caller-owned float buffer before quantisation (tests).
+// The same scene before quantisation: CV_32FC1 grey levels after PSF, Gaussian
+// noise and salt-and-pepper, not clamped. render_spheres(s).image equals this
+// rounded and saturated to 8 bits, pixel for pixel.
 cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* truth = nullptr);
 
 // The paper's plain-ellipse test images (no camera): a filled ellipse with
@@ -72,8 +98,9 @@ struct EllipseImageSpec {
   int blur_ksize = 5;              // 0 = no blur
   double blur_sigma = 0;           // 0 = OpenCV's default for the kernel size
   NoiseSpec noise;
-  int supersample = 16;
+  int supersample = 16;            // lines per boundary pixel, as SceneSpec::supersample
 };
-cv::Mat render_ellipse_image(const EllipseImageSpec& spec);
+cv::Mat render_ellipse_image(const EllipseImageSpec& spec);        // CV_8UC1
+cv::Mat render_ellipse_image_float(const EllipseImageSpec& spec);  // CV_32FC1, before quantisation
 
 }  // namespace sphered::sim
