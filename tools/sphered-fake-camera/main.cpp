@@ -167,6 +167,8 @@ int main(int argc, char** argv) {
                 opt.serial.c_str(), opt.address.c_str(), opt.sensor.width, opt.sensor.height, opt.frame_rate_hz,
                 opt.gvsp_loss_ratio);
     std::printf("  point sphered at it with camera.backend: aravis, camera.device: \"%s\"\n", opt.address.c_str());
+    std::printf("  (or camera.device: \"%s\"); arv-viewer-0.8 lists it as Aravis-Fake-%s\n", opt.serial.c_str(),
+                opt.serial.c_str());
     std::fflush(stdout);
 
     std::signal(SIGINT, on_signal);

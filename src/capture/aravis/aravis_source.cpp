@@ -172,6 +172,7 @@ class AravisSource final : public FrameSource {
 
     const std::int64_t remaining_us = std::max<std::int64_t>(0, (deadline - steady_ns()) / 1000);
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(conn_->stream.get(), static_cast<guint64>(remaining_us));
+    update_stream_counters();
     if (buffer == nullptr) {
       if (conn_->lost->load()) handle_loss("control lost (GigE heartbeat failed or USB device unplugged)");
       count_timeout();
@@ -251,6 +252,12 @@ class AravisSource final : public FrameSource {
     auto c = std::make_unique<Connection>();
     GErrorBox err;
     c->camera.reset(arv_camera_new(a_.device.empty() ? nullptr : a_.device.c_str(), err.out()));
+    if (!c->camera && !a_.device.empty()) {
+      // Aravis opens by IP address, device id (vendor-model-serial) or
+      // physical id; a bare serial number is matched here from discovery.
+      const std::string by_serial = find_device_id_by_serial(a_.device);
+      if (!by_serial.empty()) c->camera.reset(arv_camera_new(by_serial.c_str(), err.out()));
+    }
     if (!c->camera) {
       throw OpenError(err ? err.message() : std::string("no camera found"));
     }
@@ -296,6 +303,17 @@ class AravisSource final : public FrameSource {
     describe_ = desc;
     stats_.connected = true;
     stats_.last_error.clear();
+  }
+
+  static std::string find_device_id_by_serial(const std::string& serial) {
+    arv_update_device_list();
+    const unsigned n = arv_get_n_devices();
+    for (unsigned i = 0; i < n; ++i) {
+      const char* s = arv_get_device_serial_nbr(i);
+      const char* id = arv_get_device_id(i);
+      if (s != nullptr && id != nullptr && serial == s) return id;
+    }
+    return {};
   }
 
   // --- settings -------------------------------------------------------------
@@ -556,7 +574,6 @@ class AravisSource final : public FrameSource {
       f.meta.status = status;
       f.meta.error = reason;
     }
-    update_stream_counters();
     std::lock_guard lock(stats_m_);
     ++stats_.frames;
     if (status == FrameStatus::incomplete) ++stats_.incomplete;

@@ -409,3 +409,16 @@ TEST(AravisGige, CameraAbsentAtStartIsRetriedNotFatal) {
   EXPECT_EQ(src->stats().reconnects, 0u) << "the first connection is not a reconnect";
   EXPECT_EQ(cam.registers().exposure_us, 5000u);
 }
+
+TEST(AravisGige, OpensByBareSerialNumberThroughDiscovery) {
+  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  CameraConfig cfg = gige_config();
+  cfg.aravis.device = "SPHERED-TEST";  // Aravis itself only matches vendor-model-serial ids
+  auto src = make_aravis_source(cfg);
+  src->start();
+  ASSERT_TRUE(src->stats().connected) << src->stats().last_error;
+  auto f = next_frame(*src, 3000ms);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->meta.status, FrameStatus::ok);
+  EXPECT_NE(src->describe().find("SPHERED-TEST"), std::string::npos) << src->describe();
+}

@@ -33,7 +33,9 @@ TEST(FrameIdUnwrapper, ManyWrapsStayStrictlyIncreasing) {
   std::uint64_t raw = 60000, prev = 0;
   for (int i = 0; i < 300000; ++i) {
     const std::uint64_t id = u.unwrap(raw);
-    if (i > 0) ASSERT_EQ(id, prev + 1) << "at step " << i << " raw " << raw;
+    if (i > 0) {
+      ASSERT_EQ(id, prev + 1) << "at step " << i << " raw " << raw;
+    }
     prev = id;
     raw = raw == 65535 ? 1 : raw + 1;
   }
