@@ -1,4 +1,18 @@
-# One folder per capture backend; each guards itself on its CMake option.
+# Capture backends: config parsing, sim, folder, and the V4L2 loop against a
+# scripted driver (plus a real-device test that runs when
+# SPHERED_TEST_V4L2_DEVICE names a device and is skipped otherwise).
+sphered_add_test(test_capture
+  SOURCES test_camera_config.cpp test_sim_source.cpp test_folder_source.cpp
+  LABELS unit TIMEOUT 60)
+target_include_directories(test_capture PRIVATE ${PROJECT_SOURCE_DIR}/src)
+
+if(SPHERED_HAVE_V4L2)
+  sphered_add_test(test_v4l2
+    SOURCES test_v4l2_source.cpp test_v4l2_device.cpp
+    LABELS unit TIMEOUT 60)
+  target_include_directories(test_v4l2 PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+endif()
+
 if(SPHERED_WITH_ARAVIS)
   add_subdirectory(aravis)
 endif()

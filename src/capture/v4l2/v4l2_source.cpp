@@ -269,7 +269,6 @@ void V4l2Source::start() {
   if (open_device() == OpenResult::absent) {
     // Absent is not fatal: next() keeps trying (the udev rule may be late).
     spdlog::warn("v4l2: {}; retrying", stats().last_error);
-    was_lost_ = true;
     retry_at_ns_ = now_monotonic_ns();
   }
 }
