@@ -1,1 +1,838 @@
 #include "sphered/measure/zernike.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+
+namespace sphered::zernike {
+
+const char* to_string(Operator op) {
+  switch (op) {
+    case Operator::classic: return "classic";
+    case Operator::improved: return "improved";
+  }
+  return "unknown";
+}
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr int kMoments = 7;  // Z00, Re Z11, Im Z11, Z20, Re Z31, Im Z31, Z40
+constexpr int kLanes = 8;    // packed stride (one padding lane keeps the loop 8-wide)
+// Area sampling of the image and area-integrated masks together act on Z20 like
+// a blur of ~1/6 px^2 (two unit boxes); reported blur excludes it.
+constexpr double kPixelVariance = 1.0 / 6.0;
+
+// ---------------------------------------------------------------------------
+// Quadrature
+
+struct GaussLegendre {
+  std::vector<double> x, w;  // nodes and weights on [-1, 1]
+};
+
+GaussLegendre gauss_legendre(int n) {
+  GaussLegendre g;
+  g.x.resize(static_cast<std::size_t>(n));
+  g.w.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    double z = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));
+    double dp = 0;
+    for (int it = 0; it < 100; ++it) {
+      double p0 = 1, p1 = z;
+      for (int k = 2; k <= n; ++k) {
+        const double p2 = ((2.0 * k - 1) * z * p1 - (k - 1.0) * p0) / k;
+        p0 = p1;
+        p1 = p2;
+      }
+      dp = n * (z * p1 - p0) / (z * z - 1);
+      const double dz = p1 / dp;
+      z -= dz;
+      if (std::abs(dz) < 1e-15) break;
+    }
+    g.x[static_cast<std::size_t>(i)] = z;
+    g.w[static_cast<std::size_t>(i)] = 2 / ((1 - z * z) * dp * dp);
+  }
+  return g;
+}
+
+// ---------------------------------------------------------------------------
+// Masks: integral over (pixel ∩ unit disk) of the conjugate polynomials.
+// For fixed x the y-integral is a polynomial (antiderivatives below); the x
+// integral is split where the disk boundary crosses the pixel's top/bottom
+// edge and done in theta (x = sin theta) so the sqrt at x = ±1 is smooth.
+
+void y_antiderivative(double x, double y, double out[kMoments]) {
+  const double x2 = x * x, y2 = y * y, y3 = y2 * y;
+  out[0] = y;
+  out[1] = x * y;
+  out[2] = -0.5 * y2;
+  out[3] = (2 * x2 - 1) * y + (2.0 / 3.0) * y3;
+  out[4] = x * ((3 * x2 - 2) * y + y3);
+  out[5] = -((3 * x2 - 2) * 0.5 * y2 + 0.75 * y2 * y2);
+  out[6] = (6 * x2 * x2 - 6 * x2 + 1) * y + (4 * x2 - 2) * y3 + 1.2 * y3 * y2;
+}
+
+void integrate_pixel(double x0, double x1, double y0, double y1, const GaussLegendre& gl, double out[kMoments]) {
+  std::fill(out, out + kMoments, 0.0);
+  const double a = std::max(x0, -1.0), b = std::min(x1, 1.0);
+  if (a >= b) return;
+  std::array<double, 6> br{};
+  int nb = 0;
+  br[nb++] = a;
+  br[nb++] = b;
+  for (double yy : {y0, y1}) {
+    if (std::abs(yy) >= 1) continue;
+    const double xb = std::sqrt(1 - yy * yy);
+    for (double c : {-xb, xb})
+      if (c > a && c < b) br[nb++] = c;
+  }
+  // Insertion sort of at most 6 values (std::sort trips a false -Warray-bounds here).
+  for (int i = 1; i < nb; ++i)
+    for (int j = i; j > 0 && br[static_cast<std::size_t>(j)] < br[static_cast<std::size_t>(j - 1)]; --j)
+      std::swap(br[static_cast<std::size_t>(j)], br[static_cast<std::size_t>(j - 1)]);
+  double hi[kMoments], lo[kMoments];
+  for (int s = 0; s + 1 < nb; ++s) {
+    const double ta = std::asin(br[s]), tb = std::asin(br[s + 1]);
+    if (tb <= ta) continue;
+    const double half = 0.5 * (tb - ta), mid = 0.5 * (tb + ta);
+    for (std::size_t q = 0; q < gl.x.size(); ++q) {
+      const double t = mid + half * gl.x[q];
+      const double x = std::sin(t), h = std::cos(t);
+      const double ylo = std::max(y0, -h), yhi = std::min(y1, h);
+      if (yhi <= ylo) continue;
+      y_antiderivative(x, yhi, hi);
+      y_antiderivative(x, ylo, lo);
+      const double wq = gl.w[q] * half * h;  // dx = cos(theta) dtheta
+      for (int m = 0; m < kMoments; ++m) out[m] += wq * (hi[m] - lo[m]);
+    }
+  }
+}
+
+std::vector<float> pack(const MaskSet& m) {
+  const int n = m.N;
+  std::vector<float> p(static_cast<std::size_t>(n * n * kLanes), 0.0f);
+  const cv::Mat* mats[kMoments] = {&m.M00, &m.M11re, &m.M11im, &m.M20, &m.M31re, &m.M31im, &m.M40};
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int k = 0; k < kMoments; ++k)
+        p[static_cast<std::size_t>((i * n + j) * kLanes + k)] = static_cast<float>(mats[k]->at<double>(i, j));
+  return p;
+}
+
+// ---------------------------------------------------------------------------
+// Blurred, curved step model in unit-disk units (edge at distance u from the
+// window centre along the normal, bright side beyond it, step height 1).
+//   A_m(u): step moments  A11 = 2/3 h^3, A20 = 2/3 u h^3, A31 = 2/15 h^3 (6u^2-1),
+//           A40 = 2/15 u h^3 (8u^2-3), h = sqrt(1-u^2)  (NOTES.md §5).
+//   C_m(u): first-order curvature term. The bright region {x > u + c y^2/2}
+//           loses the strip between the tangent line and the parabola, so
+//           dZ_m = -c C_m(u), C_m(u) = 1/2 ∫ y^2 V_m(u, y) dy over the chord.
+// Gaussian blur (std s across the edge) convolves both in u; blurring a curved
+// edge also moves it by c s^2/2 (tangential shifts of a circle move its nearest
+// point away), so the model moments are
+//   Z_m = k [ B_m(u, s) + c E_m(u, s) ],  B_m = E_t A_m(u+t),
+//   E_m = s^2/2 dB_m/du - E_t C_m(u+t).
+// Tables over (u, s) are universal (independent of N); a window of N px maps
+// pixel offsets d and widths sigma as u = d/(N/2), s = sigma/(N/2).
+
+void step_terms(double u, double a[4], double c[4]) {
+  if (u <= -1 || u >= 1) {
+    std::fill(a, a + 4, 0.0);
+    std::fill(c, c + 4, 0.0);
+    return;
+  }
+  const double u2 = u * u, h2 = 1 - u2, h = std::sqrt(h2), h3 = h2 * h, h5 = h3 * h2, h7 = h5 * h2;
+  a[0] = 2.0 / 3.0 * h3;
+  a[1] = 2.0 / 3.0 * u * h3;
+  a[2] = 2.0 / 15.0 * h3 * (6 * u2 - 1);
+  a[3] = 2.0 / 15.0 * u * h3 * (8 * u2 - 3);
+  c[0] = u * h3 / 3;
+  c[1] = (2 * u2 - 1) * h3 / 3 + 0.4 * h5;
+  c[2] = u * ((3 * u2 - 2) * h3 / 3 + 0.6 * h5);
+  c[3] = (6 * u2 * u2 - 6 * u2 + 1) * h3 / 3 + (12 * u2 - 6) * h5 / 5 + 6 * h7 / 7;
+}
+
+class ModelTable {
+ public:
+  static constexpr int NU = 360;  // u nodes at -0.9 + (i + 1/2) * DU (symmetric, none at 0)
+  static constexpr double U0 = -0.9, DU = 0.005;
+  static constexpr int NS = 81;  // s nodes at j * DS
+  static constexpr double DS = 0.01;
+  static constexpr int NF = 6;   // B11, B20, B31, E11, E20, E31
+  static constexpr double s_max() { return (NS - 1) * DS; }
+  static double u_node(int i) { return U0 + (i + 0.5) * DU; }
+
+  static const ModelTable& get() {
+    static const ModelTable t;
+    return t;
+  }
+  // Row of NU values of function f at width node is.
+  const double* row(int f, int is) const { return &v_[(static_cast<std::size_t>(f) * NS + is) * NU]; }
+
+ private:
+  ModelTable() : v_(static_cast<std::size_t>(NF) * NS * NU) {
+    const GaussLegendre gl = gauss_legendre(48);
+    double a[4], c[4];
+    constexpr int kM[3] = {0, 1, 2};  // A11, A20, A31 of step_terms
+    for (int iu = 0; iu < NU; ++iu) {
+      const double u = u_node(iu);
+      step_terms(u, a, c);
+      for (int m : kM) {
+        set(m, 0, iu, a[m]);
+        set(3 + m, 0, iu, -c[m]);
+      }
+      for (int is = 1; is < NS; ++is) {
+        const double s = is * DS;
+        const double lo = std::max(-1.0, u - 8 * s), hi = std::min(1.0, u + 8 * s);
+        const double ta = std::asin(lo), tb = std::asin(hi);
+        const double half = 0.5 * (tb - ta), mid = 0.5 * (tb + ta);
+        const double norm = 1 / (s * std::sqrt(2 * std::numbers::pi));
+        double b[3] = {0, 0, 0}, e[3] = {0, 0, 0};
+        for (std::size_t q = 0; q < gl.x.size(); ++q) {
+          const double t = mid + half * gl.x[q];
+          const double x = std::sin(t);
+          const double dx = x - u;
+          const double w = gl.w[q] * half * std::cos(t) * norm * std::exp(-0.5 * dx * dx / (s * s));
+          step_terms(x, a, c);
+          for (int m : kM) {
+            b[m] += w * a[m];
+            e[m] += w * (0.5 * dx * a[m] - c[m]);
+          }
+        }
+        for (int m : kM) {
+          set(m, is, iu, b[m]);
+          set(3 + m, is, iu, e[m]);
+        }
+      }
+    }
+  }
+  void set(int f, int is, int iu, double x) { v_[(static_cast<std::size_t>(f) * NS + is) * NU + iu] = x; }
+  std::vector<double> v_;
+};
+
+// The model at one width for one window, as ratio curves over the u nodes:
+// R = Z20/Z'11 (odd, monotone), Q = Z'31/Z'11 (even; Gao's Z31 estimate),
+// K = Z'11/k; d* are the first-order curvature slopes.
+struct Slice {
+  using Curve = std::array<double, ModelTable::NU>;
+  double s = 0;  // width in unit-disk units
+  double inv_slope0 = 1;  // 1 / R'(0), for the inversion's first guess
+  Curve R{}, dR{}, Q{}, dQ{}, K{}, dK{};
+
+  // with_q: also Q and K (the final pass); the width iterations need only R.
+  void build(double s_unit, bool with_q = true) {
+    const ModelTable& t = ModelTable::get();
+    s = std::clamp(s_unit, 0.0, ModelTable::s_max());
+    // Cubic Lagrange in s over 4 nodes (the table is smooth in s).
+    const double fs = s / ModelTable::DS;
+    const int j0 = std::clamp(static_cast<int>(std::floor(fs)) - 1, 0, ModelTable::NS - 4);
+    const double x = fs - j0;
+    double w[4];
+    for (int a = 0; a < 4; ++a) {
+      double p = 1;
+      for (int b = 0; b < 4; ++b)
+        if (b != a) p *= (x - b) / (a - b);
+      w[a] = p;
+    }
+    auto blend = [&](int f, Curve& outc) {
+      const double *r0 = t.row(f, j0), *r1 = t.row(f, j0 + 1), *r2 = t.row(f, j0 + 2), *r3 = t.row(f, j0 + 3);
+      for (std::size_t i = 0; i < outc.size(); ++i) outc[i] = w[0] * r0[i] + w[1] * r1[i] + w[2] * r2[i] + w[3] * r3[i];
+    };
+    Curve& b11 = K;
+    Curve& e11 = dK;
+    blend(0, b11);
+    blend(1, R);
+    blend(3, e11);
+    blend(4, dR);
+    if (with_q) {
+      blend(2, Q);
+      blend(5, dQ);
+    }
+    for (std::size_t i = 0; i < R.size(); ++i) {
+      const double inv = 1 / b11[i];
+      R[i] *= inv;
+      dR[i] = (dR[i] - R[i] * e11[i]) * inv;
+      if (with_q) {
+        Q[i] *= inv;
+        dQ[i] = (dQ[i] - Q[i] * e11[i]) * inv;
+      }
+    }
+    constexpr std::size_t c = ModelTable::NU / 2;
+    inv_slope0 = ModelTable::DU / (R[c] - R[c - 1]);
+  }
+
+  static double lerp_at(const Curve& a, double u) {
+    const double fi = (u - ModelTable::U0) / ModelTable::DU - 0.5;
+    const int i = std::clamp(static_cast<int>(std::floor(fi)), 0, ModelTable::NU - 2);
+    const double t = fi - i;
+    return a[static_cast<std::size_t>(i)] * (1 - t) + a[static_cast<std::size_t>(i) + 1] * t;
+  }
+
+  // R is monotone increasing: u with R(u) = y, NaN outside the table. Starts at
+  // the linear guess and walks (R is close to linear, so 0-3 steps). *du_dr
+  // receives the local inverse slope.
+  double invert_R(double y, double* du_dr = nullptr) const {
+    if (!(y >= R.front() && y <= R.back())) return kNaN;
+    const double guess = y * inv_slope0;
+    int i = std::clamp(static_cast<int>(std::floor((guess - ModelTable::U0) / ModelTable::DU - 0.5)), 0,
+                       ModelTable::NU - 2);
+    while (i > 0 && R[static_cast<std::size_t>(i)] > y) --i;
+    while (i < ModelTable::NU - 2 && R[static_cast<std::size_t>(i) + 1] < y) ++i;
+    const double f0 = R[static_cast<std::size_t>(i)], f1 = R[static_cast<std::size_t>(i) + 1];
+    if (!(f1 > f0)) return kNaN;
+    if (du_dr) *du_dr = ModelTable::DU / (f1 - f0);
+    return ModelTable::u_node(i) + (y - f0) / (f1 - f0) * ModelTable::DU;
+  }
+
+  // Q is even and increasing for u >= 0: |u| with Q(|u|) = y, interpolated in
+  // u^2 (Q is close to linear in u^2). NaN above the table.
+  double invert_Q(double y) const {
+    constexpr int i0 = ModelTable::NU / 2;
+    if (!(y <= Q.back())) return kNaN;
+    const auto it = std::upper_bound(Q.begin() + i0, Q.end(), y);
+    const int i = std::clamp(static_cast<int>(it - Q.begin()) - 1, i0, ModelTable::NU - 2);
+    const double ua = ModelTable::u_node(i), ub = ModelTable::u_node(i + 1);
+    const double f0 = Q[static_cast<std::size_t>(i)], f1 = Q[static_cast<std::size_t>(i) + 1];
+    if (!(f1 > f0)) return kNaN;
+    const double u2 = ua * ua + (y - f0) / (f1 - f0) * (ub * ub - ua * ua);
+    return u2 > 0 ? std::sqrt(u2) : 0.0;
+  }
+
+  // Distance estimates, curvature c in unit-disk units (one first-order step).
+  // Curvature moves R by c dR(u) to first order; undone through the local slope.
+  double u_from_R(double r, double c) const {
+    double du_dr = 0;
+    const double u = invert_R(r, &du_dr);
+    if (c == 0 || !std::isfinite(u)) return u;
+    return u - c * lerp_at(dR, u) * du_dr;
+  }
+  double absu_from_Q(double q, double c, double u_hint) const {
+    if (c != 0 && std::isfinite(u_hint)) q -= c * lerp_at(dQ, u_hint);
+    return invert_Q(q);
+  }
+  double k_unit(double u, double c) const { return lerp_at(K, u) + c * lerp_at(dK, u); }
+  double q_model(double u, double c) const { return lerp_at(Q, u) + c * lerp_at(dQ, u); }
+};
+
+// ---------------------------------------------------------------------------
+// Hot loop helpers.
+
+// Correlate a packed mask set (n x n) with the n x n window centred on p,
+// reading the image rows directly: per pixel one broadcast times two 4-float
+// mask vectors (GCC/Clang vector extensions, SSE/NEON width).
+using f32x4 = float __attribute__((vector_size(16)));
+
+template <typename T>
+void correlate_at(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
+  f32x4 a0 = {0, 0, 0, 0}, a1 = {0, 0, 0, 0};
+  const int r = n / 2;
+  for (int i = 0; i < n; ++i) {
+    const T* row = img.ptr<T>(p.y - r + i) + (p.x - r);
+    const float* m = packed + i * n * kLanes;
+    for (int j = 0; j < n; ++j) {
+      f32x4 m0, m1;
+      std::memcpy(&m0, m + j * kLanes, sizeof m0);
+      std::memcpy(&m1, m + j * kLanes + 4, sizeof m1);
+      const float v = static_cast<float>(row[j]);
+      a0 += v * m0;
+      a1 += v * m1;
+    }
+  }
+  for (int k = 0; k < 4; ++k) z[k] = a0[k];
+  for (int k = 0; k < 3; ++k) z[4 + k] = a1[k];
+}
+
+void correlate(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
+  switch (img.type()) {
+    case CV_8UC1: correlate_at<std::uint8_t>(img, p, packed, n, z); break;
+    case CV_16UC1: correlate_at<std::uint16_t>(img, p, packed, n, z); break;
+    default: correlate_at<float>(img, p, packed, n, z); break;
+  }
+}
+
+bool window_fits(const cv::Mat& img, cv::Point p, int r) {
+  return p.x - r >= 0 && p.y - r >= 0 && p.x + r < img.cols && p.y + r < img.rows;
+}
+
+// Rotated moments of one window.
+struct WindowMoments {
+  double z11 = 0;        // |Z11| = Z'11
+  double z20 = 0, z31 = 0, z40 = 0;  // Z20, Z'31 (real after rotation), Z40
+  double nx = 0, ny = 0;  // unit normal, dark -> bright, image axes
+  bool valid = false;
+};
+
+WindowMoments rotate(const double z[kMoments]) {
+  WindowMoments w;
+  // Z11 = sum I (x - i y): its real part grows toward +x and its imaginary part
+  // toward -y, so the dark-to-bright direction in image axes is (Re, -Im).
+  const double re = z[1], im = z[2];
+  const double mag = std::sqrt(re * re + im * im);
+  if (!(mag > 0)) return w;
+  w.z11 = mag;
+  w.nx = re / mag;
+  w.ny = -im / mag;
+  w.z20 = z[3];
+  // Z'31 = Z31 e^{-i phi} with phi = arg Z11, i.e. Re(Z31 conj(Z11)) / |Z11|.
+  w.z31 = (z[4] * re + z[5] * im) / mag;
+  w.z40 = z[6];
+  w.valid = true;
+  return w;
+}
+
+struct Record {
+  cv::Point p;
+  WindowMoments m7;  // the classic window for Operator::classic
+  WindowMoments m9;
+  double ax = 0, ay = 0;  // approximate position (step model) for the curvature estimate
+  double curv = 0;        // 1/px
+};
+
+struct CellSums {
+  double n = 0, px = 0, py = 0, nx = 0, ny = 0;
+  double pxpx = 0, pxpy = 0, pypy = 0, pxnx = 0, pxny = 0, pynx = 0, pyny = 0;
+  CellSums& operator+=(const CellSums& o) {
+    n += o.n, px += o.px, py += o.py, nx += o.nx, ny += o.ny;
+    pxpx += o.pxpx, pxpy += o.pxpy, pypy += o.pypy;
+    pxnx += o.pxnx, pxny += o.pxny, pynx += o.pynx, pyny += o.pyny;
+    return *this;
+  }
+};
+
+struct Scratch {
+  std::vector<Record> recs;
+  std::vector<CellSums> cells;
+  std::vector<double> work, work2, work3;
+  Slice slice_a, slice_b, slice_c, slice_d, slice_q;
+};
+
+Scratch& scratch() {
+  thread_local Scratch s;
+  return s;
+}
+
+// Signed local curvature from the normals: along the edge dn/ds = -c t. Per
+// 8 x 8 px cell the sums of P, n, P n^T and P P^T are accumulated; over the
+// 3 x 3 block of cells around each point, with t the tangent of the mean
+// normal and s = (P - mean P) . t the arc coordinate, the regression of n . t
+// on s gives c = -cov(s, n.t) / var(s). O(points + cells).
+void estimate_curvature(std::vector<Record>& recs, Scratch& sc) {
+  constexpr double kCell = 8.0;
+  double x0 = recs[0].ax, y0 = recs[0].ay, x1 = x0, y1 = y0;
+  for (const Record& r : recs) {
+    x0 = std::min(x0, r.ax);
+    x1 = std::max(x1, r.ax);
+    y0 = std::min(y0, r.ay);
+    y1 = std::max(y1, r.ay);
+  }
+  const int gw = static_cast<int>((x1 - x0) / kCell) + 1, gh = static_cast<int>((y1 - y0) / kCell) + 1;
+  auto cell_xy = [&](const Record& r) {
+    return std::pair{static_cast<int>((r.ax - x0) / kCell), static_cast<int>((r.ay - y0) / kCell)};
+  };
+  std::vector<CellSums>& cells = sc.cells;
+  cells.assign(static_cast<std::size_t>(gw * gh), CellSums{});
+  for (const Record& r : recs) {
+    const auto [cx, cy] = cell_xy(r);
+    CellSums& c = cells[static_cast<std::size_t>(cy * gw + cx)];
+    // Positions relative to the grid origin keep the sums well conditioned.
+    const double px = r.ax - x0, py = r.ay - y0;
+    c.n += 1;
+    c.px += px;
+    c.py += py;
+    c.nx += r.m7.nx;
+    c.ny += r.m7.ny;
+    c.pxpx += px * px;
+    c.pxpy += px * py;
+    c.pypy += py * py;
+    c.pxnx += px * r.m7.nx;
+    c.pxny += px * r.m7.ny;
+    c.pynx += py * r.m7.nx;
+    c.pyny += py * r.m7.ny;
+  }
+  std::vector<double>& curv = sc.work;
+  curv.assign(cells.size(), kNaN);
+  for (int cy = 0; cy < gh; ++cy)
+    for (int cx = 0; cx < gw; ++cx) {
+      if (cells[static_cast<std::size_t>(cy * gw + cx)].n == 0) continue;
+      CellSums a;
+      for (int yy = std::max(0, cy - 1); yy <= std::min(gh - 1, cy + 1); ++yy)
+        for (int xx = std::max(0, cx - 1); xx <= std::min(gw - 1, cx + 1); ++xx) a += cells[static_cast<std::size_t>(yy * gw + xx)];
+      if (a.n < 6) continue;
+      const double inv = 1 / a.n;
+      const double mx = a.px * inv, my = a.py * inv, mnx = a.nx * inv, mny = a.ny * inv;
+      const double nn = std::sqrt(mnx * mnx + mny * mny);
+      if (!(nn > 0.5)) continue;  // normals disagree: not one smooth edge
+      const double tx = -mny / nn, ty = mnx / nn;
+      // cov(P.t, n.t) and var(P.t) from the second moments.
+      const double cxx = a.pxpx * inv - mx * mx, cxy = a.pxpy * inv - mx * my, cyy = a.pypy * inv - my * my;
+      const double dxx = a.pxnx * inv - mx * mnx, dxy = a.pxny * inv - mx * mny;
+      const double dyx = a.pynx * inv - my * mnx, dyy = a.pyny * inv - my * mny;
+      const double var_s = tx * tx * cxx + 2 * tx * ty * cxy + ty * ty * cyy;
+      const double cov = tx * (dxx * tx + dxy * ty) + ty * (dyx * tx + dyy * ty);
+      if (!(var_s > 4.0)) continue;  // too short a piece of edge (< ~7 px)
+      curv[static_cast<std::size_t>(cy * gw + cx)] = -cov / var_s;
+    }
+  for (Record& r : recs) {
+    const auto [cx, cy] = cell_xy(r);
+    const double c = curv[static_cast<std::size_t>(cy * gw + cx)];
+    // No estimate: assume straight. Radii below 10 px are outside the
+    // first-order model; clamp.
+    r.curv = std::isfinite(c) ? std::clamp(c, -0.1, 0.1) : 0.0;
+  }
+}
+
+double median_inplace(std::vector<double>& v) {
+  if (v.empty()) return kNaN;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+
+MaskSet make_masks(int N) {
+  if (N < 3 || N > 31 || N % 2 == 0)
+    throw std::invalid_argument("zernike::make_masks: window " + std::to_string(N) + " must be odd and in [3, 31]");
+  MaskSet m;
+  m.N = N;
+  cv::Mat* mats[kMoments] = {&m.M00, &m.M11re, &m.M11im, &m.M20, &m.M31re, &m.M31im, &m.M40};
+  for (cv::Mat* mat : mats) *mat = cv::Mat::zeros(N, N, CV_64F);
+  const GaussLegendre gl = gauss_legendre(24);
+  const double c = (N - 1) / 2.0, px = 2.0 / N;
+  double v[kMoments];
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j) {
+      const double xc = (j - c) * px, yc = (i - c) * px;
+      integrate_pixel(xc - px / 2, xc + px / 2, yc - px / 2, yc + px / 2, gl, v);
+      for (int k = 0; k < kMoments; ++k) mats[k]->at<double>(i, j) = v[k];
+    }
+  return m;
+}
+
+Moments moments_at(const cv::Mat& gray, const MaskSet& masks, cv::Point p) {
+  Moments out;
+  const int r = masks.N / 2;
+  if (gray.channels() != 1 || p.x - r < 0 || p.y - r < 0 || p.x + r >= gray.cols || p.y + r >= gray.rows)
+    return out;
+  const int depth = gray.depth();
+  if (depth != CV_8U && depth != CV_16U && depth != CV_32F && depth != CV_64F) return out;
+  double z[kMoments] = {0, 0, 0, 0, 0, 0, 0};
+  const cv::Mat* mats[kMoments] = {&masks.M00, &masks.M11re, &masks.M11im, &masks.M20,
+                                   &masks.M31re, &masks.M31im, &masks.M40};
+  for (int i = 0; i < masks.N; ++i)
+    for (int j = 0; j < masks.N; ++j) {
+      const int y = p.y - r + i, x = p.x - r + j;
+      double v = 0;
+      switch (depth) {
+        case CV_8U: v = gray.at<std::uint8_t>(y, x); break;
+        case CV_16U: v = gray.at<std::uint16_t>(y, x); break;
+        case CV_32F: v = gray.at<float>(y, x); break;
+        default: v = gray.at<double>(y, x); break;
+      }
+      for (int k = 0; k < kMoments; ++k) z[k] += v * mats[k]->at<double>(i, j);
+    }
+  out.Z00 = z[0];
+  out.Z11 = {z[1], z[2]};
+  out.Z20 = z[3];
+  out.Z31 = {z[4], z[5]};
+  out.Z40 = z[6];
+  return out;
+}
+
+EdgeDetector::EdgeDetector(EdgeParams params) : params_(params) {
+  if (params_.op == Operator::classic) {
+    if (params_.window < 3 || params_.window > 15 || params_.window % 2 == 0)
+      throw std::invalid_argument("zernike: edges.window = " + std::to_string(params_.window) +
+                                  " must be odd and in [3, 15]");
+    classic_n_ = params_.window;
+  }
+  m7_ = make_masks(7);
+  m9_ = make_masks(9);
+  packed7_ = pack(m7_);
+  packed9_ = pack(m9_);
+  auto packed_for = [&](int n) { return n == 7 ? packed7_ : (n == 9 ? packed9_ : pack(make_masks(n))); };
+  packed_classic_ = packed_for(classic_n_);
+  packed_partner_ = packed_for(classic_n_ + 2);
+  (void)ModelTable::get();  // build the process-wide model tables now, not on the first frame
+}
+
+namespace {
+
+// Edge width estimation (see the header). Two stages on a strided subsample:
+//  1. sigma_Q: the width at which Gao's Z31 estimate agrees with the Z20
+//     estimate (median of per-candidate residuals; Q = Z'31/Z'11 rises by
+//     ~1.2 s^2 with the blur, s in unit-disk units). Strong per-candidate
+//     signal, so it is the starting point, and the width Gao's estimate is
+//     inverted with later.
+//  2. sigma_R: the width at which the Z20 estimates of the two window sizes
+//     agree (robust Gauss-Newton on d_N - d_{N+2}). Both windows shrink the
+//     same offset differently, so only the right width makes them agree. This
+//     is the width the Z20 estimates (the positions) are corrected with: it
+//     also absorbs the part of the pixel's own area sampling that acts like a
+//     blur on Z20 (~1/6 px^2 plus a little), which Z31 sees differently.
+struct WidthEstimate {
+  double var_q = 0, var_r = 0;  // px^2
+  int samples = 0;
+  bool ok = false;
+};
+
+WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, double half_b, Scratch& sc) {
+  WidthEstimate we;
+  constexpr std::size_t kMaxSamples = 320;
+  const std::size_t stride = std::max<std::size_t>(1, (recs.size() + kMaxSamples - 1) / kMaxSamples);
+  const double var_max = std::pow(ModelTable::s_max() * half_a, 2);
+  std::vector<double>& w = sc.work;
+  w.clear();
+  for (std::size_t i = 0; i < recs.size(); i += stride) {
+    const Record& r = recs[i];
+    for (const auto& [m, h] : {std::pair{&r.m7, half_a}, std::pair{&r.m9, half_b}}) {
+      const double R = m->z20 / m->z11, Q = m->z31 / m->z11;
+      w.push_back(((Q + 0.2) / 1.2 - R * R) * h * h);
+    }
+  }
+  we.samples = static_cast<int>(w.size() / 2);
+  if (we.samples < 8) return we;
+  Slice &sa = sc.slice_a, &sb = sc.slice_b, &sa2 = sc.slice_c, &sb2 = sc.slice_d;
+  double var = std::clamp(median_inplace(w), 0.0, var_max);
+  for (int it = 0; it < 3; ++it) {
+    const double sg = std::sqrt(var);
+    sa.build(sg / half_a);
+    sb.build(sg / half_b);
+    w.clear();
+    for (std::size_t i = 0; i < recs.size(); i += stride) {
+      const Record& r = recs[i];
+      for (const auto& [m, h, sl] : {std::tuple{&r.m7, half_a, &sa}, std::tuple{&r.m9, half_b, &sb}}) {
+        const double c = r.curv * h;
+        const double u = sl->u_from_R(m->z20 / m->z11, c);
+        if (std::isfinite(u)) w.push_back((m->z31 / m->z11 - sl->q_model(u, c)) * h * h / 1.2);
+      }
+    }
+    const double step = median_inplace(w);
+    if (!std::isfinite(step)) break;
+    const double next = std::clamp(var + step, 0.0, var_max);
+    const bool done = std::abs(next - var) < 1e-6;
+    var = next;
+    if (done) break;
+  }
+  we.var_q = var;
+
+  // Stage 2: robust Gauss-Newton on the window disagreement, in px. The
+  // problem is close to linear in sigma^2: the Jacobian is taken once, by a
+  // finite difference, and kept.
+  constexpr double kEps = 0.01;  // px^2
+  std::vector<double>& res = sc.work;
+  std::vector<double>& jac = sc.work2;
+  auto residuals = [&](double v, Slice& a, Slice& b, std::vector<double>& o) {
+    a.build(std::sqrt(v) / half_a, false);
+    b.build(std::sqrt(v) / half_b, false);
+    o.clear();
+    for (std::size_t i = 0; i < recs.size(); i += stride) {
+      const Record& r = recs[i];
+      const double da = half_a * a.u_from_R(r.m7.z20 / r.m7.z11, r.curv * half_a);
+      const double db = half_b * b.u_from_R(r.m9.z20 / r.m9.z11, r.curv * half_b);
+      o.push_back(da - db);  // NaN when outside the table; skipped below
+    }
+  };
+  residuals(var + kEps, sa2, sb2, jac);
+  for (int it = 0; it < 5; ++it) {
+    residuals(var, sa, sb, res);
+    if (it == 0)
+      for (std::size_t i = 0; i < res.size(); ++i) jac[i] = (jac[i] - res[i]) / kEps;
+    // Huber weights with a MAD scale keep corrupted windows from steering it.
+    sc.work3.clear();
+    for (std::size_t i = 0; i < res.size(); ++i)
+      if (std::isfinite(res[i]) && std::isfinite(jac[i])) sc.work3.push_back(std::abs(res[i]));
+    if (sc.work3.size() < 8) break;
+    const double scale = std::max(1e-4, 1.4826 * median_inplace(sc.work3));
+    double num = 0, den = 0;
+    for (std::size_t i = 0; i < res.size(); ++i) {
+      if (!std::isfinite(res[i]) || !std::isfinite(jac[i])) continue;
+      const double a = std::abs(res[i]) / (1.5 * scale);
+      const double wt = a <= 1 ? 1.0 : 1.0 / a;
+      num += wt * res[i] * jac[i];
+      den += wt * jac[i] * jac[i];
+    }
+    if (!(den > 0)) break;
+    const double next = std::clamp(var - num / den, 0.0, var_max);
+    const bool done = std::abs(next - var) < 1e-4;
+    var = next;
+    if (done) break;
+  }
+  we.var_r = var;
+  we.ok = true;
+  return we;
+}
+
+}  // namespace
+
+EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
+                               std::vector<EdgePoint>& out) const {
+  EdgeStats st;
+  st.candidates = static_cast<int>(candidates.size());
+  const int t = gray.type();
+  if (gray.empty() || (t != CV_8UC1 && t != CV_16UC1 && t != CV_32FC1)) {
+    st.skipped_border = st.candidates;  // nothing can be measured on this image
+    return st;
+  }
+  const bool improved = params_.op == Operator::improved;
+  const bool estimate = params_.ramp_correction && params_.edge_width_px < 0;
+  // The partner window (N + 2) is needed by the improved operator's l3 and by
+  // the width estimate.
+  const bool partner = improved || estimate;
+  const int n_main = improved ? 7 : classic_n_;
+  const int n_partner = n_main + 2;
+  const double half_main = n_main / 2.0, half_partner = n_partner / 2.0;
+  const int r_load = partner ? n_partner / 2 : n_main / 2;
+  const float* packed_main = improved ? packed7_.data() : packed_classic_.data();
+  const float* packed_part = improved ? packed9_.data() : packed_partner_.data();
+
+  Scratch& sc = scratch();
+  std::vector<Record>& recs = sc.recs;
+  recs.clear();
+
+  // Pass 1: moments. The step estimate of the main window gates the candidates;
+  // the gate is loose (blur shrinks the step offset, it never enlarges it) and
+  // the final decision is taken after the width and curvature are known.
+  const double gate_offset = params_.max_offset_px + 0.25;
+  const double gate_contrast = 0.5 * params_.min_contrast;
+  double z[kMoments];
+  for (const cv::Point& p : candidates) {
+    if (!window_fits(gray, p, r_load)) {
+      ++st.skipped_border;
+      continue;
+    }
+    correlate(gray, p, packed_main, n_main, z);
+    const WindowMoments wm = rotate(z);
+    if (!wm.valid) {
+      ++st.rejected_contrast;
+      continue;
+    }
+    const double r = wm.z20 / wm.z11;
+    if (!(std::abs(r) * half_main <= gate_offset)) {
+      ++st.rejected_offset;
+      continue;
+    }
+    const double h2 = std::max(1e-6, 1 - r * r);
+    const double k_step = 1.5 * wm.z11 / (h2 * std::sqrt(h2));
+    if (!(k_step >= gate_contrast)) {
+      ++st.rejected_contrast;
+      continue;
+    }
+    Record rec;
+    rec.p = p;
+    rec.m7 = wm;
+    if (partner) {
+      correlate(gray, p, packed_part, n_partner, z);
+      rec.m9 = rotate(z);
+      if (!rec.m9.valid) {
+        ++st.rejected_contrast;
+        continue;
+      }
+    }
+    rec.ax = p.x + half_main * r * wm.nx;
+    rec.ay = p.y + half_main * r * wm.ny;
+    recs.push_back(rec);
+  }
+
+  // Pass 2: local curvature from the neighbouring normals.
+  if (params_.curvature_correction && recs.size() >= 5) estimate_curvature(recs, sc);
+
+  // Pass 3: edge width.
+  double var_r = 0, var_q = 0;  // effective sigma^2 for the Z20 and the Z31 estimates, px^2
+  if (params_.ramp_correction) {
+    if (!estimate) {
+      var_r = var_q = params_.edge_width_px * params_.edge_width_px / 3;
+    } else {
+      const WidthEstimate we = estimate_width(recs, half_main, half_partner, sc);
+      st.width_samples = we.samples;
+      if (we.ok) {
+        var_r = we.var_r;
+        var_q = we.var_q;
+        st.width_estimated = true;
+      }
+    }
+  }
+  st.edge_width_px = std::sqrt(3 * var_r);
+  st.blur_sigma_px = std::sqrt(std::max(0.0, var_r - kPixelVariance));
+  Slice& slice_main = sc.slice_a;
+  Slice& slice_part = sc.slice_b;
+  Slice& slice_q = sc.slice_q;
+  slice_main.build(std::sqrt(var_r) / half_main);
+  if (improved) {
+    slice_part.build(std::sqrt(var_r) / half_partner);
+    slice_q.build(std::sqrt(var_q) / half_main);
+  }
+
+  // Pass 4: final estimates and acceptance.
+  for (const Record& r : recs) {
+    const double c_main = r.curv * half_main;
+    const double u_main = slice_main.u_from_R(r.m7.z20 / r.m7.z11, c_main);
+    if (!std::isfinite(u_main)) {
+      ++st.rejected_offset;
+      continue;
+    }
+    EdgePoint e;
+    e.nx = r.m7.nx;
+    e.ny = r.m7.ny;
+    e.curvature = r.curv;
+    double d = 0, k = 0;
+    if (!improved) {
+      d = half_main * u_main;
+      k = r.m7.z11 / slice_main.k_unit(u_main, c_main);
+    } else {
+      // l1: 7x7 Z20 estimate; l2: Gao's Z31 estimate (|l|, sign of l1, which
+      // includes the curvature correction); l3: 9x9 Z20 estimate. In pixels:
+      // the same offset is l9 = (7/9) l7 in unit-disk units.
+      const double l1 = half_main * u_main;
+      const double a2 = slice_q.absu_from_Q(r.m7.z31 / r.m7.z11, c_main, u_main);
+      const double c9 = r.curv * half_partner;
+      const double u3 = slice_part.u_from_R(r.m9.z20 / r.m9.z11, c9);
+      if (!std::isfinite(a2) || !std::isfinite(u3)) {
+        ++st.rejected_spread;
+        continue;
+      }
+      const double l2 = (u_main < 0 ? -a2 : a2) * half_main, l3 = u3 * half_partner;
+      e.spread_px = (std::abs(l1 - l2) + std::abs(l1 - l3) + std::abs(l2 - l3)) / 3;
+      // The position is the mean of the two Z20 estimates. Gao's Z31 estimate
+      // takes part in the consistency test only: it is a square root of
+      // (5 Z'31/Z'11 + 1)/6 - s^2, so near the centre and under blur it carries
+      // far more noise than the Z20 estimates (measured on blurred straight
+      // edges: RMS 0.0069 px with it in the mean, 0.0052 px without, sigma 1 px),
+      // while a corrupted window still shows up as disagreement.
+      d = 0.5 * (l1 + l3);
+      const double k1 = r.m7.z11 / slice_main.k_unit(u_main, c_main);
+      const double k2 = r.m9.z11 / slice_part.k_unit(u3, c9);
+      k = 0.5 * (k1 + k2);
+    }
+    if (!(k >= params_.min_contrast)) {
+      ++st.rejected_contrast;
+      continue;
+    }
+    if (!(std::abs(d) <= params_.max_offset_px)) {
+      ++st.rejected_offset;
+      continue;
+    }
+    if (improved && !(e.spread_px <= params_.max_spread_px)) {
+      ++st.rejected_spread;
+      continue;
+    }
+    e.offset_px = d;
+    e.contrast = k;
+    e.x = r.p.x + d * e.nx;
+    e.y = r.p.y + d * e.ny;
+    out.push_back(e);
+    ++st.accepted;
+  }
+  return st;
+}
+
+}  // namespace sphered::zernike

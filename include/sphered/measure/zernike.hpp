@@ -4,14 +4,44 @@
 //
 //  * classic: Ghosal & Mehrotra step model, one N x N window (default 7).
 //  * improved (the paper): 7x7 masks at every candidate, 9x9 re-run on the 7x7
-//    edge candidates; three distance estimates (l1, l2 from Gao's ramp model,
-//    l3 from 9x9) averaged in pixels, contrast and consistency thresholds,
-//    point placed with the 7x7 geometry.
-//  * Edge width (blur) is handled with the ramp model so a blurred edge is not
-//    pulled toward the pixel centre; the width is estimated from the data.
+//    edge candidates; three distance estimates, all in pixels ((N/2) l, never
+//    raw l): l1 = 7x7 Z20/Z'11, l2 = Gao's Z31 estimate sqrt((5 Z'31 + Z'11) /
+//    (6 Z'11)) with the sign of l1, l3 = 9x9 Z20/Z'11; k = mean of the 7x7 and
+//    9x9 step heights; accepted when k >= min_contrast, the spread of the three
+//    <= max_spread_px and |offset| <= max_offset_px; placed with the 7x7
+//    geometry. The position is (l1 + l3)/2: Gao's estimates are square roots
+//    of small differences and much noisier (measured, see zernike.cpp), so l2
+//    serves the consistency test only, and Gao's Z40 estimate is not used at
+//    all: on pixel-sampled edges Z40 is dominated by the pixel staircase (it
+//    returns ~0.5 px for every offset of an axis-aligned sharp edge and is
+//    0.1 px off at sigma = 1 px).
+//  * Edge width (blur): a blurred edge makes every moment ratio shrink toward
+//    the window centre. With ramp_correction the ratios are inverted through a
+//    blurred-step model (the step moments convolved with a Gaussian edge
+//    profile across the edge, which is what a lens PSF or cv::GaussianBlur
+//    produces), so the edge comes back at its geometric position. The width is
+//    estimated per call from the data, pooled over the candidates: first the
+//    width at which Gao's Z31 estimate agrees with the Z20 estimate (a strong
+//    per-candidate signal), then refined to the width at which the Z20
+//    estimates of the N and N+2 windows agree (they shrink the same offset
+//    differently). The pixel's own area sampling acts on the moments like a
+//    blur of ~1/6 px^2; it is part of the width used, and removed from the
+//    reported blur_sigma_px. Classic with an estimated width also evaluates
+//    the N+2 window (so its candidates need an (N+2)-wide margin).
+//  * Curvature: on a curved edge the moments see the edge bent away from the
+//    tangent line (first order: R = l - c(1 - l^2)/10 for a step, c the signed
+//    curvature in unit-disk units) and blur moves the curved edge's level set
+//    by s^2 c / 2. With curvature_correction the local curvature is taken from
+//    the neighbouring edge normals of the same call and both effects are undone.
 //
-// EdgeDetector is immutable after construction (masks precomputed) and may be
-// used from several threads at once.
+// Coordinates: image pixels, OpenCV convention (top-left pixel centre = (0,0),
+// x right, y down). Normals point from dark to bright.
+//
+// Threading: EdgeDetector is immutable after construction (masks precomputed;
+// the blurred-step model tables are built once per process behind a static
+// initialiser) and detect() may be called from several threads at once; it
+// keeps its scratch buffers thread_local, so steady-state calls do not allocate
+// except for growing `out`.
 #include <complex>
 #include <span>
 #include <vector>
@@ -26,13 +56,17 @@ const char* to_string(Operator op);
 // Area-integrated masks of the conjugate Zernike polynomials over an N x N
 // window with the unit disk inscribed (see NOTES.md section 5). Correlation
 // convention (like cv::filter2D). No (n+1)/pi normalisation.
+// N must be odd and in [3, 31]; throws std::invalid_argument otherwise (a
+// start-up error: masks are built when the detector is configured).
 struct MaskSet {
   int N = 0;
   cv::Mat M00, M11re, M11im, M20, M31re, M31im, M40;  // CV_64F, N x N
 };
 MaskSet make_masks(int N);
 
-// Raw moments at one pixel (window centred on it).
+// Raw moments at one pixel (window centred on it), double precision.
+// `gray` may be CV_8UC1, CV_16UC1, CV_32FC1 or CV_64FC1. Returns all zeros
+// when the window does not fit inside the image or the type is unsupported.
 struct Moments {
   double Z00 = 0;
   std::complex<double> Z11, Z31;
@@ -47,7 +81,11 @@ struct EdgeParams {
   double max_spread_px = 0.25;       // edges.max_spread_px: agreement of l1, l2, l3
   double max_offset_px = 0.75;       // edges.max_offset_px: |edge - pixel centre|
   bool ramp_correction = true;       // edges.ramp_correction: undo blur shrinkage
-  double edge_width_px = -1;         // edges.edge_width_px: < 0 = estimate from data
+  // edges.edge_width_px: < 0 = estimate from data. Otherwise the edge width as the
+  // half-width of the equivalent linear ramp (same second moment as the edge
+  // profile's derivative: w_px = sqrt(3) * sigma for a Gaussian blur).
+  double edge_width_px = -1;
+  bool curvature_correction = true;  // edges.curvature_correction: undo the curved-edge bias
 };
 
 struct EdgePoint {
@@ -56,25 +94,41 @@ struct EdgePoint {
   double contrast = 0;       // step height k, grey levels
   double offset_px = 0;      // signed distance from the pixel centre along the normal
   double spread_px = 0;      // spread of the distance estimates (improved only)
+  double curvature = 0;      // signed local curvature used, 1/px (> 0: bright side convex)
 };
 
 struct EdgeStats {
   int candidates = 0, accepted = 0;
-  double edge_width_px = 0;  // width used for the ramp correction
+  int skipped_border = 0;      // candidates whose window left the image
+  int rejected_contrast = 0;   // k < min_contrast
+  int rejected_offset = 0;     // |offset| > max_offset_px
+  int rejected_spread = 0;     // estimates disagree (improved only)
+  double edge_width_px = 0;    // width used for the ramp correction (ramp half-width, px)
+  double blur_sigma_px = 0;    // the same width as a Gaussian sigma (edge_width_px / sqrt(3))
+  bool width_estimated = false;  // true when edge_width_px came from this call's data
+  int width_samples = 0;         // candidates that entered the width estimate
 };
 
 class EdgeDetector {
  public:
+  // Throws std::invalid_argument on an even / out-of-range window (start-up).
   explicit EdgeDetector(EdgeParams params = {});
   const EdgeParams& params() const { return params_; }
-  // candidates: pixel coordinates in `gray` (CV_8UC1). Windows that do not fit
-  // inside the image are skipped. Appends accepted points to `out`.
+  // candidates: pixel coordinates in `gray` (CV_8UC1; CV_16UC1 and CV_32FC1 are
+  // accepted too). Windows that do not fit inside the image are skipped.
+  // Appends accepted points to `out`. All candidates of one call should belong
+  // to one object (one blob's band): the edge width and the curvature are
+  // estimated from them jointly. Never throws on image content.
   EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
                    std::vector<EdgePoint>& out) const;
 
  private:
   EdgeParams params_;
   MaskSet m7_, m9_;
+  // Packed single-precision masks for the hot loop: per window pixel 8 floats
+  // (Z00, Re Z11, Im Z11, Z20, Re Z31, Im Z31, Z40, 0).
+  std::vector<float> packed_classic_, packed_partner_, packed7_, packed9_;
+  int classic_n_ = 7;
 };
 
 }  // namespace sphered::zernike
