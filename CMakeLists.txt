@@ -60,6 +60,6 @@ if(SPHERED_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
 
-install(FILES config/sphered.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/sphered OPTIONAL)
+include(cmake/Install.cmake)   # config, systemd unit, sysusers, sysctl and udev files
 
 feature_summary(WHAT ALL)

@@ -28,4 +28,4 @@ add_subdirectory(eval)
 # The daemon: main.cpp only parses arguments and hands over to the core.
 add_executable(sphered main.cpp)
 target_link_libraries(sphered PRIVATE sphered::core sphered_warnings)
-install(TARGETS sphered RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS sphered RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)

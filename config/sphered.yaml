@@ -1,0 +1,59 @@
+# sphered configuration for a real camera (installed as /etc/sphered/sphered.yaml).
+# Every key is validated at start-up: an unknown key, a wrong type or a value
+# out of range stops sphered with a message naming the key (exit code 2).
+# Check an edited file with:  sphered --config /etc/sphered/sphered.yaml --check-config
+
+# --- Calibration -------------------------------------------------------------
+# The intrinsics of the camera + lens, as written by sphered-calibrate. Either
+# inline (calibration:) or in a file (calibration_file: path, relative to this
+# file). The values below are an example camera (2592x1944, 5 mm lens): REPLACE
+# them with your camera's calibration, or measurements will be wrong.
+calibration:
+  camera_matrix: [[2303.012, 0, 1344.870], [0, 2303.633, 1010.973], [0, 0, 1]]
+  dist_coeffs: [-0.123, 0.132, -0.000382, -0.000755, 0.027]   # k1 k2 p1 p2 k3 (OpenCV)
+  image_size: [2592, 1944]   # frames of another size are rejected
+# calibration_file: calibration.yaml
+
+# --- Reference spheres ---------------------------------------------------------
+sphere:
+  radius_mm: 14.0            # required: the spheres' true radius
+  expected_count: 0          # spheres the cell should see (0 = any); fewer -> error code 2
+  max_size_error: 0.25       # plausibility: |fitted size / size expected at that range - 1|
+
+# --- Camera ----------------------------------------------------------------------
+camera:
+  backend: aravis            # aravis (GigE Vision / USB3 Vision) | v4l2 | sim | folder
+  device: ""                 # aravis: device id, serial or IP ("" = first camera found); v4l2: /dev/videoN
+  # roi: [0, 0, 2592, 1944]  # [x, y, width, height]; width/height 0 = full sensor
+  exposure_us: 10000
+  gain_db: 0
+  frame_rate_hz: 25          # free-run rate (default: camera.fps)
+  trigger: free_run          # free_run | software | line
+  trigger_line: Line0        # with trigger: line
+  buffer_count: 8            # stream buffers
+  pixel_format: auto         # v4l2 only: auto | GREY | YUYV | UYVY | NV12 | NV21 | YU12 | YV12 | BA81 | GBRG | GRBG | RGGB
+  gige:
+    packet_size: 0           # 0 = negotiate the largest the path allows (jumbo frames if enabled)
+    packet_timeout_ms: 20
+    frame_retention_ms: 200
+    socket_buffer_bytes: 0   # 0 = auto (raise net.core.rmem_max: the shipped sysctl.d file does)
+  frame_timeout_ms: 2000     # no frame for this long: error "frame_timeout" (camera_lost if disconnected)
+  reopen_after_ms: 5000      # stalled this long: close and reopen the camera
+  reconnect_backoff_max_ms: 10000
+
+# --- Modbus TCP (the PLC's view; register map in docs/modbus.md) --------------
+modbus:
+  enabled: true
+  listen: 0.0.0.0            # address to bind; 127.0.0.1 = this PC only
+  port: 1502                 # below 1024 needs CAP_NET_BIND_SERVICE (see sphered.service)
+  # allow: [10.0.0.0/8]      # client networks allowed to connect (default: everyone)
+  # write_allow: [10.1.2.3]  # clients allowed to write (default: as allow)
+  # plc_watchdog_ms: 0       # PLC heartbeat timeout (0 = off)
+
+# --- Output ----------------------------------------------------------------------
+output:
+  jsonl: ""                  # JSON Lines per result: "" = off, "-" = stdout, or a path
+                             # (the service may write under /var/log/sphered/)
+  stats_interval_s: 60       # counters, fps, CPU, RSS and latency at info level (0 = only at exit)
+
+log_level: info              # trace | debug | info | warn | error (--log-level overrides)

@@ -1,0 +1,134 @@
+#!/usr/bin/python3
+"""Checks of the shipped systemd integration.
+
+  verify    systemd-analyze verify on systemd/sphered.service (ExecStart pointed at
+            the built binary): any output text at all is a failure, not only the
+            exit code.
+  security  systemd-analyze security --offline=yes: overall exposure must stay at
+            or below THRESHOLD (and every setting the issue asks for is present).
+  install   DESTDIR=<tmp> cmake --install: the binary, config, unit, sysusers,
+            sysctl and udev files land where they should.
+
+    test_systemd.py --sphered PATH --source-dir DIR --build-dir DIR CASE
+Exit 0 = pass, 1 = fail, 77 = skipped (systemd-analyze missing).
+"""
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+THRESHOLD = 2.5  # "OK" on systemd's scale; the unit scores about 1.7
+
+
+class Failure(Exception):
+    pass
+
+
+def check(cond, msg):
+    if not cond:
+        raise Failure(msg)
+
+
+def unit_for_test(a, tmp):
+    """The shipped unit with ExecStart pointing at the built binary (verify checks it exists)."""
+    with open(os.path.join(a.source_dir, "systemd", "sphered.service")) as f:
+        text = f.read()
+    check("ExecStart=/usr/bin/sphered " in text, "unit has no ExecStart=/usr/bin/sphered")
+    text = text.replace("ExecStart=/usr/bin/sphered ", f"ExecStart={os.path.abspath(a.sphered)} ")
+    path = os.path.join(tmp, "sphered.service")
+    with open(path, "w") as f:
+        f.write(text)
+    return path, text
+
+
+def need_analyze():
+    if not shutil.which("systemd-analyze"):
+        print("SKIP: systemd-analyze not installed")
+        sys.exit(77)
+
+
+def case_verify(a, tmp):
+    need_analyze()
+    path, _ = unit_for_test(a, tmp)
+    env = dict(os.environ, SYSTEMD_LOG_LEVEL="notice")
+    r = subprocess.run(["systemd-analyze", "verify", path], capture_output=True, text=True, env=env, timeout=60)
+    out = (r.stdout + r.stderr).strip()
+    check(r.returncode == 0, f"systemd-analyze verify exit {r.returncode}: {out}")
+    check(out == "", f"systemd-analyze verify printed:\n{out}")
+
+
+def case_security(a, tmp):
+    need_analyze()
+    path, text = unit_for_test(a, tmp)
+    r = subprocess.run(["systemd-analyze", "security", "--offline=yes", "--no-pager", path],
+                       capture_output=True, text=True, timeout=60)
+    out = r.stdout + r.stderr
+    m = re.search(r"Overall exposure level for \S+: ([0-9.]+)", out)
+    check(m is not None, f"no overall exposure in:\n{out}")
+    score = float(m.group(1))
+    print(f"exposure {score} (threshold {THRESHOLD})")
+    check(score <= THRESHOLD, f"exposure {score} > {THRESHOLD}:\n{out}")
+    settings = dict(line.split("=", 1) for line in text.splitlines() if "=" in line and not line.startswith("#"))
+    for key, want in {"Type": "notify", "Restart": "on-failure", "ProtectSystem": "strict",
+                      "NoNewPrivileges": "yes"}.items():
+        check(settings.get(key) == want, f"{key}={settings.get(key)} (want {want})")
+    check("WatchdogSec" in settings, "no WatchdogSec=")
+    check("AF_NETLINK" in settings.get("RestrictAddressFamilies", ""), "AF_NETLINK not allowed (Aravis needs it)")
+    check("CAP_NET_BIND_SERVICE" not in settings.get("CapabilityBoundingSet", ""),
+          "CAP_NET_BIND_SERVICE granted although modbus.port >= 1024")
+    check(settings.get("User") or settings.get("DynamicUser") == "yes", "runs as root")
+
+
+def case_install(a, tmp):
+    dest = os.path.join(tmp, "stage")
+    env = dict(os.environ, DESTDIR=dest)
+    r = subprocess.run(["cmake", "--install", a.build_dir, "--component", "daemon"], capture_output=True, text=True,
+                       env=env, timeout=120)
+    check(r.returncode == 0, f"cmake --install failed:\n{r.stdout}\n{r.stderr}")
+    cache = open(os.path.join(a.build_dir, "CMakeCache.txt")).read()
+    prefix = re.search(r"^CMAKE_INSTALL_PREFIX:PATH=(.*)$", cache, re.M).group(1)
+    confdir = re.search(r"^SPHERED_CONFIG_DIR:PATH=(.*)$", cache, re.M).group(1)
+    root = dest + prefix
+    expect = [
+        os.path.join(root, "bin", "sphered"),
+        dest + confdir + "/sphered.yaml",
+        os.path.join(root, "share", "sphered", "sphered-sim.yaml"),
+        os.path.join(root, "lib", "systemd", "system", "sphered.service"),
+        os.path.join(root, "lib", "sysusers.d", "sphered.conf"),
+        os.path.join(root, "lib", "sysctl.d", "60-sphered.conf"),
+        os.path.join(root, "lib", "udev", "rules.d", "70-sphered-u3v.rules"),
+    ]
+    for p in expect:
+        check(os.path.isfile(p), f"not installed: {p}")
+    check(os.access(expect[0], os.X_OK), "installed sphered is not executable")
+    unit = open(expect[3]).read()
+    check(f"ExecStart={prefix}/bin/sphered --config {confdir}/sphered.yaml" in unit,
+          "installed unit's ExecStart does not match the install paths")
+    check("net.core.rmem_max" in open(expect[5]).read(), "sysctl file does not raise net.core.rmem_max")
+
+
+CASES = {"verify": case_verify, "security": case_security, "install": case_install}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sphered", required=True)
+    ap.add_argument("--source-dir", required=True)
+    ap.add_argument("--build-dir", required=True)
+    ap.add_argument("case", choices=sorted(CASES))
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="sphered-systemd-") as tmp:
+        try:
+            CASES[a.case](a, tmp)
+        except Failure as e:
+            print(f"FAIL {a.case}: {e}", file=sys.stderr)
+            return 1
+    print(f"PASS {a.case}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
