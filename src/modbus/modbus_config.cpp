@@ -77,7 +77,7 @@ std::optional<IpNetwork> parse_ip_network(const std::string& text) {
     const char* b = text.data() + slash + 1;
     const char* e = text.data() + text.size();
     auto [p, ec] = std::from_chars(b, e, prefix);
-    if (ec != std::errc() || p != e || b == e) return std::nullopt;
+    if (ec != std::errc() || p != e || b == e || prefix < 0) return std::nullopt;
   }
   if (inet_pton(AF_INET, host.c_str(), n.addr.data()) == 1) {
     n.v6 = false;

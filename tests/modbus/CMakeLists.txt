@@ -1,0 +1,3 @@
+sphered_add_test(test_modbus_state SOURCES test_plc_state.cpp test_modbus_config.cpp test_register_map.cpp test_mbap.cpp
+  LABELS modbus TIMEOUT 60)
+sphered_add_test(test_modbus_server SOURCES test_server.cpp LIBS PkgConfig::MODBUS LABELS modbus TIMEOUT 120)

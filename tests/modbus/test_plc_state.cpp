@@ -1,0 +1,336 @@
+// PlcStateMachine with a fake clock: handshake, buffered queue, heartbeat,
+// watchdog, register addressing and the encoded result fields.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "modbus_test_util.hpp"
+#include "sphered/modbus/plc_state.hpp"
+
+using namespace sphered;
+using namespace sphered::modbus;
+using namespace std::chrono_literals;
+using sphered::modbus::testing::check_block;
+using sphered::modbus::testing::synthetic_measurement;
+
+namespace {
+
+constexpr std::uint16_t bit(int b) { return static_cast<std::uint16_t>(1u << b); }
+
+class PlcStateTest : public ::testing::Test {
+ protected:
+  void make(ModbusConfig cfg = {}) {
+    cfg_ = cfg;
+    status.running = true;
+    status.camera_ok = true;
+    status.calibration_valid = true;
+    sm = std::make_unique<PlcStateMachine>(cfg_, status, control, gate, t0);
+  }
+  // What the measurement thread does for one frame: ask MeasurementControl,
+  // measure if told to, publish (the listener observes the gate).
+  bool frame() {
+    const auto d = control.on_frame();
+    if (!d.measure) return false;
+    Measurement m = synthetic_measurement(++k);
+    if (d.triggered) m.trigger_tag = d.tag;
+    auto r = store.publish(std::move(m));
+    sm->on_result({r, gate.observe()});
+    return true;
+  }
+  std::uint16_t reg(std::uint16_t a) { return sm->image()[a]; }
+  bool st(int b) { return reg(ir::status) & bit(b); }
+  void write(std::uint16_t a, std::uint16_t v) { ASSERT_EQ(sm->write_holding(a, std::span(&v, 1)), ex::none); }
+  void control_word(std::uint16_t v) { write(hr::control, v); }
+  std::uint32_t seq() { return get_u32(&sm->image()[ir::seq_begin]); }
+
+  ModbusConfig cfg_;
+  StatusBoard status;
+  MeasurementControl control;
+  TriggerGate gate{control};
+  ResultStore store;
+  SteadyTime t0{std::chrono::seconds(1000)};
+  std::unique_ptr<PlcStateMachine> sm;
+  std::uint64_t k = 0;
+};
+
+TEST_F(PlcStateTest, InitialImageHasMagicVersionAndNaNSlots) {
+  make();
+  const auto& b = sm->image();
+  EXPECT_EQ(b[ir::magic], 0x5350);
+  EXPECT_EQ(b[ir::map_version], 1);
+  EXPECT_EQ(get_u32(&b[ir::seq_begin]), 0u);
+  EXPECT_EQ(b[ir::n_spheres], 0);
+  for (int i = 0; i < 32; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::spheres + 2 * i], FloatWordOrder::abcd)));
+  for (int j = 0; j < 8; ++j) EXPECT_TRUE(std::isnan(get_f32(&b[ir::distances + 2 * j], FloatWordOrder::abcd)));
+  for (int r = ir::reserved; r <= ir::reserved_end; ++r) EXPECT_EQ(b[r], 0);
+  EXPECT_TRUE(st(status_bit::running));
+  EXPECT_TRUE(st(status_bit::camera_ok));
+  EXPECT_FALSE(st(status_bit::result_valid));
+  EXPECT_FALSE(st(status_bit::trigger_ready));  // continuous mode
+}
+
+TEST_F(PlcStateTest, ContinuousModeShowsEveryResultAndTogglesCompleted) {
+  make();
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(seq(), 1u);
+  const bool c1 = st(status_bit::inspection_completed);
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(seq(), 2u);
+  EXPECT_NE(st(status_bit::inspection_completed), c1);
+  EXPECT_TRUE(st(status_bit::result_valid));
+  EXPECT_EQ(check_block(sm->image().data(), FloatWordOrder::abcd), "");
+  // Result 2 has 2 spheres: both valid, distance slot 0 filled, slot 1 NaN.
+  const auto& b = sm->image();
+  EXPECT_EQ(b[ir::n_spheres], 2);
+  EXPECT_EQ(b[ir::valid_bits], 0b11);
+  EXPECT_EQ(b[ir::n_distances], 1);
+  const Measurement m = synthetic_measurement(2);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::distances], FloatWordOrder::abcd), static_cast<float>(m.distances[0].d_mm));
+  EXPECT_TRUE(std::isnan(get_f32(&b[ir::distances + 2], FloatWordOrder::abcd)));
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::spheres + 6], FloatWordOrder::abcd), 0.01f);  // rms of sphere 0
+}
+
+TEST_F(PlcStateTest, NoSphereResultIsPublishedButNotValid) {
+  make();
+  k = 8;  // next synthetic result (9) has 9 % 9 = 0 spheres
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(seq(), 1u);
+  EXPECT_EQ(reg(ir::n_spheres), 0);
+  EXPECT_FALSE(st(status_bit::result_valid));
+}
+
+TEST_F(PlcStateTest, HeartbeatCountsSecondsAndToggles) {
+  make();
+  sm->tick(t0 + 999ms);
+  EXPECT_EQ(get_u32(&sm->image()[ir::heartbeat]), 0u);
+  EXPECT_FALSE(st(status_bit::heartbeat));
+  EXPECT_EQ(sm->next_deadline(), t0 + 1s);
+  sm->tick(t0 + 1s);
+  EXPECT_EQ(get_u32(&sm->image()[ir::heartbeat]), 1u);
+  EXPECT_TRUE(st(status_bit::heartbeat));
+  sm->tick(t0 + 7500ms);
+  EXPECT_EQ(get_u32(&sm->image()[ir::heartbeat]), 7u);
+  sm->tick(t0 + 5s);  // time never runs backwards
+  EXPECT_EQ(get_u32(&sm->image()[ir::heartbeat]), 7u);
+}
+
+TEST_F(PlcStateTest, TriggerHandshakeLikeASmartCamera) {
+  make();
+  control_word(bit(control_bit::trigger_enable));
+  EXPECT_TRUE(control.trigger_mode());
+  EXPECT_FALSE(frame()) << "trigger mode: untriggered frames are not measured";
+  EXPECT_TRUE(st(status_bit::trigger_ready));
+  EXPECT_FALSE(st(status_bit::busy));
+
+  write(hr::trigger_tag, 4242);
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  EXPECT_TRUE(st(status_bit::trigger_ack));
+  EXPECT_TRUE(st(status_bit::busy));
+  EXPECT_FALSE(st(status_bit::trigger_ready));
+  EXPECT_FALSE(st(status_bit::result_valid));
+  EXPECT_TRUE(control.trigger_pending());
+  const bool completed = st(status_bit::inspection_completed);
+
+  ASSERT_TRUE(frame());
+  EXPECT_FALSE(st(status_bit::busy));
+  EXPECT_TRUE(st(status_bit::trigger_ack)) << "ack stays until the PLC drops the trigger";
+  EXPECT_TRUE(st(status_bit::result_valid));
+  EXPECT_NE(st(status_bit::inspection_completed), completed);
+  EXPECT_EQ(seq(), 1u);
+  EXPECT_EQ(reg(ir::trigger_tag), 4242);
+  EXPECT_FALSE(st(status_bit::trigger_ready)) << "not ready again before the trigger is dropped";
+
+  control_word(bit(control_bit::trigger_enable));
+  EXPECT_FALSE(st(status_bit::trigger_ack));
+  EXPECT_TRUE(st(status_bit::trigger_ready));
+  EXPECT_FALSE(frame());
+  EXPECT_EQ(sm->counters().triggers_accepted, 1u);
+}
+
+TEST_F(PlcStateTest, TriggerWhileBusyIsIgnored) {
+  make();
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  EXPECT_TRUE(st(status_bit::busy));
+  control_word(bit(control_bit::trigger_enable));  // drop before the result
+  EXPECT_FALSE(st(status_bit::trigger_ack));
+  EXPECT_TRUE(st(status_bit::busy));
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  EXPECT_FALSE(st(status_bit::trigger_ack));
+  EXPECT_EQ(sm->counters().triggers_ignored, 1u);
+  ASSERT_TRUE(frame());
+  EXPECT_FALSE(frame()) << "exactly one measurement for the accepted trigger";
+  EXPECT_FALSE(st(status_bit::busy));
+}
+
+TEST_F(PlcStateTest, ResultMeasuredBeforeTheTriggerDoesNotAnswerIt) {
+  make();
+  // A frame decided in continuous mode is still being measured when the PLC
+  // switches to trigger mode and triggers: its result must not end busy.
+  const auto d = control.on_frame();
+  ASSERT_TRUE(d.measure);
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  auto r = store.publish(synthetic_measurement(++k));
+  sm->on_result({r, gate.observe()});
+  EXPECT_TRUE(st(status_bit::busy));
+  ASSERT_TRUE(frame());
+  EXPECT_FALSE(st(status_bit::busy));
+  EXPECT_EQ(seq(), 2u);
+}
+
+TEST_F(PlcStateTest, TriggerNotReadyWhileCameraDownOrOffline) {
+  make();
+  control_word(bit(control_bit::trigger_enable));
+  status.camera_ok = false;
+  EXPECT_FALSE(st(status_bit::trigger_ready));
+  status.camera_ok = true;
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::set_offline));
+  EXPECT_TRUE(control.offline());
+  EXPECT_TRUE(st(status_bit::offline));
+  EXPECT_FALSE(st(status_bit::trigger_ready));
+  control_word(bit(control_bit::trigger_enable));
+  EXPECT_FALSE(control.offline());
+  EXPECT_TRUE(st(status_bit::trigger_ready));
+  control_word(0);
+  EXPECT_FALSE(control.trigger_mode());
+}
+
+TEST_F(PlcStateTest, BufferedResultsStayUntilAcknowledged) {
+  make();
+  ASSERT_TRUE(frame());  // before buffering: shown, not queued
+  const std::uint16_t buf = bit(control_bit::buffer_results);
+  control_word(buf);
+  EXPECT_FALSE(st(status_bit::result_valid)) << "nothing unacknowledged yet";
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(frame());  // seq 2, 3, 4
+  EXPECT_EQ(seq(), 2u);
+  EXPECT_TRUE(st(status_bit::result_valid));
+  EXPECT_EQ(sm->queued(), 3u);
+  control_word(buf | bit(control_bit::result_ack));
+  EXPECT_EQ(seq(), 3u);
+  control_word(buf);
+  EXPECT_EQ(seq(), 3u) << "only the rising edge acknowledges";
+  control_word(buf | bit(control_bit::result_ack));
+  control_word(buf);
+  EXPECT_EQ(seq(), 4u);
+  control_word(buf | bit(control_bit::result_ack));
+  EXPECT_EQ(seq(), 4u) << "the last result stays in the registers";
+  EXPECT_FALSE(st(status_bit::result_valid));
+  control_word(buf);
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(seq(), 5u);
+  EXPECT_TRUE(st(status_bit::result_valid));
+}
+
+TEST_F(PlcStateTest, FullQueueSetsOverrunKeepsOldestAndBlocksTriggers) {
+  ModbusConfig c;
+  c.result_queue_depth = 8;
+  make(c);
+  const std::uint16_t mode = bit(control_bit::buffer_results) | bit(control_bit::trigger_enable);
+  control_word(mode);
+  for (int i = 0; i < 8; ++i) {
+    control_word(mode | bit(control_bit::trigger));
+    ASSERT_TRUE(frame());
+    control_word(mode);
+  }
+  EXPECT_FALSE(st(status_bit::results_overrun));
+  EXPECT_FALSE(st(status_bit::trigger_ready)) << "queue full";
+  // Continuous mode with a full queue: the newest results are the ones lost.
+  control_word(bit(control_bit::buffer_results));
+  ASSERT_TRUE(frame());
+  EXPECT_TRUE(st(status_bit::results_overrun));
+  EXPECT_EQ(sm->counters().results_dropped_overrun, 1u);
+  EXPECT_EQ(seq(), 1u);
+  control_word(bit(control_bit::buffer_results) | bit(control_bit::clear_error));
+  EXPECT_FALSE(st(status_bit::results_overrun));
+  // Leaving buffered mode shows the newest result.
+  control_word(0);
+  EXPECT_EQ(seq(), 9u);
+  EXPECT_EQ(sm->queued(), 0u);
+}
+
+TEST_F(PlcStateTest, PlcWatchdogReportsAStoppedHeartbeat) {
+  ModbusConfig c;
+  c.plc_watchdog_ms = 500;
+  make(c);
+  sm->tick(t0 + 10s);
+  EXPECT_EQ(reg(ir::error_code), 0) << "not armed before the PLC first writes its heartbeat";
+  write(hr::plc_heartbeat, 1);
+  sm->tick(t0 + 10s + 499ms);
+  EXPECT_EQ(reg(ir::error_code), 0);
+  write(hr::plc_heartbeat, 1);  // same value: not a heartbeat
+  sm->tick(t0 + 10s + 500ms);
+  EXPECT_EQ(reg(ir::error_code), static_cast<std::uint16_t>(ErrorCode::plc_watchdog));
+  EXPECT_TRUE(st(status_bit::error));
+  write(hr::plc_heartbeat, 2);
+  EXPECT_EQ(reg(ir::error_code), 0);
+  EXPECT_FALSE(st(status_bit::error));
+  EXPECT_EQ(sm->counters().watchdog_trips, 1u);
+}
+
+TEST_F(PlcStateTest, StatusBoardErrorAndClearError) {
+  make();
+  status.set_error(ErrorCode::camera_lost, "gone");
+  EXPECT_EQ(reg(ir::error_code), 3);
+  EXPECT_TRUE(st(status_bit::error));
+  control_word(bit(control_bit::clear_error));
+  EXPECT_EQ(reg(ir::error_code), 0);
+  EXPECT_STREQ(to_string(ErrorCode::camera_lost), "camera_lost");
+}
+
+TEST_F(PlcStateTest, AddressingAndValueRules) {
+  make();
+  std::array<std::uint16_t, 125> out{};
+  EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
+  EXPECT_EQ(sm->read_input(0, 123, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_input(122, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(1121, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(1121, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
+
+  ASSERT_TRUE(frame());
+  std::array<std::uint16_t, 122> mirror{};
+  ASSERT_EQ(sm->read_holding(1000, 122, mirror.data()), ex::none);
+  ASSERT_EQ(sm->read_input(0, 122, out.data()), ex::none);
+  EXPECT_TRUE(std::equal(mirror.begin(), mirror.end(), out.begin()));
+
+  const std::uint16_t v[3] = {7, 8, 9};
+  EXPECT_EQ(sm->write_holding(8, std::span(v, 3)), ex::illegal_address);
+  EXPECT_EQ(sm->write_holding(1000, std::span(v, 1)), ex::illegal_address);
+  EXPECT_EQ(sm->write_holding(10, std::span(v, 1)), ex::illegal_address);
+  ASSERT_EQ(sm->read_holding(8, 2, out.data()), ex::none);
+  EXPECT_EQ(out[0], 0) << "a refused multi-write applies nothing";
+  const std::uint16_t bad = 0x0040;
+  EXPECT_EQ(sm->write_holding(hr::control, std::span(&bad, 1)), ex::illegal_value);
+  EXPECT_EQ(sm->write_holding(7, std::span(v, 3)), ex::none);
+  ASSERT_EQ(sm->read_holding(7, 3, out.data()), ex::none);
+  EXPECT_EQ(out[0], 7);
+  EXPECT_EQ(out[2], 9);
+}
+
+TEST_F(PlcStateTest, CdabWordOrderAndConfiguredPairs) {
+  ModbusConfig c;
+  c.float_word_order = FloatWordOrder::cdab;
+  c.distance_pairs = {{0, 3}, {2, 1}};
+  make(c);
+  k = 3;  // next result: k = 4, four spheres, sphere 2 invalid
+  ASSERT_TRUE(frame());
+  const auto& b = sm->image();
+  EXPECT_EQ(b[ir::word_order], 1);
+  EXPECT_EQ(check_block(b.data(), FloatWordOrder::cdab), "");
+  EXPECT_NE(check_block(b.data(), FloatWordOrder::abcd), "") << "the word order must matter";
+  const Measurement m = synthetic_measurement(4);
+  const double d03 = cv::norm(m.spheres[0].position_mm - m.spheres[3].position_mm);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::distances], FloatWordOrder::cdab), static_cast<float>(d03));
+  EXPECT_TRUE(std::isnan(get_f32(&b[ir::distances + 2], FloatWordOrder::cdab))) << "sphere 2 is invalid";
+  EXPECT_EQ(b[ir::n_distances], 1);
+  EXPECT_EQ(b[ir::valid_bits], 0b1011);
+  // u32 stays high word first whatever the float order.
+  EXPECT_EQ(b[ir::seq_begin], 0);
+  EXPECT_EQ(b[ir::seq_begin + 1], 1);
+}
+
+}  // namespace

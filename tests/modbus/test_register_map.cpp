@@ -1,0 +1,61 @@
+// The register map table is data: its rows tile the block without gaps or
+// overlaps, the constants agree with it, and docs/modbus.md carries exactly
+// the generated tables.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "sphered/modbus/register_map.hpp"
+#include "sphered/runtime/status.hpp"
+
+using namespace sphered;
+using namespace sphered::modbus;
+
+namespace {
+
+TEST(RegisterMap, InputTableTilesTheBlock) {
+  std::uint16_t next = 0;
+  for (const auto& e : input_register_table()) {
+    EXPECT_EQ(e.first, next) << e.content;
+    const int words = e.type == RegType::u32 ? 2 : e.type == RegType::u64 ? 4 : e.type == RegType::f32 ? 2 : 1;
+    EXPECT_EQ(e.count % words, 0) << e.content;
+    next = static_cast<std::uint16_t>(e.first + e.count);
+  }
+  EXPECT_EQ(next, kBlockSize);
+  EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the block";
+  EXPECT_EQ(ir::seq_end + 2, kBlockSize);
+  EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
+  EXPECT_EQ(ir::distances + 2 * kMaxDistances, ir::trigger_tag);
+}
+
+TEST(RegisterMap, BitsAndErrorCodesAreCompleteAndStable) {
+  int b = 0;
+  for (const auto& e : status_bit_table()) EXPECT_EQ(e.bit, b++);
+  EXPECT_EQ(b, status_bit::offline + 1);
+  b = 0;
+  for (const auto& e : control_bit_table()) EXPECT_EQ(e.bit, b++);
+  EXPECT_EQ((1 << b) - 1, control_bit::kDefinedMask);
+  std::uint16_t c = 0;
+  for (const auto& e : error_code_table()) {
+    EXPECT_EQ(e.code, c);
+    EXPECT_STREQ(e.name, to_string(static_cast<ErrorCode>(c)));
+    ++c;
+  }
+  EXPECT_EQ(c, static_cast<std::uint16_t>(ErrorCode::internal) + 1);
+}
+
+TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
+  const std::string path = std::string(SPHERED_SOURCE_DIR) + "/docs/modbus.md";
+  std::ifstream f(path);
+  ASSERT_TRUE(f) << path;
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string md = register_map_markdown();
+  EXPECT_NE(ss.str().find(md), std::string::npos)
+      << path << " does not contain the generated register map; paste this:\n" << md;
+  EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1121 | 41001–41122 |"), std::string::npos) << md;
+}
+
+}  // namespace
