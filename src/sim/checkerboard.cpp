@@ -113,13 +113,14 @@ struct Pattern {
     return ((i + j) % 2 == 0) ? black : white;
   }
 
-  static double gap(const std::vector<double>& bounds, double x) {
-    auto it = std::lower_bound(bounds.begin(), bounds.end(), x);
-    double d = std::numeric_limits<double>::infinity();
-    if (it != bounds.end()) d = *it - x;
-    if (it != bounds.begin()) d = std::min(d, x - *std::prev(it));
-    return d;
+  // Distance to the nearest line where the colour may change (hot: once per pixel).
+  double gap(double x, double lo_sq, double hi_sq, double lo, double hi) const {
+    double d = std::min(std::abs(x - lo), std::abs(x - hi));
+    const double k = std::clamp(std::round(x / sq), lo_sq / sq, hi_sq / sq);
+    return std::min(d, std::abs(x - k * sq));
   }
+  double gap_u(double u) const { return gap(u, umin_sq, umax_sq, umin, umax); }
+  double gap_v(double v) const { return gap(v, vmin_sq, vmax_sq, vmin, vmax); }
   // Boundaries strictly inside (lo, hi); returns how many (stops counting at 2).
   static int crossing(const std::vector<double>& bounds, double lo, double hi, double& first) {
     auto it = std::upper_bound(bounds.begin(), bounds.end(), lo);
@@ -284,17 +285,18 @@ cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_
       const double fx = double(x - roi.x - gx * G) / G;
       const std::size_t k00 = static_cast<std::size_t>(gy * gw + gx), k10 = k00 + 1, k01 = k00 + gw, k11 = k01 + 1;
       const double w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
-      const cv::Point2d xn_guess = w00 * gxn[k00] + w10 * gxn[k10] + w01 * gxn[k01] + w11 * gxn[k11];
       if (gok[k00] && gok[k10] && gok[k01] && gok[k11]) {
         const cv::Point2d uv = w00 * guv[k00] + w10 * guv[k10] + w01 * guv[k01] + w11 * guv[k11];
         const cv::Point2d du_dx = ((1 - fy) * (guv[k10] - guv[k00]) + fy * (guv[k11] - guv[k01])) / G;
         const cv::Point2d du_dy = ((1 - fx) * (guv[k01] - guv[k00]) + fx * (guv[k11] - guv[k10])) / G;
+        // Pure when the whole footprint, doubled for safety, stays off every line.
         const double eu = std::abs(du_dx.x) + std::abs(du_dy.x), ev = std::abs(du_dx.y) + std::abs(du_dy.y);
-        if (Pattern::gap(pat.ub, uv.x) > eu && Pattern::gap(pat.vb, uv.y) > ev) {
+        if (pat.gap_u(uv.x) > eu && pat.gap_v(uv.y) > ev) {
           row[x] = static_cast<float>(pat.colour(uv.x, uv.y));
           continue;
         }
       }
+      const cv::Point2d xn_guess = w00 * gxn[k00] + w10 * gxn[k10] + w01 * gxn[k01] + w11 * gxn[k11];
       const Undistorted u = undistort_from(s.camera, cv::Point2d(x, y), xn_guess);
       cv::Point2d uv0;
       cv::Matx22d duv_dxn;
@@ -383,28 +385,50 @@ std::vector<BoardPose> spread_board_poses(const CameraModel& camera, cv::Size si
     const cv::Point2d dir = dirs[static_cast<std::size_t>(k % 9)];
     const double tilt = uniform(20, 45) * (uniform(0, 1) < 0.5 ? -1 : 1);
     const double phi = uniform(0, 2 * std::numbers::pi);
-    const double tx = tilt * std::cos(phi), ty = tilt * std::sin(phi), roll = uniform(-25, 25);
-    // Board diagonal spanning 45-75 % of the image diagonal.
-    const double fill = uniform(0.45, 0.75);
+    const bool corner = dir.x != 0 && dir.y != 0;
+    // Corner views: little roll and a smaller board, so its outer corners get
+    // close to the image corner (the outer inner corners sit a square plus
+    // the margin inside the board's edge).
+    const double roll = corner ? uniform(-5, 5) : uniform(-25, 25);
+    const double tx = tilt * std::cos(phi), ty = tilt * std::sin(phi);
+    // Board diagonal spanning this fraction of the image diagonal.
+    const double fill = corner ? uniform(0.35, 0.5) : uniform(0.45, 0.75);
     double dist = camera.fx * board_diag / (fill * std::hypot(size.width, size.height));
     auto pose_at = [&](cv::Point2d target) { return board_pose_towards(camera, board, target, dist, tx, ty, roll); };
     cv::Point2d target = centre + cv::Point2d(uniform(-0.05, 0.05) * size.width, uniform(-0.05, 0.05) * size.height);
     while (!fits(pose_at(target))) dist *= 1.1;  // too big for the frame at this tilt: step back
     if (dir != cv::Point2d(0, 0)) {
-      // Push the target out along `dir` as far as the board still fits, then
-      // slide along x and y separately so a corner view sits in the corner.
+      // Push the target out as far as the board still fits. A corner view
+      // tries a fan of directions and keeps the one that brings a board corner
+      // nearest the image corner (the board touches one image edge first, and
+      // which push then helps depends on its tilt and the distortion).
       const cv::Point2d half(size.width / 2.0, size.height / 2.0);
       auto push = [&](cv::Point2d from, cv::Point2d step) {
         double lo = 0, hi = 1;
-        for (int it = 0; it < 20; ++it) {
+        for (int it = 0; it < 16; ++it) {
           const double mid = 0.5 * (lo + hi);
           (fits(pose_at(from + mid * step)) ? lo : hi) = mid;
         }
         return from + lo * step;
       };
-      target = push(target, cv::Point2d(dir.x * half.x, dir.y * half.y));
-      if (dir.x != 0) target = push(target, cv::Point2d(dir.x * half.x, 0));
-      if (dir.y != 0) target = push(target, cv::Point2d(0, dir.y * half.y));
+      const cv::Point2d reach(dir.x * half.x, dir.y * half.y);
+      if (!corner) {
+        target = push(target, reach);
+      } else {
+        const cv::Point2d img_corner = centre + reach;
+        const double base = std::atan2(reach.y, reach.x);
+        double best_gap = std::numeric_limits<double>::infinity();
+        cv::Point2d best = target;
+        for (int f = -6; f <= 6; ++f) {
+          const double a = base + f * 6.0 * kDeg;
+          const cv::Point2d cand = push(target, cv::norm(reach) * cv::Point2d(std::cos(a), std::sin(a)));
+          probe.pose = pose_at(cand);
+          double gap = std::numeric_limits<double>::infinity();
+          for (const cv::Point2d& c : board_truth(probe).corners_px) gap = std::min(gap, cv::norm(c - img_corner));
+          if (gap < best_gap) best_gap = gap, best = cand;
+        }
+        target = best;
+      }
     }
     poses.push_back(pose_at(target));
   }
