@@ -430,6 +430,16 @@ TEST(Noise, GaussianHasTheRequestedSigma) {
   cv::meanStdDev(img, mean, sd);
   EXPECT_NEAR(mean[0], 100.0, 0.02);
   EXPECT_NEAR(sd[0], 4.0, 0.02);  // 480000 samples: relative sd error ~0.1 %
+  // Gaussian shape, tails included: P(|z| > k) for k = 1, 2, 3, 4 within 5
+  // binomial standard deviations, and the kurtosis.
+  const double n = static_cast<double>(img.total());
+  for (const auto& [k, p] : {std::pair{1.0, 0.3173105}, {2.0, 0.0455003}, {3.0, 0.0026998}, {4.0, 0.0000633}}) {
+    const double beyond = cv::countNonZero(cv::abs(img - 100.0) > 4.0 * k);
+    EXPECT_NEAR(beyond, p * n, 5 * std::sqrt(n * p * (1 - p)) + 1) << "k = " << k;
+  }
+  cv::Mat z = (img - 100.0) / 4.0, z2 = z.mul(z);
+  EXPECT_NEAR(cv::mean(z2.mul(z2))[0], 3.0, 0.05);
+  EXPECT_NEAR(cv::mean(z2.mul(z))[0], 0.0, 0.02);  // skewness
 }
 
 TEST(Noise, SaltAndPepperHasTheRequestedDensity) {
