@@ -1,0 +1,58 @@
+# The corpus replay runs in the normal suite with any compiler.
+sphered_add_test(test_fuzz_corpus SOURCES test_fuzz_corpus.cpp modbus_frame_harness.cpp LABELS fuzz modbus TIMEOUT 120)
+
+# The libFuzzer target needs clang. With clang as the project compiler it is a
+# normal target; otherwise, if clang++ is installed, it is built by invoking
+# clang++ directly on the Modbus sources (so that they carry the fuzzer's
+# coverage instrumentation). It is part of `all` only with SPHERED_BUILD_FUZZERS=ON.
+set(_fuzz_src
+  ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_modbus_frames.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/modbus_frame_harness.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/mbap.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/plc_state.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/register_image.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/register_map.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/modbus_config.cpp
+  ${PROJECT_SOURCE_DIR}/src/config/config_reader.cpp
+  ${PROJECT_SOURCE_DIR}/src/runtime/status.cpp)
+set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
+if(SPHERED_BUILD_FUZZERS)
+  set(_fuzz_all ALL)
+else()
+  set(_fuzz_all)
+endif()
+
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_executable(fuzz_modbus_frames ${_fuzz_src})
+  if(NOT SPHERED_BUILD_FUZZERS)
+    set_target_properties(fuzz_modbus_frames PROPERTIES EXCLUDE_FROM_ALL ON)
+  endif()
+  target_compile_options(fuzz_modbus_frames PRIVATE ${_fuzz_flags})
+  target_link_options(fuzz_modbus_frames PRIVATE ${_fuzz_flags})
+  target_include_directories(fuzz_modbus_frames PRIVATE ${PROJECT_SOURCE_DIR}/include ${PROJECT_BINARY_DIR}/include)
+  target_link_libraries(fuzz_modbus_frames PRIVATE ${OpenCV_LIBS} spdlog::spdlog yaml-cpp Threads::Threads)
+  set(_fuzz_exe $<TARGET_FILE:fuzz_modbus_frames>)
+else()
+  find_program(SPHERED_CLANGXX NAMES clang++ clang++-14)
+  if(SPHERED_CLANGXX)
+    find_package(PkgConfig REQUIRED)
+    pkg_check_modules(_FUZZ_DEPS QUIET spdlog opencv4 yaml-cpp)
+    set(_fuzz_exe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_modbus_frames)
+    separate_arguments(_fuzz_cflags UNIX_COMMAND "${_FUZZ_DEPS_CFLAGS}")
+    add_custom_command(OUTPUT ${_fuzz_exe}
+      COMMAND ${SPHERED_CLANGXX} -std=c++20 ${_fuzz_flags} ${_fuzz_cflags}
+              -I${PROJECT_SOURCE_DIR}/include -I${PROJECT_BINARY_DIR}/include
+              ${_fuzz_src} -o ${_fuzz_exe} ${_FUZZ_DEPS_LDFLAGS} -lpthread
+      DEPENDS ${_fuzz_src} ${PROJECT_BINARY_DIR}/include/sphered/version.hpp
+      COMMENT "Building libFuzzer target fuzz_modbus_frames with ${SPHERED_CLANGXX}"
+      VERBATIM)
+    add_custom_target(fuzz_modbus_frames ${_fuzz_all} DEPENDS ${_fuzz_exe})
+  endif()
+endif()
+
+# With fuzzers switched on, a short bounded run over the corpus is a test.
+if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_exe)
+  add_test(NAME fuzz_modbus_frames_smoke
+    COMMAND ${_fuzz_exe} -runs=20000 -max_len=1100 -timeout=10 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
+  set_tests_properties(fuzz_modbus_frames_smoke PROPERTIES LABELS "fuzz;modbus" TIMEOUT 300)
+endif()
