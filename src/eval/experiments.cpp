@@ -99,11 +99,7 @@ sim::SceneSpec scene_for(const CameraModel& cam, const std::vector<cv::Vec3d>& c
   s.camera = cam;
   s.size = cam.image_size.value_or(cv::Size(2592, 1944));
   for (const auto& c : centres) s.spheres.push_back({c, radius});
-  s.look = look;
-  if (look == sim::Look::backlit) {
-    s.background = 210;
-    s.foreground = 25;
-  }
+  s.look = look;  // backlit swaps the renderer's levels itself
   s.blur_sigma_px = blur;
   s.noise.gaussian_sigma = noise;
   s.noise.seed = seed;

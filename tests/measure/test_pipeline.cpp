@@ -133,11 +133,7 @@ TEST(Pipeline, DustSpeckOnTheEdgeDoesNotMoveTheSphere) {
 TEST(Pipeline, BacklitAndShadedSpheresAreMeasured) {
   for (sim::Look look : {sim::Look::backlit, sim::Look::lambert}) {
     sim::SceneSpec s = three_spheres(7);
-    s.look = look;
-    if (look == sim::Look::backlit) {
-      s.background = 210;
-      s.foreground = 25;
-    }
+    s.look = look;  // backlit: the renderer swaps the levels (dark sphere, bright background)
     const auto r = sim::render_spheres(s);
     Pipeline pipe(s.camera, params());
     const Measurement m = pipe.measure(frame_of(r.image));
