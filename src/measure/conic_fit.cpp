@@ -1,1 +1,674 @@
 #include "sphered/measure/conic_fit.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <string>
+
+#include <Eigen/Dense>
+
+namespace sphered {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+bool finite(cv::Point2d p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+
+bool finite(const Conic& c) {
+  return std::isfinite(c.A) && std::isfinite(c.B) && std::isfinite(c.C) && std::isfinite(c.D) &&
+         std::isfinite(c.E) && std::isfinite(c.F);
+}
+
+Conic scaled(const Conic& c, double s) { return {c.A * s, c.B * s, c.C * s, c.D * s, c.E * s, c.F * s}; }
+
+double wrap_angle_deg(double deg) {
+  deg = std::fmod(deg, 180.0);
+  if (deg < 0) deg += 180.0;
+  if (deg >= 180.0) deg = 0.0;  // fmod + 180 can round up to exactly 180
+  return deg;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Conic helpers
+
+cv::Matx33d Conic::matrix() const { return {A, B / 2, D / 2, B / 2, C, E / 2, D / 2, E / 2, F}; }
+
+Conic Conic::from_matrix(const cv::Matx33d& m) {
+  // Symmetrise implicitly: only m + m^T defines the quadratic form.
+  Conic c;
+  c.A = m(0, 0);
+  c.B = m(0, 1) + m(1, 0);
+  c.C = m(1, 1);
+  c.D = m(0, 2) + m(2, 0);
+  c.E = m(1, 2) + m(2, 1);
+  c.F = m(2, 2);
+  return c;
+}
+
+cv::Point2d Conic::center() const {
+  const double den = B * B - 4 * A * C;
+  return {(2 * C * D - B * E) / den, (2 * A * E - B * D) / den};
+}
+
+std::optional<Ellipse> Conic::ellipse() const {
+  if (!finite(*this)) return std::nullopt;
+  // Work on a copy scaled so that the quadratic part is positive definite.
+  Conic c = (A + C < 0) ? scaled(*this, -1.0) : *this;
+  const double det4 = 4 * c.A * c.C - c.B * c.B;  // > 0 for an ellipse
+  if (!(det4 > 0)) return std::nullopt;
+  const double x0 = (c.B * c.E - 2 * c.C * c.D) / det4;
+  const double y0 = (c.B * c.D - 2 * c.A * c.E) / det4;
+  const double f0 = c.F + (c.D * x0 + c.E * y0) / 2;  // conic value at the centre
+  if (!(f0 < 0)) return std::nullopt;                  // imaginary or a single point
+  // Eigenvalues of [[A, B/2], [B/2, C]]: the larger one is computed directly,
+  // the smaller as det / larger to avoid cancellation for eccentric ellipses.
+  const double rr = std::hypot((c.A - c.C) / 2, c.B / 2);
+  const double lmax = (c.A + c.C) / 2 + rr;
+  const double lmin = (det4 / 4) / lmax;
+  Ellipse e;
+  e.cx = x0;
+  e.cy = y0;
+  e.a = std::sqrt(-f0 / lmin);
+  e.b = std::sqrt(-f0 / lmax);
+  // q(theta) = (A+C)/2 + rr cos(2 theta - atan2(B, A-C)) is largest at
+  // theta = atan2(B, A-C)/2 (minor axis); the major axis is 90 degrees on.
+  e.angle_deg = wrap_angle_deg(0.5 * std::atan2(c.B, c.A - c.C) * 180.0 / std::numbers::pi + 90.0);
+  if (!std::isfinite(e.a) || !std::isfinite(e.b) || !std::isfinite(e.cx) || !std::isfinite(e.cy)) return std::nullopt;
+  return e;
+}
+
+Conic Conic::transformed(cv::Point2d t, double s) const {
+  // Substitute x = x'/s + t and multiply through by s^2 (the scale is free).
+  Conic c;
+  c.A = A;
+  c.B = B;
+  c.C = C;
+  c.D = s * (2 * A * t.x + B * t.y + D);
+  c.E = s * (B * t.x + 2 * C * t.y + E);
+  c.F = s * s * (A * t.x * t.x + B * t.x * t.y + C * t.y * t.y + D * t.x + E * t.y + F);
+  return c;
+}
+
+Conic conic_from_ellipse(const Ellipse& e) {
+  const double th = e.angle_deg * std::numbers::pi / 180.0;
+  const double cs = std::cos(th), sn = std::sin(th);
+  const double ia = 1.0 / (e.a * e.a), ib = 1.0 / (e.b * e.b);
+  Conic c;
+  c.A = cs * cs * ia + sn * sn * ib;
+  c.B = 2 * cs * sn * (ia - ib);
+  c.C = sn * sn * ia + cs * cs * ib;
+  c.D = -2 * c.A * e.cx - c.B * e.cy;
+  c.E = -c.B * e.cx - 2 * c.C * e.cy;
+  c.F = c.A * e.cx * e.cx + c.B * e.cx * e.cy + c.C * e.cy * e.cy - 1;
+  return c;
+}
+
+// ---------------------------------------------------------------------------
+// Orthogonal distance
+
+namespace {
+
+// The ellipse in a form ready for per-point work: centre, a-axis direction,
+// semi-axes with a >= b > 0.
+struct Frame {
+  double cx, cy, cs, sn, a, b;
+  double ia, ib;  // 1/a, 1/b
+};
+
+std::optional<Frame> make_frame(const Ellipse& e) {
+  if (!(e.a > 0) || !(e.b > 0) || !std::isfinite(e.a) || !std::isfinite(e.b) || !std::isfinite(e.cx) ||
+      !std::isfinite(e.cy) || !std::isfinite(e.angle_deg))
+    return std::nullopt;
+  const double th = e.angle_deg * std::numbers::pi / 180.0;
+  Frame f{e.cx, e.cy, std::cos(th), std::sin(th), e.a, e.b, 0, 0};
+  if (f.a < f.b) {  // tolerate a < b: rotate the frame by 90 degrees
+    std::swap(f.a, f.b);
+    const double c0 = f.cs;
+    f.cs = -f.sn;
+    f.sn = c0;
+  }
+  f.ia = 1.0 / f.a;
+  f.ib = 1.0 / f.b;
+  return f;
+}
+
+// Foot point of (y0, y1), both >= 0, on x0^2/a^2 + x1^2/b^2 = 1, a >= b > 0.
+// Eberly's formulation: x_i = e_i^2 y_i / (t + e_i^2) where t is the root of
+// G(t) = (a y0/(t+a^2))^2 + (b y1/(t+b^2))^2 - 1, which is strictly decreasing
+// and convex on t > -b^2. We iterate on s = t + b^2 (the distance from the
+// pole) so that roots close to the pole - interior points near the major axis -
+// keep full relative precision. Newton from the left of the root converges
+// monotonically and a Newton step from the right lands on the left; the lower
+// bound lo <= root keeps every iterate clear of the pole. The start value is
+// exact for circles and accurate to O(eccentricity * distance) otherwise, so
+// near-circular ellipses (our usual case) need one or two steps.
+void foot_first_quadrant(double a, double b, double y0, double y1, double& x0, double& x1) {
+  const double a2 = a * a, b2 = b * b, e2 = a2 - b2;
+  if (y1 > 0) {
+    if (y0 > 0) {
+      const double ay = a * y0, by = b * y1;
+      const double lo = std::max(ay - e2, by);  // > 0
+      const double ga = y0 / a2, gb = y1 / b2;
+      const double q2 = y0 * ga + y1 * gb;  // (y0/a)^2 + (y1/b)^2
+      const double nn = ga * ga + gb * gb;
+      double s = (std::sqrt(q2) - 1.0) * q2 / nn + b2;
+      if (!(s > lo)) s = lo;
+      double ia = 0, ib = 0;
+      for (int it = 0; it < 100; ++it) {
+        ia = 1.0 / (s + e2);
+        ib = 1.0 / s;
+        const double r0 = ay * ia, r1 = by * ib;
+        const double g = r0 * r0 + r1 * r1 - 1.0;
+        const double dg = -2.0 * (r0 * r0 * ia + r1 * r1 * ib);
+        double sn = s - g / dg;
+        if (!(sn > lo)) sn = lo;  // also catches NaN
+        const double step = sn - s;
+        s = sn;
+        // Quadratic convergence on the scale of s: once a step is below 1e-8
+        // of s the remaining error is below rounding. The reciprocals at the
+        // new s follow to first order, 1/(s+h) = (1/s)(1 - h/s), with a
+        // relative error (h/s)^2 < 1e-16: no further divisions.
+        if (std::abs(step) <= 1e-8 * s) {
+          ia *= 1.0 - step * ia;
+          ib *= 1.0 - step * ib;
+          break;
+        }
+        if (it == 99) {
+          ia = 1.0 / (s + e2);
+          ib = 1.0 / s;
+        }
+      }
+      x0 = a2 * y0 * ia;
+      x1 = b2 * y1 * ib;
+    } else {
+      x0 = 0;
+      x1 = b;
+    }
+  } else {
+    // On the major axis: interior points close to the centre have their foot
+    // off the axis (two symmetric solutions; take the upper one).
+    const double numer = a * y0, denom = a2 - b2;
+    if (numer < denom) {
+      const double xd = numer / denom;
+      x0 = a * xd;
+      x1 = b * std::sqrt(std::max(0.0, 1.0 - xd * xd));
+    } else {
+      x0 = a;
+      x1 = 0;
+    }
+  }
+}
+
+// Everything the fit needs about one point: signed orthogonal distance
+// (positive outside), unit outward normal at the foot point and the foot
+// point's unit-circle parameter u with foot = c + L u, L = R diag(a,b) R^T.
+struct FootInfo {
+  double d, nx, ny, ux, uy;
+};
+
+template <bool kWithJacobian>
+FootInfo foot_info(const Frame& f, double px, double py) {
+  const double dx = px - f.cx, dy = py - f.cy;
+  const double u = dx * f.cs + dy * f.sn;
+  const double v = -dx * f.sn + dy * f.cs;
+  double x0 = 0, x1 = 0;
+  foot_first_quadrant(f.a, f.b, std::abs(u), std::abs(v), x0, x1);
+  const double fu = std::copysign(x0, u), fv = std::copysign(x1, v);
+  const double eu = u - fu, ev = v - fv;
+  double d = std::sqrt(eu * eu + ev * ev);
+  const double qu = u * f.ia, qv = v * f.ib;
+  if (qu * qu + qv * qv < 1.0) d = -d;
+  FootInfo r{d, 0, 0, 0, 0};
+  if constexpr (kWithJacobian) {
+    const double cu = fu * f.ia, cv = fv * f.ib;  // unit circle, frame coords
+    // Outward normal ~ gradient (x/a^2, y/b^2) at the foot point (frame coords).
+    double gx = cu * f.ia, gy = cv * f.ib;
+    const double ig = 1.0 / std::sqrt(gx * gx + gy * gy);
+    gx *= ig;
+    gy *= ig;
+    r.nx = gx * f.cs - gy * f.sn;
+    r.ny = gx * f.sn + gy * f.cs;
+    r.ux = cu * f.cs - cv * f.sn;
+    r.uy = cu * f.sn + cv * f.cs;
+  }
+  return r;
+}
+
+double segment_distance(double half_len, double u, double v) {
+  const double du = std::max(0.0, std::abs(u) - half_len);
+  return std::hypot(du, v);
+}
+
+}  // namespace
+
+double ellipse_distance(const Ellipse& e, cv::Point2d p) {
+  if (!finite(p)) return kNaN;
+  if (auto f = make_frame(e)) return std::abs(foot_info<false>(*f, p.x, p.y).d);
+  // Degenerate limits: b = 0 is the segment along the a-axis, a = b = 0 the centre.
+  if (e.a >= 0 && e.b >= 0 && std::isfinite(e.a) && std::isfinite(e.b) && std::isfinite(e.angle_deg)) {
+    const double th = e.angle_deg * std::numbers::pi / 180.0;
+    const double dx = p.x - e.cx, dy = p.y - e.cy;
+    const double u = dx * std::cos(th) + dy * std::sin(th);
+    const double v = -dx * std::sin(th) + dy * std::cos(th);
+    return e.a >= e.b ? segment_distance(e.a, u, v) : segment_distance(e.b, v, u);
+  }
+  return kNaN;
+}
+
+// ---------------------------------------------------------------------------
+// Direct least squares (Fitzgibbon, Pilu & Fisher 1999; Halir & Flusser 1998)
+
+namespace {
+
+enum class DirectStatus { ok, too_few, collinear, no_ellipse, degenerate };
+
+const char* describe(DirectStatus s) {
+  switch (s) {
+    case DirectStatus::ok: return "ok";
+    case DirectStatus::too_few: return "too few points (need at least 6 with positive weight)";
+    case DirectStatus::collinear: return "degenerate: points are (nearly) collinear or coincident";
+    case DirectStatus::no_ellipse: return "not an ellipse: no eigenvector satisfies 4AC - B^2 > 0";
+    case DirectStatus::degenerate: return "degenerate: the fitted conic is not a real ellipse";
+  }
+  return "?";
+}
+
+// weights (may be null) and mask (may be null) select and weight points.
+DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const std::uint8_t* mask, Conic& out) {
+  const std::size_t n = pts.size();
+  auto weight = [&](std::size_t i) -> double {
+    if (mask && !mask[i]) return 0.0;
+    return w ? w[i] : 1.0;
+  };
+  // Pass 1: weighted mean and RMS radius (normalisation keeps the 4th-order
+  // moments of pixel coordinates ~1e3 well inside double precision).
+  double sw = 0, sx = 0, sy = 0;
+  std::size_t used = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double wi = weight(i);
+    if (!(wi > 0) || !finite(pts[i])) continue;
+    sw += wi;
+    sx += wi * pts[i].x;
+    sy += wi * pts[i].y;
+    ++used;
+  }
+  if (used < 6 || !(sw > 0) || !std::isfinite(sw)) return DirectStatus::too_few;
+  const double mx = sx / sw, my = sy / sw;
+  double sr = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double wi = weight(i);
+    if (!(wi > 0) || !finite(pts[i])) continue;
+    const double dx = pts[i].x - mx, dy = pts[i].y - my;
+    sr += wi * (dx * dx + dy * dy);
+  }
+  if (!(sr > 0) || !std::isfinite(sr)) return DirectStatus::collinear;
+  const double s = 1.0 / std::sqrt(sr / sw);
+
+  // Pass 2: the 15 moments of the design matrices D1 = [u^2 uv v^2], D2 = [u v 1].
+  double m40 = 0, m31 = 0, m22 = 0, m13 = 0, m04 = 0, m30 = 0, m21 = 0, m12 = 0, m03 = 0, m20 = 0, m11 = 0, m02 = 0,
+         m10 = 0, m01 = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double wi = weight(i);
+    if (!(wi > 0) || !finite(pts[i])) continue;
+    const double u = s * (pts[i].x - mx), v = s * (pts[i].y - my);
+    const double uu = u * u, uv = u * v, vv = v * v;
+    m40 += wi * uu * uu;
+    m31 += wi * uu * uv;
+    m22 += wi * uu * vv;
+    m13 += wi * uv * vv;
+    m04 += wi * vv * vv;
+    m30 += wi * uu * u;
+    m21 += wi * uu * v;
+    m12 += wi * u * vv;
+    m03 += wi * vv * v;
+    m20 += wi * uu;
+    m11 += wi * uv;
+    m02 += wi * vv;
+    m10 += wi * u;
+    m01 += wi * v;
+  }
+  const double m00 = sw;
+  // Collinearity test on the normalised covariance (unit trace by construction).
+  {
+    const double cxx = m20 / m00, cxy = m11 / m00, cyy = m02 / m00;
+    const double tr = cxx + cyy, det = cxx * cyy - cxy * cxy;
+    if (!(det > 1e-12 * tr * tr)) return DirectStatus::collinear;
+  }
+  Eigen::Matrix3d S1, S2, S3;
+  S1 << m40, m31, m22, m31, m22, m13, m22, m13, m04;
+  S2 << m30, m21, m20, m21, m12, m11, m12, m03, m02;
+  S3 << m20, m11, m10, m11, m02, m01, m10, m01, m00;
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(S3);
+  if (ldlt.info() != Eigen::Success) return DirectStatus::collinear;
+  const Eigen::Matrix3d T = -ldlt.solve(S2.transpose());
+  const Eigen::Matrix3d M = S1 + S2 * T;  // reduced scatter matrix
+  // C1^{-1} M with C1 = [[0,0,2],[0,-1,0],[2,0,0]].
+  Eigen::Matrix3d Mc;
+  Mc.row(0) = M.row(2) / 2;
+  Mc.row(1) = -M.row(1);
+  Mc.row(2) = M.row(0) / 2;
+  const Eigen::EigenSolver<Eigen::Matrix3d> es(Mc);
+  if (es.info() != Eigen::Success) return DirectStatus::no_ellipse;
+  // Exactly one eigenvector has 4ac - b^2 > 0 in theory; rounding can make the
+  // others hover around zero, so take the one with the largest normalised value.
+  int best = -1;
+  double best_cond = 0;
+  Eigen::Vector3d a1;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3cd vc = es.eigenvectors().col(k);
+    Eigen::Vector3d v = vc.real();
+    if (vc.imag().norm() > 1e-9 * vc.norm()) continue;
+    const double nv = v.squaredNorm();
+    if (!(nv > 0)) continue;
+    const double cond = (4 * v[0] * v[2] - v[1] * v[1]) / nv;
+    if (cond > best_cond) {
+      best_cond = cond;
+      best = k;
+      a1 = v;
+    }
+  }
+  if (best < 0 || !(best_cond > 1e-12)) return DirectStatus::no_ellipse;
+  const Eigen::Vector3d a2 = T * a1;
+  Conic cu{a1[0], a1[1], a1[2], a2[0], a2[1], a2[2]};
+  // Back to input coordinates: u = s (x - m)  <=>  x = u / s + m.
+  Conic cx = cu.transformed({-s * mx, -s * my}, 1.0 / s);
+  if (!finite(cx)) return DirectStatus::degenerate;
+  const double tr = cx.A + cx.C;
+  if (!(std::abs(tr) > 0)) return DirectStatus::degenerate;
+  cx = scaled(cx, 1.0 / tr);
+  if (!cx.is_ellipse() || !cx.ellipse()) return DirectStatus::degenerate;
+  out = cx;
+  return DirectStatus::ok;
+}
+
+}  // namespace
+
+std::optional<Conic> fit_conic_direct(std::span<const cv::Point2d> pts, std::span<const double> weights) {
+  if (!weights.empty() && weights.size() != pts.size()) return std::nullopt;
+  Conic c;
+  if (direct_fit(pts, weights.empty() ? nullptr : weights.data(), nullptr, c) != DirectStatus::ok)
+    return std::nullopt;
+  return c;
+}
+
+// ---------------------------------------------------------------------------
+// Robust fit: reject-and-refit on orthogonal residuals, then Levenberg-Marquardt
+// on the orthogonal distances.
+
+namespace {
+
+// Ellipse as c + L u (|u| = 1) with L symmetric positive definite. Unlike
+// (a, b, angle) this has no singularity at circles, where the angle is undefined.
+struct Params {
+  double cx, cy, l11, l12, l22;
+};
+
+Params params_from(const Ellipse& e) {
+  const double th = e.angle_deg * std::numbers::pi / 180.0;
+  const double cs = std::cos(th), sn = std::sin(th);
+  return {e.cx, e.cy, e.a * cs * cs + e.b * sn * sn, (e.a - e.b) * cs * sn, e.a * sn * sn + e.b * cs * cs};
+}
+
+std::optional<Ellipse> ellipse_from(const Params& p) {
+  const double half_tr = (p.l11 + p.l22) / 2;
+  const double rr = std::hypot((p.l11 - p.l22) / 2, p.l12);
+  Ellipse e;
+  e.cx = p.cx;
+  e.cy = p.cy;
+  e.a = half_tr + rr;
+  e.b = half_tr - rr;
+  if (!(e.b > 0) || !std::isfinite(e.a) || !std::isfinite(e.cx) || !std::isfinite(e.cy)) return std::nullopt;
+  e.angle_deg = wrap_angle_deg(0.5 * std::atan2(2 * p.l12, p.l11 - p.l22) * 180.0 / std::numbers::pi);
+  return e;
+}
+
+// Gauss-Newton normal equations of the signed distances, accumulated in plain
+// sums (the lower triangle of J^T J, then J^T d).
+struct Normal {
+  double h[15] = {};
+  double g[5] = {};
+  double cost = 0;
+  Eigen::Matrix<double, 5, 5> JtJ() const {
+    Eigen::Matrix<double, 5, 5> m;
+    int k = 0;
+    for (int i = 0; i < 5; ++i)
+      for (int j = 0; j <= i; ++j) m(i, j) = m(j, i) = h[k++];
+    return m;
+  }
+  Eigen::Matrix<double, 5, 1> Jtd() const { return Eigen::Map<const Eigen::Matrix<double, 5, 1>>(g); }
+};
+
+// One pass over the points: FootInfo of every finite point (the Jacobian part
+// only when needed). Non-finite points get d = NaN and are never used.
+void evaluate(std::span<const cv::Point2d> pts, const std::vector<std::uint8_t>& finite_mask, const Frame& f,
+              bool with_jacobian, std::vector<FootInfo>& info) {
+  info.resize(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (!finite_mask[i])
+      info[i] = {kNaN, 0, 0, 0, 0};
+    else if (with_jacobian)
+      info[i] = foot_info<true>(f, pts[i].x, pts[i].y);
+    else
+      info[i] = foot_info<false>(f, pts[i].x, pts[i].y);
+  }
+}
+
+Normal accumulate(const std::vector<FootInfo>& info, const std::vector<std::uint8_t>& mask) {
+  double h[15] = {}, g[5] = {}, cost = 0;
+  for (std::size_t i = 0; i < info.size(); ++i) {
+    if (!mask[i]) continue;
+    const FootInfo& fi = info[i];
+    // d = n . (p - c - L u): dd/dbeta = -n . dx/dbeta for beta = (cx, cy, l11, l12, l22).
+    const double j[5] = {-fi.nx, -fi.ny, -fi.nx * fi.ux, -(fi.nx * fi.uy + fi.ny * fi.ux), -fi.ny * fi.uy};
+    int k = 0;
+    for (int r = 0; r < 5; ++r) {
+      for (int c = 0; c <= r; ++c) h[k++] += j[r] * j[c];
+      g[r] += j[r] * fi.d;
+    }
+    cost += fi.d * fi.d;
+  }
+  Normal ne;
+  std::copy(h, h + 15, ne.h);
+  std::copy(g, g + 5, ne.g);
+  ne.cost = cost;
+  return ne;
+}
+
+// MAD-based inlier decision over all finite points. The median and the MAD are
+// taken on at most ~512 evenly spaced residuals (the points run along the
+// contour, so this samples it uniformly): the threshold then carries ~6 %
+// sampling noise, immaterial for a 3.5 sigma cut, and the two selections stay
+// off the hot path for large point sets.
+int robust_mask(const std::vector<FootInfo>& d, const std::vector<std::uint8_t>& finite_mask, int n_finite,
+                const FitParams& prm, std::vector<double>& scratch, std::vector<std::uint8_t>& mask) {
+  scratch.clear();
+  const int stride = std::max(1, (n_finite + 511) / 512);
+  int k = 0;
+  for (std::size_t i = 0; i < d.size(); ++i)
+    if (finite_mask[i] && (k++ % stride) == 0) scratch.push_back(d[i].d);
+  if (scratch.empty()) return 0;
+  auto median = [&](std::vector<double>& v) {
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    return *mid;
+  };
+  const double med = median(scratch);
+  for (double& r : scratch) r = std::abs(r - med);
+  const double mad = median(scratch);
+  const double thr = std::max(prm.outlier_sigma * 1.4826 * mad, prm.outlier_floor_px);
+  int count = 0;
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const bool in = finite_mask[i] && std::abs(d[i].d - med) <= thr;
+    mask[i] = in ? 1 : 0;
+    count += in ? 1 : 0;
+  }
+  return count;
+}
+
+double inlier_rms(const std::vector<FootInfo>& d, const std::vector<std::uint8_t>& mask, int& count) {
+  double s = 0;
+  count = 0;
+  for (std::size_t i = 0; i < d.size(); ++i)
+    if (mask[i]) {
+      s += d[i].d * d[i].d;
+      ++count;
+    }
+  return count ? std::sqrt(s / count) : 0.0;
+}
+
+struct Workspace {
+  std::vector<std::uint8_t> finite_mask, mask, new_mask;
+  std::vector<double> scratch;
+  std::vector<FootInfo> info, trial;
+};
+
+}  // namespace
+
+EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& prm) {
+  EllipseFit out;
+  const std::size_t n = pts.size();
+  out.inlier_mask.assign(n, 0);
+  const int need = std::max(6, prm.min_points);
+  auto fail = [&](const std::string& why) {
+    out.ok = false;
+    out.reason = why;
+    return out;
+  };
+  auto too_few_inliers = [&](int cnt, int of) {
+    return fail("too few inliers: " + std::to_string(cnt) + " of " + std::to_string(of) + ", need " +
+                std::to_string(need));
+  };
+
+  // Per-thread scratch, reused from call to call: the hot path then allocates
+  // nothing but the returned mask. (Freeing ~250 kB per call lets malloc trim
+  // the heap, and re-faulting those pages cost more than the fit itself.)
+  thread_local Workspace ws;
+  auto& finite_mask = ws.finite_mask;
+  auto& mask = ws.mask;
+  auto& new_mask = ws.new_mask;
+  auto& scratch = ws.scratch;
+  auto& info = ws.info;
+  auto& trial = ws.trial;
+  finite_mask.assign(n, 0);
+  int n_finite = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (finite(pts[i])) {
+      finite_mask[i] = 1;
+      ++n_finite;
+    }
+  if (n_finite < need)
+    return fail("too few points: " + std::to_string(n_finite) + " usable, need " + std::to_string(need));
+
+  mask = finite_mask;
+  new_mask.assign(n, 0);
+  const bool jac = prm.geometric_refine;
+
+  Conic conic;
+  DirectStatus st = direct_fit(pts, nullptr, mask.data(), conic);
+  if (st != DirectStatus::ok) return fail(describe(st));
+  Ellipse ell = *conic.ellipse();
+  auto frame = make_frame(ell);
+  if (!frame) return fail("degenerate: fitted ellipse has a zero axis");
+  evaluate(pts, finite_mask, *frame, jac, info);
+
+  // Reject and refit until the inlier set is stable. Residuals are measured
+  // against the current fit for every point, so a point rejected by an early,
+  // outlier-pulled fit can come back. When the geometric refinement follows, a
+  // change of a handful of points is left to it (its first step absorbs it and
+  // it re-checks the set at convergence): that saves a pass over the points in
+  // the common case of clean edges with a few tail residuals.
+  for (int round = 0; round < std::max(1, prm.max_rounds); ++round) {
+    const int cnt = robust_mask(info, finite_mask, n_finite, prm, scratch, new_mask);
+    if (cnt < need) return too_few_inliers(cnt, n_finite);
+    int changed = 0;
+    for (std::size_t i = 0; i < n; ++i) changed += new_mask[i] != mask[i];
+    if (changed == 0) break;
+    mask.swap(new_mask);
+    if (prm.geometric_refine && changed <= std::max(2, n_finite / 200)) break;
+    st = direct_fit(pts, nullptr, mask.data(), conic);
+    if (st != DirectStatus::ok) return fail(describe(st));
+    ell = *conic.ellipse();
+    frame = make_frame(ell);
+    if (!frame) return fail("degenerate: fitted ellipse has a zero axis");
+    evaluate(pts, finite_mask, *frame, jac, info);
+  }
+
+  if (prm.geometric_refine) {
+    // Levenberg-Marquardt on the signed orthogonal distances. The algebraic fit
+    // is a close start, so Gauss-Newton steps are normally accepted at once;
+    // the damping only engages on a failed step. An undamped step below 1e-4
+    // of the ellipse size is applied without another pass over the points and
+    // ends the iteration: from there the Gauss-Newton model is accurate to
+    // O(step^2 / size) plus the residual-curvature term O(step * rms / size),
+    // i.e. ~1e-6 px for a 100 px sphere, far below the edge noise. One pass
+    // over the points is then enough for clean edges.
+    Params beta = params_from(ell);
+    Normal ne = accumulate(info, mask);
+    double mu = 0;
+    int mask_changes = 0;
+    const double tol = 1e-4 * std::max(1.0, ell.a);
+    for (int it = 0; it < 50; ++it) {
+      Eigen::Matrix<double, 5, 5> H = ne.JtJ();
+      const double dmax = H.diagonal().maxCoeff();
+      for (int k = 0; k < 5; ++k) H(k, k) += mu * H(k, k) + 1e-15 * dmax;
+      const Eigen::Matrix<double, 5, 1> delta = -H.ldlt().solve(ne.Jtd());
+      if (!delta.allFinite()) break;
+      const Params cand{beta.cx + delta[0], beta.cy + delta[1], beta.l11 + delta[2], beta.l12 + delta[3],
+                        beta.l22 + delta[4]};
+      const double step = delta.cwiseAbs().maxCoeff();
+      const auto cand_ell = ellipse_from(cand);
+      if (!cand_ell) {
+        mu = std::max(10 * mu, 1e-3);
+        continue;
+      }
+      if (step <= tol && mu == 0) {
+        // Converged: apply the last step; the residuals of the previous
+        // evaluation stand (they move by less than the step). Check that the inlier set agrees with the
+        // refined ellipse; if not, continue on the corrected set.
+        beta = cand;
+        ell = *cand_ell;
+        const int cnt = robust_mask(info, finite_mask, n_finite, prm, scratch, new_mask);
+        if (cnt >= need && new_mask != mask && mask_changes < prm.max_rounds) {
+          ++mask_changes;
+          mask.swap(new_mask);
+          ne = accumulate(info, mask);
+          continue;
+        }
+        break;
+      }
+      evaluate(pts, finite_mask, *make_frame(*cand_ell), true, trial);
+      const Normal ne_trial = accumulate(trial, mask);
+      if (ne_trial.cost <= ne.cost * (1 + 1e-12)) {
+        beta = cand;
+        ell = *cand_ell;
+        info.swap(trial);
+        ne = ne_trial;
+        mu *= 0.1;
+        if (mu < 1e-9) mu = 0;
+      } else {
+        mu = std::max(10 * mu, 1e-3);
+        if (mu > 1e8) break;  // no descent possible: keep the current (best) estimate
+      }
+    }
+    conic = conic_from_ellipse(ell);
+    conic = scaled(conic, 1.0 / (conic.A + conic.C));
+  }
+
+  int cnt = 0;
+  out.rms_px = inlier_rms(info, mask, cnt);
+  if (cnt < need) return too_few_inliers(cnt, n_finite);
+  out.ok = true;
+  out.reason.clear();
+  out.conic = conic;
+  out.ellipse = ell;
+  out.inliers = cnt;
+  out.inlier_mask.assign(mask.begin(), mask.end());
+  return out;
+}
+
+}  // namespace sphered

@@ -1,6 +1,7 @@
 #pragma once
 // Double-precision ellipse fitting on (undistorted) edge points.
-// Pure functions; thread-safe.
+// Pure functions; thread-safe (fit_ellipse_robust keeps per-thread scratch
+// buffers, so concurrent calls from different threads never share state).
 #include <optional>
 #include <span>
 #include <string>
@@ -16,27 +17,37 @@ struct Ellipse {
   double cx = 0, cy = 0, a = 0, b = 0, angle_deg = 0;
 };
 
-// A x^2 + B xy + C y^2 + D x + E y + F = 0 (scale arbitrary).
+// A x^2 + B xy + C y^2 + D x + E y + F = 0 (scale arbitrary; the fits return
+// conics scaled to A + C = 1, so the inside of the ellipse is negative).
+// Conics of small ellipses far from the origin carry ~(|centre|/a)^2 relative
+// rounding in their coefficients: keep coordinates in pixels, not sub-units.
 struct Conic {
   double A = 0, B = 0, C = 0, D = 0, E = 0, F = 0;
   // Symmetric 3x3 matrix M with [x y 1] M [x y 1]^T = 0.
   cv::Matx33d matrix() const;
   static Conic from_matrix(const cv::Matx33d& m);
   bool is_ellipse() const { return B * B - 4 * A * C < 0; }
-  cv::Point2d center() const;             // (2CD - BE)/(B^2-4AC), (2AE - BD)/(B^2-4AC)
+  cv::Point2d center() const;             // (2CD - BE)/(B^2-4AC), (2AE - BD)/(B^2-4AC); non-finite unless central
   std::optional<Ellipse> ellipse() const; // nullopt unless a real ellipse
-  // Conic with x' = s (x - t): same curve expressed in scaled/shifted coords.
+  // Conic with x' = s (x - t): same curve expressed in scaled/shifted coords
+  // (the result is multiplied through by s^2).
   Conic transformed(cv::Point2d t, double s) const;
 };
+// Scaled so that the conic's value is (x'/a)^2 + (y'/b)^2 - 1 in the ellipse frame.
 Conic conic_from_ellipse(const Ellipse& e);
 
 // Orthogonal (geometric) distance from p to the ellipse, >= 0. Exact (Newton on
-// the foot-point equation), robust for near-circles.
+// Eberly's foot-point equation, safeguarded), robust for near-circles and for
+// interior points of eccentric ellipses. b = 0 is the segment; NaN for
+// non-finite input or negative axes.
 double ellipse_distance(const Ellipse& e, cv::Point2d p);
 
 // Fitzgibbon's direct least-squares ellipse fit in Halir-Flusser form, on
-// coordinates normalised to zero mean / unit RMS radius. Optional weights.
-// nullopt if fewer than 6 points or the system is degenerate.
+// coordinates normalised to zero mean / unit RMS radius. Optional weights
+// (one per point, >= 0; zero removes the point). Non-finite points are ignored.
+// nullopt if fewer than 6 usable points, points collinear/coincident, or the
+// result is not a real ellipse. Does not use cv::fitEllipseDirect (OpenCV 4.6
+// returns fitEllipse's result for >= 200 near-circular points).
 std::optional<Conic> fit_conic_direct(std::span<const cv::Point2d> pts,
                                       std::span<const double> weights = {});
 
@@ -59,6 +70,19 @@ struct EllipseFit {
 };
 
 // Direct fit + iterative outlier rejection (+ optional geometric refinement).
+//  1. direct fit on all finite points;
+//  2. signed orthogonal residuals of every point; inliers are those within
+//     max(outlier_sigma * 1.4826 * MAD, outlier_floor_px) of the median
+//     residual; refit on the inliers; repeat until the set is stable
+//     (max_rounds). Rejected points can return when the fit improves;
+//  3. geometric_refine: Levenberg-Marquardt on (centre, 2x2 shape matrix) -
+//     no singularity at circles - minimising the orthogonal distances of the
+//     inliers; removes the algebraic fit's bias (tests measure it). The inlier
+//     set is re-checked against the refined ellipse.
+// Never throws; ok = false with a reason for too few points/inliers,
+// collinear input or a conic that is not an ellipse. Non-finite points are
+// ignored and marked as outliers. Cost: one or two passes over the points
+// (exact foot points) plus a few hundred ns of fixed work.
 EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& params = {});
 
 }  // namespace sphered
