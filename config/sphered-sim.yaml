@@ -15,7 +15,8 @@ sphere:
 
 camera:
   backend: sim
-  fps: 10                    # frames per second the simulator delivers (paced on CLOCK_MONOTONIC)
+  fps: 5                     # frames per second the simulator delivers (paced on CLOCK_MONOTONIC);
+                             # a 5 MP frame takes the renderer tens of ms: more fps needs a free core
   frame_timeout_ms: 2000
   reopen_after_ms: 5000
   sim:

@@ -14,11 +14,10 @@ calibration:
   image_size: [2592, 1944]   # frames of another size are rejected
 # calibration_file: calibration.yaml
 
-# --- Reference spheres ---------------------------------------------------------
+# --- Reference spheres (segmentation.*, edges.*, fit.*, geometry.*: see README "Configuration") ---
 sphere:
   radius_mm: 14.0            # required: the spheres' true radius
   expected_count: 0          # spheres the cell should see (0 = any); fewer -> error code 2
-  max_size_error: 0.25       # plausibility: |fitted size / size expected at that range - 1|
 
 # --- Camera ----------------------------------------------------------------------
 camera:

@@ -261,6 +261,7 @@ RuntimeReport Runtime::report(bool reset_interval) {
   const SourceStats s = source_->stats();
   r.timeouts = s.timeouts;
   r.source_last_error = s.last_error;
+  r.camera_errors_by_kind = s.errors;
   r.status = status_.snapshot();
   return r;
 }

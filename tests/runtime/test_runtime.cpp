@@ -84,7 +84,9 @@ TEST(Runtime, PublishesOneResultPerFrameInOrder) {
   std::lock_guard lk(h.mu);
   for (std::size_t i = 0; i < h.seen.size(); ++i) {
     EXPECT_EQ(h.seen[i]->result_seq, i + 1);
-    if (i) EXPECT_GT(h.seen[i]->measurement.frame.sequence, h.seen[i - 1]->measurement.frame.sequence);
+    if (i) {
+      EXPECT_GT(h.seen[i]->measurement.frame.sequence, h.seen[i - 1]->measurement.frame.sequence);
+    }
     EXPECT_GE(h.seen[i]->latency_us, 0);
   }
   const Measurement& m = h.seen.back()->measurement;

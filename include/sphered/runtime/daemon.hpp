@@ -16,7 +16,8 @@
 //   stats: fps=.. received=.. measured=.. dropped=.. incomplete=.. corrupt=..
 //          camera_errors=.. reconnects=.. timeouts=.. proc_ms_last=.. proc_ms_mean=..
 //          proc_ms_max=.. latency_ms_p50=.. latency_ms_p99=.. latency_ms_max=..
-//          cpu_pct=.. rss_mb=.. error=..
+//          cpu_pct=.. rss_mb=.. max_rss_mb=.. interval_s=.. error=..
+//          camera_error_kinds=kind:n,kind:n (or none)
 // every output.stats_interval_s (interval figures: fps, cpu, latency), and
 // one `final stats:` line with the same keys over the whole run at exit.
 #include "sphered/config.hpp"

@@ -26,6 +26,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -56,6 +57,7 @@ struct RuntimeReport {
   std::uint64_t stall_reopens = 0;  // reopen() calls after a stall
   StatusSnapshot status;
   std::string source_last_error;
+  std::map<std::string, std::uint64_t> camera_errors_by_kind;  // FrameSource::stats().errors
 };
 
 class Runtime {
