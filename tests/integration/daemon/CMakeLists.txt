@@ -4,7 +4,8 @@
 set(_py /usr/bin/python3)
 set(_daemon_cases
   version bad_arguments check_config_shipped check_config_bad startup_failure
-  sigterm_clean_exit sigint_clean_exit watchdog_stops_when_frames_stop sim_measures_truth)
+  sigterm_clean_exit sigint_clean_exit watchdog_stops_when_frames_stop sim_measures_truth
+  modbus_serves_results)
 foreach(case IN LISTS _daemon_cases)
   add_test(NAME daemon.${case}
     COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_daemon.py

@@ -314,6 +314,56 @@ def case_sim_measures_truth(a, tmp):
     check(max(xs) - min(xs) > 2.0, "the sphere did not move between results")
 
 
+def free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def read_input_registers(port, address, count):
+    """One raw Modbus TCP FC04 request (MBAP framing by hand: no client library needed)."""
+    import struct
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as c:
+        c.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, address, count))
+        data = b""
+        while len(data) < 9 + 2 * count:
+            chunk = c.recv(1024)
+            check(chunk, "Modbus connection closed early")
+            data += chunk
+    tid, proto, length, unit, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
+    check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
+    return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))
+
+
+def case_modbus_serves_results(a, tmp):
+    port = free_port()
+    config = sim_config() + f"modbus:\n  enabled: true\n  listen: 127.0.0.1\n  port: {port}\n"
+    notify = NotifySocket(os.path.join(tmp, "notify.sock"))
+    d = Daemon(a.sphered, config, tmp, notify=notify)
+    try:
+        check(notify.wait_for("READY", 15), "no READY=1; stderr:\n" + d.stderr())
+        r1 = read_input_registers(port, 0, 10)
+        time.sleep(0.5)
+        r2 = read_input_registers(port, 0, 10)
+        check(r1[0] == 0x5350, f"magic register {r1[0]:#x}")
+        counter = lambda r: (r[8] << 16) | r[9]
+        check(counter(r2) > counter(r1) > 0, f"frame counter did not advance: {counter(r1)} -> {counter(r2)}")
+        rc, took = d.stop()
+        check(rc == 0 and took <= 1.0, f"exit {rc} after {took:.2f} s")
+    finally:
+        d.kill()
+        notify.close()
+    # The port is taken: a second daemon cannot start (start-up failure, exit 1).
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as blocker:
+        blocker.bind(("127.0.0.1", port))
+        blocker.listen(1)
+        path = os.path.join(tmp, "clash.yaml")
+        with open(path, "w") as f:
+            f.write(config)
+        r = run(a.sphered, "--config", path)
+        check(r.returncode == 1, f"port clash: exit {r.returncode} (want 1): {r.stderr}")
+
+
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 
