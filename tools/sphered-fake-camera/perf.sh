@@ -45,6 +45,10 @@ camera:
   frame_rate_hz: 25
   exposure_us: 10000
   buffer_count: 8
+  gige:
+    # Jumbo-sized packets, as a 2592x1944 GigE camera would be set up; the
+    # fake camera cannot negotiate (no test packet), so it is set explicitly.
+    packet_size: 8972
 modbus:
   enabled: false
 output:

@@ -602,12 +602,14 @@ class AravisSource final : public FrameSource {
 
   void handle_loss(const std::string& why) {
     spdlog::error("aravis: {}: {}; reconnecting", describe(), why);
-    close_connection();
+    // Reported before the teardown, which waits out the GVCP retries of the
+    // writes Aravis makes when releasing a device (about 5 s when it is gone).
     mark_disconnected(why);
     {
       std::lock_guard lock(stats_m_);
       ++stats_.errors["control_lost"];
     }
+    close_connection();
     backoff_ms_ = 0;
     schedule_retry();
   }
@@ -623,8 +625,10 @@ class AravisSource final : public FrameSource {
     try {
       connect();
       std::lock_guard lock(stats_m_);
-      if (ever_connected_) ++stats_.reconnects;
-      spdlog::info("aravis: reconnected to {} (settings re-applied)", describe_);
+      if (ever_connected_) {
+        ++stats_.reconnects;
+        spdlog::info("aravis: reconnected to {} (every setting re-applied)", describe_);
+      }
     } catch (const std::exception& e) {
       // Settings errors after a reconnect are retried too: the camera may
       // have come back in a state that needs a power cycle, or a different

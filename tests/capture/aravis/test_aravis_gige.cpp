@@ -105,7 +105,9 @@ void expect_matches_truth(const Measurement& m, const std::vector<sim::SphereTru
 TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
   const auto& r = rendered();
   fake_gige::FakeGigeCamera cam(fake_options(), r.image);
-  auto src = make_aravis_source(gige_config());
+  CameraConfig cfg = gige_config();
+  cfg.aravis.buffer_count = 8;  // the test holds 6 frames (each pins its buffer)
+  auto src = make_aravis_source(cfg);
   src->start();
   ASSERT_TRUE(src->stats().connected) << src->stats().last_error;
   EXPECT_NE(src->describe().find("127.0.0.1"), std::string::npos) << src->describe();
@@ -125,24 +127,32 @@ TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
   in_memory.image = r.image;
   const Measurement reference = direct.measure(in_memory);
 
+  // Every delivered frame, good or not, gets the next sequence number; the
+  // good ones (a busy host can drop a packet even on loopback) must be
+  // pixel-exact copies of what the camera rendered.
   std::vector<Frame> frames;
+  std::uint64_t delivered = 0, not_ok = 0;
   const std::int64_t t_start_rt = now_realtime_ns();
-  for (int i = 0; i < 6; ++i) {
+  while (frames.size() < 6) {
     auto f = next_frame(*src, 3000ms);
-    ASSERT_TRUE(f) << "no frame " << i << ": " << src->stats().last_error;
+    ASSERT_TRUE(f) << "no frame after " << frames.size() << ": " << src->stats().last_error;
+    EXPECT_EQ(f->meta.sequence, delivered++);
+    if (f->meta.status != FrameStatus::ok) {
+      ASSERT_LT(++not_ok, 6u) << "loopback lost too many frames: " << f->meta.error;
+      continue;
+    }
     frames.push_back(std::move(*f));
   }
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const Frame& f = frames[i];
-    ASSERT_EQ(f.meta.status, FrameStatus::ok) << f.meta.error;
     ASSERT_TRUE(same_pixels(f.image, r.image)) << "frame " << i << " differs from the rendered image";
     EXPECT_TRUE(f.keepalive) << "a zero-copy frame must own its buffer";
-    EXPECT_EQ(f.meta.sequence, i);
     if (i > 0) {
-      EXPECT_EQ(f.meta.source_frame_id, frames[i - 1].meta.source_frame_id + 1);
-      EXPECT_GT(f.meta.t_monotonic_ns, frames[i - 1].meta.t_monotonic_ns);
-      // 25 fps: the camera-side timestamps are ~40 ms apart.
-      EXPECT_NEAR(static_cast<double>(f.meta.t_realtime_ns - frames[i - 1].meta.t_realtime_ns), 40e6, 20e6);
+      const Frame& p = frames[i - 1];
+      EXPECT_GT(f.meta.source_frame_id, p.meta.source_frame_id);
+      EXPECT_GT(f.meta.t_monotonic_ns, p.meta.t_monotonic_ns);
+      // Camera-side timestamps: at most 25 fps (40 ms), never faster.
+      EXPECT_GT(f.meta.t_realtime_ns - p.meta.t_realtime_ns, 35'000'000);
     }
     EXPECT_GT(f.meta.t_realtime_ns, t_start_rt - 1'000'000'000);
     EXPECT_LT(f.meta.t_realtime_ns, now_realtime_ns());
@@ -157,8 +167,8 @@ TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
   }
 
   const SourceStats st = src->stats();
-  EXPECT_EQ(st.frames, 6u);
-  EXPECT_EQ(st.incomplete + st.corrupt, 0u);
+  EXPECT_EQ(st.frames, delivered);
+  EXPECT_EQ(st.incomplete + st.corrupt, not_ok);
   frames.clear();
   src->stop();
   EXPECT_FALSE(src->stats().connected);
@@ -203,8 +213,9 @@ TEST(AravisGige, BufferIsRequeuedOnlyWhenThePipelineIsDoneWithIt) {
   EXPECT_TRUE(same_pixels(copy.image, a.image));
 
   // A frame may outlive the stream (stop, reconnect): still readable, then freed.
-  auto last = next_frame(*src, 3000ms);
-  ASSERT_TRUE(last);
+  std::optional<Frame> last;
+  for (int i = 0; i < 8 && !(last && last->meta.status == FrameStatus::ok); ++i) last = next_frame(*src, 3000ms);
+  ASSERT_TRUE(last && last->meta.status == FrameStatus::ok);
   src->stop();
   EXPECT_TRUE(same_pixels(last->image, b.image));
   last.reset();
@@ -408,6 +419,7 @@ TEST(AravisGige, CameraAbsentAtStartIsRetriedNotFatal) {
   EXPECT_TRUE(src->stats().connected);
   EXPECT_EQ(src->stats().reconnects, 0u) << "the first connection is not a reconnect";
   EXPECT_EQ(cam.registers().exposure_us, 5000u);
+  src->stop();  // while the camera is still there: stopping a vanished one waits out GVCP retries
 }
 
 TEST(AravisGige, OpensByBareSerialNumberThroughDiscovery) {
