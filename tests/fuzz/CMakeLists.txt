@@ -37,12 +37,12 @@ else()
   if(SPHERED_CLANGXX)
     find_package(PkgConfig REQUIRED)
     pkg_check_modules(_FUZZ_DEPS QUIET spdlog opencv4 yaml-cpp)
-    set(_fuzz_exe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_modbus_frames)
-    separate_arguments(_fuzz_cflags UNIX_COMMAND "${_FUZZ_DEPS_CFLAGS}")
+    set(_fuzz_exe ${CMAKE_CURRENT_BINARY_DIR}/libfuzzer/fuzz_modbus_frames)
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/libfuzzer)
     add_custom_command(OUTPUT ${_fuzz_exe}
-      COMMAND ${SPHERED_CLANGXX} -std=c++20 ${_fuzz_flags} ${_fuzz_cflags}
+      COMMAND ${SPHERED_CLANGXX} -std=c++20 ${_fuzz_flags} ${_FUZZ_DEPS_CFLAGS}
               -I${PROJECT_SOURCE_DIR}/include -I${PROJECT_BINARY_DIR}/include
-              ${_fuzz_src} -o ${_fuzz_exe} ${_FUZZ_DEPS_LDFLAGS} -lpthread
+              ${_fuzz_src} -o ${_fuzz_exe} -lspdlog -lfmt -lopencv_core -lyaml-cpp -lpthread
       DEPENDS ${_fuzz_src} ${PROJECT_BINARY_DIR}/include/sphered/version.hpp
       COMMENT "Building libFuzzer target fuzz_modbus_frames with ${SPHERED_CLANGXX}"
       VERBATIM)
