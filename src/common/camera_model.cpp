@@ -1,5 +1,6 @@
 #include "sphered/camera_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <opencv2/calib3d.hpp>
@@ -24,11 +25,12 @@ cv::Point2d CameraModel::distort_normalized(cv::Point2d xn) const {
 cv::Point2d CameraModel::project(const cv::Vec3d& X) const { return distort_normalized({X[0] / X[2], X[1] / X[2]}); }
 
 namespace {
-// Newton polish of x such that distort(x) = target (normalised, distorted).
-// cv::undistortPoints' fixed-point iteration gives the start; two or three
-// Newton steps with the analytic Jacobian take it to machine precision even
-// near the corners where the fixed-point iteration converges slowly.
-cv::Point2d newton_undistort(const CameraModel& c, cv::Point2d target_px, cv::Point2d x) {
+// Newton's method on distort(x) = target with the analytic Jacobian. From the
+// start below it converges quadratically: 2-4 steps to 1e-12 px over the whole
+// frame, where cv::undistortPoints' fixed-point iteration needs tens of
+// iterations near the corners (its default 5 leave ~1e-3 px there).
+// Returns false if it did not reach the tolerance.
+bool newton_undistort(const CameraModel& c, cv::Point2d target_px, cv::Point2d& x) {
   const double k1 = c.dist[0], k2 = c.dist[1], p1 = c.dist[2], p2 = c.dist[3], k3 = c.dist[4];
   for (int it = 0; it < 20; ++it) {
     const double r2 = x.x * x.x + x.y * x.y;
@@ -38,44 +40,61 @@ cv::Point2d newton_undistort(const CameraModel& c, cv::Point2d target_px, cv::Po
     const double yd = x.y * radial + p1 * (r2 + 2 * x.y * x.y) + 2 * p2 * x.x * x.y;
     const double ex = c.fx * xd + c.cx - target_px.x;
     const double ey = c.fy * yd + c.cy - target_px.y;
-    if (ex * ex + ey * ey < 1e-24) break;
+    if (ex * ex + ey * ey < 1e-24) return true;  // 1e-12 px
     // Jacobian of (xd, yd) w.r.t. (x, y)
     const double j11 = radial + 2 * x.x * x.x * dradial + 2 * p1 * x.y + 6 * p2 * x.x;
     const double j12 = 2 * x.x * x.y * dradial + 2 * p1 * x.x + 2 * p2 * x.y;
-    const double j21 = 2 * x.x * x.y * dradial + 2 * p1 * x.x + 2 * p2 * x.y;
+    const double j21 = j12;
     const double j22 = radial + 2 * x.y * x.y * dradial + 6 * p1 * x.y + 2 * p2 * x.x;
     const double a = c.fx * j11, b = c.fx * j12, cc = c.fy * j21, d = c.fy * j22;
     const double det = a * d - b * cc;
-    if (std::abs(det) < 1e-300) break;
+    if (!(std::abs(det) > 1e-300)) return false;
     x.x -= (d * ex - b * ey) / det;
     x.y -= (-cc * ex + a * ey) / det;
+    if (!std::isfinite(x.x) || !std::isfinite(x.y)) return false;
   }
+  return false;
+}
+
+// One fixed-point step from the distorted point: x = (xd - tangential) / radial.
+cv::Point2d first_guess(const CameraModel& c, cv::Point2d p) {
+  const double k1 = c.dist[0], k2 = c.dist[1], p1 = c.dist[2], p2 = c.dist[3], k3 = c.dist[4];
+  const double x = (p.x - c.cx) / c.fx, y = (p.y - c.cy) / c.fy;
+  const double r2 = x * x + y * y;
+  const double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+  const double tx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x);
+  const double ty = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y;
+  return {(x - tx) / radial, (y - ty) / radial};
+}
+
+cv::Point2d undistort_one(const CameraModel& c, cv::Point2d p) {
+  cv::Point2d x = first_guess(c, p);
+  if (newton_undistort(c, p, x)) return x;
+  // Strong distortion far out: start from OpenCV's fixed-point iteration.
+  std::vector<cv::Point2d> in{p}, out;
+  cv::undistortPoints(in, out, cv::Mat(c.K()), cv::Mat(1, 5, CV_64F, const_cast<double*>(c.dist.data())),
+                      cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
+  x = out[0];
+  newton_undistort(c, p, x);  // best effort: the closest the model allows
   return x;
 }
 }  // namespace
 
 cv::Point2d CameraModel::undistort_to_normalized(cv::Point2d p) const {
   if (!has_distortion()) return {(p.x - cx) / fx, (p.y - cy) / fy};
-  std::vector<cv::Point2d> in{p}, out;
-  cv::undistortPoints(in, out, cv::Mat(K()), cv::Mat(1, 5, CV_64F, const_cast<double*>(dist.data())), cv::noArray(),
-                      cv::noArray(), cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-12));
-  return newton_undistort(*this, p, out[0]);
+  return undistort_one(*this, p);
 }
 
 cv::Point2d CameraModel::undistort_pixel(cv::Point2d p) const { return pixel_from_normalized(undistort_to_normalized(p)); }
 
 void CameraModel::undistort_pixels(std::span<const cv::Point2d> in, std::vector<cv::Point2d>& out) const {
   out.resize(in.size());
-  if (in.empty()) return;
   if (!has_distortion()) {
-    for (std::size_t i = 0; i < in.size(); ++i) out[i] = in[i];
+    std::copy(in.begin(), in.end(), out.begin());
     return;
   }
-  cv::Mat src(static_cast<int>(in.size()), 1, CV_64FC2, const_cast<cv::Point2d*>(in.data()));
-  cv::Mat dst(static_cast<int>(out.size()), 1, CV_64FC2, out.data());
-  cv::undistortPoints(src, dst, cv::Mat(K()), cv::Mat(1, 5, CV_64F, const_cast<double*>(dist.data())), cv::noArray(),
-                      cv::noArray(), cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 1e-10));
-  for (std::size_t i = 0; i < in.size(); ++i) out[i] = pixel_from_normalized(newton_undistort(*this, in[i], out[i]));
+  for (std::size_t i = 0; i < in.size(); ++i) out[i] = pixel_from_normalized(undistort_one(*this, in[i]));
 }
 
 }  // namespace sphered
