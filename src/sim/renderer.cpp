@@ -206,7 +206,6 @@ bool covered_interval(double A, double B, double C, double& lo, double& hi) {
 }
 
 struct SphereWork {
-  std::size_t index = 0;
   cv::Vec3d X;
   double R = 0, s = 0;    // s = |X|^2 - R^2
   double min_b_px = 0;    // smallest silhouette semi-axis, px (classification margin)
@@ -291,8 +290,11 @@ void draw_sphere(const SceneSpec& scene, const Lens& lens, const SphereWork& w, 
   };
   // |signed distance| (first order, px) beyond which a pixel is wholly in or
   // out: half the pixel diagonal plus room for the first-order estimate's
-  // error, which grows as the silhouette gets small.
-  const double margin = 1.0 + 2.0 / std::max(w.min_b_px, 0.25);
+  // error, which grows as the silhouette gets small. Lambert shading goes
+  // like sqrt(distance to the limb), so a single centre sample misstates the
+  // pixel mean by ~0.2 grey levels next to the limb; it falls as d^-1.5, and
+  // integrating the first 3 px keeps it below ~0.03 levels.
+  const double margin = std::max(1.0 + 2.0 / std::max(w.min_b_px, 0.25), lambert ? 3.0 : 0.0);
   std::vector<double> offs(static_cast<std::size_t>(S));
   for (int k = 0; k < S; ++k) offs[static_cast<std::size_t>(k)] = (k + 0.5) / S - 0.5;
 
@@ -603,7 +605,6 @@ SceneLayers render_layers(const SceneSpec& scene) {
   L.truth.resize(scene.spheres.size());
   std::vector<SphereWork> work(scene.spheres.size());
   for (std::size_t i = 0; i < scene.spheres.size(); ++i) {
-    work[i].index = i;
     L.truth[i] = sphere_truth(scene, scene.spheres[i], work[i]);
   }
   // Far to near: each nearer sphere is composited over what lies behind it.

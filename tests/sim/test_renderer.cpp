@@ -152,6 +152,26 @@ TEST(Spheres, CoverageSumIsTruthEllipseArea) {
   }
 }
 
+TEST(Spheres, AnisotropicFocalLengthsKeepAreaAndCentre) {
+  // fx != fy: the cone section is stretched by K; the truth must follow.
+  SceneSpec s = small_scene();
+  s.camera.fx = 2250;
+  s.camera.fy = 2360;
+  const cv::Vec3d X(25, -18, 290);
+  const double R = 14;
+  s.spheres = {{X, R}};
+  std::vector<SphereTruth> truth;
+  const cv::Mat cov = coverage(render_spheres_float(s, &truth), s.background, s.foreground);
+  const Ellipse& e = truth[0].ellipse_undistorted;
+  const double k = X[2] / (X[2] * X[2] - R * R);  // normalised ellipse centre = k (X, Y)
+  EXPECT_NEAR(e.cx, s.camera.cx + s.camera.fx * k * X[0], 1e-8);
+  EXPECT_NEAR(e.cy, s.camera.cy + s.camera.fy * k * X[1], 1e-8);
+  EXPECT_NEAR(cv::sum(cov)[0], kPi * e.a * e.b, 1e-4 * kPi * e.a * e.b);
+  const cv::Moments m = cv::moments(cov);
+  EXPECT_NEAR(m.m10 / m.m00, e.cx, 1e-3);
+  EXPECT_NEAR(m.m01 / m.m00, e.cy, 1e-3);
+}
+
 TEST(Spheres, OnAxisSphereIsMirrorSymmetric) {
   SceneSpec s = small_scene({400, 300});
   s.look = Look::lambert;
@@ -387,6 +407,35 @@ TEST(Spheres, LambertContrastFallsTowardTheLimbButKeepsAStep) {
   EXPECT_LT(limb, bg + (fg - bg) * (amb + (1 - amb) * 0.3));
   EXPECT_GT(limb, bg + (fg - bg) * amb);
   EXPECT_NEAR(img.at<float>(cy, xlimb + 3), bg, 1e-4);
+}
+
+TEST(Spheres, LambertPixelsAreTheMeanOfTheShadingOverThePixel) {
+  // Brute force: 64 x 64 point samples per pixel, each shaded from its own
+  // ray, along a row that runs from the disc centre out through the limb.
+  SceneSpec s = small_scene();
+  s.look = Look::lambert;
+  const cv::Vec3d X(20, 10, 300);
+  const double R = 14, sq = X.dot(X) - R * R, amb = s.lambert_ambient;
+  s.spheres = {{X, R}};
+  std::vector<SphereTruth> truth;
+  const cv::Mat img = render_spheres_float(s, &truth);
+  const Ellipse& e = truth[0].ellipse_undistorted;
+  const int y = static_cast<int>(std::lround(e.cy)) + 7;
+  const int N = 64;
+  double worst = 0;
+  for (int x = static_cast<int>(e.cx + e.a) - 12; x <= static_cast<int>(e.cx + e.a) + 2; ++x) {
+    double sum = 0;
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) {
+        const cv::Vec3d r((x - 0.5 + (j + 0.5) / N - s.camera.cx) / s.camera.fx,
+                          (y - 0.5 + (i + 0.5) / N - s.camera.cy) / s.camera.fy, 1);
+        const double F = std::pow(r.dot(X), 2) - r.dot(r) * sq;
+        if (F >= 0) sum += amb + (1 - amb) * std::sqrt(F) / (R * cv::norm(r));
+      }
+    const double expect = s.background + (s.foreground - s.background) * sum / (N * N);
+    worst = std::max(worst, std::abs(static_cast<double>(img.at<float>(y, x)) - expect));
+  }
+  EXPECT_LT(worst, 0.05);  // grey levels (centre-sampling the first interior pixels would give ~0.08)
 }
 
 TEST(Spheres, NearerSphereWins) {

@@ -11,6 +11,16 @@
 // and scene.camera.image_size (when set) equal to scene.size.
 // A sphere that is not wholly in front of the camera (z <= r) is data, not an
 // error: it is not drawn and its truth says imaged = false.
+//
+// Method: a pixel's value is the exact area mean over the pixel square (OpenCV
+// convention: pixel (i, j) covers [j - 1/2, j + 1/2] x [i - 1/2, i + 1/2]) of
+// "this ray, undistorted by the camera model, lies inside the cone tangent to
+// the sphere". Only pixels near the silhouette are integrated; the lens is
+// linearised per pixel (error < 3e-5 px for the paper camera). The rendered
+// edge lies on the truth ellipse, distorted, to ~5e-4 px mean (test).
+// Cost (2592 x 1944, three r ~ 107 px spheres, one loaded core): ~10-14 ms
+// bright/backlit, ~15-19 ms lambert, plus ~15-25 ms for Gaussian noise over
+// the whole frame; supersample barely matters (per-pixel undistortion dominates).
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -41,6 +51,10 @@ struct SphereSpec {
   double radius_mm = 14.0;
 };
 
+// Gaussian noise is added before quantisation, then each pixel is replaced
+// with probability salt_pepper_density by 0 or 255 (even odds). Generators are
+// defined in the renderer (xoshiro256**, ziggurat), so a seed gives the same
+// frame on every platform and library version.
 struct NoiseSpec {
   double gaussian_sigma = 0;       // grey levels
   double salt_pepper_density = 0;  // fraction of pixels set to 0 or 255
@@ -55,7 +69,8 @@ struct SceneSpec {
   double background = 20;          // grey level
   double foreground = 200;         // sphere level (bright/backlit: flat; lambert: at the disk centre)
   double lambert_ambient = 0.35;   // lambert: fraction of contrast kept at the silhouette
-  double blur_sigma_px = 0;        // Gaussian PSF sigma, pixels (0 = none)
+  double blur_sigma_px = 0;        // Gaussian PSF sigma, pixels (0 = none); kernel +-ceil(4 sigma),
+                                   // BORDER_REPLICATE at the frame edge
   NoiseSpec noise;
   int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
                                    // the edge, each integrated exactly (lambert: shaded at this many
