@@ -406,10 +406,17 @@ struct CellSums {
   }
 };
 
+struct Final {
+  EdgePoint e;
+  double d13 = 0;  // |l1 - l3|, px
+  double dk = 0;   // |k1 - k2| / (k1 + k2)
+};
+
 struct Scratch {
   std::vector<Record> recs;
+  std::vector<Final> finals;
   std::vector<CellSums> cells;
-  std::vector<double> work, work2, work3;
+  std::vector<double> work, work2, work3, work4;
   Slice slice_a, slice_b, slice_c, slice_d, slice_q;
 };
 
@@ -486,6 +493,23 @@ void estimate_curvature(std::vector<Record>& recs, Scratch& sc) {
     // first-order model; clamp.
     r.curv = std::isfinite(c) ? std::clamp(c, -0.1, 0.1) : 0.0;
   }
+}
+
+// Centre of the densest part of a sample: the median of the shortest window
+// holding `fraction` of the sorted values. Unlike the median it finds the
+// cluster of clean candidates even when more than half are corrupted (at 1 %
+// impulse density most 9x9 windows hold one), because corrupted values are
+// spread out while clean ones agree.
+double mode_center(std::vector<double>& v, double fraction) {
+  std::erase_if(v, [](double x) { return !std::isfinite(x); });
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end());
+  const std::size_t h = std::max<std::size_t>(2, static_cast<std::size_t>(fraction * static_cast<double>(v.size())));
+  if (h >= v.size()) return v[v.size() / 2];
+  std::size_t best = 0;
+  for (std::size_t i = 1; i + h <= v.size(); ++i)
+    if (v[i + h - 1] - v[i] < v[best + h - 1] - v[best]) best = i;
+  return v[best + h / 2];
 }
 
 double median_inplace(std::vector<double>& v) {
@@ -569,12 +593,12 @@ namespace {
 
 // Edge width estimation (see the header). Two stages on a strided subsample:
 //  1. sigma_Q: the width at which Gao's Z31 estimate agrees with the Z20
-//     estimate (median of per-candidate residuals; Q = Z'31/Z'11 rises by
+//     estimate (densest cluster of per-candidate residuals; Q = Z'31/Z'11 rises by
 //     ~1.2 s^2 with the blur, s in unit-disk units). Strong per-candidate
 //     signal, so it is the starting point, and the width Gao's estimate is
 //     inverted with later.
 //  2. sigma_R: the width at which the Z20 estimates of the two window sizes
-//     agree (robust Gauss-Newton on d_N - d_{N+2}). Both windows shrink the
+//     agree (densest cluster of the per-candidate roots of d_N - d_{N+2}). Both windows shrink the
 //     same offset differently, so only the right width makes them agree. This
 //     is the width the Z20 estimates (the positions) are corrected with: it
 //     also absorbs the part of the pixel's own area sampling that acts like a
@@ -586,6 +610,7 @@ struct WidthEstimate {
 };
 
 WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, double half_b, Scratch& sc) {
+  constexpr double kModeFraction = 0.3;
   WidthEstimate we;
   constexpr std::size_t kMaxSamples = 320;
   const std::size_t stride = std::max<std::size_t>(1, (recs.size() + kMaxSamples - 1) / kMaxSamples);
@@ -602,7 +627,7 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
   we.samples = static_cast<int>(w.size() / 2);
   if (we.samples < 8) return we;
   Slice &sa = sc.slice_a, &sb = sc.slice_b, &sa2 = sc.slice_c, &sb2 = sc.slice_d;
-  double var = std::clamp(median_inplace(w), 0.0, var_max);
+  double var = std::clamp(mode_center(w, kModeFraction), 0.0, var_max);
   for (int it = 0; it < 3; ++it) {
     const double sg = std::sqrt(var);
     sa.build(sg / half_a);
@@ -616,7 +641,7 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
         if (std::isfinite(u)) w.push_back((m->z31 / m->z11 - sl->q_model(u, c)) * h * h / 1.2);
       }
     }
-    const double step = median_inplace(w);
+    const double step = mode_center(w, kModeFraction);
     if (!std::isfinite(step)) break;
     const double next = std::clamp(var + step, 0.0, var_max);
     const bool done = std::abs(next - var) < 1e-6;
@@ -625,12 +650,15 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
   }
   we.var_q = var;
 
-  // Stage 2: robust Gauss-Newton on the window disagreement, in px. The
-  // problem is close to linear in sigma^2: the Jacobian is taken once, by a
-  // finite difference, and kept.
-  constexpr double kEps = 0.01;  // px^2
+  // Stage 2: the window disagreement r_i(v) = d_N - d_{N+2} is close to
+  // linear in v = sigma^2, so each candidate gives its own root
+  // v_i = v - r_i / J_i (J by a finite difference); the densest cluster of
+  // roots, among the candidates with the larger half of |J| (offsets away from
+  // the centre, where the windows differ most), is the common width.
+  constexpr double kEps = 0.02;  // px^2
   std::vector<double>& res = sc.work;
   std::vector<double>& jac = sc.work2;
+  std::vector<double>& roots = sc.work3;
   auto residuals = [&](double v, Slice& a, Slice& b, std::vector<double>& o) {
     a.build(std::sqrt(v) / half_a, false);
     b.build(std::sqrt(v) / half_b, false);
@@ -642,29 +670,24 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
       o.push_back(da - db);  // NaN when outside the table; skipped below
     }
   };
-  residuals(var + kEps, sa2, sb2, jac);
-  for (int it = 0; it < 5; ++it) {
+  for (int it = 0; it < 2; ++it) {
     residuals(var, sa, sb, res);
-    if (it == 0)
-      for (std::size_t i = 0; i < res.size(); ++i) jac[i] = (jac[i] - res[i]) / kEps;
-    // Huber weights with a MAD scale keep corrupted windows from steering it.
-    sc.work3.clear();
-    for (std::size_t i = 0; i < res.size(); ++i)
-      if (std::isfinite(res[i]) && std::isfinite(jac[i])) sc.work3.push_back(std::abs(res[i]));
-    if (sc.work3.size() < 8) break;
-    const double scale = std::max(1e-4, 1.4826 * median_inplace(sc.work3));
-    double num = 0, den = 0;
+    residuals(var + kEps, sa2, sb2, jac);
+    std::vector<double>& absj = sc.work4;
+    absj.clear();
     for (std::size_t i = 0; i < res.size(); ++i) {
-      if (!std::isfinite(res[i]) || !std::isfinite(jac[i])) continue;
-      const double a = std::abs(res[i]) / (1.5 * scale);
-      const double wt = a <= 1 ? 1.0 : 1.0 / a;
-      num += wt * res[i] * jac[i];
-      den += wt * jac[i] * jac[i];
+      jac[i] = (jac[i] - res[i]) / kEps;
+      if (std::isfinite(jac[i])) absj.push_back(std::abs(jac[i]));
     }
-    if (!(den > 0)) break;
-    const double next = std::clamp(var - num / den, 0.0, var_max);
+    if (absj.size() < 8) break;
+    const double jmin = median_inplace(absj);
+    roots.clear();
+    for (std::size_t i = 0; i < res.size(); ++i)
+      if (std::isfinite(res[i]) && std::abs(jac[i]) >= jmin && jmin > 0) roots.push_back(var - res[i] / jac[i]);
+    const double next = mode_center(roots, kModeFraction);
+    if (!std::isfinite(next)) break;
     const bool done = std::abs(next - var) < 1e-4;
-    var = next;
+    var = std::clamp(next, 0.0, var_max);
     if (done) break;
   }
   we.var_r = var;
@@ -772,7 +795,9 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     slice_q.build(std::sqrt(var_q) / half_main);
   }
 
-  // Pass 4: final estimates and acceptance.
+  // Pass 4: final estimates; contrast, offset and spread tests.
+  std::vector<Final>& fin = sc.finals;
+  fin.clear();
   for (const Record& r : recs) {
     const double c_main = r.curv * half_main;
     const double u_main = slice_main.u_from_R(r.m7.z20 / r.m7.z11, c_main);
@@ -780,7 +805,8 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       ++st.rejected_offset;
       continue;
     }
-    EdgePoint e;
+    Final f;
+    EdgePoint& e = f.e;
     e.nx = r.m7.nx;
     e.ny = r.m7.ny;
     e.curvature = r.curv;
@@ -812,6 +838,8 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       const double k1 = r.m7.z11 / slice_main.k_unit(u_main, c_main);
       const double k2 = r.m9.z11 / slice_part.k_unit(u3, c9);
       k = 0.5 * (k1 + k2);
+      f.d13 = std::abs(l1 - l3);
+      f.dk = std::abs(k1 - k2) / (k1 + k2);
     }
     if (!(k >= params_.min_contrast)) {
       ++st.rejected_contrast;
@@ -829,7 +857,39 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     e.contrast = k;
     e.x = r.p.x + d * e.nx;
     e.y = r.p.y + d * e.ny;
-    out.push_back(e);
+    fin.push_back(f);
+  }
+
+  // Pass 5 (improved): window agreement. A clean blurred step gives the same
+  // offset and step height in the 7x7 and 9x9 windows to within the image
+  // noise; an impulse (salt/pepper, dust) inside the windows weighs differently
+  // in the two and breaks the agreement long before it breaks the paper's
+  // spread test (measured at 1 % salt/pepper density: the spread test at 0.25 px
+  // keeps windows with 0.17 px RMS error, these tests keep 0.008 px RMS, as on
+  // clean edges). The limits adapt to the noise of this call. They are scaled
+  // from the 20th percentile over the candidates, not the median: at 1 %
+  // impulse density half of all 9x9 windows hold an impulse, and the lower
+  // quantile still comes from clean ones. For a half-normal disagreement
+  // 10 x p20 is its 99th percentile. Floors cover noise-free images.
+  if (improved && !fin.empty()) {
+    constexpr double kAgreeFactor = 10.0, kQuantile = 0.2, kFloorPx = 0.005, kFloorK = 0.001;
+    std::vector<double>& w = sc.work;
+    auto quantile = [&](double Final::*field) {
+      w.clear();
+      for (const Final& f : fin) w.push_back(f.*field);
+      const auto it = w.begin() + static_cast<std::ptrdiff_t>(kQuantile * static_cast<double>(w.size() - 1));
+      std::nth_element(w.begin(), it, w.end());
+      return *it;
+    };
+    st.agreement_limit_px = std::max(kFloorPx, kAgreeFactor * quantile(&Final::d13));
+    st.contrast_agreement_limit = std::max(kFloorK, kAgreeFactor * quantile(&Final::dk));
+  }
+  for (const Final& f : fin) {
+    if (improved && (f.d13 > st.agreement_limit_px || f.dk > st.contrast_agreement_limit)) {
+      ++st.rejected_spread;
+      continue;
+    }
+    out.push_back(f.e);
     ++st.accepted;
   }
   return st;

@@ -428,45 +428,54 @@ TEST(ZernikeEdges, WindowsLeavingTheImageAreSkipped) {
   EXPECT_TRUE(out.empty());
 }
 
-TEST(ZernikeEdges, SpreadCheckRejectsSaltAndPepperWindows) {
-  // One straight blurred edge; in every trial one pixel of the centre pixel's
-  // 7x7 window is set to 0 or 255. Count how often each operator accepts the
-  // corrupted window with a position error above 0.05 px.
+TEST(ZernikeEdges, ConsistencyChecksRejectSaltAndPepperWindows) {
+  // Blurred straight edges with 1 % salt-and-pepper pixels: about half of all
+  // 9x9 windows hold an impulse. Count accepted points more than 0.05 px off.
   std::mt19937 rng(11);
-  std::uniform_int_distribution<int> off(-3, 3), bit(0, 1);
+  std::uniform_real_distribution<double> U(0, 1);
   EdgeParams classic;
   classic.op = Operator::classic;
-  classic.ramp_correction = false;
   classic.curvature_correction = false;
   EdgeParams improved;
-  improved.ramp_correction = true;
-  improved.edge_width_px = std::sqrt(3.0) * std::sqrt(1.0 + 1.0 / 6.0);  // sigma 1 + pixel sampling
   improved.curvature_correction = false;
-  classic.edge_width_px = improved.edge_width_px;
-  classic.ramp_correction = true;
   const EdgeDetector dc(classic), di(improved);
-  int bad_classic = 0, bad_improved = 0, trials = 0, acc_improved = 0;
-  for (int t = 0; t < 200; ++t) {
-    const double th = 2 * kPi * t / 200.0, nx = std::cos(th), ny = std::sin(th);
-    const double c0 = nx * 10 + ny * 10 + 0.2;
-    cv::Mat img = render_edge({21, 21}, th, c0, 1.0, 60, 180, true);
-    img.at<std::uint8_t>(10 + off(rng), 10 + off(rng)) = bit(rng) ? 255 : 0;
-    const std::vector<cv::Point> cand = {{10, 10}};
-    std::vector<EdgePoint> a, b;
-    dc.detect(img, cand, a);
-    di.detect(img, cand, b);
-    ++trials;
-    if (!a.empty() && std::abs(nx * a[0].x + ny * a[0].y - c0) > 0.05) ++bad_classic;
-    if (!b.empty()) {
-      ++acc_improved;
-      if (std::abs(nx * b[0].x + ny * b[0].y - c0) > 0.05) ++bad_improved;
+  int acc_c = 0, bad_c = 0, acc_i = 0, bad_i = 0, clean_i = 0;
+  ErrorStats err_i;
+  const cv::Size size(40, 40);
+  for (int t = 0; t < 12; ++t) {
+    const double th = 2 * kPi * (t + U(rng)) / 12, nx = std::cos(th), ny = std::sin(th);
+    const double c0 = nx * 20 + ny * 20 + U(rng) - 0.5;
+    cv::Mat img = render_edge(size, th, c0, 1.1, 60, 180, true);
+    const auto cand = band_of_line(size, nx, ny, c0, 2.5);
+    std::vector<EdgePoint> out;
+    clean_i += di.detect(img, cand, out).accepted;
+    for (int i = 0; i < size.height; ++i)
+      for (int j = 0; j < size.width; ++j)
+        if (U(rng) < 0.01) img.at<std::uint8_t>(i, j) = U(rng) < 0.5 ? 0 : 255;
+    out.clear();
+    dc.detect(img, cand, out);
+    for (const EdgePoint& e : out) {
+      ++acc_c;
+      if (std::abs(nx * e.x + ny * e.y - c0) > 0.05) ++bad_c;
+    }
+    out.clear();
+    di.detect(img, cand, out);
+    for (const EdgePoint& e : out) {
+      ++acc_i;
+      const double d = nx * e.x + ny * e.y - c0;
+      err_i.add(d);
+      if (std::abs(d) > 0.05) ++bad_i;
     }
   }
-  std::printf("salt/pepper windows: %d trials, classic accepts %d bad, improved accepts %d (%d bad)\n", trials,
-              bad_classic, acc_improved, bad_improved);
-  EXPECT_GT(bad_classic, trials / 4);        // the classic operator takes most of them
-  EXPECT_LT(bad_improved * 2, bad_classic);  // the spread check removes at least half
-  EXPECT_GT(acc_improved, 0);
+  std::printf("1%% salt/pepper: classic accepts %d (%d > 0.05 px), improved %d (%d > 0.05 px, RMS %.4f px); "
+              "improved on the clean images %d\n",
+              acc_c, bad_c, acc_i, bad_i, err_i.rms(), clean_i);
+  ASSERT_GT(acc_c, 0);
+  ASSERT_GT(acc_i, clean_i / 5);               // a useful share survives
+  EXPECT_GT(bad_c, acc_c / 3);                 // the classic operator takes corrupted windows
+  EXPECT_LT(bad_i * 10, acc_i);                // the improved one rejects nearly all of them
+  EXPECT_LT(bad_i * 5, bad_c);
+  EXPECT_LT(std::abs(err_i.mean()), 0.01);
 }
 
 }  // namespace

@@ -9,7 +9,9 @@
 //    (6 Z'11)) with the sign of l1, l3 = 9x9 Z20/Z'11; k = mean of the 7x7 and
 //    9x9 step heights; accepted when k >= min_contrast, the spread of the three
 //    <= max_spread_px and |offset| <= max_offset_px; placed with the 7x7
-//    geometry. The position is (l1 + l3)/2: Gao's estimates are square roots
+//    geometry. Additionally l1 and l3, and the 7x7 and 9x9 step heights, must
+//    agree within a few times their median disagreement over the call (this is
+//    what rejects salt/pepper and dust inside a window; see zernike.cpp). The position is (l1 + l3)/2: Gao's estimates are square roots
 //    of small differences and much noisier (measured, see zernike.cpp), so l2
 //    serves the consistency test only, and Gao's Z40 estimate is not used at
 //    all: on pixel-sampled edges Z40 is dominated by the pixel staircase (it
@@ -102,7 +104,11 @@ struct EdgeStats {
   int skipped_border = 0;      // candidates whose window left the image
   int rejected_contrast = 0;   // k < min_contrast
   int rejected_offset = 0;     // |offset| > max_offset_px
-  int rejected_spread = 0;     // estimates disagree (improved only)
+  int rejected_spread = 0;     // estimates or windows disagree (improved only)
+  // Improved only: the adaptive limits of the 7x7 / 9x9 agreement tests used
+  // in this call (|l1 - l3| in px, |k1 - k2| / (k1 + k2)).
+  double agreement_limit_px = 0;
+  double contrast_agreement_limit = 0;
   double edge_width_px = 0;    // width used for the ramp correction (ramp half-width, px)
   double blur_sigma_px = 0;    // the same width as a Gaussian sigma (edge_width_px / sqrt(3))
   bool width_estimated = false;  // true when edge_width_px came from this call's data
