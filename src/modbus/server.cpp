@@ -32,8 +32,6 @@ namespace {
 
 // Room for a few pipelined requests; when full we stop reading (backpressure).
 constexpr std::size_t kInputCapacity = 4 * modbus::kMaxFrameSize;
-// A client that does not read its replies is dropped once this much is queued.
-constexpr std::size_t kMaxPendingOutput = 64 * 1024;
 // Results queued between the measurement thread and the poll thread; the poll
 // thread drains it every loop, so this bound only matters if it is stuck.
 constexpr std::size_t kMaxInbox = 4096;
@@ -336,11 +334,12 @@ void ModbusServer::Impl::flush(Connection& c) {
       return;
     }
   }
+  // At most one reply is ever pending: process() serves a connection's next
+  // request only once its previous reply has left, so a client that does not
+  // read is simply not served (and meets the idle timeout).
   if (c.out_off == c.out.size()) {
     c.out.clear();
     c.out_off = 0;
-  } else if (c.out.size() - c.out_off > kMaxPendingOutput) {
-    close_conn(c, "does not read its replies");
   }
 }
 

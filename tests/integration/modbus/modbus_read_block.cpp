@@ -5,6 +5,7 @@
 #include <modbus/modbus.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
