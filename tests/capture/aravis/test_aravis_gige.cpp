@@ -434,3 +434,23 @@ TEST(AravisGige, OpensByBareSerialNumberThroughDiscovery) {
   EXPECT_EQ(f->meta.status, FrameStatus::ok);
   EXPECT_NE(src->describe().find("SPHERED-TEST"), std::string::npos) << src->describe();
 }
+
+TEST(AravisGige, ReopenRestartsTheStreamAndKeepsIdsIncreasing) {
+  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto src = make_aravis_source(gige_config());
+  src->start();
+  auto f = next_frame(*src, 3000ms);
+  ASSERT_TRUE(f);
+  const std::uint64_t id = f->meta.source_frame_id, seq = f->meta.sequence;
+  src->reopen();  // what the runtime does after camera.reopen_after_ms without frames
+  EXPECT_TRUE(src->stats().connected) << src->stats().last_error;
+  EXPECT_EQ(src->stats().reconnects, 1u);
+  auto g = next_frame(*src, 3000ms);
+  ASSERT_TRUE(g);
+  EXPECT_GT(g->meta.source_frame_id, id);
+  EXPECT_EQ(g->meta.sequence, seq + 1);
+  // The frame from before the reopen is still intact (its stream is gone).
+  if (f->meta.status == FrameStatus::ok) {
+    EXPECT_TRUE(same_pixels(f->image, rendered().image));
+  }
+}
