@@ -243,15 +243,17 @@ BoardTruth board_truth(const BoardSceneSpec& s) {
   return t;
 }
 
-cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_out) {
+namespace {
+
+// Coverage of the pixels in `work` (image coordinates) into a work-sized
+// float image; pixels the board does not touch hold the background.
+cv::Mat coverage_in(const BoardSceneSpec& s, const BoardTruth& truth, cv::Rect work) {
   CV_Assert(s.size.width > 0 && s.size.height > 0 && s.board.cols >= 2 && s.board.rows >= 2 && s.board.square_mm > 0 &&
             s.board.margin_mm >= 0);
   const Pattern pat(s);
   const BoardMap map = make_map(s.pose);
-  BoardTruth truth = board_truth(s);
-  cv::Mat img(s.size, CV_32F, cv::Scalar(s.background));
-  const cv::Rect roi = truth.bbox & cv::Rect({0, 0}, s.size);
-  if (truth_out) *truth_out = truth;
+  cv::Mat img(work.size(), CV_32F, cv::Scalar(s.background));
+  const cv::Rect roi = truth.bbox & work;
   if (roi.area() == 0) return img;
 
   // Exact mapping on a coarse grid; bilinear interpolation between nodes tells
@@ -279,7 +281,7 @@ cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     const int gy = (y - roi.y) / G;
     const double fy = double(y - roi.y - gy * G) / G;
-    float* row = img.ptr<float>(y);
+    float* row = img.ptr<float>(y - work.y);
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       const int gx = (x - roi.x) / G;
       const double fx = double(x - roi.x - gx * G) / G;
@@ -292,7 +294,7 @@ cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_
         // Pure when the whole footprint, doubled for safety, stays off every line.
         const double eu = std::abs(du_dx.x) + std::abs(du_dy.x), ev = std::abs(du_dx.y) + std::abs(du_dy.y);
         if (pat.gap_u(uv.x) > eu && pat.gap_v(uv.y) > ev) {
-          row[x] = static_cast<float>(pat.colour(uv.x, uv.y));
+          row[x - work.x] = static_cast<float>(pat.colour(uv.x, uv.y));
           continue;
         }
       }
@@ -301,41 +303,53 @@ cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_
       cv::Point2d uv0;
       cv::Matx22d duv_dxn;
       if (!map.uv(u.xn, uv0, &duv_dxn)) {
-        row[x] = static_cast<float>(pat.background);
+        row[x - work.x] = static_cast<float>(pat.background);
         continue;
       }
       const cv::Matx22d J = duv_dxn * u.dpix_dxn.inv();  // d(board) / d(pixel)
-      row[x] = static_cast<float>(pixel_value(pat, uv0, J));
+      row[x - work.x] = static_cast<float>(pixel_value(pat, uv0, J));
     }
   }
   return img;
 }
 
+}  // namespace
+
+cv::Mat render_checkerboard_coverage(const BoardSceneSpec& s, BoardTruth* truth_out) {
+  const BoardTruth truth = board_truth(s);
+  if (truth_out) *truth_out = truth;
+  return coverage_in(s, truth, cv::Rect({0, 0}, s.size));
+}
+
 RenderedBoard render_checkerboard(const BoardSceneSpec& s) {
   RenderedBoard out;
-  cv::Mat f = render_checkerboard_coverage(s, &out.truth);
-  if (s.blur_sigma_px > 0) {
-    // Outside the board the image is flat background, so blurring the board's
-    // box plus the kernel radius is the same as blurring everything.
-    const int r = static_cast<int>(std::ceil(4 * s.blur_sigma_px));
-    const cv::Rect b(out.truth.bbox.x - r, out.truth.bbox.y - r, out.truth.bbox.width + 2 * r,
-                     out.truth.bbox.height + 2 * r);
-    const cv::Rect roi = b & cv::Rect({0, 0}, s.size);
-    if (roi.area() > 0) {
-      cv::Mat sub = f(roi);
-      cv::Mat blurred;
-      cv::GaussianBlur(sub, blurred, cv::Size(2 * r + 1, 2 * r + 1), s.blur_sigma_px, s.blur_sigma_px,
-                       cv::BORDER_REPLICATE);
-      blurred.copyTo(sub);
+  out.truth = board_truth(s);
+  // Only the board's box (plus the blur kernel's reach) is rendered in float;
+  // elsewhere the image is flat background, where blurring changes nothing.
+  const int r = s.blur_sigma_px > 0 ? static_cast<int>(std::ceil(4 * s.blur_sigma_px)) : 0;
+  const cv::Rect work = cv::Rect(out.truth.bbox.x - r, out.truth.bbox.y - r, out.truth.bbox.width + 2 * r,
+                                 out.truth.bbox.height + 2 * r) &
+                        cv::Rect({0, 0}, s.size);
+  cv::Mat f = coverage_in(s, out.truth, work);
+  if (r > 0 && work.area() > 0)
+    cv::GaussianBlur(f, f, cv::Size(2 * r + 1, 2 * r + 1), s.blur_sigma_px, s.blur_sigma_px, cv::BORDER_REPLICATE);
+  // Noise row by row from one seeded stream, then round and saturate: no
+  // full-frame float buffers (their page faults cost more than the noise).
+  out.image.create(s.size, CV_8UC1);
+  cv::RNG rng(s.seed);
+  cv::Mat noise(1, s.size.width, CV_32F, cv::Scalar(0));
+  const auto bg = static_cast<float>(s.background);
+  for (int y = 0; y < s.size.height; ++y) {
+    if (s.noise_sigma > 0) rng.fill(noise, cv::RNG::NORMAL, 0.0, s.noise_sigma);
+    const float* n = noise.ptr<float>(0);
+    unsigned char* o = out.image.ptr<unsigned char>(y);
+    const bool in_rows = y >= work.y && y < work.y + work.height;
+    const float* fr = in_rows ? f.ptr<float>(y - work.y) : nullptr;
+    for (int x = 0; x < s.size.width; ++x) {
+      const float v = (in_rows && x >= work.x && x < work.x + work.width) ? fr[x - work.x] : bg;
+      o[x] = cv::saturate_cast<unsigned char>(v + n[x]);
     }
   }
-  if (s.noise_sigma > 0) {
-    cv::Mat noise(f.size(), CV_32F);
-    cv::RNG rng(s.seed);
-    rng.fill(noise, cv::RNG::NORMAL, 0.0, s.noise_sigma);
-    f += noise;
-  }
-  f.convertTo(out.image, CV_8U);  // rounds and saturates
   return out;
 }
 

@@ -12,5 +12,6 @@ sphered_add_test(test_calibrate_tool SOURCES test_calibrate_tool.cpp LIBS calib_
 target_compile_definitions(test_calibrate_tool PRIVATE SPHERED_CALIBRATE_EXE="$<TARGET_FILE:sphered-calibrate>")
 add_dependencies(test_calibrate_tool sphered-calibrate)
 
-# test_calib_e2e.cpp (calibrate, then measure the 10 mm-step sphere experiment
-# through Pipeline) is added once the sphere geometry stage links.
+# End to end through the measurement pipeline and the sphere renderer (other
+# areas): its own executable, so the tests above never depend on them.
+sphered_add_test(test_calib_e2e SOURCES test_calib_e2e.cpp LIBS calib_test_views LABELS integration TIMEOUT 300)

@@ -41,7 +41,7 @@ sim::BoardSceneSpec paper_scene(const sim::BoardPose& pose, int index) {
 
 namespace {
 // Bump when the renderer or the scene changes so stale caches are redrawn.
-constexpr const char* kStamp = "paper-views v3 seed 42 blur 1.0 noise 2.0 n 30";
+constexpr const char* kStamp = "paper-views v4 seed 42 blur 1.0 noise 2.0 n 30";
 }
 
 const ViewFiles& paper_views() {

@@ -206,6 +206,10 @@ TEST(CalibrateTool, CommandLineProblemsExitTwoWithAMessage) {
   EXPECT_EQ(unknown.code, 2);
   EXPECT_THAT(unknown.err, HasSubstr("unknown argument '--frobnicate'"));
 
+  const ToolRun outdir = run_tool(common_args(dir, dir + "/no/such/dir/x.yaml"), dir);
+  EXPECT_EQ(outdir.code, 2);
+  EXPECT_THAT(outdir.err, HasSubstr("does not exist"));
+
   const ToolRun square = run_tool("--images . --board 10x7 --square-mm ten --output x.yaml", dir);
   EXPECT_EQ(square.code, 2);
   EXPECT_THAT(square.err, HasSubstr("--square-mm"));

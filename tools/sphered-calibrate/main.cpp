@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -119,6 +120,15 @@ int run(int argc, char** argv) {
   opt.reject_outliers = a.reject;
   opt.outlier_ratio = a.outlier_ratio;
   opt.min_views = a.min_views;
+
+  // Fail before the slow part if the result could not be written anyway.
+  for (const std::string& out : {a.output, a.preview}) {
+    if (out.empty()) continue;
+    const std::filesystem::path parent = std::filesystem::path(out).parent_path();
+    std::error_code ec;
+    if (!parent.empty() && !std::filesystem::is_directory(parent, ec))
+      throw calib::InputError("'" + out + "': directory '" + parent.string() + "' does not exist");
+  }
 
   spdlog::info("detecting the {} board in {}", calib::to_string(board), a.images);
   const calib::ViewSet set = calib::load_views(a.images, board, [](const std::string& name, bool found) {
