@@ -414,10 +414,9 @@ TEST(ZernikeEdges, WindowsLeavingTheImageAreSkipped) {
     const EdgeStats st = EdgeDetector(p).detect(img, cand, out);
     EXPECT_EQ(st.candidates, static_cast<int>(cand.size()));
     EXPECT_GT(st.skipped_border, 0);
-    for (const EdgePoint& e : out) {
-      const int r = op == Operator::improved ? 4 : 4;  // classic estimates the width with a 9x9 partner
-      EXPECT_GE(std::lround(e.x - e.offset_px * e.nx), r);
-    }
+    // Both need a 9x9 window here: improved for l3, classic for its width
+    // estimate (the partner window N + 2).
+    for (const EdgePoint& e : out) EXPECT_GE(std::lround(e.x - e.offset_px * e.nx), 4);
   }
   // Tiny and unsupported images: nothing measured, no crash.
   std::vector<EdgePoint> out;
