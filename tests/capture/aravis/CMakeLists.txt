@@ -15,4 +15,4 @@ target_link_libraries(test_aravis_gige PRIVATE
 target_compile_definitions(test_aravis_gige PRIVATE
   SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
 gtest_discover_tests(test_aravis_gige DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 120 LABELS "integration;gige" RESOURCE_LOCK gige_fake_camera)
+  PROPERTIES TIMEOUT 120 LABELS integration RESOURCE_LOCK gige_fake_camera)
