@@ -120,6 +120,9 @@ struct Frame {
   double ia, ib;  // 1/a, 1/b
 };
 
+inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1,
+                                double& x0, double& x1);
+
 std::optional<Frame> make_frame(const Ellipse& e) {
   if (!(e.a > 0) || !(e.b > 0) || !std::isfinite(e.a) || !std::isfinite(e.b) || !std::isfinite(e.cx) ||
       !std::isfinite(e.cy) || !std::isfinite(e.angle_deg))
@@ -147,13 +150,14 @@ std::optional<Frame> make_frame(const Ellipse& e) {
 // bound lo <= root keeps every iterate clear of the pole. The start value is
 // exact for circles and accurate to O(eccentricity * distance) otherwise, so
 // near-circular ellipses (our usual case) need one or two steps.
-void foot_first_quadrant(double a, double b, double y0, double y1, double& x0, double& x1) {
+inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1,
+                                double& x0, double& x1) {
   const double a2 = a * a, b2 = b * b, e2 = a2 - b2;
   if (y1 > 0) {
     if (y0 > 0) {
       const double ay = a * y0, by = b * y1;
       const double lo = std::max(ay - e2, by);  // > 0
-      const double ga = y0 / a2, gb = y1 / b2;
+      const double ga = y0 * inv_a * inv_a, gb = y1 * inv_b * inv_b;
       const double q2 = y0 * ga + y1 * gb;  // (y0/a)^2 + (y1/b)^2
       const double nn = ga * ga + gb * gb;
       double s = (std::sqrt(q2) - 1.0) * q2 / nn + b2;
@@ -217,7 +221,7 @@ FootInfo foot_info(const Frame& f, double px, double py) {
   const double u = dx * f.cs + dy * f.sn;
   const double v = -dx * f.sn + dy * f.cs;
   double x0 = 0, x1 = 0;
-  foot_first_quadrant(f.a, f.b, std::abs(u), std::abs(v), x0, x1);
+  foot_first_quadrant(f.a, f.b, f.ia, f.ib, std::abs(u), std::abs(v), x0, x1);
   const double fu = std::copysign(x0, u), fv = std::copysign(x1, v);
   const double eu = u - fu, ev = v - fv;
   double d = std::sqrt(eu * eu + ev * ev);
@@ -459,20 +463,42 @@ void evaluate(std::span<const cv::Point2d> pts, const std::vector<std::uint8_t>&
 }
 
 Normal accumulate(const std::vector<FootInfo>& info, const std::vector<std::uint8_t>& mask) {
-  double h[15] = {}, g[5] = {}, cost = 0;
-  for (std::size_t i = 0; i < info.size(); ++i) {
+  // Written out: a generic 5x5 rank-1 update loop costs several times more.
+  double h00 = 0, h10 = 0, h11 = 0, h20 = 0, h21 = 0, h22 = 0, h30 = 0, h31 = 0, h32 = 0, h33 = 0, h40 = 0, h41 = 0,
+         h42 = 0, h43 = 0, h44 = 0;
+  double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, cost = 0;
+  const std::size_t n = info.size();
+  for (std::size_t i = 0; i < n; ++i) {
     if (!mask[i]) continue;
     const FootInfo& fi = info[i];
     // d = n . (p - c - L u): dd/dbeta = -n . dx/dbeta for beta = (cx, cy, l11, l12, l22).
-    const double j[5] = {-fi.nx, -fi.ny, -fi.nx * fi.ux, -(fi.nx * fi.uy + fi.ny * fi.ux), -fi.ny * fi.uy};
-    int k = 0;
-    for (int r = 0; r < 5; ++r) {
-      for (int c = 0; c <= r; ++c) h[k++] += j[r] * j[c];
-      g[r] += j[r] * fi.d;
-    }
+    // Accumulated with j = +n . dx/dbeta; the sign goes into g.
+    const double j0 = fi.nx, j1 = fi.ny, j2 = fi.nx * fi.ux, j3 = fi.nx * fi.uy + fi.ny * fi.ux, j4 = fi.ny * fi.uy;
+    h00 += j0 * j0;
+    h10 += j1 * j0;
+    h11 += j1 * j1;
+    h20 += j2 * j0;
+    h21 += j2 * j1;
+    h22 += j2 * j2;
+    h30 += j3 * j0;
+    h31 += j3 * j1;
+    h32 += j3 * j2;
+    h33 += j3 * j3;
+    h40 += j4 * j0;
+    h41 += j4 * j1;
+    h42 += j4 * j2;
+    h43 += j4 * j3;
+    h44 += j4 * j4;
+    g0 -= j0 * fi.d;
+    g1 -= j1 * fi.d;
+    g2 -= j2 * fi.d;
+    g3 -= j3 * fi.d;
+    g4 -= j4 * fi.d;
     cost += fi.d * fi.d;
   }
   Normal ne;
+  const double h[15] = {h00, h10, h11, h20, h21, h22, h30, h31, h32, h33, h40, h41, h42, h43, h44};
+  const double g[5] = {g0, g1, g2, g3, g4};
   std::copy(h, h + 15, ne.h);
   std::copy(g, g + 5, ne.g);
   ne.cost = cost;
@@ -489,8 +515,11 @@ int robust_mask(const std::vector<FootInfo>& d, const std::vector<std::uint8_t>&
   scratch.clear();
   const int stride = std::max(1, (n_finite + 511) / 512);
   int k = 0;
-  for (std::size_t i = 0; i < d.size(); ++i)
-    if (finite_mask[i] && (k++ % stride) == 0) scratch.push_back(d[i].d);
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    if (!finite_mask[i]) continue;
+    if (k == 0) scratch.push_back(d[i].d);
+    if (++k == stride) k = 0;
+  }
   if (scratch.empty()) return 0;
   auto median = [&](std::vector<double>& v) {
     const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
