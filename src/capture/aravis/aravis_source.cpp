@@ -95,6 +95,7 @@ struct Connection {
   bool is_gv = false;
   std::string model, serial, device_id;
   int width = 0, height = 0;
+  std::uint64_t underruns_logged = 0;
 
   Connection() = default;
   Connection(const Connection&) = delete;
@@ -172,7 +173,7 @@ class AravisSource final : public FrameSource {
 
     const std::int64_t remaining_us = std::max<std::int64_t>(0, (deadline - steady_ns()) / 1000);
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(conn_->stream.get(), static_cast<guint64>(remaining_us));
-    update_stream_counters();
+    watch_underruns();
     if (buffer == nullptr) {
       if (conn_->lost->load()) handle_loss("control lost (GigE heartbeat failed or USB device unplugged)");
       count_timeout();
@@ -211,11 +212,7 @@ class AravisSource final : public FrameSource {
 
   SourceStats stats() const override {
     std::lock_guard lock(stats_m_);
-    SourceStats s = stats_;
-    if (conn_stats_) {
-      s.errors["stream_underruns"] = underruns_.load();
-    }
-    return s;
+    return stats_;
   }
 
  private:
@@ -298,6 +295,7 @@ class AravisSource final : public FrameSource {
                  c->height, a_.buffer_count, payload, a_.trigger);
     conn_ = std::move(c);
     ids_.rebase();
+    newest_id_.reset();
     backoff_ms_ = 0;
     std::lock_guard lock(stats_m_);
     describe_ = desc;
@@ -530,6 +528,11 @@ class AravisSource final : public FrameSource {
     f.meta.t_realtime_ns = sys_ts != 0 ? static_cast<std::int64_t>(sys_ts) : now_realtime_ns();
     f.meta.sequence = sequence_++;
     f.meta.source_frame_id = ids_.unwrap(arv_buffer_get_frame_id(buffer));
+    // Frames the camera numbered but we never saw (no free buffer, or lost
+    // whole on the network): counted, because the pipeline never knew them.
+    std::uint64_t missed = 0;
+    if (newest_id_ && f.meta.source_frame_id > *newest_id_ + 1) missed = f.meta.source_frame_id - *newest_id_ - 1;
+    if (!newest_id_ || f.meta.source_frame_id > *newest_id_) newest_id_ = f.meta.source_frame_id;
 
     const BufferStatusInfo info = describe_buffer_status(static_cast<int>(arv_buffer_get_status(buffer)));
     std::string reason;
@@ -576,6 +579,14 @@ class AravisSource final : public FrameSource {
     }
     std::lock_guard lock(stats_m_);
     ++stats_.frames;
+    if (missed > 0) {
+      const std::uint64_t before = stats_.errors["missed_frames"];
+      stats_.errors["missed_frames"] = before + missed;
+      if (before == 0 || (before + missed) / 2 >= before) {
+        spdlog::warn("aravis: {} camera frame(s) missed before frame id {} ({} so far)", missed,
+                     f.meta.source_frame_id, before + missed);
+      }
+    }
     if (status == FrameStatus::incomplete) ++stats_.incomplete;
     if (status == FrameStatus::corrupt) ++stats_.corrupt;
     if (status != FrameStatus::ok) {
@@ -587,15 +598,20 @@ class AravisSource final : public FrameSource {
     return f;
   }
 
-  void update_stream_counters() {
+  // Aravis counts an underrun for every packet that finds no free buffer, so
+  // its figure is only a hint (logged); the frames lost that way are counted
+  // as missed_frames from the camera's frame ids.
+  void watch_underruns() {
     guint64 completed = 0, failures = 0, underruns = 0;
     arv_stream_get_statistics(conn_->stream.get(), &completed, &failures, &underruns);
-    // Underruns = the camera had a frame and no free buffer: the pipeline held
-    // frames too long or camera.buffer_count is too small. Accumulated over
-    // connections.
-    underruns_.store(underruns_base_ + underruns);
-    last_conn_underruns_ = underruns;
-    conn_stats_ = true;
+    if (underruns > conn_->underruns_logged) {
+      if (conn_->underruns_logged == 0 || underruns >= 2 * conn_->underruns_logged) {
+        spdlog::warn("aravis: stream underruns ({} packets found no free buffer): frames are held too long or "
+                     "camera.buffer_count ({}) is too small",
+                     underruns, a_.buffer_count);
+        conn_->underruns_logged = underruns;
+      }
+    }
   }
 
   // --- connection loss ------------------------------------------------------
@@ -616,8 +632,6 @@ class AravisSource final : public FrameSource {
 
   void close_connection() {
     if (!conn_) return;
-    underruns_base_ += last_conn_underruns_;
-    last_conn_underruns_ = 0;
     conn_.reset();
   }
 
@@ -678,9 +692,9 @@ class AravisSource final : public FrameSource {
   bool ever_connected_ = false;
   int backoff_ms_ = 0;
   std::int64_t next_attempt_ns_ = 0;
-  std::uint64_t underruns_base_ = 0, last_conn_underruns_ = 0;
-  std::atomic<std::uint64_t> underruns_{0};
-  std::atomic<bool> conn_stats_{false};
+  // Newest unwrapped frame id of this connection (continuity is not
+  // expected across a reconnect: the camera's counter may have moved on).
+  std::optional<std::uint64_t> newest_id_;
 
   mutable std::mutex stats_m_;
   SourceStats stats_;

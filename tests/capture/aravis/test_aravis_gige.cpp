@@ -196,7 +196,6 @@ TEST(AravisGige, BufferIsRequeuedOnlyWhenThePipelineIsDoneWithIt) {
   // No free buffer: the stream cannot deliver, and must not reuse ours.
   EXPECT_FALSE(src->next(400ms).has_value());
   for (const Frame& f : held) EXPECT_TRUE(same_pixels(f.image, a.image)) << "a held frame was overwritten";
-  EXPECT_GT(src->stats().errors["stream_underruns"], 0u);
 
   // Copies share the lease: the buffer comes back only with the last copy.
   Frame copy = held[0];
@@ -211,6 +210,8 @@ TEST(AravisGige, BufferIsRequeuedOnlyWhenThePipelineIsDoneWithIt) {
   }
   EXPECT_TRUE(saw_new_scene);
   EXPECT_TRUE(same_pixels(copy.image, a.image));
+  // The frames the camera sent while the pool was empty are counted as missed.
+  EXPECT_GT(src->stats().errors["missed_frames"], 0u);
 
   // A frame may outlive the stream (stop, reconnect): still readable, then freed.
   std::optional<Frame> last;
@@ -297,7 +298,7 @@ TEST(AravisGige, LostPacketsGiveIncompleteFramesThatAreCountedNotMeasured) {
   EXPECT_EQ(st.incomplete, static_cast<std::uint64_t>(incomplete));
   std::uint64_t by_kind = 0;
   for (const auto& [kind, count] : st.errors)
-    if (kind != "stream_underruns") by_kind += count;
+    if (kind != "missed_frames") by_kind += count;
   EXPECT_EQ(by_kind, static_cast<std::uint64_t>(incomplete)) << "every failed buffer counted by kind";
   EXPECT_EQ(st.frames, 30u);
 }
