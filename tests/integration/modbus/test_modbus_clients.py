@@ -30,6 +30,7 @@ except ModuleNotFoundError as e:  # Debian 12's pymodbus imports pyserial-asynci
     sys.modules["serial_asyncio"] = types.SimpleNamespace(create_serial_connection=None)
     from pymodbus.client import ModbusTcpClient
 from pymodbus.constants import Endian
+from pymodbus.other_message import ReportSlaveIdRequest
 from pymodbus.payload import BinaryPayloadDecoder
 
 # The scene: sphere centres in mm (camera frame), radius 12 mm.
@@ -176,9 +177,13 @@ def wait_for_result(client, timeout=60):
 class Plc:
     """pymodbus as a PLC would use it."""
 
-    def __init__(self, port):
+    def __init__(self, port, daemon, timeout=60):
         self.c = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
-        check(self.c.connect(), "pymodbus cannot connect")
+        end = time.monotonic() + timeout
+        while not self.c.connect():  # the daemon opens the port once its pipeline is set up
+            check(daemon.p.poll() is None, f"sphered exited with {daemon.p.returncode}")
+            check(time.monotonic() < end, "pymodbus cannot connect")
+            time.sleep(0.2)
         self.control = 0
 
     def status(self):
@@ -231,7 +236,7 @@ def case_word_order(a, word_order):
     with tempfile.TemporaryDirectory() as tmp:
         d = Daemon(a.sphered, config(port, word_order), tmp)
         try:
-            plc = Plc(port)
+            plc = Plc(port, d)
             wait_for_result(plc.c)
             # 1. pymodbus, FC04 and the FC03 mirror.
             check_block(plc.c.read_input_registers(0, BLOCK, slave=1).registers, word_order, "pymodbus FC04")
@@ -301,7 +306,7 @@ def case_hostile(a):
     with tempfile.TemporaryDirectory() as tmp:
         d = Daemon(a.sphered, config(port, "ABCD"), tmp)
         try:
-            plc = Plc(port)
+            plc = Plc(port, d)
             wait_for_result(plc.c)
             # A read whose MBAP length covers a hidden write of the control word.
             pdu = struct.pack(">BHH", 4, 0, 1) + struct.pack(">BHH", 6, 0, 1 << CB_TRIGGER_ENABLE)
@@ -333,7 +338,7 @@ def case_hostile(a):
             half.close()
 
             # FC 0x11 names sphered, not the library.
-            r = plc.c.report_slave_id(slave=1)
+            r = plc.c.execute(ReportSlaveIdRequest(slave=1))
             check(not r.isError() and b"LMB" not in r.identifier and b"sphered" in r.identifier,
                   f"report server id: {r}")
             plc.c.close()
