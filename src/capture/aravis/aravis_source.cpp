@@ -118,6 +118,20 @@ struct Connection {
   }
 };
 
+// Runs on the stream's receive thread. A starved receive thread lets the
+// kernel socket buffer overflow (whole frames lost), so it asks for real-time
+// scheduling (root / CAP_SYS_NICE / rtkit), else a raised nice level.
+void on_stream_event(void* /*user_data*/, ArvStreamCallbackType type, ArvBuffer* /*buffer*/) {
+  if (type != ARV_STREAM_CALLBACK_TYPE_INIT) return;
+  if (arv_make_thread_realtime(10)) {
+    spdlog::debug("aravis: stream thread runs SCHED_RR priority 10");
+  } else if (arv_make_thread_high_priority(-10)) {
+    spdlog::debug("aravis: stream thread runs at nice -10");
+  } else {
+    spdlog::info("aravis: stream thread keeps normal priority (no CAP_SYS_NICE / rtkit); frames may be lost under load");
+  }
+}
+
 void on_control_lost(ArvDevice* /*device*/, gpointer user_data) {
   // Runs on an Aravis thread: no teardown here (it would join this very thread).
   static_cast<std::atomic<bool>*>(user_data)->store(true);
@@ -277,7 +291,7 @@ class AravisSource final : public FrameSource {
 
     const guint payload = arv_camera_get_payload(cam, err.out());
     if (err || payload == 0) throw OpenError("cannot read PayloadSize: " + err.message());
-    c->stream.reset(arv_camera_create_stream(cam, nullptr, nullptr, err.out()));
+    c->stream.reset(arv_camera_create_stream(cam, &on_stream_event, nullptr, err.out()));
     if (!c->stream) throw OpenError("cannot create stream: " + err.message());
     if (c->is_gv) tune_gige_stream(c->stream.get());
     for (int i = 0; i < a_.buffer_count; ++i) {
