@@ -57,13 +57,21 @@ const ViewFiles& paper_views() {
       std::getline(f, s);
       return s == kStamp;
     };
-    if (valid()) return v;
+    // The stamp names the scene; re-rendering the first view catches a
+    // renderer that changed without the stamp being bumped.
+    auto fresh = [&] {
+      if (!valid()) return false;
+      const cv::Mat cached = cv::imread(v.paths[0], cv::IMREAD_GRAYSCALE);
+      const cv::Mat now = sim::render_checkerboard(paper_scene(v.poses[0], 0)).image;
+      return !cached.empty() && cached.size() == now.size() && cv::norm(cached, now, cv::NORM_INF) == 0;
+    };
+    if (fresh()) return v;
     // One process renders while the others wait on the lock (ctest -j runs
     // several test processes at once).
     fs::create_directories(dir.parent_path());
     const int lock = ::open((dir.string() + ".lock").c_str(), O_CREAT | O_RDWR, 0644);
     if (lock >= 0) ::flock(lock, LOCK_EX);
-    if (!valid()) {
+    if (!fresh()) {
       fs::remove_all(dir);
       fs::create_directories(dir);
       for (int i = 0; i < kViews; ++i) {
