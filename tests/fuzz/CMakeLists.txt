@@ -52,7 +52,11 @@ endif()
 
 # With fuzzers switched on, a short bounded run over the corpus is a test.
 if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_exe)
+  # New inputs go to the first folder (in the build tree), never into the
+  # source corpus; add them there by hand with -merge=1 when they matter.
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs)
   add_test(NAME fuzz_modbus_frames_smoke
-    COMMAND ${_fuzz_exe} -runs=20000 -max_len=1100 -timeout=10 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
+    COMMAND ${_fuzz_exe} -runs=20000 -max_len=1100 -timeout=10
+            ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
   set_tests_properties(fuzz_modbus_frames_smoke PROPERTIES LABELS "fuzz;modbus" TIMEOUT 300)
 endif()
