@@ -76,7 +76,13 @@ void Runtime::start() {
     }
   }
   spdlog::info("camera: starting {}", source_->describe());
-  source_->start();  // StartupError propagates: nothing else is running yet
+  try {
+    source_->start();  // StartupError propagates: nothing else is running yet
+  } catch (...) {
+    if (jsonl_ && !jsonl_is_stdout_) std::fclose(jsonl_);
+    jsonl_ = nullptr;
+    throw;
+  }
   status_.calibration_valid = true;  // load_config validated it
   status_.running = true;
   {

@@ -14,7 +14,7 @@
 //
 // Stats lines (info level; key=value so tools can parse them):
 //   stats: fps=.. received=.. measured=.. dropped=.. incomplete=.. corrupt=..
-//          camera_errors=.. reconnects=.. timeouts=.. proc_ms_last=.. proc_ms_mean=..
+//          camera_errors=.. reconnects=.. skipped=.. proc_ms_last=.. proc_ms_mean=..
 //          proc_ms_max=.. latency_ms_p50=.. latency_ms_p99=.. latency_ms_max=..
 //          cpu_pct=.. rss_mb=.. max_rss_mb=.. interval_s=.. error=..
 //          camera_error_kinds=kind:n,kind:n (or none)
