@@ -176,7 +176,9 @@ TEST_F(FolderRuntime, CorruptFramesPublishErrorResults) {
   EXPECT_GE(ok, 2);
   const StatusSnapshot s = h.status.snapshot();
   EXPECT_GE(s.frames_corrupt, 2u);
-  const std::uint64_t accounted = s.frames_measured + s.frames_corrupt + s.frames_dropped;
+  // Every frame received was published (measured or as an error result), dropped, or pending at stop.
+  // (frames_corrupt counts arrivals, so a corrupt frame can also be a dropped one.)
+  const std::uint64_t accounted = h.seen.size() + s.frames_dropped;
   EXPECT_LE(accounted, s.frames_received);
   EXPECT_GE(accounted + 1, s.frames_received);  // one may still have been pending at stop
 }
