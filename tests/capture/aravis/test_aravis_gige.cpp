@@ -55,6 +55,21 @@ fake_gige::Options fake_options(double loss = 0) {
   return o;
 }
 
+// The GVCP port is machine-wide: ctest's resource lock serialises this
+// binary's tests, but another ctest run on the same host (another build
+// tree) may hold the port for a while. Wait for it rather than fail.
+std::unique_ptr<fake_gige::FakeGigeCamera> open_fake_camera(const fake_gige::Options& o, const cv::Mat& image) {
+  const auto end = std::chrono::steady_clock::now() + 60s;
+  for (;;) {
+    try {
+      return std::make_unique<fake_gige::FakeGigeCamera>(o, image);
+    } catch (const StartupError&) {
+      if (std::chrono::steady_clock::now() > end) throw;
+      std::this_thread::sleep_for(500ms);
+    }
+  }
+}
+
 CameraConfig gige_config() {
   CameraConfig c;
   c.backend = "aravis";
@@ -85,7 +100,10 @@ PipelineParams pipeline_params() {
   return p;
 }
 
-// Every valid sphere matched to its ground truth.
+// Every valid sphere matched to its ground truth. The bounds are the
+// transport's concern (right image, right place), loose against the method's
+// accuracy, which tests/measure checks; bit-identity with the in-memory
+// measurement is asserted separately.
 void expect_matches_truth(const Measurement& m, const std::vector<sim::SphereTruth>& truth) {
   ASSERT_EQ(m.status, MeasureStatus::ok) << m.error;
   ASSERT_EQ(m.spheres.size(), truth.size());
@@ -95,8 +113,8 @@ void expect_matches_truth(const Measurement& m, const std::vector<sim::SphereTru
     for (const auto& tr : truth)
       if (cv::norm(tr.projected_center_px - s.center_px) < 2) t = &tr;
     ASSERT_NE(t, nullptr) << "no truth near " << s.center_px;
-    EXPECT_LT(cv::norm(s.center_px - t->projected_center_px), 0.05) << s.center_px;
-    EXPECT_LT(cv::norm(s.position_mm - t->center_mm), 0.1) << s.position_mm << " vs " << t->center_mm;
+    EXPECT_LT(cv::norm(s.center_px - t->projected_center_px), 0.1) << s.center_px;
+    EXPECT_LT(cv::norm(s.position_mm - t->center_mm), 0.5) << s.position_mm << " vs " << t->center_mm;
   }
 }
 
@@ -104,7 +122,8 @@ void expect_matches_truth(const Measurement& m, const std::vector<sim::SphereTru
 
 TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
   const auto& r = rendered();
-  fake_gige::FakeGigeCamera cam(fake_options(), r.image);
+  auto cam_owner = open_fake_camera(fake_options(), r.image);
+  fake_gige::FakeGigeCamera& cam = *cam_owner;
   CameraConfig cfg = gige_config();
   cfg.aravis.buffer_count = 8;  // the test holds 6 frames (each pins its buffer)
   auto src = make_aravis_source(cfg);
@@ -178,7 +197,8 @@ TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
 TEST(AravisGige, BufferIsRequeuedOnlyWhenThePipelineIsDoneWithIt) {
   const auto& a = rendered();
   const auto& b = rendered_shifted();
-  fake_gige::FakeGigeCamera cam(fake_options(), a.image);
+  auto cam_owner = open_fake_camera(fake_options(), a.image);
+  fake_gige::FakeGigeCamera& cam = *cam_owner;
   CameraConfig cfg = gige_config();
   cfg.aravis.buffer_count = 3;
   auto src = make_aravis_source(cfg);
@@ -228,7 +248,8 @@ TEST(AravisGige, RegionAndSixteenBitFrameIdWrap) {
   // The fake camera's GVSP block id starts near 65400 and wraps 65535 -> 1.
   // A small region at 400 fps crosses the wrap within a second.
   const auto& r = rendered();
-  fake_gige::FakeGigeCamera cam(fake_options(), r.image);
+  auto cam_owner = open_fake_camera(fake_options(), r.image);
+  fake_gige::FakeGigeCamera& cam = *cam_owner;
   CameraConfig cfg = gige_config();
   cfg.aravis.roi_x = 1024;
   cfg.aravis.roi_y = 512;
@@ -270,7 +291,7 @@ TEST(AravisGige, LostPacketsGiveIncompleteFramesThatAreCountedNotMeasured) {
   const auto& r = rendered();
   // ~3600 GVSP packets per 2592x1944 frame: at this ratio about half the
   // frames lose a packet. The fake camera cannot resend, so resend is off.
-  fake_gige::FakeGigeCamera cam(fake_options(0.0002), r.image);
+  auto cam_owner = open_fake_camera(fake_options(0.0002), r.image);
   CameraConfig cfg = gige_config();
   cfg.aravis.packet_resend = false;
   auto src = make_aravis_source(cfg);
@@ -304,7 +325,7 @@ TEST(AravisGige, LostPacketsGiveIncompleteFramesThatAreCountedNotMeasured) {
 }
 
 TEST(AravisGige, SettingsOutsideTheCameraRangeAreStartupErrors) {
-  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto cam_owner = open_fake_camera(fake_options(), rendered().image);
   auto expect_startup_error = [](CameraConfig cfg, const std::string& needle) {
     auto src = make_aravis_source(cfg);
     try {
@@ -334,7 +355,8 @@ TEST(AravisGige, SettingsOutsideTheCameraRangeAreStartupErrors) {
 }
 
 TEST(AravisGige, SoftwareTriggerModeIsConfigured) {
-  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto cam_owner = open_fake_camera(fake_options(), rendered().image);
+  fake_gige::FakeGigeCamera& cam = *cam_owner;
   CameraConfig cfg = gige_config();
   cfg.aravis.trigger = "software";
   auto src = make_aravis_source(cfg);
@@ -355,7 +377,7 @@ TEST(AravisGige, SoftwareTriggerModeIsConfigured) {
 TEST(AravisGige, ControlLostIsReportedAndTheBackendReconnectsWithItsSettings) {
   const auto& a = rendered();
   const auto& b = rendered_shifted();
-  auto cam = std::make_unique<fake_gige::FakeGigeCamera>(fake_options(), a.image);
+  auto cam = open_fake_camera(fake_options(), a.image);
   CameraConfig cfg = gige_config();
   cfg.aravis.exposure_us = 3000;
   cfg.aravis.frame_rate_hz = 20;
@@ -379,7 +401,7 @@ TEST(AravisGige, ControlLostIsReportedAndTheBackendReconnectsWithItsSettings) {
   EXPECT_NE(st.last_error.find("control lost"), std::string::npos) << st.last_error;
 
   // A fresh camera comes back on the same address with its default registers.
-  cam = std::make_unique<fake_gige::FakeGigeCamera>(fake_options(), b.image);
+  cam = open_fake_camera(fake_options(), b.image);
   ASSERT_NE(cam->registers().exposure_us, 3000u);
   std::optional<Frame> g;
   const auto t_back = std::chrono::steady_clock::now();
@@ -413,7 +435,8 @@ TEST(AravisGige, CameraAbsentAtStartIsRetriedNotFatal) {
   EXPECT_FALSE(src->stats().connected);
   EXPECT_FALSE(src->next(200ms).has_value());
 
-  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto cam_owner = open_fake_camera(fake_options(), rendered().image);
+  fake_gige::FakeGigeCamera& cam = *cam_owner;
   auto f = next_frame(*src, 15000ms);
   ASSERT_TRUE(f) << src->stats().last_error;
   EXPECT_EQ(f->meta.status, FrameStatus::ok);
@@ -424,7 +447,7 @@ TEST(AravisGige, CameraAbsentAtStartIsRetriedNotFatal) {
 }
 
 TEST(AravisGige, OpensByBareSerialNumberThroughDiscovery) {
-  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto cam_owner = open_fake_camera(fake_options(), rendered().image);
   CameraConfig cfg = gige_config();
   cfg.aravis.device = "SPHERED-TEST";  // Aravis itself only matches vendor-model-serial ids
   auto src = make_aravis_source(cfg);
@@ -437,7 +460,7 @@ TEST(AravisGige, OpensByBareSerialNumberThroughDiscovery) {
 }
 
 TEST(AravisGige, ReopenRestartsTheStreamAndKeepsIdsIncreasing) {
-  fake_gige::FakeGigeCamera cam(fake_options(), rendered().image);
+  auto cam_owner = open_fake_camera(fake_options(), rendered().image);
   auto src = make_aravis_source(gige_config());
   src->start();
   auto f = next_frame(*src, 3000ms);
