@@ -105,8 +105,10 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.edges.max_offset_px = s.number("max_offset_px", p.edges.max_offset_px, 0.1, 3);
     p.edges.ramp_correction = s.boolean("ramp_correction", p.edges.ramp_correction);
     p.edges.edge_width_px = s.number("edge_width_px", p.edges.edge_width_px, -1, 10);
+    p.edges.curvature_correction = s.boolean("curvature_correction", p.edges.curvature_correction);
     p.band_half_width_px = static_cast<int>(s.integer("band_half_width_px", p.band_half_width_px, 1, 10));
     p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
+    p.profile_refine = s.boolean("profile_refine", p.profile_refine);
     p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);
     s.finish();
   }

@@ -36,7 +36,7 @@ PipelineParams params_for(EdgeMethod method, CenterMethod center, double radius_
 namespace {
 
 Ellipse from_rotated_rect(const cv::RotatedRect& r) {
-  Ellipse e{r.center.x, r.center.y, 0.5 * r.size.width, 0.5 * r.size.height, r.angle};
+  Ellipse e{r.center.x, r.center.y, 0.5 * double(r.size.width), 0.5 * double(r.size.height), double(r.angle)};
   if (e.b > e.a) {
     std::swap(e.a, e.b);
     e.angle_deg += 90;
@@ -122,7 +122,8 @@ std::optional<Ellipse> measure_ellipse(const cv::Mat& gray, EdgeMethod method) {
                                         [](const Blob& a, const Blob& b) { return a.radius_px < b.radius_px; });
   const zernike::EdgeDetector det(p.edges);
   BlobScratch scratch;
-  const BlobFit bf = fit_blob(gray, *biggest, identity, det, p, scratch);
+  const UndistortTable table(identity, gray.size());
+  const BlobFit bf = fit_blob(gray, *biggest, identity, table, det, p, scratch);
   if (!bf.ok) return std::nullopt;
   return bf.fit.ellipse;
 }

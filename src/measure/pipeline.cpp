@@ -26,8 +26,8 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 
 }  // namespace
 
-BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const zernike::EdgeDetector& edges,
-                 const PipelineParams& params, BlobScratch& s) {
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   BlobFit out;
   boundary_band(gray, blob, params.band_half_width_px, s.band);
   s.edge_pts.clear();
@@ -37,11 +37,41 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     roi.copyTo(s.roi_clean);
     cv::medianBlur(roi, s.roi_median, 3);
     const int thr = static_cast<int>(params.impulse_threshold);
+    // Impulses: saturated pixels far from their 3x3 median. Each is replaced by
+    // the mean of its clean neighbours (3x3, else 5x5): on a smooth (blurred)
+    // edge the mean of symmetric neighbours is the centre value, where a median
+    // of a corrupted neighbourhood would be biased toward one side.
+    s.impulse.create(roi.size(), CV_8UC1);
     for (int y = 0; y < roi.rows; ++y) {
-      std::uint8_t* c = s.roi_clean.ptr<std::uint8_t>(y);
+      const std::uint8_t* c = roi.ptr<std::uint8_t>(y);
       const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
-      for (int x = 0; x < roi.cols; ++x)
-        if ((c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr) c[x] = md[x];
+      std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+      for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
+    }
+    for (int y = 0; y < roi.rows; ++y) {
+      const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+      std::uint8_t* out = s.roi_clean.ptr<std::uint8_t>(y);
+      for (int x = 0; x < roi.cols; ++x) {
+        if (!f[x]) continue;
+        int replaced = -1;
+        for (int r = 1; r <= 2 && replaced < 0; ++r) {
+          int sum = 0, n = 0;
+          for (int dy = -r; dy <= r; ++dy) {
+            const int yy = y + dy;
+            if (yy < 0 || yy >= roi.rows) continue;
+            const std::uint8_t* fr = s.impulse.ptr<std::uint8_t>(yy);
+            const std::uint8_t* vr = roi.ptr<std::uint8_t>(yy);
+            for (int dx = -r; dx <= r; ++dx) {
+              const int xx = x + dx;
+              if (xx < 0 || xx >= roi.cols || fr[xx]) continue;
+              sum += vr[xx];
+              ++n;
+            }
+          }
+          if (n >= 3) replaced = (sum + n / 2) / n;
+        }
+        out[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
+      }
     }
     s.band_local.resize(s.band.size());
     for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
@@ -65,6 +95,15 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
+  }
+  if (params.profile_refine) {
+    const bool cleaned = params.impulse_filter;
+    out.profile = fit_silhouette_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0),
+                                         s.band, out.fit.ellipse, table);
+    if (out.profile.shaded()) {
+      out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
+      out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+    }
   }
   out.ok = true;
   return out;
@@ -123,7 +162,11 @@ Measurement Pipeline::measure(const Frame& frame) {
       reject("cut by the image border");
       continue;
     }
-    const BlobFit bf = fit_blob(img, blob, camera_, edges_, params_, scratch_);
+    if (table_.empty() || table_size_ != img.size()) {
+      table_ = UndistortTable(camera_, img.size());
+      table_size_ = img.size();
+    }
+    const BlobFit bf = fit_blob(img, blob, camera_, table_, edges_, params_, scratch_);
     r.edge_width_px = bf.edges.edge_width_px;
     r.edge_points = bf.edges.accepted;
     if (!bf.ok) {

@@ -11,6 +11,7 @@
 #include "sphered/camera_model.hpp"
 #include "sphered/frame.hpp"
 #include "sphered/measure/conic_fit.hpp"
+#include "sphered/measure/profile_refine.hpp"
 #include "sphered/measure/segment.hpp"
 #include "sphered/measure/sphere.hpp"
 #include "sphered/measure/zernike.hpp"
@@ -27,11 +28,14 @@ struct PipelineParams {
   int band_half_width_px = 3;                   // edges.band_half_width_px
   // edges.impulse_filter: before the moments, replace impulse-noise pixels
   // (saturated 0 / 255 values that differ from their 3x3 median by more than
-  // edges.impulse_threshold grey levels) by that median, inside the blob's ROI
+  // edges.impulse_threshold grey levels) by the mean of their clean neighbours, inside the blob's ROI
   // only. Clean pixels are left bit-exact, so it costs no accuracy on clean
   // images; saturated sphere interiors are kept (their median is saturated too).
   bool impulse_filter = true;
   double impulse_threshold = 40;                // edges.impulse_threshold
+  // edges.profile_refine: correct the fitted silhouette size from the pooled
+  // radial profile (profile_refine.hpp); needed for shaded spheres.
+  bool profile_refine = true;
   bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
   double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
   int expected_spheres = 0;                     // sphere.expected_count (0 = any)
@@ -48,19 +52,20 @@ struct BlobFit {
   bool ok = false;
   std::string reason;                 // why !ok
   zernike::EdgeStats edges;
-  EllipseFit fit;                     // in undistorted pixels
+  EllipseFit fit;                     // in undistorted pixels (after profile refinement)
+  ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
 };
 
 // Scratch buffers reused from call to call (no allocation in steady state).
 struct BlobScratch {
-  cv::Mat roi_clean, roi_median;
+  cv::Mat roi_clean, roi_median, impulse;
   std::vector<cv::Point> band, band_local;
   std::vector<zernike::EdgePoint> edge_pts;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
 };
 
-BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const zernike::EdgeDetector& edges,
-                 const PipelineParams& params, BlobScratch& scratch);
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& scratch);
 
 class Pipeline {
  public:
@@ -74,6 +79,8 @@ class Pipeline {
   CameraModel camera_;
   PipelineParams params_;
   zernike::EdgeDetector edges_;
+  UndistortTable table_;                        // built for the first frame size seen
+  cv::Size table_size_;
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
   BlobScratch scratch_;

@@ -1,0 +1,219 @@
+#include "sphered/measure/profile_refine.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include <Eigen/Dense>
+
+namespace sphered {
+
+UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step) : step_(step) {
+  identity_ = !cam.has_distortion();
+  if (identity_) {
+    // Still mark as built: the identity needs no table.
+    map_ = cv::Mat(1, 1, CV_64FC2, cv::Scalar(0, 0));
+    return;
+  }
+  const int nx = size.width / step + 2, ny = size.height / step + 2;
+  map_.create(ny, nx, CV_64FC2);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const cv::Point2d u = cam.undistort_pixel({double(i * step), double(j * step)});
+      map_.at<cv::Vec2d>(j, i) = {u.x, u.y};
+    }
+}
+
+cv::Point2d UndistortTable::operator()(double x, double y) const {
+  if (identity_) return {x, y};
+  const double gx = std::clamp(x / step_, 0.0, double(map_.cols - 1) - 1e-9);
+  const double gy = std::clamp(y / step_, 0.0, double(map_.rows - 1) - 1e-9);
+  const int i = static_cast<int>(gx), j = static_cast<int>(gy);
+  const double fx = gx - i, fy = gy - j;
+  const cv::Vec2d a = map_.at<cv::Vec2d>(j, i), b = map_.at<cv::Vec2d>(j, i + 1);
+  const cv::Vec2d c = map_.at<cv::Vec2d>(j + 1, i), d = map_.at<cv::Vec2d>(j + 1, i + 1);
+  const cv::Vec2d v = (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy;
+  return {v[0], v[1]};
+}
+
+namespace {
+
+// g(x) = integral_0^inf sqrt(t) phi(x - t) dt, tabulated on [-8, 24] (t = s^2
+// removes the sqrt singularity). Beyond the table g(x) -> sqrt(x) (1 - 1/(8x^2)).
+struct RampTable {
+  static constexpr double x0 = -8, x1 = 24, h = 0.005;
+  std::vector<double> v;
+  RampTable() {
+    const int n = static_cast<int>((x1 - x0) / h) + 1;
+    v.resize(static_cast<std::size_t>(n));
+    for (int k = 0; k < n; ++k) {
+      const double x = x0 + k * h;
+      const double smax = std::sqrt(std::max(0.0, x) + 9.0);
+      const int m = 2000;
+      const double ds = smax / m;
+      double acc = 0;
+      for (int q = 0; q <= m; ++q) {  // Simpson on s in [0, smax]
+        const double s = q * ds, t = s * s;
+        const double f = 2 * s * s * std::exp(-0.5 * (x - t) * (x - t)) / std::sqrt(2 * M_PI);
+        acc += f * (q == 0 || q == m ? 1 : (q % 2 ? 4 : 2));
+      }
+      v[static_cast<std::size_t>(k)] = acc * ds / 3;
+    }
+  }
+  double operator()(double x) const {
+    if (x <= x0) return 0;
+    if (x >= x1) return std::sqrt(x) * (1 - 1 / (8 * x * x));
+    const double g = (x - x0) / h;
+    const auto k = static_cast<std::size_t>(g);
+    const double f = g - static_cast<double>(k);
+    return v[k] * (1 - f) + v[k + 1] * f;
+  }
+};
+
+const RampTable& ramp() {
+  static const RampTable t;
+  return t;
+}
+
+
+struct Bin {
+  double d = 0, i = 0, w = 0;
+};
+
+// Interquartile mean: dust on the edge or leftover impulses in a bin must not
+// drag the profile (a plain mean would), and it resolves finer than a median
+// of 8-bit values.
+double trimmed_mean(std::vector<std::uint8_t>& v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t lo = v.size() / 4, hi = v.size() - v.size() / 4;
+  double acc = 0;
+  for (std::size_t k = lo; k < hi; ++k) acc += v[k];
+  return acc / static_cast<double>(hi - lo);
+}
+
+// Variable projection: for given (shift, sigma) the best (bg, A, B) in closed
+// form; returns the weighted residuals.
+struct Model {
+  const std::vector<Bin>& bins;
+  Eigen::Vector3d lin{0, 0, 0};
+  bool eval(double shift, double sigma, Eigen::VectorXd& r) {
+    const std::size_t n = bins.size();
+    Eigen::MatrixXd M(n, 3);
+    Eigen::VectorXd y(n);
+    const double ss = std::sqrt(sigma);
+    for (std::size_t k = 0; k < n; ++k) {
+      const double x = (shift - bins[k].d) / sigma;
+      const double sw = std::sqrt(bins[k].w);
+      M(Eigen::Index(k), 0) = sw;
+      M(Eigen::Index(k), 1) = sw * 0.5 * std::erfc(-x / std::sqrt(2.0));
+      M(Eigen::Index(k), 2) = sw * ss * ramp()(x);
+      y(Eigen::Index(k)) = sw * bins[k].i;
+    }
+    lin = M.colPivHouseholderQr().solve(y);
+    if (!lin.allFinite()) return false;
+    r = y - M * lin;
+    return true;
+  }
+};
+
+}  // namespace
+
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& e, const UndistortTable& undistort) {
+  ProfileFit out;
+  if (band.empty() || e.a <= 0 || e.b <= 0) return out;
+  constexpr double kReach = 4.5, kBin = 0.1;
+  constexpr int kBins = static_cast<int>(2 * kReach / kBin);
+  std::array<Bin, kBins> acc{};
+  thread_local std::array<std::vector<std::uint8_t>, kBins> values;
+  for (auto& v : values) v.clear();
+  const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
+  for (const cv::Point& p : band) {
+    const cv::Point q = p - origin;
+    if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) continue;
+    const cv::Point2d u = undistort(p.x, p.y);
+    const double dx = u.x - e.cx, dy = u.y - e.cy;
+    const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
+    const double rho = std::hypot(xr / e.a, yr / e.b), len = std::hypot(dx, dy);
+    if (rho <= 1e-9) continue;
+    // Radial distance to the ellipse along the ray from its centre: for the
+    // near-circles spheres make, the orthogonal distance to ~1e-3 px.
+    const double d = len * (1 - 1 / rho);
+    if (std::abs(d) >= kReach) continue;
+    const auto k = static_cast<std::size_t>((d + kReach) / kBin);
+    acc[k].d += d;
+    acc[k].w += 1;
+    values[k].push_back(gray.at<std::uint8_t>(q));
+    ++out.samples;
+  }
+  std::vector<Bin> bins;
+  for (std::size_t k = 0; k < acc.size(); ++k)
+    if (acc[k].w >= 4) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
+  if (bins.size() < 30) return out;
+
+  Model model{bins};
+  double shift = 0, sigma = 1.0;
+  Eigen::VectorXd r, r1, r2;
+  if (!model.eval(shift, sigma, r)) return out;
+  double cost = r.squaredNorm(), lambda = 1e-3;
+  for (int it = 0; it < 40; ++it) {
+    const double h = 1e-4;
+    if (!model.eval(shift + h, sigma, r1) || !model.eval(shift, sigma + h, r2)) return out;
+    Eigen::MatrixXd J(r.size(), 2);
+    J.col(0) = (r1 - r) / h;
+    J.col(1) = (r2 - r) / h;
+    Eigen::Matrix2d H = J.transpose() * J;
+    const Eigen::Vector2d g = J.transpose() * r;
+    bool improved = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      Eigen::Matrix2d Hl = H;
+      Hl.diagonal() *= 1 + lambda;
+      const Eigen::Vector2d step = -Hl.ldlt().solve(g);
+      const double ns = std::clamp(shift + step(0), -1.5, 1.5), nsig = std::clamp(sigma + step(1), 0.3, 4.0);
+      Eigen::VectorXd rn;
+      if (model.eval(ns, nsig, rn) && rn.squaredNorm() < cost) {
+        const double dshift = std::abs(ns - shift) + std::abs(nsig - sigma);
+        shift = ns;
+        sigma = nsig;
+        r = rn;
+        cost = r.squaredNorm();
+        lambda *= 0.3;
+        improved = true;
+        if (dshift < 1e-7) it = 1000;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) break;
+  }
+  model.eval(shift, sigma, r);
+  double wsum = 0;
+  for (const Bin& b : bins) wsum += b.w;
+  out.ok = std::abs(shift) < 1.5 && sigma > 0.3 && sigma < 4.0;
+  out.shift_px = shift;
+  out.sigma_px = sigma;
+  out.background = model.lin(0);
+  out.step = model.lin(1);
+  out.ramp = model.lin(2);
+  out.rms = std::sqrt(r.squaredNorm() / wsum);
+  return out;
+}
+
+bool ProfileFit::shaded() const {
+  // The ramp's rise over the first 3 px inside the limb, relative to the step.
+  return ok && step != 0 && std::abs(ramp * std::sqrt(3.0) / step) > kShadedRampRatio;
+}
+
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f) {
+  if (!f.shaded()) return e;
+  // A blurred convex edge reads sigma^2 / (2 rho) inside its true position.
+  const double rho = 0.5 * (e.a + e.b);
+  const double grow = f.shift_px + f.sigma_px * f.sigma_px / (2 * rho);
+  Ellipse out = e;
+  out.a += grow;
+  out.b += grow;
+  return out;
+}
+
+}  // namespace sphered
