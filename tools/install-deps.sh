@@ -13,4 +13,4 @@ $SUDO apt-get install -y -q --no-install-recommends \
   libmodbus-dev libsystemd-dev systemd \
   libgtest-dev libgmock-dev googletest libbenchmark-dev \
   python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib \
-  mbpoll clang libclang-rt-14-dev
+  python3-serial-asyncio mbpoll clang libclang-rt-14-dev

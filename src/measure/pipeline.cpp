@@ -101,6 +101,11 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.profile = fit_silhouette_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0),
                                          s.band, out.fit.ellipse, table);
     if (out.profile.shaded()) {
+      // Shaded: the shift is worth more samples - every ROI pixel within 6 px.
+      const ProfileFit wide = fit_silhouette_profile(cleaned ? s.roi_clean : gray,
+                                                     cleaned ? blob.roi.tl() : cv::Point(0, 0), blob.roi,
+                                                     out.fit.ellipse, table, 6.0);
+      if (wide.shaded()) out.profile = wide;
       out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
       out.fit.conic = conic_from_ellipse(out.fit.ellipse);
     }

@@ -41,10 +41,14 @@ namespace {
 
 // g(x) = integral_0^inf sqrt(t) phi(x - t) dt, tabulated on [-8, 24] (t = s^2
 // removes the sqrt singularity). Beyond the table g(x) -> sqrt(x) (1 - 1/(8x^2)).
+// h(x), the same with t^1.5: the next term of a sphere's limb profile,
+// cos(surface angle) = sqrt(2u/rho - u^2/rho^2) ~ sqrt(2u/rho) (1 - u / (4 rho)),
+// entered with its coefficient fixed by the image radius rho (no free parameter).
 struct RampTable {
   static constexpr double x0 = -8, x1 = 24, h = 0.005;
   std::vector<double> v;
-  RampTable() {
+  double power = 0.5;
+  explicit RampTable(double p) : power(p) {
     const int n = static_cast<int>((x1 - x0) / h) + 1;
     v.resize(static_cast<std::size_t>(n));
     for (int k = 0; k < n; ++k) {
@@ -55,7 +59,7 @@ struct RampTable {
       double acc = 0;
       for (int q = 0; q <= m; ++q) {  // Simpson on s in [0, smax]
         const double s = q * ds, t = s * s;
-        const double f = 2 * s * s * std::exp(-0.5 * (x - t) * (x - t)) / std::sqrt(2 * M_PI);
+        const double f = 2 * s * std::pow(t, power) * std::exp(-0.5 * (x - t) * (x - t)) / std::sqrt(2 * M_PI);
         acc += f * (q == 0 || q == m ? 1 : (q % 2 ? 4 : 2));
       }
       v[static_cast<std::size_t>(k)] = acc * ds / 3;
@@ -63,7 +67,7 @@ struct RampTable {
   }
   double operator()(double x) const {
     if (x <= x0) return 0;
-    if (x >= x1) return std::sqrt(x) * (1 - 1 / (8 * x * x));
+    if (x >= x1) return power == 0.5 ? std::sqrt(x) * (1 - 1 / (8 * x * x)) : std::pow(x, 1.5) * (1 + 3 / (8 * x * x));
     const double g = (x - x0) / h;
     const auto k = static_cast<std::size_t>(g);
     const double f = g - static_cast<double>(k);
@@ -72,7 +76,11 @@ struct RampTable {
 };
 
 const RampTable& ramp() {
-  static const RampTable t;
+  static const RampTable t(0.5);
+  return t;
+}
+const RampTable& ramp15() {
+  static const RampTable t(1.5);
   return t;
 }
 
@@ -96,6 +104,7 @@ double trimmed_mean(std::vector<std::uint8_t>& v) {
 // form; returns the weighted residuals.
 struct Model {
   const std::vector<Bin>& bins;
+  double rho;  // image radius of the sphere, px
   Eigen::Vector3d lin{0, 0, 0};
   bool eval(double shift, double sigma, Eigen::VectorXd& r) {
     const std::size_t n = bins.size();
@@ -107,7 +116,7 @@ struct Model {
       const double sw = std::sqrt(bins[k].w);
       M(Eigen::Index(k), 0) = sw;
       M(Eigen::Index(k), 1) = sw * 0.5 * std::erfc(-x / std::sqrt(2.0));
-      M(Eigen::Index(k), 2) = sw * ss * ramp()(x);
+      M(Eigen::Index(k), 2) = sw * ss * (ramp()(x) - sigma * ramp15()(x) / (4 * rho));
       y(Eigen::Index(k)) = sw * bins[k].i;
     }
     lin = M.colPivHouseholderQr().solve(y);
@@ -119,40 +128,46 @@ struct Model {
 
 }  // namespace
 
-ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
-                                  const Ellipse& e, const UndistortTable& undistort) {
+namespace {
+
+// Pools the pixels into 0.1 px bins of signed distance to the ellipse.
+template <class ForEachPixel>
+ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, const UndistortTable& undistort,
+                       double reach, ForEachPixel&& for_each_pixel) {
   ProfileFit out;
-  if (band.empty() || e.a <= 0 || e.b <= 0) return out;
-  constexpr double kReach = 4.5, kBin = 0.1;
-  constexpr int kBins = static_cast<int>(2 * kReach / kBin);
-  std::array<Bin, kBins> acc{};
-  thread_local std::array<std::vector<std::uint8_t>, kBins> values;
+  if (e.a <= 0 || e.b <= 0) return out;
+  constexpr double kBin = 0.1;
+  const int nbins = static_cast<int>(2 * reach / kBin);
+  thread_local std::vector<Bin> acc;
+  thread_local std::vector<std::vector<std::uint8_t>> values;
+  acc.assign(static_cast<std::size_t>(nbins), Bin{});
+  values.resize(static_cast<std::size_t>(nbins));
   for (auto& v : values) v.clear();
   const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
-  for (const cv::Point& p : band) {
+  for_each_pixel([&](cv::Point p) {
     const cv::Point q = p - origin;
-    if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) continue;
+    if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) return;
     const cv::Point2d u = undistort(p.x, p.y);
     const double dx = u.x - e.cx, dy = u.y - e.cy;
     const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
     const double rho = std::hypot(xr / e.a, yr / e.b), len = std::hypot(dx, dy);
-    if (rho <= 1e-9) continue;
+    if (rho <= 1e-9) return;
     // Radial distance to the ellipse along the ray from its centre: for the
     // near-circles spheres make, the orthogonal distance to ~1e-3 px.
     const double d = len * (1 - 1 / rho);
-    if (std::abs(d) >= kReach) continue;
-    const auto k = static_cast<std::size_t>((d + kReach) / kBin);
+    if (std::abs(d) >= reach) return;
+    const auto k = static_cast<std::size_t>((d + reach) / kBin);
     acc[k].d += d;
     acc[k].w += 1;
     values[k].push_back(gray.at<std::uint8_t>(q));
     ++out.samples;
-  }
+  });
   std::vector<Bin> bins;
   for (std::size_t k = 0; k < acc.size(); ++k)
     if (acc[k].w >= 4) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
-  if (bins.size() < 30) return out;
+  if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
-  Model model{bins};
+  Model model{bins, 0.5 * (e.a + e.b)};
   double shift = 0, sigma = 1.0;
   Eigen::VectorXd r, r1, r2;
   if (!model.eval(shift, sigma, r)) return out;
@@ -198,6 +213,23 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
   out.ramp = model.lin(2);
   out.rms = std::sqrt(r.squaredNorm() / wsum);
   return out;
+}
+
+}  // namespace
+
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& e, const UndistortTable& undistort) {
+  return fit_profile(gray, origin, e, undistort, 4.5, [&](auto&& add) {
+    for (const cv::Point& p : band) add(p);
+  });
+}
+
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
+                                  const UndistortTable& undistort, double reach_px) {
+  return fit_profile(gray, origin, e, undistort, reach_px, [&](auto&& add) {
+    for (int y = region.y; y < region.y + region.height; ++y)
+      for (int x = region.x; x < region.x + region.width; ++x) add(cv::Point(x, y));
+  });
 }
 
 bool ProfileFit::shaded() const {

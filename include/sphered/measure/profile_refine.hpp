@@ -58,6 +58,11 @@ struct ProfileFit {
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& ellipse, const UndistortTable& undistort);
 
+// The same over every pixel of `region` (image coordinates) within reach_px of
+// the ellipse: more samples, for the second pass on shaded spheres.
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
+                                  const UndistortTable& undistort, double reach_px);
+
 // The ellipse grown by the fit's shift (and the convex-blur bias) when the
 // edge is shaded; unchanged otherwise.
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
