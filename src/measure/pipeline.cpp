@@ -9,7 +9,13 @@
 namespace sphered {
 
 Pipeline::Pipeline(CameraModel camera, PipelineParams params)
-    : camera_(std::move(camera)), params_(std::move(params)), edges_(params_.edges) {}
+    : camera_(std::move(camera)), params_(std::move(params)), edges_(params_.edges) {
+  if (params_.profile_refine) warm_up_profile_tables();
+  if (camera_.image_size) {
+    table_ = UndistortTable(camera_, *camera_.image_size);
+    table_size_ = *camera_.image_size;
+  }
+}
 
 namespace {
 

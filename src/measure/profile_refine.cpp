@@ -45,7 +45,7 @@ namespace {
 // cos(surface angle) = sqrt(2u/rho - u^2/rho^2) ~ sqrt(2u/rho) (1 - u / (4 rho)),
 // entered with its coefficient fixed by the image radius rho (no free parameter).
 struct RampTable {
-  static constexpr double x0 = -8, x1 = 24, h = 0.005;
+  static constexpr double x0 = -8, x1 = 24, h = 0.02;  // linear interpolation error < 1e-5
   std::vector<double> v;
   double power = 0.5;
   explicit RampTable(double p) : power(p) {
@@ -54,7 +54,7 @@ struct RampTable {
     for (int k = 0; k < n; ++k) {
       const double x = x0 + k * h;
       const double smax = std::sqrt(std::max(0.0, x) + 9.0);
-      const int m = 2000;
+      const int m = 400;
       const double ds = smax / m;
       double acc = 0;
       for (int q = 0; q <= m; ++q) {  // Simpson on s in [0, smax]
@@ -230,6 +230,11 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
     for (int y = region.y; y < region.y + region.height; ++y)
       for (int x = region.x; x < region.x + region.width; ++x) add(cv::Point(x, y));
   });
+}
+
+void warm_up_profile_tables() {
+  ramp();
+  ramp15();
 }
 
 bool ProfileFit::shaded() const {

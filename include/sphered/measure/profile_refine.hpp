@@ -63,6 +63,10 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
                                   const UndistortTable& undistort, double reach_px);
 
+// Builds the process-wide profile tables (a few ms, once) so the first frame
+// does not pay for them; called by the Pipeline constructor.
+void warm_up_profile_tables();
+
 // The ellipse grown by the fit's shift (and the convex-blur bias) when the
 // edge is shaded; unchanged otherwise.
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
