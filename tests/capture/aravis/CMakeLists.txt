@@ -15,4 +15,7 @@ target_link_libraries(test_aravis_gige PRIVATE
 target_compile_definitions(test_aravis_gige PRIVATE
   SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
 gtest_discover_tests(test_aravis_gige DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 120 LABELS integration RESOURCE_LOCK gige_fake_camera)
+  PROPERTIES TIMEOUT 120 LABELS integration RESOURCE_LOCK gige_fake_camera
+  # RUN_SERIAL: 5 MP frames over loopback lose packets when the other core is
+  # busy with a parallel test; the measurement assertions need whole frames.
+  RUN_SERIAL TRUE)
