@@ -17,6 +17,49 @@ const char* to_string(EdgeMethod m) {
   return "?";
 }
 
+EllipseProtocol paper_ellipse_protocol(int size, std::uint64_t seed) {
+  EllipseProtocol p;
+  p.image_size = size;
+  p.a = size * 45.0 / 140.0;
+  p.b = size * 30.0 / 140.0;
+  p.seed = seed;
+  return p;
+}
+
+StepExperiment paper_step_experiment(std::vector<cv::Vec3d> positions, std::uint64_t seed) {
+  StepExperiment e;
+  e.camera = sim::paper_camera();
+  e.positions_mm = std::move(positions);
+  e.radius_mm = 14;
+  e.blur_sigma_px = 1.2;
+  e.noise_sigma = 2;
+  e.seed = seed;
+  return e;
+}
+
+std::vector<cv::Vec3d> corner_positions(const CameraModel& cam, double z) {
+  const cv::Size size = cam.image_size.value_or(cv::Size(2592, 1944));
+  const double mx = 210, my = 190;  // keeps a ~110 px sphere image inside the frame
+  std::vector<cv::Vec3d> out;
+  for (cv::Point2d px : {cv::Point2d(mx, my), cv::Point2d(size.width - mx, my), cv::Point2d(mx, size.height - my),
+                         cv::Point2d(size.width - mx, size.height - my)}) {
+    const cv::Point2d xn = cam.undistort_to_normalized(px);
+    out.push_back({xn.x * z, xn.y * z, z});
+  }
+  return out;
+}
+
+MultiSphereExperiment three_sphere_scene(sim::Look look, double z) {
+  MultiSphereExperiment e;
+  e.camera = sim::paper_camera();
+  e.look = look;
+  e.radius_mm = 14;
+  const double s = z / 300.0;
+  e.centres_mm = {{-110 * s, -20 * s, z}, {5 * s, 35 * s, z + 20}, {105 * s, -45 * s, z - 15}};
+  e.seed = static_cast<std::uint64_t>(z) + (look == sim::Look::lambert ? 1 : 2);
+  return e;
+}
+
 PipelineParams params_for(EdgeMethod method, CenterMethod center, double radius_mm) {
   PipelineParams p;
   p.radius_mm = radius_mm;

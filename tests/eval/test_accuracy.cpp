@@ -9,15 +9,6 @@ using namespace sphered::eval;
 
 namespace {
 
-EllipseProtocol protocol(int size, std::uint64_t seed) {
-  EllipseProtocol p;
-  p.image_size = size;
-  p.a = size * 45.0 / 140.0;
-  p.b = size * 30.0 / 140.0;
-  p.seed = seed;
-  return p;
-}
-
 void expect_axis(const AxisStats& s, double mean_bound, double max_bound, const char* what) {
   EXPECT_EQ(s.failed, 0) << what;
   EXPECT_GT(s.n, 40) << what;
@@ -28,27 +19,16 @@ void expect_axis(const AxisStats& s, double mean_bound, double max_bound, const 
   std::printf("%-40s mean %.4f / %.4f  max %.4f / %.4f px (n=%d)\n", what, s.mean_x, s.mean_y, s.max_x, s.max_y, s.n);
 }
 
-StepExperiment paper_steps(std::vector<cv::Vec3d> positions, std::uint64_t seed) {
-  StepExperiment e;
-  e.camera = sim::paper_camera();
-  e.positions_mm = std::move(positions);
-  e.radius_mm = 14;
-  e.blur_sigma_px = 1.2;
-  e.noise_sigma = 2;
-  e.seed = seed;
-  return e;
-}
-
 }  // namespace
 
 TEST(Accuracy, EllipseCentreProtocolImprovedZernike) {
-  expect_axis(ellipse_centre_protocol(protocol(140, 11), EdgeMethod::improved_zernike), 0.005, 0.02, "140x140 improved");
-  expect_axis(ellipse_centre_protocol(protocol(280, 12), EdgeMethod::improved_zernike), 0.005, 0.02, "280x280 improved");
+  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(140, 11), EdgeMethod::improved_zernike), 0.005, 0.02, "140x140 improved");
+  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(280, 12), EdgeMethod::improved_zernike), 0.005, 0.02, "280x280 improved");
 }
 
 TEST(Accuracy, EllipseCentreProtocolSaltAndPepper) {
   for (int size : {140, 280}) {
-    EllipseProtocol p = protocol(size, 13 + static_cast<std::uint64_t>(size));
+    EllipseProtocol p = paper_ellipse_protocol(size, 13 + static_cast<std::uint64_t>(size));
     p.salt_pepper = {0.0, 0.05, 0.10, 0.15, 0.20};
     p.offsets_per_angle = 1;
     expect_axis(ellipse_centre_protocol(p, EdgeMethod::improved_zernike), 0.01, 0.04,
@@ -57,9 +37,9 @@ TEST(Accuracy, EllipseCentreProtocolSaltAndPepper) {
 }
 
 TEST(Accuracy, ImprovedBeatsClassicAndPixelContours) {
-  const auto improved = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::improved_zernike);
-  const auto classic = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::classic_zernike);
-  const auto contour = ellipse_centre_protocol(protocol(140, 21), EdgeMethod::pixel_contour);
+  const auto improved = ellipse_centre_protocol(paper_ellipse_protocol(140, 21), EdgeMethod::improved_zernike);
+  const auto classic = ellipse_centre_protocol(paper_ellipse_protocol(140, 21), EdgeMethod::classic_zernike);
+  const auto contour = ellipse_centre_protocol(paper_ellipse_protocol(140, 21), EdgeMethod::pixel_contour);
   EXPECT_LT(improved.mean_x + improved.mean_y, classic.mean_x + classic.mean_y);
   EXPECT_LT(improved.mean_x + improved.mean_y, contour.mean_x + contour.mean_y);
 }
@@ -67,7 +47,7 @@ TEST(Accuracy, ImprovedBeatsClassicAndPixelContours) {
 TEST(Accuracy, DistanceExperimentTenMillimetreSteps) {
   for (const auto& group : {stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6),
                             stage_positions({40, -25, 295}, {0, 1, 0}, 10, 6)}) {
-    const StepStats s = distance_experiment(paper_steps(group, 31), EdgeMethod::improved_zernike, CenterMethod::cone);
+    const StepStats s = distance_experiment(paper_step_experiment(group, 31), EdgeMethod::improved_zernike, CenterMethod::cone);
     ASSERT_EQ(s.failed, 0);
     ASSERT_EQ(s.step_error_mm.size(), 5u);
     EXPECT_LE(s.mean_abs_step, 0.002);
@@ -78,7 +58,7 @@ TEST(Accuracy, DistanceExperimentTenMillimetreSteps) {
 }
 
 TEST(Accuracy, DistanceExperimentFiveMillimetreSteps) {
-  const StepStats s = distance_experiment(paper_steps(stage_positions({-25, -30, 305}, {1, 0, 0}, 5, 11), 41),
+  const StepStats s = distance_experiment(paper_step_experiment(stage_positions({-25, -30, 305}, {1, 0, 0}, 5, 11), 41),
                                           EdgeMethod::improved_zernike, CenterMethod::cone);
   ASSERT_EQ(s.failed, 0);
   ASSERT_EQ(s.step_error_mm.size(), 10u);
@@ -89,13 +69,7 @@ TEST(Accuracy, DistanceExperimentFiveMillimetreSteps) {
 }
 
 TEST(Accuracy, PositionNearImageCornersAndCorrectionMatters) {
-  const CameraModel cam = sim::paper_camera();
-  std::vector<cv::Vec3d> corners;
-  for (cv::Point2d px : {cv::Point2d(210, 190), cv::Point2d(2382, 190), cv::Point2d(210, 1754), cv::Point2d(2382, 1754)}) {
-    const cv::Point2d xn = cam.undistort_to_normalized(px);
-    corners.push_back({xn.x * 300, xn.y * 300, 300});
-  }
-  const StepExperiment e = paper_steps(corners, 51);
+  const StepExperiment e = paper_step_experiment(corner_positions(sim::paper_camera(), 300), 51);
   const StepStats corrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
   const StepStats uncorrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::ellipse_centre);
   ASSERT_EQ(corrected.failed, 0);
@@ -110,7 +84,7 @@ TEST(Accuracy, PositionNearImageCornersAndCorrectionMatters) {
 }
 
 TEST(Accuracy, CorrectionReducesStepErrorOffAxis) {
-  const StepExperiment e = paper_steps(stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6), 61);
+  const StepExperiment e = paper_step_experiment(stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6), 61);
   const StepStats corrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
   const StepStats uncorrected = distance_experiment(e, EdgeMethod::improved_zernike, CenterMethod::ellipse_centre);
   EXPECT_GT(uncorrected.mean_abs_step, 3 * corrected.mean_abs_step);
@@ -118,14 +92,8 @@ TEST(Accuracy, CorrectionReducesStepErrorOffAxis) {
 
 namespace {
 MultiSphereStats three_spheres(sim::Look look, double z) {
-  MultiSphereExperiment e;
-  e.camera = sim::paper_camera();
-  e.look = look;
-  e.radius_mm = 14;
-  const double s = z / 300.0;
-  e.centres_mm = {{-110 * s, -20 * s, z}, {5 * s, 35 * s, z + 20}, {105 * s, -45 * s, z - 15}};
-  e.seed = static_cast<std::uint64_t>(z) + (look == sim::Look::lambert ? 1 : 2);
-  const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+  const MultiSphereStats st =
+      multi_sphere_experiment(three_sphere_scene(look, z), EdgeMethod::improved_zernike, CenterMethod::cone);
   std::printf("%s z=%.0f: distance error max %.4f mm, 3D max %.4f mm\n", sim::to_string(look), z,
               st.max_distance_error_mm, st.max_position_error_mm);
   return st;

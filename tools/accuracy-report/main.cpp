@@ -20,23 +20,6 @@ using namespace sphered::eval;
 
 namespace {
 
-EllipseProtocol protocol(int size, std::uint64_t seed) {
-  EllipseProtocol p;
-  p.image_size = size;
-  p.a = size * 45.0 / 140.0;
-  p.b = size * 30.0 / 140.0;
-  p.seed = seed;
-  return p;
-}
-
-StepExperiment paper_steps(std::vector<cv::Vec3d> pos, std::uint64_t seed) {
-  StepExperiment e;
-  e.camera = sim::paper_camera();
-  e.positions_mm = std::move(pos);
-  e.seed = seed;
-  return e;
-}
-
 const EdgeMethod kMethods[] = {EdgeMethod::pixel_contour, EdgeMethod::classic_zernike, EdgeMethod::improved_zernike};
 
 struct Plot {
@@ -128,7 +111,7 @@ int main(int argc, char** argv) {
   std::map<EdgeMethod, AxisStats> for_plot;
   for (int size : {140, 280}) {
     for (EdgeMethod m : kMethods) {
-      const AxisStats s = ellipse_centre_protocol(protocol(size, size == 140 ? 11 : 12), m);
+      const AxisStats s = ellipse_centre_protocol(paper_ellipse_protocol(size, size == 140 ? 11 : 12), m);
       if (size == 140) for_plot[m] = s;
       auto it = paper.find({size, m});
       std::printf("| %dx%d | %s | %.4f / %.4f | %.4f / %.4f | %s | %s |\n", size, size, to_string(m), s.mean_x, s.mean_y,
@@ -136,7 +119,7 @@ int main(int argc, char** argv) {
     }
   }
   for (int size : {140, 280}) {
-    EllipseProtocol p = protocol(size, 13 + static_cast<std::uint64_t>(size));
+    EllipseProtocol p = paper_ellipse_protocol(size, 13 + static_cast<std::uint64_t>(size));
     p.salt_pepper = {0.0, 0.05, 0.10, 0.15, 0.20};
     p.offsets_per_angle = 1;
     for (EdgeMethod m : kMethods) {
@@ -159,7 +142,7 @@ int main(int argc, char** argv) {
   for (EdgeMethod m : kMethods) {
     for (int g = 0; g < 3; ++g) {
       const auto& pos = g == 0 ? g10a : g == 1 ? g10b : g5;
-      const auto e = paper_steps(pos, g == 2 ? 41 : 31);
+      const auto e = paper_step_experiment(pos, g == 2 ? 41 : 31);
       const StepStats before = distance_experiment(e, m, CenterMethod::ellipse_centre);
       const StepStats after = distance_experiment(e, m, CenterMethod::cone);
       if (m == EdgeMethod::improved_zernike && g == 0) {
@@ -185,16 +168,11 @@ int main(int argc, char** argv) {
 
   // ---- 3. corners and centre methods
   std::printf("\n### 3D position near the image corners, by centre method (improved Zernike; mm)\n\n");
-  const CameraModel cam = sim::paper_camera();
-  std::vector<cv::Vec3d> corners;
-  for (cv::Point2d px : {cv::Point2d(210, 190), cv::Point2d(2382, 190), cv::Point2d(210, 1754), cv::Point2d(2382, 1754)}) {
-    const cv::Point2d xn = cam.undistort_to_normalized(px);
-    corners.push_back({xn.x * 300, xn.y * 300, 300});
-  }
+  const std::vector<cv::Vec3d> corners = corner_positions(sim::paper_camera(), 300);
   std::printf("| centre method | corners: mean / max 3D error | 10 mm group 1: step mean / max |\n|---|---|---|\n");
   for (CenterMethod c : {CenterMethod::ellipse_centre, CenterMethod::vieta, CenterMethod::cone, CenterMethod::tangent}) {
-    const StepStats s = distance_experiment(paper_steps(corners, 51), EdgeMethod::improved_zernike, c);
-    const StepStats g = distance_experiment(paper_steps(g10a, 31), EdgeMethod::improved_zernike, c);
+    const StepStats s = distance_experiment(paper_step_experiment(corners, 51), EdgeMethod::improved_zernike, c);
+    const StepStats g = distance_experiment(paper_step_experiment(g10a, 31), EdgeMethod::improved_zernike, c);
     std::printf("| %s | %.4f / %.4f | %.5f / %.5f |\n", sphered::to_string(c), s.mean_position, s.max_position,
                 g.mean_abs_step, g.max_abs_step);
   }
@@ -204,13 +182,8 @@ int main(int argc, char** argv) {
   std::printf("| look | Z (mm) | in-frame distance error max | 3D error max |\n|---|---|---|---|\n");
   for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
     for (double z : {250.0, 400.0, 600.0}) {
-      MultiSphereExperiment e;
-      e.camera = cam;
-      e.look = look;
-      const double s = z / 300.0;
-      e.centres_mm = {{-110 * s, -20 * s, z}, {5 * s, 35 * s, z + 20}, {105 * s, -45 * s, z - 15}};
-      e.seed = static_cast<std::uint64_t>(z) + (look == sim::Look::lambert ? 1 : 2);
-      const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+      const MultiSphereStats st =
+          multi_sphere_experiment(three_sphere_scene(look, z), EdgeMethod::improved_zernike, CenterMethod::cone);
       if (!st.all_found) std::printf("| %s | %.0f | not all found | - |\n", sim::to_string(look), z);
       else
         std::printf("| %s | %.0f | %.4f | %.4f |\n", sim::to_string(look), z, st.max_distance_error_mm,

@@ -81,6 +81,16 @@ struct MultiSphereStats {
 };
 MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMethod method, CenterMethod center);
 
+// ---- The scenes the tests and accuracy-report share ----------------------
+// The paper's ellipse protocol at 140 or 280 px (semi-axes 45x30 scaled).
+EllipseProtocol paper_ellipse_protocol(int image_size, std::uint64_t seed);
+// The paper's camera and sphere (r0 14 mm, blur 1.2 px, noise 2) at `positions`.
+StepExperiment paper_step_experiment(std::vector<cv::Vec3d> positions, std::uint64_t seed);
+// Sphere centres at range z whose images sit near the four image corners.
+std::vector<cv::Vec3d> corner_positions(const CameraModel& cam, double z_mm);
+// Three spheres spread over the frame at about range z, paper camera.
+MultiSphereExperiment three_sphere_scene(sim::Look look, double z_mm);
+
 // The pipeline parameters each method is run with (defaults otherwise).
 PipelineParams params_for(EdgeMethod method, CenterMethod center, double radius_mm);
 
