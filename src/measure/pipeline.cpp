@@ -37,7 +37,15 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   BlobFit out;
   boundary_band(gray, blob, params.band_half_width_px, s.band);
   s.edge_pts.clear();
+  // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
+  // skips the filter (the usual case for a well-exposed camera).
+  bool cleaned = false;
   if (params.impulse_filter) {
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(gray(blob.roi), &lo, &hi);
+    cleaned = lo == 0 || hi == 255;
+  }
+  if (cleaned) {
     // Work on a cleaned copy of the ROI; candidates and results shift by its origin.
     const cv::Mat roi = gray(blob.roi);
     roi.copyTo(s.roi_clean);
@@ -103,7 +111,6 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     return out;
   }
   if (params.profile_refine) {
-    const bool cleaned = params.impulse_filter;
     out.profile = fit_silhouette_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0),
                                          s.band, out.fit.ellipse, table);
     if (out.profile.shaded()) {
