@@ -1,7 +1,6 @@
 #include "sphered/measure/profile_refine.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <vector>
 
