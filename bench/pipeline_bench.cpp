@@ -91,10 +91,91 @@ void BM_PlainOpenCV(benchmark::State& st) {
   st.counters["spheres"] = static_cast<double>(n);
 }
 
+// Per-stage cost of the steady-state path, summed over the frame's spheres
+// (where the time goes; the stages run in this order in Pipeline::measure).
+struct Stages {
+  CameraModel cam = sim::paper_camera();
+  PipelineParams p;
+  zernike::EdgeDetector det{p.edges};
+  UndistortTable table{cam, {2592, 1944}};
+  std::vector<Blob> prior = segment_frame(frame().image, p.segment);
+  std::vector<Blob> blobs = segment_tracked(frame().image, p.segment, prior);
+  std::vector<std::vector<cv::Point>> bands;
+  std::vector<std::vector<zernike::EdgePoint>> edges;
+  std::vector<std::vector<cv::Point2d>> undist;
+  std::vector<EllipseFit> fits;
+  Stages() {
+    for (const Blob& b : blobs) {
+      bands.emplace_back();
+      boundary_band(frame().image, b, p.band_half_width_px, bands.back());
+      edges.emplace_back();
+      det.detect(frame().image, bands.back(), edges.back());
+      std::vector<cv::Point2d> d;
+      for (const auto& e : edges.back()) d.push_back({e.x, e.y});
+      undist.emplace_back();
+      cam.undistort_pixels(d, undist.back());
+      fits.push_back(fit_ellipse_robust(undist.back(), p.fit));
+    }
+  }
+};
+Stages& stages() {
+  static Stages s;
+  return s;
+}
+
+void BM_StageSegmentTracked(benchmark::State& st) {
+  Stages& s = stages();
+  for (auto _ : st) benchmark::DoNotOptimize(segment_tracked(frame().image, s.p.segment, s.prior));
+}
+void BM_StageBand(benchmark::State& st) {
+  Stages& s = stages();
+  std::vector<cv::Point> band;
+  for (auto _ : st)
+    for (const Blob& b : s.blobs) boundary_band(frame().image, b, s.p.band_half_width_px, band);
+  st.counters["candidates"] = static_cast<double>(s.bands[0].size());
+}
+void BM_StageEdges(benchmark::State& st) {
+  Stages& s = stages();
+  std::vector<zernike::EdgePoint> out;
+  for (auto _ : st)
+    for (const auto& band : s.bands) {
+      out.clear();
+      s.det.detect(frame().image, band, out);
+    }
+  st.counters["edge_points"] = static_cast<double>(s.edges[0].size());
+}
+void BM_StageUndistort(benchmark::State& st) {
+  Stages& s = stages();
+  std::vector<cv::Point2d> d, u;
+  for (auto _ : st)
+    for (const auto& e : s.edges) {
+      d.clear();
+      for (const auto& p : e) d.push_back({p.x, p.y});
+      s.cam.undistort_pixels(d, u);
+    }
+}
+void BM_StageEllipseFit(benchmark::State& st) {
+  Stages& s = stages();
+  for (auto _ : st)
+    for (const auto& u : s.undist) benchmark::DoNotOptimize(fit_ellipse_robust(u, s.p.fit));
+}
+void BM_StageProfile(benchmark::State& st) {
+  Stages& s = stages();
+  for (auto _ : st)
+    for (std::size_t i = 0; i < s.blobs.size(); ++i)
+      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.bands[i], s.fits[i].ellipse, s.table));
+}
+
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StageBand)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StageEdges)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StageUndistort)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StageEllipseFit)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StageProfile)->Unit(benchmark::kMicrosecond);
 
 // Console output as usual, plus the ratios the README quotes.
 class RatioReporter : public benchmark::ConsoleReporter {

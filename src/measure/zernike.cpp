@@ -225,6 +225,17 @@ struct Slice {
   double s = 0;  // width in unit-disk units
   double inv_slope0 = 1;  // 1 / R'(0), for the inversion's first guess
   Curve R{}, dR{}, Q{}, dQ{}, K{}, dK{};
+  // Node range [lo, hi] that is built and searched: |u| up to the largest
+  // offset a candidate can be accepted with (set_range), not the whole table;
+  // the builds are the width iteration's main cost.
+  int lo = 0, hi = ModelTable::NU - 1;
+
+  void set_range(double u_max) {
+    constexpr int c = ModelTable::NU / 2;
+    const int half = std::clamp(static_cast<int>(std::ceil(u_max / ModelTable::DU)) + 2, 2, c);
+    lo = c - half;
+    hi = c + half - 1;
+  }
 
   // with_q: also Q and K (the final pass); the width iterations need only R.
   void build(double s_unit, bool with_q = true) {
@@ -243,7 +254,7 @@ struct Slice {
     }
     auto blend = [&](int f, Curve& outc) {
       const double *r0 = t.row(f, j0), *r1 = t.row(f, j0 + 1), *r2 = t.row(f, j0 + 2), *r3 = t.row(f, j0 + 3);
-      for (std::size_t i = 0; i < outc.size(); ++i) outc[i] = w[0] * r0[i] + w[1] * r1[i] + w[2] * r2[i] + w[3] * r3[i];
+      for (int i = lo; i <= hi; ++i) outc[i] = w[0] * r0[i] + w[1] * r1[i] + w[2] * r2[i] + w[3] * r3[i];
     };
     Curve& b11 = K;
     Curve& e11 = dK;
@@ -255,7 +266,7 @@ struct Slice {
       blend(2, Q);
       blend(5, dQ);
     }
-    for (std::size_t i = 0; i < R.size(); ++i) {
+    for (int i = lo; i <= hi; ++i) {
       const double inv = 1 / b11[i];
       R[i] *= inv;
       dR[i] = (dR[i] - R[i] * e11[i]) * inv;
@@ -268,9 +279,11 @@ struct Slice {
     inv_slope0 = ModelTable::DU / (R[c] - R[c - 1]);
   }
 
-  static double lerp_at(const Curve& a, double u) {
-    const double fi = (u - ModelTable::U0) / ModelTable::DU - 0.5;
-    const int i = std::clamp(static_cast<int>(std::floor(fi)), 0, ModelTable::NU - 2);
+  // (u - U0) / DU - 1/2 >= 0 inside the table, so truncation is floor there.
+  static constexpr double kInvDU = 1 / ModelTable::DU;
+  double lerp_at(const Curve& a, double u) const {
+    const double fi = (u - ModelTable::U0) * kInvDU - 0.5;
+    const int i = std::clamp(static_cast<int>(fi), lo, hi - 1);
     const double t = fi - i;
     return a[static_cast<std::size_t>(i)] * (1 - t) + a[static_cast<std::size_t>(i) + 1] * t;
   }
@@ -279,12 +292,11 @@ struct Slice {
   // the linear guess and walks (R is close to linear, so 0-3 steps). *du_dr
   // receives the local inverse slope.
   double invert_R(double y, double* du_dr = nullptr) const {
-    if (!(y >= R.front() && y <= R.back())) return kNaN;
+    if (!(y >= R[lo] && y <= R[hi])) return kNaN;
     const double guess = y * inv_slope0;
-    int i = std::clamp(static_cast<int>(std::floor((guess - ModelTable::U0) / ModelTable::DU - 0.5)), 0,
-                       ModelTable::NU - 2);
-    while (i > 0 && R[static_cast<std::size_t>(i)] > y) --i;
-    while (i < ModelTable::NU - 2 && R[static_cast<std::size_t>(i) + 1] < y) ++i;
+    int i = std::clamp(static_cast<int>((guess - ModelTable::U0) * kInvDU - 0.5), lo, hi - 1);
+    while (i > lo && R[static_cast<std::size_t>(i)] > y) --i;
+    while (i < hi - 1 && R[static_cast<std::size_t>(i) + 1] < y) ++i;
     const double f0 = R[static_cast<std::size_t>(i)], f1 = R[static_cast<std::size_t>(i) + 1];
     if (!(f1 > f0)) return kNaN;
     if (du_dr) *du_dr = ModelTable::DU / (f1 - f0);
@@ -295,9 +307,14 @@ struct Slice {
   // u^2 (Q is close to linear in u^2). NaN above the table.
   double invert_Q(double y) const {
     constexpr int i0 = ModelTable::NU / 2;
-    if (!(y <= Q.back())) return kNaN;
-    const auto it = std::upper_bound(Q.begin() + i0, Q.end(), y);
-    const int i = std::clamp(static_cast<int>(it - Q.begin()) - 1, i0, ModelTable::NU - 2);
+    if (!(y <= Q[hi])) return kNaN;
+    // First guess from Q linear in u^2 between the centre and the range end,
+    // then walk to the bracketing pair (0-2 steps).
+    const double uh = ModelTable::u_node(hi), ua0 = ModelTable::u_node(i0);
+    const double g2 = ua0 * ua0 + std::max(0.0, y - Q[i0]) / (Q[hi] - Q[i0]) * (uh * uh - ua0 * ua0);
+    int i = std::clamp(static_cast<int>((std::sqrt(g2) - ModelTable::U0) * kInvDU - 0.5), i0, hi - 1);
+    while (i > i0 && Q[static_cast<std::size_t>(i)] > y) --i;
+    while (i < hi - 1 && Q[static_cast<std::size_t>(i) + 1] <= y) ++i;
     const double ua = ModelTable::u_node(i), ub = ModelTable::u_node(i + 1);
     const double f0 = Q[static_cast<std::size_t>(i)], f1 = Q[static_cast<std::size_t>(i) + 1];
     if (!(f1 > f0)) return kNaN;
@@ -325,9 +342,74 @@ struct Slice {
 // Hot loop helpers.
 
 // Correlate a packed mask set (n x n) with the n x n window centred on p,
-// reading the image rows directly: per pixel one broadcast times two 4-float
-// mask vectors (GCC/Clang vector extensions, SSE/NEON width).
+// reading the image rows directly: per pixel one broadcast times the 8-float
+// mask vector (GCC/Clang vector extensions). This is the hot loop of the whole
+// pipeline. On x86-64 CPUs with AVX2 and FMA (checked once at run time) it is
+// one ymm FMA per pixel; elsewhere two 4-float multiply-adds (SSE/NEON), so the
+// baseline build runs on any CPU. Both sum in float, in the same order per lane.
 using f32x4 = float __attribute__((vector_size(16)));
+using f32x8 = float __attribute__((vector_size(32)));
+
+template <int N>
+[[gnu::always_inline]] inline void correlate_u8_base(const std::uint8_t* top_left, std::size_t step,
+                                                     const float* packed, double z[kMoments]) {
+  f32x4 a0 = {0, 0, 0, 0}, a1 = {0, 0, 0, 0};
+  for (int i = 0; i < N; ++i) {
+    const std::uint8_t* row = top_left + static_cast<std::size_t>(i) * step;
+    const float* m = packed + i * N * kLanes;
+    for (int j = 0; j < N; ++j) {
+      f32x4 m0, m1;
+      std::memcpy(&m0, m + j * kLanes, sizeof m0);
+      std::memcpy(&m1, m + j * kLanes + 4, sizeof m1);
+      const float v = static_cast<float>(row[j]);
+      a0 += v * m0;
+      a1 += v * m1;
+    }
+  }
+  for (int k = 0; k < 4; ++k) z[k] = a0[k];
+  for (int k = 0; k < 3; ++k) z[4 + k] = a1[k];
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SPHERED_HAVE_AVX2_PATH 1
+template <int N>
+[[gnu::always_inline]] inline void correlate_u8_wide(const std::uint8_t* top_left, std::size_t step,
+                                                     const float* packed, double z[kMoments]) {
+  f32x8 a = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (int i = 0; i < N; ++i) {
+    const std::uint8_t* row = top_left + static_cast<std::size_t>(i) * step;
+    const float* m = packed + i * N * kLanes;
+    for (int j = 0; j < N; ++j) {
+      f32x8 mv;
+      std::memcpy(&mv, m + j * kLanes, sizeof mv);
+      a += static_cast<float>(row[j]) * mv;
+    }
+  }
+  for (int k = 0; k < kMoments; ++k) z[k] = a[k];
+}
+[[gnu::target("avx2,fma")]] void correlate_u8_7_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
+                                                     double z[kMoments]) {
+  correlate_u8_wide<7>(tl, step, p, z);
+}
+[[gnu::target("avx2,fma")]] void correlate_u8_9_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
+                                                     double z[kMoments]) {
+  correlate_u8_wide<9>(tl, step, p, z);
+}
+const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
+
+void correlate_u8_7(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {
+#ifdef SPHERED_HAVE_AVX2_PATH
+  if (kHaveAvx2) return correlate_u8_7_avx2(tl, step, p, z);
+#endif
+  correlate_u8_base<7>(tl, step, p, z);
+}
+void correlate_u8_9(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {
+#ifdef SPHERED_HAVE_AVX2_PATH
+  if (kHaveAvx2) return correlate_u8_9_avx2(tl, step, p, z);
+#endif
+  correlate_u8_base<9>(tl, step, p, z);
+}
 
 template <typename T>
 void correlate_at(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
@@ -350,8 +432,13 @@ void correlate_at(const cv::Mat& img, cv::Point p, const float* packed, int n, d
 }
 
 void correlate(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
+  const int r = n / 2;
   switch (img.type()) {
-    case CV_8UC1: correlate_at<std::uint8_t>(img, p, packed, n, z); break;
+    case CV_8UC1:
+      if (n == 7) correlate_u8_7(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
+      else if (n == 9) correlate_u8_9(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
+      else correlate_at<std::uint8_t>(img, p, packed, n, z);
+      break;
     case CV_16UC1: correlate_at<std::uint16_t>(img, p, packed, n, z); break;
     default: correlate_at<float>(img, p, packed, n, z); break;
   }
@@ -721,6 +808,11 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
   Scratch& sc = scratch();
   std::vector<Record>& recs = sc.recs;
   recs.clear();
+  recs.reserve(candidates.size());
+  // Candidates beyond max_offset_px are rejected, so the model is only needed a
+  // little beyond it (room for the curvature and width corrections).
+  const double u_max = std::min(0.9, (params_.max_offset_px + 0.75) / half_main);
+  for (Slice* sl : {&sc.slice_a, &sc.slice_b, &sc.slice_c, &sc.slice_d, &sc.slice_q}) sl->set_range(u_max);
 
   // Pass 1: moments. The step estimate of the main window gates the candidates;
   // the gate is loose (blur shrinks the step offset, it never enlarges it) and
