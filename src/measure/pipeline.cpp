@@ -35,7 +35,8 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
                  const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   BlobFit out;
-  boundary_band(gray, blob, params.band_half_width_px, s.band);
+  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band);
+  else boundary_band(gray, blob, params.band_half_width_px, s.band);
   s.edge_pts.clear();
   // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
   // skips the filter (the usual case for a well-exposed camera).
@@ -64,7 +65,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     }
     for (int y = 0; y < roi.rows; ++y) {
       const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
-      std::uint8_t* out = s.roi_clean.ptr<std::uint8_t>(y);
+      std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
       for (int x = 0; x < roi.cols; ++x) {
         if (!f[x]) continue;
         int replaced = -1;
@@ -84,7 +85,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
           }
           if (n >= 3) replaced = (sum + n / 2) / n;
         }
-        out[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
+        dst[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
       }
     }
     s.band_local.resize(s.band.size());
@@ -224,6 +225,7 @@ Measurement Pipeline::measure(const Frame& frame) {
 
     // Track from the distorted edge points' extent: exact even near the corners.
     Blob next = blob;
+    next.contour.clear();
     const cv::Rect ext = cv::boundingRect(scratch_.band);
     next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
     next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;

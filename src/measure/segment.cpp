@@ -179,7 +179,8 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
     b.touches_border = touches_border(tight, gray.size(), p.border_margin_px);
     b.roi = padded_roi(b.center_px, b.radius_px, roi_pad(b.radius_px), gray.size());
     estimate_levels(gray, b, p.level_fraction);
-    out.push_back(b);
+    b.contour = contour;
+    out.push_back(std::move(b));
   }
   return out;
 }
@@ -188,21 +189,45 @@ void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std
   out.clear();
   std::vector<cv::Point> contour;
   if (blob.roi.empty() || !blob_contour(gray, blob, contour)) return;
-  // Paint the contour with the band's thickness into a ROI-sized mask, then
-  // collect its pixels: each candidate appears once, in raster order.
-  cv::Mat mask = cv::Mat::zeros(blob.roi.size(), CV_8UC1);
-  std::vector<std::vector<cv::Point>> polys(1);
-  polys[0].reserve(contour.size());
-  for (const cv::Point& q : contour) polys[0].push_back(q - blob.roi.tl());
-  // A thick polyline of width w covers pixels up to w/2 from the contour, and the
-  // contour itself runs along the inner boundary pixels: width 2h - 1 gives a
-  // band reaching about h pixels either side of the threshold crossing.
-  cv::polylines(mask, polys, true, cv::Scalar(255), std::max(1, 2 * half_width_px - 1), cv::LINE_8);
-  out.reserve(static_cast<std::size_t>(contour.size()) * static_cast<std::size_t>(2 * half_width_px + 1));
-  for (int y = 0; y < mask.rows; ++y) {
+  band_from_contour(contour, blob.roi, half_width_px, out);
+}
+
+void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
+                       std::vector<cv::Point>& out) {
+  out.clear();
+  if (roi.empty() || contour.empty()) return;
+  // Every pixel within h - 1/2 px of a contour pixel, each once, in raster
+  // order. The contour runs along the inner boundary pixels, so this reaches
+  // about h pixels either side of the threshold crossing (as a polyline of
+  // width 2h - 1 would, at a fraction of the cost: a disc stamp per contour
+  // pixel into a ROI mask, then one scan of the rows it touched).
+  thread_local cv::Mat mask;
+  mask.create(roi.size(), CV_8UC1);
+  mask.setTo(0);
+  const double rad = half_width_px - 0.5;
+  const int ri = static_cast<int>(std::floor(rad));
+  thread_local std::vector<cv::Point> disc;
+  disc.clear();
+  for (int dy = -ri; dy <= ri; ++dy)
+    for (int dx = -ri; dx <= ri; ++dx)
+      if (dx * dx + dy * dy <= rad * rad) disc.emplace_back(dx, dy);
+  int y0 = mask.rows, y1 = -1;
+  for (const cv::Point& q : contour) {
+    const int cx = q.x - roi.x, cy = q.y - roi.y;
+    y0 = std::min(y0, cy - ri);
+    y1 = std::max(y1, cy + ri);
+    for (const cv::Point& d : disc) {
+      const int x = cx + d.x, y = cy + d.y;
+      if (x >= 0 && y >= 0 && x < mask.cols && y < mask.rows) mask.ptr<std::uint8_t>(y)[x] = 1;
+    }
+  }
+  y0 = std::max(y0, 0);
+  y1 = std::min(y1, mask.rows - 1);
+  out.reserve(contour.size() * static_cast<std::size_t>(2 * half_width_px + 1));
+  for (int y = y0; y <= y1; ++y) {
     const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
     for (int x = 0; x < mask.cols; ++x)
-      if (row[x]) out.emplace_back(x + blob.roi.x, y + blob.roi.y);
+      if (row[x]) out.emplace_back(x + roi.x, y + roi.y);
   }
 }
 

@@ -47,7 +47,9 @@ TEST(Pipeline, MeasuresThreeSpheresWithIdsLeftToRight) {
     const SphereResult& s = m.spheres[i];
     EXPECT_EQ(s.id, static_cast<int>(i));
     EXPECT_TRUE(s.valid) << s.reason;
-    if (i) EXPECT_LT(m.spheres[i - 1].center_px.x, s.center_px.x);
+    if (i) {
+      EXPECT_LT(m.spheres[i - 1].center_px.x, s.center_px.x);
+    }
     const sim::SphereTruth* t = nullptr;
     for (const auto& tr : r.truth)
       if (cv::norm(tr.projected_center_px - s.center_px) < 2) t = &tr;

@@ -36,6 +36,10 @@ struct Blob {
   double level_in = 0, level_out = 0;  // grey levels inside / outside
   double threshold = 0;         // grey level between them
   bool touches_border = false;  // cut by the image border: reported invalid, not measured
+  // The contour segment_tracked traced (at the previous frame's threshold, full-image
+  // coordinates): the band is built from it instead of tracing the blob again.
+  // Empty after the cold search.
+  std::vector<cv::Point> contour;
 };
 
 // Cold: whole frame (decimated).
@@ -47,5 +51,8 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& para
 // Candidate pixels for the edge operator: pixels within half_width of the
 // blob's boundary (threshold crossing), found on the grey image in blob.roi.
 void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out);
+// The band around an already traced contour (full-image coordinates), clipped to roi.
+void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
+                       std::vector<cv::Point>& out);
 
 }  // namespace sphered
