@@ -107,6 +107,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.edges.edge_width_px = s.number("edge_width_px", p.edges.edge_width_px, -1, 10);
     p.edges.curvature_correction = s.boolean("curvature_correction", p.edges.curvature_correction);
     p.band_half_width_px = static_cast<int>(s.integer("band_half_width_px", p.band_half_width_px, 1, 10));
+    p.max_candidates = static_cast<int>(s.integer("max_candidates", p.max_candidates, 0, 1000000));
     p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
     p.profile_refine = s.boolean("profile_refine", p.profile_refine);
     p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);

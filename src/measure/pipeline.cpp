@@ -35,8 +35,18 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
                  const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   BlobFit out;
+  s.band_full.clear();
   if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band);
   else boundary_band(gray, blob, params.band_half_width_px, s.band);
+  if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
+    // Checkerboard keeps every normal sampled at 2 px steps in both axes; the
+    // 2x2 lattice (1 in 4) for bands more than twice the limit.
+    const bool quarter = static_cast<int>(s.band.size()) > 2 * params.max_candidates;
+    s.band_full = s.band;
+    std::erase_if(s.band, [quarter](const cv::Point& p) {
+      return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0;
+    });
+  }
   s.edge_pts.clear();
   // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
   // skips the filter (the usual case for a well-exposed camera).
@@ -113,7 +123,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   }
   if (params.profile_refine) {
     out.profile = fit_silhouette_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0),
-                                         s.band, out.fit.ellipse, table);
+                                         s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse, table);
     if (out.profile.shaded()) {
       // Shaded: the shift is worth more samples - every ROI pixel within 6 px.
       const ProfileFit wide = fit_silhouette_profile(cleaned ? s.roi_clean : gray,

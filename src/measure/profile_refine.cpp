@@ -92,8 +92,10 @@ struct Bin {
 // drag the profile (a plain mean would), and it resolves finer than a median
 // of 8-bit values.
 double trimmed_mean(std::vector<std::uint8_t>& v) {
-  std::sort(v.begin(), v.end());
+  // Two selections instead of a sort: the middle half is the same multiset.
   const std::size_t lo = v.size() / 4, hi = v.size() - v.size() / 4;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end());
+  if (hi < v.size()) std::nth_element(v.begin() + static_cast<std::ptrdiff_t>(lo), v.begin() + static_cast<std::ptrdiff_t>(hi), v.end());
   double acc = 0;
   for (std::size_t k = lo; k < hi; ++k) acc += v[k];
   return acc / static_cast<double>(hi - lo);
@@ -106,23 +108,30 @@ struct Model {
   double rho;  // image radius of the sphere, px
   Eigen::Vector3d lin{0, 0, 0};
   bool eval(double shift, double sigma, Eigen::VectorXd& r) {
+    // Normal equations of the 3 linear parameters (well conditioned: the
+    // columns are O(1) per unit weight), no per-call allocation beyond r.
     const std::size_t n = bins.size();
-    Eigen::MatrixXd M(n, 3);
-    Eigen::VectorXd y(n);
+    r.resize(static_cast<Eigen::Index>(n));
+    cols.resize(n);
     const double ss = std::sqrt(sigma);
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < n; ++k) {
       const double x = (shift - bins[k].d) / sigma;
       const double sw = std::sqrt(bins[k].w);
-      M(Eigen::Index(k), 0) = sw;
-      M(Eigen::Index(k), 1) = sw * 0.5 * std::erfc(-x / std::sqrt(2.0));
-      M(Eigen::Index(k), 2) = sw * ss * (ramp()(x) - sigma * ramp15()(x) / (4 * rho));
-      y(Eigen::Index(k)) = sw * bins[k].i;
+      const Eigen::Vector3d m(sw, sw * 0.5 * std::erfc(-x / std::sqrt(2.0)),
+                              sw * ss * (ramp()(x) - sigma * ramp15()(x) / (4 * rho)));
+      const double y = sw * bins[k].i;
+      cols[k] = m;
+      A.noalias() += m * m.transpose();
+      b += y * m;
     }
-    lin = M.colPivHouseholderQr().solve(y);
+    lin = A.ldlt().solve(b);
     if (!lin.allFinite()) return false;
-    r = y - M * lin;
+    for (std::size_t k = 0; k < n; ++k) r(static_cast<Eigen::Index>(k)) = std::sqrt(bins[k].w) * bins[k].i - cols[k].dot(lin);
     return true;
   }
+  std::vector<Eigen::Vector3d> cols;
 };
 
 }  // namespace
@@ -149,7 +158,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     const cv::Point2d u = undistort(p.x, p.y);
     const double dx = u.x - e.cx, dy = u.y - e.cy;
     const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
-    const double rho = std::hypot(xr / e.a, yr / e.b), len = std::hypot(dx, dy);
+    const double ea = xr / e.a, eb = yr / e.b;
+    const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
     if (rho <= 1e-9) return;
     // Radial distance to the ellipse along the ray from its centre: for the
     // near-circles spheres make, the orthogonal distance to ~1e-3 px.
@@ -166,7 +176,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     if (acc[k].w >= 4) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
   if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
-  Model model{bins, 0.5 * (e.a + e.b)};
+  Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), {}};
   double shift = 0, sigma = 1.0;
   Eigen::VectorXd r, r1, r2;
   if (!model.eval(shift, sigma, r)) return out;

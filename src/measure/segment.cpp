@@ -211,22 +211,33 @@ void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, 
   for (int dy = -ri; dy <= ri; ++dy)
     for (int dx = -ri; dx <= ri; ++dx)
       if (dx * dx + dy * dy <= rad * rad) disc.emplace_back(dx, dy);
-  int y0 = mask.rows, y1 = -1;
+  int x0 = mask.cols, x1 = -1, y0 = mask.rows, y1 = -1;
+  std::uint8_t* base = mask.data;
+  const auto step = static_cast<std::ptrdiff_t>(mask.step[0]);
   for (const cv::Point& q : contour) {
     const int cx = q.x - roi.x, cy = q.y - roi.y;
+    x0 = std::min(x0, cx - ri);
+    x1 = std::max(x1, cx + ri);
     y0 = std::min(y0, cy - ri);
     y1 = std::max(y1, cy + ri);
+    if (cx >= ri && cy >= ri && cx + ri < mask.cols && cy + ri < mask.rows) {
+      std::uint8_t* c = base + cy * step + cx;
+      for (const cv::Point& d : disc) c[d.y * step + d.x] = 1;
+      continue;
+    }
     for (const cv::Point& d : disc) {
       const int x = cx + d.x, y = cy + d.y;
-      if (x >= 0 && y >= 0 && x < mask.cols && y < mask.rows) mask.ptr<std::uint8_t>(y)[x] = 1;
+      if (x >= 0 && y >= 0 && x < mask.cols && y < mask.rows) base[y * step + x] = 1;
     }
   }
+  x0 = std::max(x0, 0);
+  x1 = std::min(x1, mask.cols - 1);
   y0 = std::max(y0, 0);
   y1 = std::min(y1, mask.rows - 1);
   out.reserve(contour.size() * static_cast<std::size_t>(2 * half_width_px + 1));
   for (int y = y0; y <= y1; ++y) {
     const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
-    for (int x = 0; x < mask.cols; ++x)
+    for (int x = x0; x <= x1; ++x)
       if (row[x]) out.emplace_back(x + roi.x, y + roi.y);
   }
 }

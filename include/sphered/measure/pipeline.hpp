@@ -26,6 +26,12 @@ struct PipelineParams {
   FitParams fit;                                // fit.*
   CenterMethod center_method = CenterMethod::cone;  // geometry.center_method
   int band_half_width_px = 3;                   // edges.band_half_width_px
+  // edges.max_candidates: a band with more candidate pixels than this is thinned
+  // on a lattice (every 2nd pixel as a checkerboard, or every 4th) before the
+  // moments. The cost grows with the sphere's circumference while the centre's
+  // precision stops improving long before (~1/sqrt(points) against the
+  // systematic floor); 0 = never thin.
+  int max_candidates = 2000;
   // edges.impulse_filter: before the moments, replace impulse-noise pixels
   // (saturated 0 / 255 values that differ from their 3x3 median by more than
   // edges.impulse_threshold grey levels) by the mean of their clean neighbours, inside the blob's ROI
@@ -59,7 +65,7 @@ struct BlobFit {
 // Scratch buffers reused from call to call (no allocation in steady state).
 struct BlobScratch {
   cv::Mat roi_clean, roi_median, impulse;
-  std::vector<cv::Point> band, band_local;
+  std::vector<cv::Point> band, band_full, band_local;
   std::vector<zernike::EdgePoint> edge_pts;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
 };
