@@ -50,6 +50,8 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   s.edge_pts.clear();
   // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
   // skips the filter (the usual case for a well-exposed camera).
+  const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
+  const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
   bool cleaned = false;
   if (params.impulse_filter) {
     double lo = 0, hi = 0;
@@ -100,13 +102,13 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     }
     s.band_local.resize(s.band.size());
     for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
-    out.edges = edges.detect(s.roi_clean, s.band_local, s.edge_pts);
+    out.edges = edges.detect(s.roi_clean, s.band_local, s.edge_pts, seed_ptr);
     for (auto& e : s.edge_pts) {
       e.x += blob.roi.x;
       e.y += blob.roi.y;
     }
   } else {
-    out.edges = edges.detect(gray, s.band, s.edge_pts);
+    out.edges = edges.detect(gray, s.band, s.edge_pts, seed_ptr);
   }
   if (static_cast<int>(s.edge_pts.size()) < params.fit.min_points) {
     out.reason = "too few edge points (" + std::to_string(s.edge_pts.size()) + " < fit.min_points " +
@@ -121,19 +123,22 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
-  if (params.profile_refine) {
-    out.profile = fit_silhouette_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0),
-                                         s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse, table);
-    if (out.profile.shaded()) {
+  if (params.profile_refine && blob.shaded != 0) {
+    const cv::Mat& src = cleaned ? s.roi_clean : gray;
+    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
+    // The decision (is there a limb ramp?) on the band, unless already known.
+    if (blob.shaded < 0)
+      out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
+                                           table);
+    if (blob.shaded == 1 || out.profile.shaded()) {
       // Shaded: the shift is worth more samples - every ROI pixel within 6 px.
-      const ProfileFit wide = fit_silhouette_profile(cleaned ? s.roi_clean : gray,
-                                                     cleaned ? blob.roi.tl() : cv::Point(0, 0), blob.roi,
-                                                     out.fit.ellipse, table, 6.0);
-      if (wide.shaded()) out.profile = wide;
+      const ProfileFit wide = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, 6.0);
+      if (wide.shaded() || !out.profile.ok) out.profile = wide;
       out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
       out.fit.conic = conic_from_ellipse(out.fit.ellipse);
     }
   }
+  out.shaded = !params.profile_refine ? -1 : (blob.shaded >= 0 ? blob.shaded : (out.profile.shaded() ? 1 : 0));
   out.ok = true;
   return out;
 }
@@ -236,6 +241,9 @@ Measurement Pipeline::measure(const Frame& frame) {
     // Track from the distorted edge points' extent: exact even near the corners.
     Blob next = blob;
     next.contour.clear();
+    next.shaded = bf.shaded;
+    next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
+    next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
     const cv::Rect ext = cv::boundingRect(scratch_.band);
     next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
     next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;

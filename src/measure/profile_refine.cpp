@@ -171,9 +171,23 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     values[k].push_back(gray.at<std::uint8_t>(q));
     ++out.samples;
   });
+  // A bin is a profile sample only if most of the circumference contributes
+  // to it: where the band bulges (a dust speck notches the threshold contour)
+  // a bin at the band's reach would hold only the speck's surroundings, and a
+  // dark patch there reads as limb darkening.
+  thread_local std::vector<double> counts;
+  counts.clear();
+  for (const Bin& b : acc)
+    if (b.w > 0) counts.push_back(b.w);
+  double min_w = 4;
+  if (!counts.empty()) {
+    const auto mid = counts.begin() + static_cast<std::ptrdiff_t>(counts.size() / 2);
+    std::nth_element(counts.begin(), mid, counts.end());
+    min_w = std::max(min_w, 0.25 * *mid);
+  }
   std::vector<Bin> bins;
   for (std::size_t k = 0; k < acc.size(); ++k)
-    if (acc[k].w >= 4) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
+    if (acc[k].w >= min_w) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
   if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
   Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), {}};

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include <opencv2/imgproc.hpp>
 
@@ -133,9 +135,17 @@ namespace {
 bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>& contour) {
   // A 3x3 median first: impulse noise (salt and pepper up to ~20 %) would
   // otherwise glue stray pixels to the contour and fray the band.
-  cv::Mat bin;
-  cv::medianBlur(gray(blob.roi), bin, 3);
-  cv::threshold(bin, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
+  // Impulses are saturated pixels: a ROI without any 0 or 255 skips the median.
+  thread_local cv::Mat bin;
+  const cv::Mat roi = gray(blob.roi);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(roi, &lo, &hi);
+  if (lo == 0 || hi == 255) {
+    cv::medianBlur(roi, bin, 3);
+    cv::threshold(bin, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
+  } else {
+    cv::threshold(roi, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
+  }
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, blob.roi.tl());
   const cv::Point2f c(static_cast<float>(blob.center_px.x), static_cast<float>(blob.center_px.y));
@@ -237,7 +247,16 @@ void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, 
   out.reserve(contour.size() * static_cast<std::size_t>(2 * half_width_px + 1));
   for (int y = y0; y <= y1; ++y) {
     const std::uint8_t* row = mask.ptr<std::uint8_t>(y);
-    for (int x = x0; x <= x1; ++x)
+    int x = x0;
+    // Most of a row is empty: skip it 8 bytes at a time.
+    for (; x + 8 <= x1 + 1; x += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, row + x, sizeof word);
+      if (!word) continue;
+      for (int k = 0; k < 8; ++k)
+        if (row[x + k]) out.emplace_back(x + k + roi.x, y + roi.y);
+    }
+    for (; x <= x1; ++x)
       if (row[x]) out.emplace_back(x + roi.x, y + roi.y);
   }
 }

@@ -696,7 +696,8 @@ struct WidthEstimate {
   bool ok = false;
 };
 
-WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, double half_b, Scratch& sc) {
+WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, double half_b, Scratch& sc,
+                             const EdgeDetector::WidthSeed* seed) {
   constexpr double kModeFraction = 0.3;
   WidthEstimate we;
   constexpr std::size_t kMaxSamples = 320;
@@ -714,8 +715,12 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
   we.samples = static_cast<int>(w.size() / 2);
   if (we.samples < 8) return we;
   Slice &sa = sc.slice_a, &sb = sc.slice_b, &sa2 = sc.slice_c, &sb2 = sc.slice_d;
-  double var = std::clamp(mode_center(w, kModeFraction), 0.0, var_max);
-  for (int it = 0; it < 3; ++it) {
+  // Seeded: start at last frame's width and take one step per stage (the
+  // iteration's fixed point moves only by this frame's noise).
+  const bool seeded = seed && std::isfinite(seed->var_q) && std::isfinite(seed->var_r) && seed->var_q >= 0 &&
+                      seed->var_r >= 0;
+  double var = seeded ? std::clamp(seed->var_q, 0.0, var_max) : std::clamp(mode_center(w, kModeFraction), 0.0, var_max);
+  for (int it = 0; it < (seeded ? 1 : 3); ++it) {
     const double sg = std::sqrt(var);
     sa.build(sg / half_a);
     sb.build(sg / half_b);
@@ -736,6 +741,7 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
     if (done) break;
   }
   we.var_q = var;
+  if (seeded) var = std::clamp(seed->var_r, 0.0, var_max);
 
   // Stage 2: the window disagreement r_i(v) = d_N - d_{N+2} is close to
   // linear in v = sigma^2, so each candidate gives its own root
@@ -757,7 +763,7 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
       o.push_back(da - db);  // NaN when outside the table; skipped below
     }
   };
-  for (int it = 0; it < 2; ++it) {
+  for (int it = 0; it < (seeded ? 1 : 2); ++it) {
     residuals(var, sa, sb, res);
     residuals(var + kEps, sa2, sb2, jac);
     std::vector<double>& absj = sc.work4;
@@ -786,6 +792,11 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
 
 EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
                                std::vector<EdgePoint>& out) const {
+  return detect(gray, candidates, out, nullptr);
+}
+
+EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                               const WidthSeed* seed) const {
   EdgeStats st;
   st.candidates = static_cast<int>(candidates.size());
   const int t = gray.type();
@@ -817,7 +828,7 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
   // Pass 1: moments. The step estimate of the main window gates the candidates;
   // the gate is loose (blur shrinks the step offset, it never enlarges it) and
   // the final decision is taken after the width and curvature are known.
-  const double gate_offset = params_.max_offset_px + 0.25;
+  const double gate_offset = params_.max_offset_px + 0.1;
   const double gate_contrast = 0.5 * params_.min_contrast;
   double z[kMoments];
   for (const cv::Point& p : candidates) {
@@ -867,7 +878,7 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     if (!estimate) {
       var_r = var_q = params_.edge_width_px * params_.edge_width_px / 3;
     } else {
-      const WidthEstimate we = estimate_width(recs, half_main, half_partner, sc);
+      const WidthEstimate we = estimate_width(recs, half_main, half_partner, sc, seed);
       st.width_samples = we.samples;
       if (we.ok) {
         var_r = we.var_r;
@@ -876,6 +887,8 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       }
     }
   }
+  st.width_var_r = var_r;
+  st.width_var_q = var_q;
   st.edge_width_px = std::sqrt(3 * var_r);
   st.blur_sigma_px = std::sqrt(std::max(0.0, var_r - kPixelVariance));
   Slice& slice_main = sc.slice_a;

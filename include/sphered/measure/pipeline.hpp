@@ -60,6 +60,7 @@ struct BlobFit {
   zernike::EdgeStats edges;
   EllipseFit fit;                     // in undistorted pixels (after profile refinement)
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
+  int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
 };
 
 // Scratch buffers reused from call to call (no allocation in steady state).

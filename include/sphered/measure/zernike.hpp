@@ -113,6 +113,9 @@ struct EdgeStats {
   double blur_sigma_px = 0;    // the same width as a Gaussian sigma (edge_width_px / sqrt(3))
   bool width_estimated = false;  // true when edge_width_px came from this call's data
   int width_samples = 0;         // candidates that entered the width estimate
+  // The estimate's two widths (sigma^2, px^2: for the Z20 and the Z31 estimates);
+  // pass them back as a WidthSeed for the same object in the next frame.
+  double width_var_r = 0, width_var_q = 0;
 };
 
 class EdgeDetector {
@@ -127,6 +130,14 @@ class EdgeDetector {
   // estimated from them jointly. Never throws on image content.
   EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
                    std::vector<EdgePoint>& out) const;
+  // Same, with the previous frame's width of this object as the starting point
+  // of the width estimate: it is still estimated from this call's data, but one
+  // refinement step per stage replaces the search from scratch.
+  struct WidthSeed {
+    double var_r = 0, var_q = 0;  // EdgeStats::width_var_r / width_var_q
+  };
+  EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                   const WidthSeed* seed) const;
 
  private:
   EdgeParams params_;
