@@ -82,6 +82,44 @@ TEST(Pipeline, SteadyStateTrackingGivesTheSameAnswerAsCold) {
     EXPECT_LT(cv::norm(a.spheres[i].position_mm - b.spheres[i].position_mm), 1e-3);
 }
 
+// The tracked path carries state between frames (ROI, contour, edge width,
+// shaded decision): over a moving sequence with fresh noise per frame it must
+// stay as accurate as the cold path is on each frame.
+TEST(Pipeline, TrackedSequenceOfMovingSpheresStaysOnTruth) {
+  for (sim::Look look : {sim::Look::bright, sim::Look::lambert}) {
+    Pipeline tracked(sim::paper_camera(), params());
+    PipelineParams cold_p = params();
+    cold_p.tracking = false;
+    Pipeline cold(sim::paper_camera(), cold_p);
+    double worst_tracked = 0, worst_cold = 0, worst_step = 0;
+    for (int k = 0; k < 12; ++k) {
+      sim::SceneSpec s = three_spheres(100 + static_cast<std::uint64_t>(k));
+      s.look = look;
+      s.spheres.resize(2);
+      for (auto& sp : s.spheres) sp.center_mm += cv::Vec3d(1.5 * k, -0.8 * k, 0.5 * k);
+      const auto r = sim::render_spheres(s);
+      const Measurement mt = tracked.measure(frame_of(r.image, static_cast<std::uint64_t>(k)));
+      const Measurement mc = cold.measure(frame_of(r.image, static_cast<std::uint64_t>(k)));
+      ASSERT_EQ(mt.spheres.size(), 2u) << sim::to_string(look) << " frame " << k;
+      ASSERT_EQ(mc.spheres.size(), 2u);
+      for (std::size_t i = 0; i < 2; ++i) {
+        ASSERT_TRUE(mt.spheres[i].valid) << mt.spheres[i].reason;
+        const cv::Vec3d truth = r.truth[0].projected_center_px.x < r.truth[1].projected_center_px.x
+                                    ? r.truth[i].center_mm
+                                    : r.truth[1 - i].center_mm;
+        worst_tracked = std::max(worst_tracked, cv::norm(mt.spheres[i].position_mm - truth));
+        worst_cold = std::max(worst_cold, cv::norm(mc.spheres[i].position_mm - truth));
+      }
+      ASSERT_EQ(mt.distances.size(), 1u);
+      worst_step = std::max(worst_step, std::abs(mt.distances[0].d_mm - cv::norm(s.spheres[0].center_mm - s.spheres[1].center_mm)));
+    }
+    const double limit = look == sim::Look::bright ? 0.05 : 0.1;
+    EXPECT_LT(worst_tracked, limit) << sim::to_string(look);
+    EXPECT_LT(worst_tracked, 1.5 * worst_cold + 0.005) << sim::to_string(look) << ": tracking must not cost accuracy";
+    EXPECT_LT(worst_step, look == sim::Look::bright ? 0.008 : 0.02) << sim::to_string(look);
+  }
+}
+
 TEST(Pipeline, SphereCutByTheBorderIsReportedInvalid) {
   sim::SceneSpec s = three_spheres(5);
   const cv::Point2d xn = s.camera.undistort_to_normalized({20, 900});
