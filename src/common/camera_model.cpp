@@ -94,7 +94,26 @@ void CameraModel::undistort_pixels(std::span<const cv::Point2d> in, std::vector<
     std::copy(in.begin(), in.end(), out.begin());
     return;
   }
-  for (std::size_t i = 0; i < in.size(); ++i) out[i] = pixel_from_normalized(undistort_one(*this, in[i]));
+  // Edge points come in chains of neighbours: the previous point's solution,
+  // moved by the pixel step, starts Newton within ~1e-4 px (2 iterations
+  // instead of 4-5 from the fixed-point guess). Same convergence test.
+  cv::Point2d prev_in(0, 0), prev_x(0, 0);
+  bool have_prev = false;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    const cv::Point2d p = in[i];
+    cv::Point2d x;
+    const double dx = p.x - prev_in.x, dy = p.y - prev_in.y;
+    if (have_prev && dx * dx + dy * dy < 16) {
+      x = {prev_x.x + dx / fx, prev_x.y + dy / fy};
+      if (!newton_undistort(*this, p, x)) x = undistort_one(*this, p);
+    } else {
+      x = undistort_one(*this, p);
+    }
+    out[i] = pixel_from_normalized(x);
+    prev_in = p;
+    prev_x = x;
+    have_prev = true;
+  }
 }
 
 }  // namespace sphered

@@ -353,21 +353,29 @@ using f32x8 = float __attribute__((vector_size(32)));
 template <int N>
 [[gnu::always_inline]] inline void correlate_u8_base(const std::uint8_t* top_left, std::size_t step,
                                                      const float* packed, double z[kMoments]) {
-  f32x4 a0 = {0, 0, 0, 0}, a1 = {0, 0, 0, 0};
+  // One accumulator per row: N independent chains of N multiply-adds instead of
+  // one chain of N^2 (the loop is latency-bound otherwise).
+  f32x4 a0[N], a1[N];
   for (int i = 0; i < N; ++i) {
     const std::uint8_t* row = top_left + static_cast<std::size_t>(i) * step;
     const float* m = packed + i * N * kLanes;
+    a0[i] = f32x4{0, 0, 0, 0};
+    a1[i] = f32x4{0, 0, 0, 0};
     for (int j = 0; j < N; ++j) {
       f32x4 m0, m1;
       std::memcpy(&m0, m + j * kLanes, sizeof m0);
       std::memcpy(&m1, m + j * kLanes + 4, sizeof m1);
       const float v = static_cast<float>(row[j]);
-      a0 += v * m0;
-      a1 += v * m1;
+      a0[i] += v * m0;
+      a1[i] += v * m1;
     }
   }
-  for (int k = 0; k < 4; ++k) z[k] = a0[k];
-  for (int k = 0; k < 3; ++k) z[4 + k] = a1[k];
+  for (int i = 1; i < N; ++i) {
+    a0[0] += a0[i];
+    a1[0] += a1[i];
+  }
+  for (int k = 0; k < 4; ++k) z[k] = a0[0][k];
+  for (int k = 0; k < 3; ++k) z[4 + k] = a1[0][k];
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -375,17 +383,19 @@ template <int N>
 template <int N>
 [[gnu::always_inline]] inline void correlate_u8_wide(const std::uint8_t* top_left, std::size_t step,
                                                      const float* packed, double z[kMoments]) {
-  f32x8 a = {0, 0, 0, 0, 0, 0, 0, 0};
+  f32x8 a[N];  // one accumulator per row, as above
   for (int i = 0; i < N; ++i) {
     const std::uint8_t* row = top_left + static_cast<std::size_t>(i) * step;
     const float* m = packed + i * N * kLanes;
+    a[i] = f32x8{0, 0, 0, 0, 0, 0, 0, 0};
     for (int j = 0; j < N; ++j) {
       f32x8 mv;
       std::memcpy(&mv, m + j * kLanes, sizeof mv);
-      a += static_cast<float>(row[j]) * mv;
+      a[i] += static_cast<float>(row[j]) * mv;
     }
   }
-  for (int k = 0; k < kMoments; ++k) z[k] = a[k];
+  for (int i = 1; i < N; ++i) a[0] += a[i];
+  for (int k = 0; k < kMoments; ++k) z[k] = a[0][k];
 }
 [[gnu::target("avx2,fma")]] void correlate_u8_7_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
                                                      double z[kMoments]) {
@@ -837,6 +847,13 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       continue;
     }
     correlate(gray, p, packed_main, n_main, z);
+    // The offset gate first, in squares (|Z20| h <= g |Z11|): most candidates
+    // fail it, and they need no square root or division.
+    const double mag2 = z[1] * z[1] + z[2] * z[2];
+    if (mag2 > 0 && !(z[3] * z[3] * (half_main * half_main) <= gate_offset * gate_offset * mag2)) {
+      ++st.rejected_offset;
+      continue;
+    }
     const WindowMoments wm = rotate(z);
     if (!wm.valid) {
       ++st.rejected_contrast;
