@@ -42,7 +42,9 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     // Checkerboard keeps every normal sampled at 2 px steps in both axes; the
     // 2x2 lattice (1 in 4) for bands more than twice the limit.
     const bool quarter = static_cast<int>(s.band.size()) > 2 * params.max_candidates;
-    s.band_full = s.band;
+    // The profile's look decision wants every band pixel; once the look is
+    // known (tracked blob) the full band is not needed.
+    if (params.profile_refine && blob.shaded < 0) s.band_full = s.band;
     std::erase_if(s.band, [quarter](const cv::Point& p) {
       return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0;
     });

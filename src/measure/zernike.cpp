@@ -224,6 +224,7 @@ struct Slice {
   using Curve = std::array<double, ModelTable::NU>;
   double s = 0;  // width in unit-disk units
   double inv_slope0 = 1;  // 1 / R'(0), for the inversion's first guess
+  double q_guess_scale = 0;  // d(u^2)/dQ over the range, for invert_Q's first guess
   Curve R{}, dR{}, Q{}, dQ{}, K{}, dK{};
   // Node range [lo, hi] that is built and searched: |u| up to the largest
   // offset a candidate can be accepted with (set_range), not the whole table;
@@ -277,6 +278,10 @@ struct Slice {
     }
     constexpr std::size_t c = ModelTable::NU / 2;
     inv_slope0 = ModelTable::DU / (R[c] - R[c - 1]);
+    if (with_q) {
+      const double uh = ModelTable::u_node(hi), ua0 = ModelTable::u_node(static_cast<int>(c));
+      q_guess_scale = (uh * uh - ua0 * ua0) / (Q[static_cast<std::size_t>(hi)] - Q[c]);
+    }
   }
 
   // (u - U0) / DU - 1/2 >= 0 inside the table, so truncation is floor there.
@@ -310,8 +315,8 @@ struct Slice {
     if (!(y <= Q[hi])) return kNaN;
     // First guess from Q linear in u^2 between the centre and the range end,
     // then walk to the bracketing pair (0-2 steps).
-    const double uh = ModelTable::u_node(hi), ua0 = ModelTable::u_node(i0);
-    const double g2 = ua0 * ua0 + std::max(0.0, y - Q[i0]) / (Q[hi] - Q[i0]) * (uh * uh - ua0 * ua0);
+    const double ua0 = ModelTable::u_node(i0);
+    const double g2 = ua0 * ua0 + std::max(0.0, y - Q[i0]) * q_guess_scale;
     int i = std::clamp(static_cast<int>((std::sqrt(g2) - ModelTable::U0) * kInvDU - 0.5), i0, hi - 1);
     while (i > i0 && Q[static_cast<std::size_t>(i)] > y) --i;
     while (i < hi - 1 && Q[static_cast<std::size_t>(i) + 1] <= y) ++i;
@@ -870,20 +875,21 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       ++st.rejected_contrast;
       continue;
     }
-    Record rec;
-    rec.p = p;
-    rec.m7 = wm;
+    WindowMoments m9;
     if (partner) {
       correlate(gray, p, packed_part, n_partner, z);
-      rec.m9 = rotate(z);
-      if (!rec.m9.valid) {
+      m9 = rotate(z);
+      if (!m9.valid) {
         ++st.rejected_contrast;
         continue;
       }
     }
+    Record& rec = recs.emplace_back();
+    rec.p = p;
+    rec.m7 = wm;
+    rec.m9 = m9;
     rec.ax = p.x + half_main * r * wm.nx;
     rec.ay = p.y + half_main * r * wm.ny;
-    recs.push_back(rec);
   }
 
   // Pass 2: local curvature from the neighbouring normals.
