@@ -65,6 +65,24 @@ void BM_PipelineSteadyState(benchmark::State& st) {
   st.counters["spheres"] = static_cast<double>(valid);
 }
 
+// The periodic full search while tracking (segmentation.redetect_every): the
+// cold search plus the tracked spheres' carried state. Every frame is one here.
+void BM_PipelineRedetect(benchmark::State& st) {
+  PipelineParams p;
+  p.redetect_every = 1;
+  Pipeline pipe(sim::paper_camera(), p);
+  const Frame f = as_frame();
+  pipe.measure(f);
+  pipe.measure(f);
+  std::size_t valid = 0;
+  for (auto _ : st) {
+    Measurement m = pipe.measure(f);
+    valid = m.spheres.size();
+    benchmark::DoNotOptimize(m);
+  }
+  st.counters["spheres"] = static_cast<double>(valid);
+}
+
 void BM_ThresholdFloor(benchmark::State& st) {
   cv::Mat out;
   for (auto _ : st) {
@@ -168,6 +186,7 @@ void BM_StageProfile(benchmark::State& st) {
 
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineRedetect)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);

@@ -174,11 +174,24 @@ Measurement Pipeline::measure(const Frame& frame) {
   }
 
   std::vector<Blob> blobs;
-  const bool redetect = params_.redetect_every > 0 && frames_since_cold_ >= static_cast<std::uint64_t>(params_.redetect_every);
+  const bool redetect =
+      params_.redetect_every > 0 && frames_since_cold_ + 1 >= static_cast<std::uint64_t>(params_.redetect_every);
   if (params_.tracking && !prior_.empty() && !redetect) blobs = segment_tracked(img, params_.segment, prior_);
   if (blobs.empty()) {
     blobs = segment_frame(img, params_.segment);
     frames_since_cold_ = 0;
+    // A periodic full search (redetect_every) finds new spheres; the ones it
+    // was already tracking keep what was learnt about them (look, edge width),
+    // so that frame costs little more than a tracked one.
+    for (Blob& b : blobs)
+      for (const Blob& old : prior_)
+        if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
+            std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
+          b.shaded = old.shaded;
+          b.width_var_r = old.width_var_r;
+          b.width_var_q = old.width_var_q;
+          break;
+        }
   } else {
     ++frames_since_cold_;
   }
