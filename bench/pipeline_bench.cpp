@@ -110,7 +110,10 @@ void BM_PlainOpenCV(benchmark::State& st) {
 }
 
 // Per-stage cost of the steady-state path, summed over the frame's spheres
-// (where the time goes; the stages run in this order in Pipeline::measure).
+// (where the time goes; the stages run in this order in Pipeline::measure):
+// tracked contours, bands thinned as the pipeline does, edge widths seeded from
+// the previous frame, no profile refinement for these unshaded spheres (the
+// profile stage shows what a first frame's look decision costs).
 struct Stages {
   CameraModel cam = sim::paper_camera();
   PipelineParams p;
@@ -118,16 +121,20 @@ struct Stages {
   UndistortTable table{cam, {2592, 1944}};
   std::vector<Blob> prior = segment_frame(frame().image, p.segment);
   std::vector<Blob> blobs = segment_tracked(frame().image, p.segment, prior);
-  std::vector<std::vector<cv::Point>> bands;
+  std::vector<std::vector<cv::Point>> bands, full_bands;
+  std::vector<zernike::EdgeDetector::WidthSeed> seeds;
   std::vector<std::vector<zernike::EdgePoint>> edges;
   std::vector<std::vector<cv::Point2d>> undist;
   std::vector<EllipseFit> fits;
   Stages() {
     for (const Blob& b : blobs) {
-      bands.emplace_back();
-      boundary_band(frame().image, b, p.band_half_width_px, bands.back());
+      full_bands.emplace_back();
+      band_from_contour(b.contour, b.roi, p.band_half_width_px, full_bands.back());
+      bands.push_back(full_bands.back());
+      thin_band(bands.back(), p.max_candidates);
       edges.emplace_back();
-      det.detect(frame().image, bands.back(), edges.back());
+      const zernike::EdgeStats st = det.detect(frame().image, bands.back(), edges.back());
+      seeds.push_back({st.width_var_r, st.width_var_q});
       std::vector<cv::Point2d> d;
       for (const auto& e : edges.back()) d.push_back({e.x, e.y});
       undist.emplace_back();
@@ -149,16 +156,19 @@ void BM_StageBand(benchmark::State& st) {
   Stages& s = stages();
   std::vector<cv::Point> band;
   for (auto _ : st)
-    for (const Blob& b : s.blobs) boundary_band(frame().image, b, s.p.band_half_width_px, band);
+    for (const Blob& b : s.blobs) {
+      band_from_contour(b.contour, b.roi, s.p.band_half_width_px, band);
+      thin_band(band, s.p.max_candidates);
+    }
   st.counters["candidates"] = static_cast<double>(s.bands[0].size());
 }
 void BM_StageEdges(benchmark::State& st) {
   Stages& s = stages();
   std::vector<zernike::EdgePoint> out;
   for (auto _ : st)
-    for (const auto& band : s.bands) {
+    for (std::size_t i = 0; i < s.bands.size(); ++i) {
       out.clear();
-      s.det.detect(frame().image, band, out);
+      s.det.detect(frame().image, s.bands[i], out, &s.seeds[i]);
     }
   st.counters["edge_points"] = static_cast<double>(s.edges[0].size());
 }
@@ -181,7 +191,7 @@ void BM_StageProfile(benchmark::State& st) {
   Stages& s = stages();
   for (auto _ : st)
     for (std::size_t i = 0; i < s.blobs.size(); ++i)
-      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.bands[i], s.fits[i].ellipse, s.table));
+      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table));
 }
 
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
@@ -200,10 +210,18 @@ BENCHMARK(BM_StageProfile)->Unit(benchmark::kMicrosecond);
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   std::map<std::string, double> ms;
+  // With --benchmark_repetitions the median of the repetitions is used (the
+  // figure least disturbed by other load on a shared machine).
+  std::map<std::string, bool> from_median;
   void ReportRuns(const std::vector<Run>& runs) override {
-    for (const auto& r : runs)
-      if (r.run_type == Run::RT_Iteration && r.iterations > 0)
-        ms[r.benchmark_name()] = r.real_accumulated_time * 1e3 / static_cast<double>(r.iterations);
+    for (const auto& r : runs) {
+      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") {
+        ms[r.run_name.function_name] = r.GetAdjustedRealTime() * (r.time_unit == benchmark::kMicrosecond ? 1e-3 : 1.0);
+        from_median[r.run_name.function_name] = true;
+      } else if (r.run_type == Run::RT_Iteration && r.iterations > 0 && !from_median[r.run_name.function_name]) {
+        ms[r.run_name.function_name] = r.real_accumulated_time * 1e3 / static_cast<double>(r.iterations);
+      }
+    }
     ConsoleReporter::ReportRuns(runs);
   }
 };
@@ -217,16 +235,29 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks(&rep);
   const auto get = [&](const char* n) { return rep.ms.count(n) ? rep.ms[n] : 0.0; };
   const double cold = get("BM_PipelineCold"), steady = get("BM_PipelineSteadyState");
+  const double redetect = get("BM_PipelineRedetect");
   const double floor = get("BM_ThresholdFloor"), plain = get("BM_PlainOpenCV");
   if (cold > 0 && steady > 0 && floor > 0 && plain > 0) {
     std::printf("\nper frame (2592x1944, 3 spheres, 1 thread):\n");
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
     std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
+    if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);
     std::printf("  plain OpenCV / steady  %8.2f x faster than plain OpenCV\n", plain / steady);
     std::printf("  plain OpenCV / cold    %8.2f x\n", plain / cold);
+  }
+  const char* stages[][2] = {{"BM_StageSegmentTracked", "tracked contours"}, {"BM_StageBand", "bands (thinned)"},
+                             {"BM_StageEdges", "improved Zernike edges"}, {"BM_StageUndistort", "undistort edge points"},
+                             {"BM_StageEllipseFit", "robust ellipse fit"},
+                             {"BM_StageProfile", "profile look decision (first frame only)"}};
+  bool header = false;
+  for (const auto& [name, what] : stages) {
+    if (get(name) <= 0) continue;
+    if (!header) std::printf("\nsteady-state stages, all spheres of the frame:\n");
+    header = true;
+    std::printf("  %-42s %8.3f ms\n", what, get(name));
   }
   benchmark::Shutdown();
   return 0;

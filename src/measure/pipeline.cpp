@@ -39,16 +39,12 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band);
   else boundary_band(gray, blob, params.band_half_width_px, s.band);
   if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
-    // Checkerboard keeps every normal sampled at 2 px steps in both axes; the
-    // 2x2 lattice (1 in 4) for bands more than twice the limit.
-    const bool quarter = static_cast<int>(s.band.size()) > 2 * params.max_candidates;
     // The profile's look decision wants every band pixel; once the look is
     // known (tracked blob) the full band is not needed.
     if (params.profile_refine && blob.shaded < 0) s.band_full = s.band;
-    std::erase_if(s.band, [quarter](const cv::Point& p) {
-      return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0;
-    });
+    thin_band(s.band, params.max_candidates);
   }
+
   s.edge_pts.clear();
   // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
   // skips the filter (the usual case for a well-exposed camera).

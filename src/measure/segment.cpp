@@ -282,4 +282,12 @@ void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, 
   }
 }
 
+void thin_band(std::vector<cv::Point>& band, int max_candidates) {
+  if (max_candidates <= 0 || static_cast<int>(band.size()) <= max_candidates) return;
+  // Checkerboard keeps every normal sampled at 2 px steps in both axes; the
+  // 2x2 lattice (1 in 4) for bands more than twice the limit.
+  const bool quarter = static_cast<int>(band.size()) > 2 * max_candidates;
+  std::erase_if(band, [quarter](const cv::Point& p) { return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0; });
+}
+
 }  // namespace sphered
