@@ -110,6 +110,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.max_candidates = static_cast<int>(s.integer("max_candidates", p.max_candidates, 0, 1000000));
     p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
     p.profile_refine = s.boolean("profile_refine", p.profile_refine);
+    p.profile_reach_px = s.number("profile_reach_px", p.profile_reach_px, 0, 40);
     p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);
     s.finish();
   }

@@ -129,8 +129,16 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
                                            table);
     if (blob.shaded == 1 || out.profile.shaded()) {
-      // Shaded: the shift is worth more samples - every ROI pixel within 6 px.
-      const ProfileFit wide = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, 6.0);
+      // Shaded: the shift is worth more samples - every ROI pixel within reach
+      // of the silhouette. The limb ramp carries most of the size information,
+      // so the reach is as deep as the limb model holds (the two-term
+      // expansion of cos(gamma) is good to ~1e-3 of the ramp within 0.2 rho)
+      // and as far out as the ROI has background (its margin less 3 px of blur).
+      const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+      const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+      const double reach = params.profile_reach_px > 0 ? params.profile_reach_px
+                                                       : std::clamp(std::min(0.2 * rho, margin), 6.0, 20.0);
+      const ProfileFit wide = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach);
       if (wide.shaded() || !out.profile.ok) out.profile = wide;
       out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
       out.fit.conic = conic_from_ellipse(out.fit.ellipse);

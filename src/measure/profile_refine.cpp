@@ -145,7 +145,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
-  const int nbins = static_cast<int>(2 * reach / kBin);
+  const int nbins = std::max(1, static_cast<int>(std::ceil(2 * reach / kBin)));
   thread_local std::vector<Bin> acc;
   thread_local std::vector<std::vector<std::uint8_t>> values;
   acc.assign(static_cast<std::size_t>(nbins), Bin{});
@@ -165,7 +165,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     // near-circles spheres make, the orthogonal distance to ~1e-3 px.
     const double d = len * (1 - 1 / rho);
     if (std::abs(d) >= reach) return;
-    const auto k = static_cast<std::size_t>((d + reach) / kBin);
+    const auto k = std::min(static_cast<std::size_t>((d + reach) / kBin), static_cast<std::size_t>(nbins - 1));
     acc[k].d += d;
     acc[k].w += 1;
     values[k].push_back(gray.at<std::uint8_t>(q));
@@ -249,9 +249,30 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
                                   const UndistortTable& undistort, double reach_px) {
+  // Only the ring within reach of the silhouette matters: 8 x 8 blocks whose
+  // centre is further than reach + 7 px (half the block diagonal, 5.7 px, with
+  // room for the undistortion's local scale) from the ellipse are skipped
+  // whole, which leaves out most of a large sphere's interior.
+  constexpr int kBlock = 8;
+  const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
+  const auto far_from_ring = [&](double x, double y) {
+    const cv::Point2d u = undistort(x, y);
+    const double dx = u.x - e.cx, dy = u.y - e.cy;
+    const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
+    const double ea = xr / e.a, eb = yr / e.b;
+    const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
+    return rho > 1e-9 && std::abs(len * (1 - 1 / rho)) > reach_px + 7.0;
+  };
   return fit_profile(gray, origin, e, undistort, reach_px, [&](auto&& add) {
-    for (int y = region.y; y < region.y + region.height; ++y)
-      for (int x = region.x; x < region.x + region.width; ++x) add(cv::Point(x, y));
+    for (int by = region.y; by < region.y + region.height; by += kBlock) {
+      const int ye = std::min(by + kBlock, region.y + region.height);
+      for (int bx = region.x; bx < region.x + region.width; bx += kBlock) {
+        const int xe = std::min(bx + kBlock, region.x + region.width);
+        if (far_from_ring(0.5 * (bx + xe - 1), 0.5 * (by + ye - 1))) continue;
+        for (int y = by; y < ye; ++y)
+          for (int x = bx; x < xe; ++x) add(cv::Point(x, y));
+      }
+    }
   });
 }
 

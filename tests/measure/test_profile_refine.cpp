@@ -1,0 +1,111 @@
+#include <gtest/gtest.h>
+
+#include "sphered/measure/profile_refine.hpp"
+#include "sphered/sim/renderer.hpp"
+
+using namespace sphered;
+
+namespace {
+
+struct Scene {
+  sim::RenderedFrame frame;
+  sim::SphereTruth truth;
+  CameraModel camera;
+};
+
+Scene one_sphere(sim::Look look, double z_mm, std::uint64_t seed) {
+  sim::SceneSpec s;
+  s.camera = sim::paper_camera();
+  s.size = {2592, 1944};
+  s.spheres = {{{10, -5, z_mm}, 14}};
+  s.look = look;
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = seed;
+  Scene out{sim::render_spheres(s), {}, s.camera};
+  out.truth = out.frame.truth[0];
+  return out;
+}
+
+// The ellipse a step-model edge operator reports for a shaded sphere: the
+// true silhouette shrunk by a few tenths of a pixel (the refinement's input).
+Ellipse shrunk(const Ellipse& e, double by_px) {
+  Ellipse out = e;
+  out.a -= by_px;
+  out.b -= by_px;
+  return out;
+}
+
+cv::Rect region_of(const Scene& s) {
+  const cv::Rect bb = s.truth.bbox;
+  return cv::Rect(bb.x - 20, bb.y - 20, bb.width + 40, bb.height + 40) &
+         cv::Rect(0, 0, s.frame.image.cols, s.frame.image.rows);
+}
+
+}  // namespace
+
+TEST(ProfileRefine, ShadedSphereIsDetectedAndItsSizeRecovered) {
+  const Scene s = one_sphere(sim::Look::lambert, 400, 3);
+  const UndistortTable table(s.camera, s.frame.image.size());
+  const Ellipse given = shrunk(s.truth.ellipse_undistorted, 0.3);
+  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 12.0);
+  ASSERT_TRUE(f.ok);
+  EXPECT_TRUE(f.shaded()) << "ramp " << f.ramp << " step " << f.step;
+  const Ellipse fixed = apply_profile_shift(given, f);
+  EXPECT_NEAR(fixed.a, s.truth.ellipse_undistorted.a, 0.02);
+  EXPECT_NEAR(fixed.b, s.truth.ellipse_undistorted.b, 0.02);
+  EXPECT_NEAR(f.sigma_px, 1.04, 0.1) << "blur 1 px plus the pixel's own area";
+}
+
+TEST(ProfileRefine, FlatSphereIsNotShadedAndLeftAlone) {
+  const Scene s = one_sphere(sim::Look::bright, 400, 4);
+  const UndistortTable table(s.camera, s.frame.image.size());
+  const Ellipse given = s.truth.ellipse_undistorted;
+  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 6.0);
+  ASSERT_TRUE(f.ok);
+  EXPECT_FALSE(f.shaded()) << "ramp " << f.ramp << " step " << f.step;
+  EXPECT_NEAR(f.shift_px, 0.0, 0.03);
+  const Ellipse same = apply_profile_shift(given, f);
+  EXPECT_EQ(same.a, given.a);
+  EXPECT_EQ(same.b, given.b);
+}
+
+// Any reach works (bins of 0.1 px need not divide it) and the region variant,
+// which skips blocks far from the ring, sees exactly the pixels a band holding
+// every region pixel gives.
+TEST(ProfileRefine, RegionFitSkipsOnlyPixelsOutOfReachForAnyReach) {
+  const Scene s = one_sphere(sim::Look::lambert, 600, 5);
+  const UndistortTable table(s.camera, s.frame.image.size());
+  const Ellipse given = shrunk(s.truth.ellipse_undistorted, 0.3);
+  const cv::Rect region = region_of(s);
+  std::vector<cv::Point> all;
+  for (int y = region.y; y < region.y + region.height; ++y)
+    for (int x = region.x; x < region.x + region.width; ++x) all.emplace_back(x, y);
+  for (double reach : {4.5, 7.33, 10.07, 12.0}) {
+    const ProfileFit a = fit_silhouette_profile(s.frame.image, {0, 0}, region, given, table, reach);
+    ASSERT_TRUE(a.ok) << reach;
+    // The band variant has a fixed 4.5 px reach: compare there exactly, elsewhere
+    // check the fit stays on the silhouette.
+    if (reach == 4.5) {
+      const ProfileFit b = fit_silhouette_profile(s.frame.image, {0, 0}, all, given, table);
+      EXPECT_EQ(a.samples, b.samples);
+      EXPECT_NEAR(a.shift_px, b.shift_px, 1e-9);  // same pixels, summed in another order
+    }
+    const Ellipse fixed = apply_profile_shift(given, a);
+    EXPECT_NEAR(0.5 * (fixed.a + fixed.b),
+                0.5 * (s.truth.ellipse_undistorted.a + s.truth.ellipse_undistorted.b), 0.03)
+        << "reach " << reach;
+  }
+}
+
+TEST(ProfileRefine, DegenerateInputIsNotOk) {
+  const Scene s = one_sphere(sim::Look::lambert, 400, 6);
+  const UndistortTable table(s.camera, s.frame.image.size());
+  Ellipse bad = s.truth.ellipse_undistorted;
+  bad.a = 0;
+  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), bad, table, 6.0).ok);
+  // Nowhere near the sphere: too few filled bins.
+  Ellipse elsewhere = s.truth.ellipse_undistorted;
+  elsewhere.cx += 600;
+  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), elsewhere, table, 6.0).shaded());
+}
