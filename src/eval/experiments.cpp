@@ -270,6 +270,7 @@ MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMet
     }
     truth.push_back(best->center_mm);
     st.max_position_error_mm = std::max(st.max_position_error_mm, cv::norm(f.X - best->center_mm));
+    st.mean_position_error_mm += cv::norm(f.X - best->center_mm) / static_cast<double>(found.size());
   }
   for (std::size_t i = 0; i < found.size(); ++i)
     for (std::size_t j = i + 1; j < found.size(); ++j) {

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <numbers>
@@ -410,7 +411,9 @@ template <int N>
                                                      double z[kMoments]) {
   correlate_u8_wide<9>(tl, step, p, z);
 }
-const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+// SPHERED_DISABLE_AVX2=1 forces the baseline loop (the tests run both).
+const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                       std::getenv("SPHERED_DISABLE_AVX2") == nullptr;
 #endif
 
 void correlate_u8_7(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {

@@ -109,21 +109,22 @@ TEST(Accuracy, BacklitSpheresAtSeveralRanges) {
   }
 }
 
-TEST(Accuracy, ShadedSpheresNear) {
-  const MultiSphereStats st = three_spheres(sim::Look::lambert, 250);
-  ASSERT_TRUE(st.all_found);
-  EXPECT_LE(st.max_distance_error_mm, 0.02);
+TEST(Accuracy, ShadedSpheresAt250And400) {
+  for (double z : {250.0, 400.0}) {
+    const MultiSphereStats st = three_spheres(sim::Look::lambert, z);
+    ASSERT_TRUE(st.all_found) << "z=" << z;
+    EXPECT_LE(st.max_distance_error_mm, 0.02) << "z=" << z;
+  }
 }
 
 // KNOWN GAP (README "Accuracy"): the target is 0.02 mm at 250-600 mm
-// for shaded spheres too. At 400-600 mm (image radius 55-80 px) the profile
-// refinement's size estimate scatters by ~0.01-0.02 px and the distance error
-// reaches ~0.05 mm. This test holds the figure reached today so it cannot
-// silently get worse; the 0.02 mm target is not met there yet.
+// for shaded spheres too. At 600 mm (image radius ~55 px, 63 grey levels of
+// contrast left at the limb, noise 2) the size estimate is within ~1.5x of
+// what the pixels can give (Cramer-Rao ~0.003 px), and the in-frame distance
+// error is ~0.02 mm on average, up to ~0.06 mm over 12 noise seeds. This test
+// holds the figure reached today so it cannot silently get worse.
 TEST(Accuracy, ShadedSpheresFarKnownGap) {
-  for (double z : {400.0, 600.0}) {
-    const MultiSphereStats st = three_spheres(sim::Look::lambert, z);
-    ASSERT_TRUE(st.all_found) << "z=" << z;
-    EXPECT_LE(st.max_distance_error_mm, 0.06) << "z=" << z;
-  }
+  const MultiSphereStats st = three_spheres(sim::Look::lambert, 600);
+  ASSERT_TRUE(st.all_found);
+  EXPECT_LE(st.max_distance_error_mm, 0.045);
 }

@@ -179,15 +179,37 @@ int main(int argc, char** argv) {
 
   // ---- 4. shaded and backlit
   std::printf("\n### Three spheres in one frame: Lambert-shaded and backlit (improved Zernike, cone; mm)\n\n");
-  std::printf("| look | Z (mm) | in-frame distance error max | 3D error max |\n|---|---|---|---|\n");
+  // The test's frame (fixed seed) and, because one frame of 3 pairs is a small
+  // sample, the same scene under 12 further noise seeds.
+  constexpr int kSeeds = 12;
+  std::printf("Blur 1 px, noise 2 grey levels, contrast 180 (Lambert: 35 %% of it left at the limb). \"test frame\": the "
+              "fixed-seed frame the tests assert; \"%d frames\": the same scene under %d other noise seeds, %d pairs.\n\n",
+              kSeeds, kSeeds, 3 * kSeeds);
+  std::printf("| look | Z (mm) | test frame: distance error max | test frame: 3D error max | %d frames: distance error "
+              "mean / max | %d frames: 3D error mean |\n|---|---|---|---|---|---|\n", kSeeds, kSeeds);
   for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
     for (double z : {250.0, 400.0, 600.0}) {
-      const MultiSphereStats st =
-          multi_sphere_experiment(three_sphere_scene(look, z), EdgeMethod::improved_zernike, CenterMethod::cone);
-      if (!st.all_found) std::printf("| %s | %.0f | not all found | - |\n", sim::to_string(look), z);
-      else
-        std::printf("| %s | %.0f | %.4f | %.4f |\n", sim::to_string(look), z, st.max_distance_error_mm,
-                    st.max_position_error_mm);
+      const MultiSphereExperiment e = three_sphere_scene(look, z);
+      const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
+      double dsum = 0, dmax = 0, psum = 0;
+      int pairs = 0, found = 0;
+      for (int k = 1; k <= kSeeds; ++k) {
+        MultiSphereExperiment ek = e;
+        ek.seed = e.seed + 1000 * static_cast<std::uint64_t>(k);
+        const MultiSphereStats sk = multi_sphere_experiment(ek, EdgeMethod::improved_zernike, CenterMethod::cone);
+        if (!sk.all_found) continue;
+        ++found;
+        dsum += sk.mean_distance_error_mm * sk.pairs;
+        pairs += sk.pairs;
+        dmax = std::max(dmax, sk.max_distance_error_mm);
+        psum += sk.mean_position_error_mm;
+      }
+      if (!st.all_found || found < kSeeds) {
+        std::printf("| %s | %.0f | not all found (%d of %d frames) | - | - | - |\n", sim::to_string(look), z, found, kSeeds);
+        continue;
+      }
+      std::printf("| %s | %.0f | %.4f | %.4f | %.4f / %.4f | %.4f |\n", sim::to_string(look), z, st.max_distance_error_mm,
+                  st.max_position_error_mm, dsum / pairs, dmax, psum / found);
     }
   }
 

@@ -75,7 +75,7 @@ struct MultiSphereExperiment {
   std::uint64_t seed = 1;
 };
 struct MultiSphereStats {
-  double max_distance_error_mm = 0, mean_distance_error_mm = 0, max_position_error_mm = 0;
+  double max_distance_error_mm = 0, mean_distance_error_mm = 0, max_position_error_mm = 0, mean_position_error_mm = 0;
   int pairs = 0;
   bool all_found = false;
 };
