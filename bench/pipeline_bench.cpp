@@ -18,69 +18,60 @@ using namespace sphered;
 
 namespace {
 
+sim::RenderedFrame render(sim::Look look) {
+  sim::SceneSpec s;
+  s.camera = sim::paper_camera();
+  s.size = {2592, 1944};
+  s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
+  s.look = look;
+  s.blur_sigma_px = 1.2;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = 5;
+  return sim::render_spheres(s);
+}
+
 const sim::RenderedFrame& frame() {
-  static const sim::RenderedFrame f = [] {
-    sim::SceneSpec s;
-    s.camera = sim::paper_camera();
-    s.size = {2592, 1944};
-    s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
-    s.blur_sigma_px = 1.2;
-    s.noise.gaussian_sigma = 2;
-    s.noise.seed = 5;
-    return sim::render_spheres(s);
-  }();
+  static const sim::RenderedFrame f = render(sim::Look::bright);
   return f;
 }
 
-Frame as_frame() {
-  Frame f;
-  f.image = frame().image;
+// The same scene Lambert-shaded: the profile refinement runs on every frame.
+const sim::RenderedFrame& shaded_frame() {
+  static const sim::RenderedFrame f = render(sim::Look::lambert);
   return f;
+}
+
+// Times pipe.measure on `image` after `warm_up` untimed frames (ROIs, widths).
+void run_pipeline(benchmark::State& st, const PipelineParams& p, const cv::Mat& image, int warm_up) {
+  Pipeline pipe(sim::paper_camera(), p);
+  Frame f;
+  f.image = image;
+  for (int k = 0; k < warm_up; ++k) pipe.measure(f);
+  std::size_t valid = 0;
+  for (auto _ : st) {
+    Measurement m = pipe.measure(f);
+    valid = m.spheres.size();
+    benchmark::DoNotOptimize(m);
+  }
+  st.counters["spheres"] = static_cast<double>(valid);
 }
 
 void BM_PipelineCold(benchmark::State& st) {
   PipelineParams p;
   p.tracking = false;
-  Pipeline pipe(sim::paper_camera(), p);
-  const Frame f = as_frame();
-  std::size_t valid = 0;
-  for (auto _ : st) {
-    Measurement m = pipe.measure(f);
-    valid = m.spheres.size();
-    benchmark::DoNotOptimize(m);
-  }
-  st.counters["spheres"] = static_cast<double>(valid);
+  run_pipeline(st, p, frame().image, 0);
 }
 
-void BM_PipelineSteadyState(benchmark::State& st) {
-  Pipeline pipe(sim::paper_camera(), PipelineParams{});
-  const Frame f = as_frame();
-  pipe.measure(f);  // prime the ROIs
-  std::size_t valid = 0;
-  for (auto _ : st) {
-    Measurement m = pipe.measure(f);
-    valid = m.spheres.size();
-    benchmark::DoNotOptimize(m);
-  }
-  st.counters["spheres"] = static_cast<double>(valid);
-}
+void BM_PipelineSteadyState(benchmark::State& st) { run_pipeline(st, PipelineParams{}, frame().image, 1); }
+
+void BM_PipelineSteadyStateShaded(benchmark::State& st) { run_pipeline(st, PipelineParams{}, shaded_frame().image, 1); }
 
 // The periodic full search while tracking (segmentation.redetect_every): the
 // cold search plus the tracked spheres' carried state. Every frame is one here.
 void BM_PipelineRedetect(benchmark::State& st) {
   PipelineParams p;
   p.redetect_every = 1;
-  Pipeline pipe(sim::paper_camera(), p);
-  const Frame f = as_frame();
-  pipe.measure(f);
-  pipe.measure(f);
-  std::size_t valid = 0;
-  for (auto _ : st) {
-    Measurement m = pipe.measure(f);
-    valid = m.spheres.size();
-    benchmark::DoNotOptimize(m);
-  }
-  st.counters["spheres"] = static_cast<double>(valid);
+  run_pipeline(st, p, frame().image, 2);
 }
 
 void BM_ThresholdFloor(benchmark::State& st) {
@@ -197,6 +188,7 @@ void BM_StageProfile(benchmark::State& st) {
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineRedetect)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateShaded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -242,6 +234,8 @@ int main(int argc, char** argv) {
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
     std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
     if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
+    if (get("BM_PipelineSteadyStateShaded") > 0)
+      std::printf("  steady, Lambert-shaded %8.3f ms  (profile refinement every frame)\n", get("BM_PipelineSteadyStateShaded"));
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);

@@ -103,3 +103,17 @@ TEST(Config, MissingCalibrationFileNamesPath) {
   const std::string msg = expect_error("calibration_file: /nonexistent/cal.yaml\nsphere:\n  radius_mm: 14\n");
   EXPECT_NE(msg.find("/nonexistent/cal.yaml"), std::string::npos) << msg;
 }
+
+TEST(Config, CandidateThinningAndProfileReachKeys) {
+  const Config c = parse_config(std::string(kMinimal) + "edges:\n  max_candidates: 0\n  profile_reach_px: 9.5\n");
+  EXPECT_EQ(c.pipeline.max_candidates, 0);
+  EXPECT_DOUBLE_EQ(c.pipeline.profile_reach_px, 9.5);
+  const Config d = parse_config(kMinimal);
+  EXPECT_EQ(d.pipeline.max_candidates, 2000);
+  EXPECT_DOUBLE_EQ(d.pipeline.profile_reach_px, 0.0);
+  const std::string msg = expect_error(std::string(kMinimal) + "edges:\n  max_candidates: -5\n");
+  EXPECT_NE(msg.find("edges.max_candidates"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("-5"), std::string::npos) << msg;
+  const std::string msg2 = expect_error(std::string(kMinimal) + "edges:\n  profile_reach_px: 100\n");
+  EXPECT_NE(msg2.find("edges.profile_reach_px"), std::string::npos) << msg2;
+}
