@@ -46,10 +46,10 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   }
 
   s.edge_pts.clear();
-  // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
-  // skips the filter (the usual case for a well-exposed camera).
   const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
   const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
+  // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
+  // skips the filter (the usual case for a well-exposed camera).
   bool cleaned = false;
   if (params.impulse_filter) {
     double lo = 0, hi = 0;
@@ -185,13 +185,13 @@ Measurement Pipeline::measure(const Frame& frame) {
     blobs = segment_frame(img, params_.segment);
     frames_since_cold_ = 0;
     // A periodic full search (redetect_every) finds new spheres; the ones it
-    // was already tracking keep what was learnt about them (look, edge width),
-    // so that frame costs little more than a tracked one.
+    // was already tracking keep their edge width as the estimate's start. The
+    // look (shaded or not) is decided again here, so a change of lighting is
+    // followed within redetect_every frames.
     for (Blob& b : blobs)
       for (const Blob& old : prior_)
         if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
             std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
-          b.shaded = old.shaded;
           b.width_var_r = old.width_var_r;
           b.width_var_q = old.width_var_q;
           break;

@@ -8,7 +8,8 @@
 
 namespace sphered {
 
-UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step) : step_(step) {
+UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step)
+    : step_(step), inv_step_(1.0 / step) {
   identity_ = !cam.has_distortion();
   if (identity_) {
     // Still mark as built: the identity needs no table.
@@ -26,8 +27,8 @@ UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step) 
 
 cv::Point2d UndistortTable::operator()(double x, double y) const {
   if (identity_) return {x, y};
-  const double gx = std::clamp(x / step_, 0.0, double(map_.cols - 1) - 1e-9);
-  const double gy = std::clamp(y / step_, 0.0, double(map_.rows - 1) - 1e-9);
+  const double gx = std::clamp(x * inv_step_, 0.0, double(map_.cols - 1) - 1e-9);
+  const double gy = std::clamp(y * inv_step_, 0.0, double(map_.rows - 1) - 1e-9);
   const int i = static_cast<int>(gx), j = static_cast<int>(gy);
   const double fx = gx - i, fy = gy - j;
   const cv::Vec2d a = map_.at<cv::Vec2d>(j, i), b = map_.at<cv::Vec2d>(j, i + 1);

@@ -120,6 +120,27 @@ TEST(Pipeline, TrackedSequenceOfMovingSpheresStaysOnTruth) {
   }
 }
 
+// The look (shaded or not) is carried while tracking but decided again by the
+// periodic full search: lighting that changes mid-run is followed.
+TEST(Pipeline, ChangeOfLookIsFollowedAfterTheNextFullSearch) {
+  PipelineParams p = params();
+  p.redetect_every = 4;
+  Pipeline pipe(sim::paper_camera(), p);
+  double last_error = 1e9;
+  for (int k = 0; k < 10; ++k) {
+    sim::SceneSpec s = three_spheres(200 + static_cast<std::uint64_t>(k));
+    s.spheres.resize(1);
+    s.look = k < 3 ? sim::Look::bright : sim::Look::lambert;
+    const auto r = sim::render_spheres(s);
+    const Measurement m = pipe.measure(frame_of(r.image, static_cast<std::uint64_t>(k)));
+    ASSERT_EQ(m.spheres.size(), 1u) << "frame " << k;
+    ASSERT_TRUE(m.spheres[0].valid) << m.spheres[0].reason;
+    last_error = cv::norm(m.spheres[0].position_mm - r.truth[0].center_mm);
+  }
+  // Measured as flat, a shaded sphere reads ~0.3 px small: ~0.8 mm of range.
+  EXPECT_LT(last_error, 0.05);
+}
+
 TEST(Pipeline, SphereCutByTheBorderIsReportedInvalid) {
   sim::SceneSpec s = three_spheres(5);
   const cv::Point2d xn = s.camera.undistort_to_normalized({20, 900});

@@ -35,6 +35,7 @@ class UndistortTable {
  private:
   cv::Mat map_;  // CV_64FC2, undistorted px at grid nodes
   int step_ = 8;
+  double inv_step_ = 1.0 / 8;
   bool identity_ = true;
 };
 

@@ -37,10 +37,10 @@ struct Blob {
   double threshold = 0;         // grey level between them
   bool touches_border = false;  // cut by the image border: reported invalid, not measured
   // Whether the profile refinement found the sphere shaded (limb darkening):
-  // -1 not decided yet, 0 flat, 1 shaded. Decided on the blob's first frame and
-  // carried while it is tracked (the look of a sphere does not change from one
-  // frame to the next; the next cold search decides again), which also keeps
-  // the decision from flipping on noise between frames.
+  // -1 not decided yet, 0 flat, 1 shaded. Decided by the full search and
+  // carried while the blob is tracked (the look of a sphere does not change
+  // from one frame to the next; the periodic full search decides again), which
+  // also keeps the decision from flipping on noise between frames.
   int shaded = -1;
   // The edge width estimated on the previous frame (EdgeStats::width_var_r / _q,
   // px^2), < 0 when none: the next frame's estimate starts from it.
