@@ -1,6 +1,7 @@
 #include "sphered/measure/profile_refine.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -93,12 +94,21 @@ struct Bin {
 // drag the profile (a plain mean would), and it resolves finer than a median
 // of 8-bit values.
 double trimmed_mean(std::vector<std::uint8_t>& v) {
-  // Two selections instead of a sort: the middle half is the same multiset.
+  // Exact, by counting: 8-bit values make a 256-bin histogram cheaper than
+  // selecting the quartiles (the wide pass pools ~100 values per bin).
   const std::size_t lo = v.size() / 4, hi = v.size() - v.size() / 4;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end());
-  if (hi < v.size()) std::nth_element(v.begin() + static_cast<std::ptrdiff_t>(lo), v.begin() + static_cast<std::ptrdiff_t>(hi), v.end());
+  std::array<std::uint32_t, 256> count{};
+  for (const std::uint8_t x : v) ++count[x];
   double acc = 0;
-  for (std::size_t k = lo; k < hi; ++k) acc += v[k];
+  std::size_t rank = 0;  // values below the current level
+  for (int level = 0; level < 256 && rank < hi; ++level) {
+    const std::size_t c = count[static_cast<std::size_t>(level)];
+    if (!c) continue;
+    // Ranks [rank, rank + c) hold this level; keep those inside [lo, hi).
+    const std::size_t a = std::max(rank, lo), b = std::min(rank + c, hi);
+    if (b > a) acc += static_cast<double>(level) * static_cast<double>(b - a);
+    rank += c;
+  }
   return acc / static_cast<double>(hi - lo);
 }
 
@@ -153,20 +163,23 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   values.resize(static_cast<std::size_t>(nbins));
   for (auto& v : values) v.clear();
   const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
+  // Per-pixel hot loop (every pixel of the ring on shaded spheres): one
+  // division left, the rest multiplications by precomputed inverses.
+  const double inv_a = 1 / e.a, inv_b = 1 / e.b, inv_bin = 1 / kBin;
   for_each_pixel([&](cv::Point p) {
     const cv::Point q = p - origin;
     if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) return;
     const cv::Point2d u = undistort(p.x, p.y);
     const double dx = u.x - e.cx, dy = u.y - e.cy;
     const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
-    const double ea = xr / e.a, eb = yr / e.b;
+    const double ea = xr * inv_a, eb = yr * inv_b;
     const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
     if (rho <= 1e-9) return;
     // Radial distance to the ellipse along the ray from its centre: for the
     // near-circles spheres make, the orthogonal distance to ~1e-3 px.
-    const double d = len * (1 - 1 / rho);
+    const double d = len - len / rho;
     if (std::abs(d) >= reach) return;
-    const auto k = std::min(static_cast<std::size_t>((d + reach) / kBin), static_cast<std::size_t>(nbins - 1));
+    const auto k = std::min(static_cast<std::size_t>((d + reach) * inv_bin), static_cast<std::size_t>(nbins - 1));
     acc[k].d += d;
     acc[k].w += 1;
     values[k].push_back(gray.at<std::uint8_t>(q));
