@@ -113,6 +113,7 @@ std::vector<Ellipse> contour_ellipses(const cv::Mat& gray, const CameraModel& ca
 struct SphereEstimate {
   cv::Vec3d X;
   cv::Point2d center_px;
+  double size_px = 0;  // (a + b) / 2 of the fitted (refined) ellipse, undistorted px
 };
 
 // Measures every sphere of a frame with the chosen method; ordered by u.
@@ -123,7 +124,7 @@ std::vector<SphereEstimate> measure_spheres(const cv::Mat& img, const CameraMode
     for (const Ellipse& e : contour_ellipses(img, cam, 5)) {
       const SphereSolution s = solve_sphere(center == CenterMethod::tangent ? CenterMethod::cone : center,
                                             conic_from_ellipse(e), {}, cam, radius_mm);
-      if (s.ok) out.push_back({s.position_mm, s.center_px});
+      if (s.ok) out.push_back({s.position_mm, s.center_px, 0.5 * (e.a + e.b)});
     }
     return out;
   }
@@ -132,7 +133,7 @@ std::vector<SphereEstimate> measure_spheres(const cv::Mat& img, const CameraMode
   f.image = img;
   const Measurement m = pipe.measure(f);
   for (const auto& s : m.spheres)
-    if (s.valid) out.push_back({s.position_mm, s.center_px});
+    if (s.valid) out.push_back({s.position_mm, s.center_px, 0.5 * (s.ellipse.a + s.ellipse.b)});
   return out;
 }
 
@@ -271,6 +272,8 @@ MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMet
     truth.push_back(best->center_mm);
     st.max_position_error_mm = std::max(st.max_position_error_mm, cv::norm(f.X - best->center_mm));
     st.mean_position_error_mm += cv::norm(f.X - best->center_mm) / static_cast<double>(found.size());
+    st.size_errors_px.push_back(f.size_px - 0.5 * (best->ellipse_undistorted.a + best->ellipse_undistorted.b));
+    st.range_errors_mm.push_back(cv::norm(f.X) - cv::norm(best->center_mm));
   }
   for (std::size_t i = 0; i < found.size(); ++i)
     for (std::size_t j = i + 1; j < found.size(); ++j) {

@@ -186,13 +186,15 @@ int main(int argc, char** argv) {
               "fixed-seed frame the tests assert; \"%d frames\": the same scene under %d other noise seeds, %d pairs.\n\n",
               kSeeds, kSeeds, 3 * kSeeds);
   std::printf("| look | Z (mm) | test frame: distance error max | test frame: 3D error max | %d frames: distance error "
-              "mean / max | %d frames: 3D error mean |\n|---|---|---|---|---|---|\n", kSeeds, kSeeds);
+              "mean / max | %d frames: 3D error mean | %d frames: sd of size (px) / range (mm) |\n"
+              "|---|---|---|---|---|---|---|\n", kSeeds, kSeeds, kSeeds);
   for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
     for (double z : {250.0, 400.0, 600.0}) {
       const MultiSphereExperiment e = three_sphere_scene(look, z);
       const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
       double dsum = 0, dmax = 0, psum = 0;
       int pairs = 0, found = 0;
+      std::vector<double> sizes, ranges;
       for (int k = 1; k <= kSeeds; ++k) {
         MultiSphereExperiment ek = e;
         ek.seed = e.seed + 1000 * static_cast<std::uint64_t>(k);
@@ -203,13 +205,24 @@ int main(int argc, char** argv) {
         pairs += sk.pairs;
         dmax = std::max(dmax, sk.max_distance_error_mm);
         psum += sk.mean_position_error_mm;
+        sizes.insert(sizes.end(), sk.size_errors_px.begin(), sk.size_errors_px.end());
+        ranges.insert(ranges.end(), sk.range_errors_mm.begin(), sk.range_errors_mm.end());
       }
+      const auto sd = [](const std::vector<double>& v) {
+        double m = 0, q = 0;
+        for (double x : v) m += x;
+        m /= static_cast<double>(v.size());
+        for (double x : v) q += (x - m) * (x - m);
+        return std::sqrt(q / static_cast<double>(v.size() - 1));
+      };
       if (!st.all_found || found < kSeeds) {
-        std::printf("| %s | %.0f | not all found (%d of %d frames) | - | - | - |\n", sim::to_string(look), z, found, kSeeds);
+        std::printf("| %s | %.0f | not all found (%d of %d frames) | - | - | - | - |\n", sim::to_string(look), z, found,
+                    kSeeds);
         continue;
       }
-      std::printf("| %s | %.0f | %.4f | %.4f | %.4f / %.4f | %.4f |\n", sim::to_string(look), z, st.max_distance_error_mm,
-                  st.max_position_error_mm, dsum / pairs, dmax, psum / found);
+      std::printf("| %s | %.0f | %.4f | %.4f | %.4f / %.4f | %.4f | %.4f / %.4f |\n", sim::to_string(look), z,
+                  st.max_distance_error_mm, st.max_position_error_mm, dsum / pairs, dmax, psum / found, sd(sizes),
+                  sd(ranges));
     }
   }
 

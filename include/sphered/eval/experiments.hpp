@@ -78,6 +78,8 @@ struct MultiSphereStats {
   double max_distance_error_mm = 0, mean_distance_error_mm = 0, max_position_error_mm = 0, mean_position_error_mm = 0;
   int pairs = 0;
   bool all_found = false;
+  // Per sphere: fitted minus true silhouette size ((a + b) / 2, px) and range error (|X| - |X true|, mm).
+  std::vector<double> size_errors_px, range_errors_mm;
 };
 MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMethod method, CenterMethod center);
 
