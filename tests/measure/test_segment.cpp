@@ -125,6 +125,50 @@ TEST(Segment, BandCoversTheBoundaryAndNothingElse) {
   EXPECT_LT(band.size(), static_cast<std::size_t>(2 * M_PI * circle[2] * (2 * hw + 2)));
 }
 
+// The tracked path builds the band from the contour the tracker traced: the
+// same band as tracing again, each pixel once, in raster order.
+TEST(Segment, BandFromTheTrackedContourMatchesTracingAgain) {
+  const cv::Vec3d circle{500.37, 400.81, 100.0};
+  const cv::Mat img = discs({1000, 800}, {circle}, 20, 200);
+  const auto prior = segment_frame(img, {});
+  ASSERT_EQ(prior.size(), 1u);
+  const auto tracked = segment_tracked(img, {}, prior);
+  ASSERT_EQ(tracked.size(), 1u);
+  ASSERT_FALSE(tracked[0].contour.empty());
+  std::vector<cv::Point> from_contour, traced;
+  band_from_contour(tracked[0].contour, tracked[0].roi, 3, from_contour);
+  Blob fresh = tracked[0];
+  fresh.contour.clear();
+  boundary_band(img, fresh, 3, traced);
+  EXPECT_EQ(from_contour, traced);
+  for (std::size_t i = 1; i < from_contour.size(); ++i) {
+    const cv::Point a = from_contour[i - 1], b = from_contour[i];
+    EXPECT_TRUE(a.y < b.y || (a.y == b.y && a.x < b.x)) << "raster order, no duplicates at " << i;
+  }
+  std::vector<cv::Point> none;
+  band_from_contour({}, tracked[0].roi, 3, none);
+  EXPECT_TRUE(none.empty());
+}
+
+TEST(Segment, ThinningKeepsALatticeAboveTheLimit) {
+  std::vector<cv::Point> band;
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 50; ++x) band.emplace_back(x, y);  // 2000 pixels
+  std::vector<cv::Point> same = band;
+  thin_band(same, 2000);
+  EXPECT_EQ(same.size(), 2000u) << "at the limit: untouched";
+  thin_band(same, 0);
+  EXPECT_EQ(same.size(), 2000u) << "0: never thin";
+  std::vector<cv::Point> half = band;
+  thin_band(half, 1500);
+  EXPECT_EQ(half.size(), 1000u);
+  for (const auto& p : half) EXPECT_EQ((p.x + p.y) % 2, 0) << p;
+  std::vector<cv::Point> quarter = band;
+  thin_band(quarter, 900);
+  EXPECT_EQ(quarter.size(), 500u);
+  for (const auto& p : quarter) EXPECT_TRUE(p.x % 2 == 0 && p.y % 2 == 0) << p;
+}
+
 TEST(Segment, EmptyOrWrongTypeImagesGiveNoBlobs) {
   EXPECT_TRUE(segment_frame(cv::Mat(), {}).empty());
   EXPECT_TRUE(segment_frame(cv::Mat(100, 100, CV_16UC1, cv::Scalar(0)), {}).empty());

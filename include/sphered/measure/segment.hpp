@@ -60,12 +60,14 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& para
 // Candidate pixels for the edge operator: pixels within half_width of the
 // blob's boundary (threshold crossing), found on the grey image in blob.roi.
 void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out);
-// The band around an already traced contour (full-image coordinates), clipped to roi.
+// The band around an already traced contour (full-image coordinates), clipped
+// to roi: every pixel within half_width - 1/2 of a contour pixel, once, in
+// raster order.
+void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
+                       std::vector<cv::Point>& out);
 // Thins a band with more than max_candidates pixels on a lattice (every 2nd
 // pixel as a checkerboard, every 4th when more than twice the limit); the
 // order of the kept pixels is unchanged. max_candidates <= 0: no thinning.
 void thin_band(std::vector<cv::Point>& band, int max_candidates);
-void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
-                       std::vector<cv::Point>& out);
 
 }  // namespace sphered
