@@ -352,7 +352,9 @@ struct Slice {
 // mask vector (GCC/Clang vector extensions). This is the hot loop of the whole
 // pipeline. On x86-64 CPUs with AVX2 and FMA (checked once at run time) it is
 // one ymm FMA per pixel; elsewhere two 4-float multiply-adds (SSE/NEON), so the
-// baseline build runs on any CPU. Both sum in float, in the same order per lane.
+// baseline build runs on any CPU. Both sum in float; FMA rounds once where the
+// baseline rounds twice, so they differ at float rounding (the accuracy tests
+// run both, SPHERED_DISABLE_AVX2 below).
 using f32x4 = float __attribute__((vector_size(16)));
 using f32x8 = float __attribute__((vector_size(32)));
 
