@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
   const double redetect = get("BM_PipelineRedetect");
   const double floor = get("BM_ThresholdFloor"), plain = get("BM_PlainOpenCV");
   if (cold > 0 && steady > 0 && floor > 0 && plain > 0) {
-    std::printf("\nper frame (2592x1944, 3 spheres, 1 thread):\n");
+    std::printf("\nper frame (2592x1944, 3 spheres, 1 thread, moment loop %s):\n", zernike::moment_loop());
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
     std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
     if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);

@@ -431,6 +431,17 @@ void correlate_u8_9(const std::uint8_t* tl, std::size_t step, const float* p, do
   correlate_u8_base<9>(tl, step, p, z);
 }
 
+}  // namespace
+
+const char* moment_loop() {
+#ifdef SPHERED_HAVE_AVX2_PATH
+  if (kHaveAvx2) return "avx2+fma";
+#endif
+  return "portable";
+}
+
+namespace {
+
 template <typename T>
 void correlate_at(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
   f32x4 a0 = {0, 0, 0, 0}, a1 = {0, 0, 0, 0};

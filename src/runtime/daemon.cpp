@@ -9,6 +9,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "sphered/measure/zernike.hpp"
 #include "sphered/modbus/server.hpp"
 #include "sphered/runtime/notify.hpp"
 #include "sphered/runtime/runtime.hpp"
@@ -99,8 +100,8 @@ int run_daemon(const Config& config) {
   double fps = 0;
   bool ready = false, withholding = false;
   std::string last_status_text;
-  spdlog::info("sphered running (camera {}, watchdog {})", runtime.source().describe(),
-               wd_ns ? fmt::format("{} ms", wd_ns / 1'000'000) : std::string("off"));
+  spdlog::info("sphered running (camera {}, watchdog {}, moment loop {})", runtime.source().describe(),
+               wd_ns ? fmt::format("{} ms", wd_ns / 1'000'000) : std::string("off"), zernike::moment_loop());
 
   while (g_signal == 0) {
     sleep_ms(50);

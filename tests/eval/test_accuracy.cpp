@@ -2,7 +2,11 @@
 // simulator with fixed seeds (the figures tools/accuracy-report prints).
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <string>
+
 #include "sphered/eval/experiments.hpp"
+#include "sphered/measure/zernike.hpp"
 
 using namespace sphered;
 using namespace sphered::eval;
@@ -127,4 +131,12 @@ TEST(Accuracy, ShadedSpheresFarKnownGap) {
   const MultiSphereStats st = three_spheres(sim::Look::lambert, 600);
   ASSERT_TRUE(st.all_found);
   EXPECT_LE(st.max_distance_error_mm, 0.045);
+}
+
+// The suite is registered twice (tests/eval/CMakeLists.txt): the second run
+// must really be on the portable loop, or it proves nothing.
+TEST(Accuracy, RunsOnTheMomentLoopItWasAskedFor) {
+  const std::string loop = zernike::moment_loop();
+  if (std::getenv("SPHERED_DISABLE_AVX2")) EXPECT_EQ(loop, "portable");
+  else EXPECT_TRUE(loop == "portable" || loop == "avx2+fma") << loop;
 }

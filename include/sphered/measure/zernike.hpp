@@ -76,6 +76,10 @@ struct Moments {
 };
 Moments moments_at(const cv::Mat& gray, const MaskSet& masks, cv::Point p);
 
+// Which moment loop this process runs: "avx2+fma" or "portable" (logged at
+// start-up; SPHERED_DISABLE_AVX2=1 in the environment forces "portable").
+const char* moment_loop();
+
 struct EdgeParams {
   Operator op = Operator::improved;  // edges.operator: classic | improved
   int window = 7;                    // edges.window (classic only; improved is 7 + 9)
