@@ -11,22 +11,14 @@
 #include <opencv2/calib3d.hpp>
 
 #include "sphered/camera_model.hpp"
+#include "sphered/sim/renderer.hpp"
 
 namespace sphered {
 namespace {
 
 constexpr int kW = 2592, kH = 1944;
 
-CameraModel paper_camera() {
-  CameraModel c;
-  c.fx = 2303.012;
-  c.fy = 2303.633;
-  c.cx = 1344.870;
-  c.cy = 1010.973;
-  c.dist = {-0.123, 0.132, -0.000382, -0.000755, 0.027};
-  c.image_size = cv::Size(kW, kH);
-  return c;
-}
+using sim::paper_camera;  // the paper's calibration, 2592x1944 (kW x kH)
 
 // Distorted pixels covering the frame: a 16 px grid, the border rows and
 // columns, and the exact corners (also half a pixel outside them).

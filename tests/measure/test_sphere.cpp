@@ -13,6 +13,7 @@
 #include "sphered/camera_model.hpp"
 #include "sphered/measure/conic_fit.hpp"
 #include "sphered/measure/sphere.hpp"
+#include "sphered/sim/renderer.hpp"
 
 namespace sphered {
 namespace {
@@ -20,14 +21,12 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr int kW = 2592, kH = 1944;
 
-// The paper's calibration (distortion is irrelevant here: everything is in
-// undistorted pixels).
+// The paper's calibration without its distortion (irrelevant here: everything
+// is in undistorted pixels).
 CameraModel paper_camera() {
-  CameraModel c;
-  c.fx = 2303.012;
-  c.fy = 2303.633;
-  c.cx = 1344.870;
-  c.cy = 1010.973;
+  CameraModel c = sim::paper_camera();
+  c.dist = {};
+  c.image_size.reset();
   return c;
 }
 
