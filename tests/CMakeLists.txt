@@ -10,6 +10,7 @@ function(sphered_add_test name)
   endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE sphered::core GTest::gtest GTest::gmock GTest::gtest_main sphered_warnings ${T_LIBS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})  # support/ helpers
   target_compile_definitions(${name} PRIVATE
     SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60

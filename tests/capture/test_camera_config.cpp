@@ -3,6 +3,7 @@
 #include "sphered/capture/camera_config.hpp"
 #include "sphered/config.hpp"
 #include "sphered/error.hpp"
+#include "support/config_error.hpp"
 
 using namespace sphered;
 
@@ -14,17 +15,9 @@ calibration:
 sphere:
   radius_mm: 12.5
 )";
-
-std::string error_of(const std::string& yaml) {
-  try {
-    parse_config(yaml);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no ConfigError for:\n" << yaml;
-  return {};
-}
 }  // namespace
+
+using sphered::test_support::config_error_of;
 
 TEST(CameraConfig, SimSceneKeys) {
   const Config c = parse_config(kBase + R"(
@@ -98,26 +91,26 @@ camera:
 }
 
 TEST(CameraConfig, SimImageSizeMustMatchItsCalibration) {
-  const std::string msg = error_of(kBase + "camera:\n  sim:\n    image_size: [320, 240]\n");
+  const std::string msg = config_error_of(kBase + "camera:\n  sim:\n    image_size: [320, 240]\n");
   EXPECT_NE(msg.find("camera.sim.image_size"), std::string::npos) << msg;
   EXPECT_NE(msg.find("640x480"), std::string::npos) << msg;
 }
 
 TEST(CameraConfig, SimErrorsNameTheKey) {
-  std::string msg = error_of(kBase + "camera:\n  sim:\n    spherez: []\n");
+  std::string msg = config_error_of(kBase + "camera:\n  sim:\n    spherez: []\n");
   EXPECT_NE(msg.find("'camera.sim.spherez'"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    spheres: [{center_mm: [0, 0, -5]}]\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    spheres: [{center_mm: [0, 0, -5]}]\n");
   EXPECT_NE(msg.find("camera.sim.spheres[0].center_mm"), std::string::npos) << msg;
   EXPECT_NE(msg.find("z must be > 0"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    spheres: [{radius_mm: 3}]\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    spheres: [{radius_mm: 3}]\n");
   EXPECT_NE(msg.find("camera.sim.spheres[0].center_mm"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    look: shiny\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    look: shiny\n");
   EXPECT_NE(msg.find("bright | backlit | lambert"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    motion: {kind: linear}\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    motion: {kind: linear}\n");
   EXPECT_NE(msg.find("camera.sim.motion.velocity_mm_s"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    motion: {kind: circular, period_s: 2}\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    motion: {kind: circular, period_s: 2}\n");
   EXPECT_NE(msg.find("camera.sim.motion.radius_mm"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  sim:\n    noise_sigma: -1\n");
+  msg = config_error_of(kBase + "camera:\n  sim:\n    noise_sigma: -1\n");
   EXPECT_NE(msg.find("camera.sim.noise_sigma"), std::string::npos) << msg;
 }
 
@@ -159,21 +152,21 @@ camera:
 }
 
 TEST(CameraConfig, HardwareKeyErrors) {
-  std::string msg = error_of(kBase + "camera:\n  backend: v4l2\n  roi: [8, 0, 640, 480]\n");
+  std::string msg = config_error_of(kBase + "camera:\n  backend: v4l2\n  roi: [8, 0, 640, 480]\n");
   EXPECT_NE(msg.find("camera.roi"), std::string::npos) << msg;
   EXPECT_NE(msg.find("x and y must be 0"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  pixel_format: RGB3\n");
+  msg = config_error_of(kBase + "camera:\n  pixel_format: RGB3\n");
   EXPECT_NE(msg.find("camera.pixel_format"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  gige: {packet_size: 100}\n");
+  msg = config_error_of(kBase + "camera:\n  gige: {packet_size: 100}\n");
   EXPECT_NE(msg.find("camera.gige.packet_size"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  buffer_count: 1\n");
+  msg = config_error_of(kBase + "camera:\n  buffer_count: 1\n");
   EXPECT_NE(msg.find("camera.buffer_count"), std::string::npos) << msg;
-  msg = error_of(kBase + "camera:\n  frame_timeout_ms: 0\n");
+  msg = config_error_of(kBase + "camera:\n  frame_timeout_ms: 0\n");
   EXPECT_NE(msg.find("camera.frame_timeout_ms"), std::string::npos) << msg;
 }
 
 TEST(CameraConfig, FolderBackendNeedsAPath) {
-  const std::string msg = error_of(kBase + "camera:\n  backend: folder\n");
+  const std::string msg = config_error_of(kBase + "camera:\n  backend: folder\n");
   EXPECT_NE(msg.find("camera.folder.path"), std::string::npos) << msg;
   const Config c = parse_config(kBase + "camera:\n  backend: folder\n  folder: {path: /data/run1, loop: false}\n");
   EXPECT_EQ(c.camera.folder.path, "/data/run1");

@@ -2,6 +2,7 @@
 
 #include "sphered/config.hpp"
 #include "sphered/error.hpp"
+#include "support/config_error.hpp"
 
 using namespace sphered;
 
@@ -14,17 +15,9 @@ calibration:
 sphere:
   radius_mm: 14.0
 )";
-
-std::string expect_error(const std::string& yaml) {
-  try {
-    parse_config(yaml);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no ConfigError for:\n" << yaml;
-  return {};
-}
 }  // namespace
+
+using sphered::test_support::config_error_of;
 
 TEST(Config, MinimalConfigParsesWithDefaults) {
   Config c = parse_config(kMinimal);
@@ -41,52 +34,52 @@ TEST(Config, MinimalConfigParsesWithDefaults) {
 }
 
 TEST(Config, UnknownKeyNamesTheKey) {
-  const std::string msg = expect_error(std::string(kMinimal) + "sphere_radius: 3\n");
+  const std::string msg = config_error_of(std::string(kMinimal) + "sphere_radius: 3\n");
   EXPECT_NE(msg.find("'sphere_radius'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unknown key"), std::string::npos) << msg;
 }
 
 TEST(Config, NestedUnknownKeyHasFullPath) {
-  const std::string msg = expect_error(std::string(kMinimal) + "edges:\n  operater: classic\n");
+  const std::string msg = config_error_of(std::string(kMinimal) + "edges:\n  operater: classic\n");
   EXPECT_NE(msg.find("'edges.operater'"), std::string::npos) << msg;
 }
 
 TEST(Config, OutOfRangeNamesKeyValueAndRule) {
   std::string y = kMinimal;
   y.replace(y.find("radius_mm: 14.0"), 15, "radius_mm: -3");
-  const std::string msg = expect_error(y);
+  const std::string msg = config_error_of(y);
   EXPECT_NE(msg.find("sphere.radius_mm"), std::string::npos) << msg;
   EXPECT_NE(msg.find("-3"), std::string::npos) << msg;
   EXPECT_NE(msg.find("in [0.1, 1000]"), std::string::npos) << msg;
 }
 
 TEST(Config, WrongTypeIsRejected) {
-  const std::string msg = expect_error(std::string(kMinimal) + "edges:\n  min_contrast: lots\n");
+  const std::string msg = config_error_of(std::string(kMinimal) + "edges:\n  min_contrast: lots\n");
   EXPECT_NE(msg.find("edges.min_contrast"), std::string::npos) << msg;
   EXPECT_NE(msg.find("'lots'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("must be a number"), std::string::npos) << msg;
 }
 
 TEST(Config, BadChoiceListsAllowedValues) {
-  const std::string msg = expect_error(std::string(kMinimal) + "geometry:\n  center_method: magic\n");
+  const std::string msg = config_error_of(std::string(kMinimal) + "geometry:\n  center_method: magic\n");
   EXPECT_NE(msg.find("cone | vieta | tangent | ellipse_centre"), std::string::npos) << msg;
 }
 
 TEST(Config, CameraMatrixShapeChecked) {
   std::string y = kMinimal;
   y.replace(y.find("[0, 0, 1]]"), 10, "[0, 0]]");
-  const std::string msg = expect_error(y);
+  const std::string msg = config_error_of(y);
   EXPECT_NE(msg.find("calibration.camera_matrix"), std::string::npos) << msg;
   EXPECT_NE(msg.find("3x3"), std::string::npos) << msg;
 }
 
 TEST(Config, CalibrationRequiredExactlyOnce) {
-  EXPECT_NE(expect_error("sphere:\n  radius_mm: 14\n").find("calibration"), std::string::npos);
-  EXPECT_NE(expect_error(std::string(kMinimal) + "calibration_file: x.yaml\n").find("exactly one"), std::string::npos);
+  EXPECT_NE(config_error_of("sphere:\n  radius_mm: 14\n").find("calibration"), std::string::npos);
+  EXPECT_NE(config_error_of(std::string(kMinimal) + "calibration_file: x.yaml\n").find("exactly one"), std::string::npos);
 }
 
 TEST(Config, RadiusRequired) {
-  const std::string msg = expect_error(R"(
+  const std::string msg = config_error_of(R"(
 calibration:
   camera_matrix: [[1000, 0, 500], [0, 1000, 400], [0, 0, 1]]
 )");
@@ -95,12 +88,12 @@ calibration:
 }
 
 TEST(Config, YamlSyntaxErrorHasLine) {
-  const std::string msg = expect_error("calibration: [\n  oops: {\n");
+  const std::string msg = config_error_of("calibration: [\n  oops: {\n");
   EXPECT_NE(msg.find("line"), std::string::npos) << msg;
 }
 
 TEST(Config, MissingCalibrationFileNamesPath) {
-  const std::string msg = expect_error("calibration_file: /nonexistent/cal.yaml\nsphere:\n  radius_mm: 14\n");
+  const std::string msg = config_error_of("calibration_file: /nonexistent/cal.yaml\nsphere:\n  radius_mm: 14\n");
   EXPECT_NE(msg.find("/nonexistent/cal.yaml"), std::string::npos) << msg;
 }
 
@@ -111,9 +104,9 @@ TEST(Config, CandidateThinningAndProfileReachKeys) {
   const Config d = parse_config(kMinimal);
   EXPECT_EQ(d.pipeline.max_candidates, 2000);
   EXPECT_DOUBLE_EQ(d.pipeline.profile_reach_px, 0.0);
-  const std::string msg = expect_error(std::string(kMinimal) + "edges:\n  max_candidates: -5\n");
+  const std::string msg = config_error_of(std::string(kMinimal) + "edges:\n  max_candidates: -5\n");
   EXPECT_NE(msg.find("edges.max_candidates"), std::string::npos) << msg;
   EXPECT_NE(msg.find("-5"), std::string::npos) << msg;
-  const std::string msg2 = expect_error(std::string(kMinimal) + "edges:\n  profile_reach_px: 100\n");
+  const std::string msg2 = config_error_of(std::string(kMinimal) + "edges:\n  profile_reach_px: 100\n");
   EXPECT_NE(msg2.find("edges.profile_reach_px"), std::string::npos) << msg2;
 }
