@@ -8,15 +8,15 @@ provides), and checks what it says and how it exits.
     test_daemon.py --sphered PATH --source-dir DIR CASE
 Exit 0 = pass, 1 = fail, 77 = skipped.
 """
-import argparse
 import json
 import os
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import time
+
+from case_runner import Failure, check, run_cases
 
 CALIBRATION = """
 calibration:
@@ -44,13 +44,6 @@ output:
 """
 
 
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
 
 
 class NotifySocket:
@@ -368,19 +361,7 @@ CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--sphered", required=True)
-    ap.add_argument("--source-dir", required=True)
-    ap.add_argument("case", choices=sorted(CASES))
-    a = ap.parse_args()
-    with tempfile.TemporaryDirectory(prefix="sphered-it-") as tmp:
-        try:
-            CASES[a.case](a, tmp)
-        except Failure as e:
-            print(f"FAIL {a.case}: {e}", file=sys.stderr)
-            return 1
-    print(f"PASS {a.case}")
-    return 0
+    return run_cases(CASES, "sphered-it-")
 
 
 if __name__ == "__main__":

@@ -12,24 +12,17 @@
     test_systemd.py --sphered PATH --source-dir DIR --build-dir DIR CASE
 Exit 0 = pass, 1 = fail, 77 = skipped (systemd-analyze missing).
 """
-import argparse
 import os
 import re
 import shutil
 import subprocess
 import sys
-import tempfile
+
+from case_runner import check, run_cases
 
 THRESHOLD = 2.5  # "OK" on systemd's scale; the unit scores about 1.7
 
 
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
 
 
 def unit_for_test(a, tmp):
@@ -114,20 +107,7 @@ CASES = {"verify": case_verify, "security": case_security, "install": case_insta
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--sphered", required=True)
-    ap.add_argument("--source-dir", required=True)
-    ap.add_argument("--build-dir", required=True)
-    ap.add_argument("case", choices=sorted(CASES))
-    a = ap.parse_args()
-    with tempfile.TemporaryDirectory(prefix="sphered-systemd-") as tmp:
-        try:
-            CASES[a.case](a, tmp)
-        except Failure as e:
-            print(f"FAIL {a.case}: {e}", file=sys.stderr)
-            return 1
-    print(f"PASS {a.case}")
-    return 0
+    return run_cases(CASES, "sphered-systemd-", ("--build-dir",))
 
 
 if __name__ == "__main__":
