@@ -273,6 +273,16 @@ void V4l2Source::start() {
   }
 }
 
+V4l2Source::OpenResult V4l2Source::reopen_device() {
+  try {
+    return open_device();
+  } catch (const StartupError& e) {
+    // At start-up this would be fatal; a device that comes back broken is retried.
+    error("reopen_failed", e.what());
+    return OpenResult::absent;
+  }
+}
+
 std::optional<Frame> V4l2Source::next(std::chrono::milliseconds timeout) {
   const std::int64_t deadline = now_monotonic_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(timeout).count();
   if (!started_) return std::nullopt;
@@ -282,14 +292,7 @@ std::optional<Frame> V4l2Source::next(std::chrono::milliseconds timeout) {
       std::this_thread::sleep_for(std::chrono::nanoseconds(std::min(retry_at_ns_, deadline) - now));
       if (now_monotonic_ns() < retry_at_ns_) return std::nullopt;
     }
-    OpenResult r = OpenResult::absent;
-    try {
-      r = open_device();
-    } catch (const StartupError& e) {
-      // At start-up this would be fatal; a device that comes back broken is retried.
-      error("reopen_failed", e.what());
-    }
-    if (r != OpenResult::ok) {
+    if (reopen_device() != OpenResult::ok) {
       retry_at_ns_ = now_monotonic_ns() + std::int64_t{backoff_ms_} * 1'000'000;
       backoff_ms_ = std::min(backoff_ms_ * 2, cfg_.reconnect_backoff_max_ms);
       return std::nullopt;
@@ -402,13 +405,7 @@ void V4l2Source::reopen() {
   if (!started_) return;
   spdlog::info("v4l2: reopening {}", cfg_.v4l2.device);
   close_device();
-  OpenResult r = OpenResult::absent;
-  try {
-    r = open_device();
-  } catch (const StartupError& e) {
-    error("reopen_failed", e.what());
-  }
-  if (r != OpenResult::ok) {
+  if (reopen_device() != OpenResult::ok) {
     was_lost_ = true;
     retry_at_ns_ = now_monotonic_ns() + std::int64_t{backoff_ms_} * 1'000'000;
   }

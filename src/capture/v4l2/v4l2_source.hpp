@@ -51,6 +51,7 @@ class V4l2Source final : public FrameSource {
  private:
   enum class OpenResult { ok, absent };
   OpenResult open_device();  // throws StartupError on a device that cannot work
+  OpenResult reopen_device();  // open_device() after start-up: errors reported, not thrown
   void close_device();
   void lost(const std::string& why);
   void error(const std::string& kind, const std::string& text);
