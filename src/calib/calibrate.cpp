@@ -17,6 +17,7 @@
 #include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include "sphered/io/image_files.hpp"
 #include "sphered/version.hpp"
 
 namespace sphered::calib {
@@ -89,12 +90,8 @@ std::vector<cv::Point2f> detect_corners(const cv::Mat& gray, const BoardSpec& bo
 
 namespace {
 
-bool is_image_file(const fs::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
-  static const char* const kExt[] = {".png", ".bmp", ".tif", ".tiff", ".jpg", ".jpeg", ".pgm", ".pnm", ".ppm"};
-  return std::any_of(std::begin(kExt), std::end(kExt), [&](const char* e) { return ext == e; });
-}
+// Calibration views may be colour (.ppm too): they are read as grey.
+constexpr std::string_view kViewExtensions[] = {".png", ".bmp", ".tif", ".tiff", ".jpg", ".jpeg", ".pgm", ".pnm", ".ppm"};
 
 std::string size_text(cv::Size s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
 
@@ -200,13 +197,12 @@ ViewSet load_views(const std::string& dir, const BoardSpec& board,
                    const std::function<void(const std::string& name, bool found)>& progress) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError("--images '" + dir + "': not a directory");
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path());
-  if (ec) throw InputError("--images '" + dir + "': " + ec.message());
+  std::string list_error;
+  const auto listed = list_image_files(dir, kViewExtensions, &list_error);
+  if (!listed) throw InputError("--images '" + dir + "': " + list_error);
+  const std::vector<fs::path>& files = *listed;
   if (files.empty())
     throw InputError("--images '" + dir + "': no images (png, bmp, tif, jpg, pgm) in this directory");
-  std::sort(files.begin(), files.end());
 
   ViewSet set;
   std::map<std::pair<int, int>, std::vector<std::string>> by_size;

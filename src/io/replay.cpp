@@ -10,33 +10,20 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "sphered/io/image_files.hpp"
 #include "sphered/io/jsonl.hpp"
 #include "sphered/measure/pipeline.hpp"
 
 namespace sphered {
 
-namespace {
-
-bool is_image_file(const std::filesystem::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* e : {".png", ".tif", ".tiff", ".bmp", ".pgm", ".pnm", ".jpg", ".jpeg"})
-    if (ext == e) return true;
-  return false;
-}
-
-}  // namespace
-
 int run_replay(const Config& cfg, const ReplayOptions& opts) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_directory(opts.dir, ec)) throw StartupError("--replay: '" + opts.dir + "' is not a readable directory");
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(opts.dir, ec))
-    if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path());
-  if (ec) throw StartupError("--replay: cannot list '" + opts.dir + "': " + ec.message());
-  std::sort(files.begin(), files.end(),
-            [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
+  std::string list_error;
+  const auto listed = list_image_files(opts.dir, kFrameImageExtensions, &list_error);
+  if (!listed) throw StartupError("--replay: " + list_error);
+  const std::vector<fs::path>& files = *listed;
 
   std::ofstream file_out;
   std::ostream* out = &std::cout;

@@ -8,43 +8,11 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "sphered/io/image_files.hpp"
 
 namespace sphered::capture {
 
 namespace fs = std::filesystem;
-
-namespace {
-bool is_image(const fs::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* e : {".png", ".pgm", ".pnm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg"})
-    if (ext == e) return true;
-  return false;
-}
-}  // namespace
-
-std::optional<std::vector<fs::path>> FolderSource::list_images(const fs::path& dir, std::string* error) {
-  std::error_code ec;
-  std::vector<fs::path> out;
-  fs::directory_iterator it(dir, ec);
-  if (ec) {
-    if (error) *error = "cannot read folder '" + dir.string() + "': " + ec.message();
-    return std::nullopt;
-  }
-  for (const fs::directory_iterator end; it != end; it.increment(ec)) {
-    if (ec) break;
-    std::error_code fec;
-    if (it->is_regular_file(fec) && is_image(it->path())) out.push_back(it->path());
-  }
-  if (ec) {
-    if (error) *error = "cannot read folder '" + dir.string() + "': " + ec.message();
-    return std::nullopt;
-  }
-  std::sort(out.begin(), out.end(), [](const fs::path& a, const fs::path& b) {
-    return a.filename().string() < b.filename().string();
-  });
-  return out;
-}
 
 FolderSource::FolderSource(const CameraConfig& cfg) : cfg_(cfg.folder), fps_(cfg.fps), pacer_(cfg.fps) {}
 
@@ -60,7 +28,7 @@ void FolderSource::camera_error(const std::string& kind, const std::string& text
 
 bool FolderSource::relist() {
   std::string err;
-  auto files = list_images(cfg_.path, &err);
+  auto files = list_image_files(cfg_.path, kFrameImageExtensions, &err);
   if (!files) {
     camera_error("folder_unreadable", err);
     std::lock_guard lk(mu_);

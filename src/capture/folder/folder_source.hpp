@@ -32,10 +32,6 @@ class FolderSource final : public FrameSource {
   void stop() override;
   SourceStats stats() const override;
 
-  // Image files of `dir` in play order; nullopt when the folder cannot be read.
-  static std::optional<std::vector<std::filesystem::path>> list_images(const std::filesystem::path& dir,
-                                                                       std::string* error = nullptr);
-
  private:
   bool relist();
   void camera_error(const std::string& kind, const std::string& text);
