@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -90,6 +91,28 @@ struct Bin {
   double d = 0, i = 0, w = 0;
 };
 
+// Signed radial distance of undistorted points to an ellipse (+ outside),
+// along the ray from its centre: for the near-circles spheres make, the
+// orthogonal distance to ~1e-3 px. NaN at the centre. Per-pixel hot loop on
+// shaded spheres: one division, the rest multiplications by inverses.
+class RadialDistance {
+ public:
+  explicit RadialDistance(const Ellipse& e)
+      : cx_(e.cx), cy_(e.cy), c_(std::cos(e.angle_deg * M_PI / 180)), s_(std::sin(e.angle_deg * M_PI / 180)),
+        inv_a_(1 / e.a), inv_b_(1 / e.b) {}
+  double operator()(cv::Point2d u) const {
+    const double dx = u.x - cx_, dy = u.y - cy_;
+    const double xr = c_ * dx + s_ * dy, yr = -s_ * dx + c_ * dy;
+    const double ea = xr * inv_a_, eb = yr * inv_b_;
+    const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
+    if (rho <= 1e-9) return std::numeric_limits<double>::quiet_NaN();
+    return len - len / rho;
+  }
+
+ private:
+  double cx_, cy_, c_, s_, inv_a_, inv_b_;
+};
+
 // Interquartile mean: dust on the edge or leftover impulses in a bin must not
 // drag the profile (a plain mean would), and it resolves finer than a median
 // of 8-bit values.
@@ -162,23 +185,13 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   acc.assign(static_cast<std::size_t>(nbins), Bin{});
   values.resize(static_cast<std::size_t>(nbins));
   for (auto& v : values) v.clear();
-  const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
-  // Per-pixel hot loop (every pixel of the ring on shaded spheres): one
-  // division left, the rest multiplications by precomputed inverses.
-  const double inv_a = 1 / e.a, inv_b = 1 / e.b, inv_bin = 1 / kBin;
+  const RadialDistance distance(e);
+  const double inv_bin = 1 / kBin;
   for_each_pixel([&](cv::Point p) {
     const cv::Point q = p - origin;
     if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) return;
-    const cv::Point2d u = undistort(p.x, p.y);
-    const double dx = u.x - e.cx, dy = u.y - e.cy;
-    const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
-    const double ea = xr * inv_a, eb = yr * inv_b;
-    const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
-    if (rho <= 1e-9) return;
-    // Radial distance to the ellipse along the ray from its centre: for the
-    // near-circles spheres make, the orthogonal distance to ~1e-3 px.
-    const double d = len - len / rho;
-    if (std::abs(d) >= reach) return;
+    const double d = distance(undistort(p.x, p.y));
+    if (!(std::abs(d) < reach)) return;  // also NaN (the centre)
     const auto k = std::min(static_cast<std::size_t>((d + reach) * inv_bin), static_cast<std::size_t>(nbins - 1));
     acc[k].d += d;
     acc[k].w += 1;
@@ -268,15 +281,8 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   // room for the undistortion's local scale) from the ellipse are skipped
   // whole, which leaves out most of a large sphere's interior.
   constexpr int kBlock = 8;
-  const double th = e.angle_deg * M_PI / 180, c = std::cos(th), s = std::sin(th);
-  const auto far_from_ring = [&](double x, double y) {
-    const cv::Point2d u = undistort(x, y);
-    const double dx = u.x - e.cx, dy = u.y - e.cy;
-    const double xr = c * dx + s * dy, yr = -s * dx + c * dy;
-    const double ea = xr / e.a, eb = yr / e.b;
-    const double rho = std::sqrt(ea * ea + eb * eb), len = std::sqrt(dx * dx + dy * dy);
-    return rho > 1e-9 && std::abs(len * (1 - 1 / rho)) > reach_px + 7.0;
-  };
+  const RadialDistance distance(e);
+  const auto far_from_ring = [&](double x, double y) { return std::abs(distance(undistort(x, y))) > reach_px + 7.0; };
   return fit_profile(gray, origin, e, undistort, reach_px, [&](auto&& add) {
     for (int by = region.y; by < region.y + region.height; by += kBlock) {
       const int ye = std::min(by + kBlock, region.y + region.height);
