@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -201,7 +202,7 @@ Measurement Pipeline::measure(const Frame& frame) {
   }
 
   std::vector<Blob> tracked;
-  for (const Blob& blob : blobs) {
+  for (Blob& blob : blobs) {
     SphereResult r;
     r.roi = blob.roi;
     r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
@@ -258,15 +259,15 @@ Measurement Pipeline::measure(const Frame& frame) {
     m.spheres.push_back(r);
 
     // Track from the distorted edge points' extent: exact even near the corners.
-    Blob next = blob;
-    next.contour.clear();
+    Blob next = std::move(blob);  // blob is not used after this
+    next.contour = {};            // the next frame traces its own
     next.shaded = bf.shaded;
     next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
     next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
     const cv::Rect ext = cv::boundingRect(scratch_.band);
     next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
     next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
-    tracked.push_back(next);
+    tracked.push_back(std::move(next));
   }
   // Tracking is only trusted while every blob of the frame was measured.
   if (tracked.size() == blobs.size()) prior_ = std::move(tracked);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -210,7 +211,7 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
     b.touches_border = touches_border(tight, gray.size(), p.border_margin_px);
     b.roi = padded_roi(b.center_px, b.radius_px, roi_pad(b.radius_px), gray.size());
     estimate_levels(gray, b, p.level_fraction);
-    b.contour = contour;
+    b.contour = std::move(contour);  // blob_contour() refills it for the next blob
     out.push_back(std::move(b));
   }
   return out;
