@@ -10,6 +10,7 @@ CASE: ABCD | CDAB  (positions and distances through FC04 and the FC03 mirror in
 Exit 0 = pass, 1 = fail, 77 = skipped (a client tool is not installed).
 """
 import argparse
+import contextlib
 import math
 import os
 import shutil
@@ -231,124 +232,128 @@ def run_mbpoll(port, ref, count, word_order, table=3):
     return vals
 
 
-def case_word_order(a, word_order):
-    port = free_port()
+@contextlib.contextmanager
+def daemon_session(a, cfg_text):
+    """A running daemon for one case, in a scratch directory: its log tail is
+    printed when the case fails, and it is always killed at the end."""
     with tempfile.TemporaryDirectory() as tmp:
-        d = Daemon(a.sphered, config(port, word_order), tmp)
+        d = Daemon(a.sphered, cfg_text, tmp)
         try:
-            plc = Plc(port, d)
-            wait_for_result(plc.c)
-            # 1. pymodbus, FC04 and the FC03 mirror.
-            check_block(plc.c.read_input_registers(0, BLOCK, slave=1).registers, word_order, "pymodbus FC04")
-            check_block(plc.c.read_holding_registers(MIRROR, BLOCK, slave=1).registers, word_order, "pymodbus FC03 mirror")
-            # 2. libmodbus program, FC04 and FC03.
-            for fc, base in ((4, 0), (3, MIRROR)):
-                out = subprocess.run([a.libmodbus_client, "127.0.0.1", str(port), str(fc), str(base), str(BLOCK)],
-                                     capture_output=True, text=True, timeout=10)
-                check(out.returncode == 0, f"libmodbus client: {out.stderr}")
-                check_block([int(v) for v in out.stdout.split()], word_order, f"libmodbus FC{fc:02d}")
-            # 3. mbpoll: sphere positions (input registers 20..43) and distances 84..87, its own decoding.
-            for table, base in ((3, 0), (4, MIRROR)):
-                vals = run_mbpoll(port, base + 20, 12, word_order, table)
-                for i, truth in enumerate(SCENE):
-                    pos = [vals[base + 20 + 8 * i + 2 * k] for k in range(3)]
-                    err = math.dist(pos, truth)
-                    check(err < POS_TOL_MM, f"mbpoll table {table}: sphere {i} {pos} vs {truth}: {err:.3f} mm")
-                dv = run_mbpoll(port, base + 84, 2, word_order, table)
-                for j, dd in enumerate(expected_distances()):
-                    check(abs(dv[base + 84 + 2 * j] - dd) < DIST_TOL_MM, f"mbpoll distance {j}: {dv} vs {dd:.3f}")
-
-            # 4. Trigger / ack handshake.
-            plc.set_control(CB_TRIGGER_ENABLE)
-            plc.wait(lambda s: bit(s, ST_READY), "trigger ready")
-            time.sleep(0.3)  # results of frames already in the pipeline land
-            seq0 = plc.seq()
-            for tag in (11, 12, 13):
-                done0 = bit(plc.status(), ST_DONE)
-                check(not plc.c.write_register(1, tag, slave=1).isError(), "write tag")
-                plc.set_control(CB_TRIGGER_ENABLE, CB_TRIGGER)
-                s = plc.wait(lambda s: bit(s, ST_ACK) and not bit(s, ST_BUSY), "ack and not busy")
-                check(bit(s, ST_RESULT_VALID), f"result valid after the trigger (status {s:#06x})")
-                check(bit(s, ST_DONE) != done0, "inspection completed toggled")
-                regs = plc.c.read_input_registers(0, BLOCK, slave=1).registers
-                check(u32(regs, 6) == seq0 + 1 + (tag - 11), f"seq {u32(regs, 6)} after trigger {tag}")
-                check(regs[100] == tag, f"trigger tag echo {regs[100]} != {tag}")
-                check_block(regs, word_order, f"triggered result {tag}")
-                plc.set_control(CB_TRIGGER_ENABLE)
-                plc.wait(lambda s: not bit(s, ST_ACK) and bit(s, ST_READY), "ack dropped, ready again")
-            time.sleep(0.3)
-            check(plc.seq() == seq0 + 3, "no measurement without a trigger")
-
-            # 5. Buffered mode, continuous: results queue and wait for the ack.
-            plc.set_control(CB_BUFFER)
-            s1 = plc.seq()
-            time.sleep(1.0)  # 25 fps: the queue (depth 8) fills and overruns
-            check(plc.seq() == s1 or plc.seq() == s1 + 1, "buffered: the shown result waits for its ack")
-            plc.wait(lambda s: bit(s, ST_OVERRUN), "results overrun with a full queue")
-            first = plc.seq()
-            for k in range(1, 8):
-                plc.set_control(CB_BUFFER, CB_ACK)
-                plc.set_control(CB_BUFFER)
-                check(plc.seq() == first + k, f"buffered: ack {k} shows seq {plc.seq()}, expected {first + k}")
-            plc.set_control()
-            plc.c.close()
-            rc = d.stop()
-            check(rc == 0, f"sphered exit code {rc}")
+            yield d
         except Failure:
             sys.stderr.write(d.tail())
             raise
         finally:
             d.kill()
+
+
+def stop_cleanly(d):
+    rc = d.stop()
+    check(rc == 0, f"sphered exit code {rc}")
+
+
+def case_word_order(a, word_order):
+    port = free_port()
+    with daemon_session(a, config(port, word_order)) as d:
+        plc = Plc(port, d)
+        wait_for_result(plc.c)
+        # 1. pymodbus, FC04 and the FC03 mirror.
+        check_block(plc.c.read_input_registers(0, BLOCK, slave=1).registers, word_order, "pymodbus FC04")
+        check_block(plc.c.read_holding_registers(MIRROR, BLOCK, slave=1).registers, word_order, "pymodbus FC03 mirror")
+        # 2. libmodbus program, FC04 and FC03.
+        for fc, base in ((4, 0), (3, MIRROR)):
+            out = subprocess.run([a.libmodbus_client, "127.0.0.1", str(port), str(fc), str(base), str(BLOCK)],
+                                 capture_output=True, text=True, timeout=10)
+            check(out.returncode == 0, f"libmodbus client: {out.stderr}")
+            check_block([int(v) for v in out.stdout.split()], word_order, f"libmodbus FC{fc:02d}")
+        # 3. mbpoll: sphere positions (input registers 20..43) and distances 84..87, its own decoding.
+        for table, base in ((3, 0), (4, MIRROR)):
+            vals = run_mbpoll(port, base + 20, 12, word_order, table)
+            for i, truth in enumerate(SCENE):
+                pos = [vals[base + 20 + 8 * i + 2 * k] for k in range(3)]
+                err = math.dist(pos, truth)
+                check(err < POS_TOL_MM, f"mbpoll table {table}: sphere {i} {pos} vs {truth}: {err:.3f} mm")
+            dv = run_mbpoll(port, base + 84, 2, word_order, table)
+            for j, dd in enumerate(expected_distances()):
+                check(abs(dv[base + 84 + 2 * j] - dd) < DIST_TOL_MM, f"mbpoll distance {j}: {dv} vs {dd:.3f}")
+
+        # 4. Trigger / ack handshake.
+        plc.set_control(CB_TRIGGER_ENABLE)
+        plc.wait(lambda s: bit(s, ST_READY), "trigger ready")
+        time.sleep(0.3)  # results of frames already in the pipeline land
+        seq0 = plc.seq()
+        for tag in (11, 12, 13):
+            done0 = bit(plc.status(), ST_DONE)
+            check(not plc.c.write_register(1, tag, slave=1).isError(), "write tag")
+            plc.set_control(CB_TRIGGER_ENABLE, CB_TRIGGER)
+            s = plc.wait(lambda s: bit(s, ST_ACK) and not bit(s, ST_BUSY), "ack and not busy")
+            check(bit(s, ST_RESULT_VALID), f"result valid after the trigger (status {s:#06x})")
+            check(bit(s, ST_DONE) != done0, "inspection completed toggled")
+            regs = plc.c.read_input_registers(0, BLOCK, slave=1).registers
+            check(u32(regs, 6) == seq0 + 1 + (tag - 11), f"seq {u32(regs, 6)} after trigger {tag}")
+            check(regs[100] == tag, f"trigger tag echo {regs[100]} != {tag}")
+            check_block(regs, word_order, f"triggered result {tag}")
+            plc.set_control(CB_TRIGGER_ENABLE)
+            plc.wait(lambda s: not bit(s, ST_ACK) and bit(s, ST_READY), "ack dropped, ready again")
+        time.sleep(0.3)
+        check(plc.seq() == seq0 + 3, "no measurement without a trigger")
+
+        # 5. Buffered mode, continuous: results queue and wait for the ack.
+        plc.set_control(CB_BUFFER)
+        s1 = plc.seq()
+        time.sleep(1.0)  # 25 fps: the queue (depth 8) fills and overruns
+        check(plc.seq() == s1 or plc.seq() == s1 + 1, "buffered: the shown result waits for its ack")
+        plc.wait(lambda s: bit(s, ST_OVERRUN), "results overrun with a full queue")
+        first = plc.seq()
+        for k in range(1, 8):
+            plc.set_control(CB_BUFFER, CB_ACK)
+            plc.set_control(CB_BUFFER)
+            check(plc.seq() == first + k, f"buffered: ack {k} shows seq {plc.seq()}, expected {first + k}")
+        plc.set_control()
+        plc.c.close()
+        stop_cleanly(d)
 
 
 def case_hostile(a):
     port = free_port()
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Daemon(a.sphered, config(port, "ABCD"), tmp)
-        try:
-            plc = Plc(port, d)
-            wait_for_result(plc.c)
-            # A read whose MBAP length covers a hidden write of the control word.
-            pdu = struct.pack(">BHH", 4, 0, 1) + struct.pack(">BHH", 6, 0, 1 << CB_TRIGGER_ENABLE)
-            frame = struct.pack(">HHHB", 1, 0, len(pdu) + 1, 1) + pdu
-            with socket.create_connection(("127.0.0.1", port), timeout=3) as s:
-                s.sendall(frame)
-                try:
-                    data = s.recv(1024)
-                except ConnectionResetError:
-                    data = b""
-                check(data == b"", f"smuggled frame got a reply {data!r} instead of a closed connection")
-            r = plc.c.read_holding_registers(0, 1, slave=1)
-            check(r.registers[0] == 0, f"the smuggled write was executed: control = {r.registers[0]}")
-            check(not bit(plc.status(), ST_READY), "trigger mode was switched on by the smuggled write")
+    with daemon_session(a, config(port, "ABCD")) as d:
+        plc = Plc(port, d)
+        wait_for_result(plc.c)
+        # A read whose MBAP length covers a hidden write of the control word.
+        pdu = struct.pack(">BHH", 4, 0, 1) + struct.pack(">BHH", 6, 0, 1 << CB_TRIGGER_ENABLE)
+        frame = struct.pack(">HHHB", 1, 0, len(pdu) + 1, 1) + pdu
+        with socket.create_connection(("127.0.0.1", port), timeout=3) as s:
+            s.sendall(frame)
+            try:
+                data = s.recv(1024)
+            except ConnectionResetError:
+                data = b""
+            check(data == b"", f"smuggled frame got a reply {data!r} instead of a closed connection")
+        r = plc.c.read_holding_registers(0, 1, slave=1)
+        check(r.registers[0] == 0, f"the smuggled write was executed: control = {r.registers[0]}")
+        check(not bit(plc.status(), ST_READY), "trigger mode was switched on by the smuggled write")
 
-            # A silent client and a half-sent request do not delay another client.
-            silent = socket.create_connection(("127.0.0.1", port))
-            half = socket.create_connection(("127.0.0.1", port))
-            half.sendall(struct.pack(">HHHB", 9, 0, 6, 1) + b"\x04")
-            worst = 0.0
-            for _ in range(50):
-                t = time.monotonic()
-                r = plc.c.read_input_registers(0, BLOCK, slave=1)
-                worst = max(worst, time.monotonic() - t)
-                check(not r.isError(), f"read failed: {r}")
-            check(worst < 0.1, f"worst reply {worst * 1000:.1f} ms with a silent client connected")
-            print(f"worst reply with a silent and a stalled client: {worst * 1000:.2f} ms")
-            silent.close()
-            half.close()
+        # A silent client and a half-sent request do not delay another client.
+        silent = socket.create_connection(("127.0.0.1", port))
+        half = socket.create_connection(("127.0.0.1", port))
+        half.sendall(struct.pack(">HHHB", 9, 0, 6, 1) + b"\x04")
+        worst = 0.0
+        for _ in range(50):
+            t = time.monotonic()
+            r = plc.c.read_input_registers(0, BLOCK, slave=1)
+            worst = max(worst, time.monotonic() - t)
+            check(not r.isError(), f"read failed: {r}")
+        check(worst < 0.1, f"worst reply {worst * 1000:.1f} ms with a silent client connected")
+        print(f"worst reply with a silent and a stalled client: {worst * 1000:.2f} ms")
+        silent.close()
+        half.close()
 
-            # FC 0x11 names sphered, not the library.
-            r = plc.c.execute(ReportSlaveIdRequest(slave=1))
-            check(not r.isError() and b"LMB" not in r.identifier and b"sphered" in r.identifier,
-                  f"report server id: {r}")
-            plc.c.close()
-            rc = d.stop()
-            check(rc == 0, f"sphered exit code {rc}")
-        except Failure:
-            sys.stderr.write(d.tail())
-            raise
-        finally:
-            d.kill()
+        # FC 0x11 names sphered, not the library.
+        r = plc.c.execute(ReportSlaveIdRequest(slave=1))
+        check(not r.isError() and b"LMB" not in r.identifier and b"sphered" in r.identifier,
+              f"report server id: {r}")
+        plc.c.close()
+        stop_cleanly(d)
 
 
 def main():
