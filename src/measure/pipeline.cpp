@@ -131,15 +131,20 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
                                            table);
     if (blob.shaded == 1 || out.profile.shaded()) {
       // Shaded: the shift is worth more samples - every ROI pixel within reach
-      // of the silhouette. The limb ramp carries most of the size information,
-      // so the reach is as deep as the limb model holds (the two-term
-      // expansion of cos(gamma) is good to ~1e-3 of the ramp within 0.2 rho)
-      // and as far out as the ROI has background (its margin less 3 px of blur).
+      // of the silhouette. The limb ramp inside carries most of the size
+      // information (its Cramer-Rao bound keeps falling past 0.5 rho), so the
+      // reach inside is 0.4 rho, where the four-term limb model is still good
+      // to 1e-4 of the ramp, capped at 24 px for cost (at 250 mm that leaves
+      // the bound at 0.0022 px instead of 0.0020; tools/accuracy-report/
+      // profile_crb.py). Outside there is only background once past the blur:
+      // as far as the ROI has it (its margin less 3 px of blur), at most the
+      // inner reach.
       const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
       const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-      const double reach = params.profile_reach_px > 0 ? params.profile_reach_px
-                                                       : std::clamp(std::min(0.2 * rho, margin), 6.0, 20.0);
-      const ProfileFit wide = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach);
+      const double reach_in = params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0);
+      const double reach_out = std::clamp(margin, 4.0, reach_in);
+      const ProfileFit wide =
+          fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out);
       if (wide.shaded() || !out.profile.ok) out.profile = wide;
       out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
       out.fit.conic = conic_from_ellipse(out.fit.ellipse);

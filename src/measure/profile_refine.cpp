@@ -41,11 +41,17 @@ cv::Point2d UndistortTable::operator()(double x, double y) const {
 
 namespace {
 
-// g(x) = integral_0^inf sqrt(t) phi(x - t) dt, tabulated on [-8, 24] (t = s^2
-// removes the sqrt singularity). Beyond the table g(x) -> sqrt(x) (1 - 1/(8x^2)).
-// h(x), the same with t^1.5: the next term of a sphere's limb profile,
-// cos(surface angle) = sqrt(2u/rho - u^2/rho^2) ~ sqrt(2u/rho) (1 - u / (4 rho)),
-// entered with its coefficient fixed by the image radius rho (no free parameter).
+// g_p(x) = integral_0^inf t^p phi(x - t) dt: a limb term t^p blurred by a unit
+// Gaussian, tabulated on [-8, 24] (t = s^2 removes the sqrt singularity);
+// beyond the table the first two terms of its asymptotic series,
+// x^p (1 + p (p - 1) / (2 x^2)), are good to < 1e-5 relative.
+// A sphere's limb profile, u px inside the silhouette of image radius rho:
+//   cos(surface angle) = sqrt(2u/rho) sqrt(1 - u / (2 rho))
+//                      = sqrt(2u/rho) (1 - u/(4 rho) - u^2/(32 rho^2) - u^3/(128 rho^3) - ...),
+// so the ramp is B sqrt(u) times that series, every coefficient fixed by rho
+// (no free parameter). Four terms are good to 1e-4 of the ramp within 0.4 rho
+// and 5e-4 at 0.6 rho; two terms were already 1.3e-3 off at 0.2 rho, which
+// both biased the size (-0.0015 px at 600 mm) and kept the fit shallow.
 struct RampTable {
   static constexpr double x0 = -8, x1 = 24, h = 0.02;  // linear interpolation error < 1e-5
   std::vector<double> v;
@@ -69,7 +75,7 @@ struct RampTable {
   }
   double operator()(double x) const {
     if (x <= x0) return 0;
-    if (x >= x1) return power == 0.5 ? std::sqrt(x) * (1 - 1 / (8 * x * x)) : std::pow(x, 1.5) * (1 + 3 / (8 * x * x));
+    if (x >= x1) return std::pow(x, power) * (1 + power * (power - 1) / (2 * x * x));
     const double g = (x - x0) / h;
     const auto k = static_cast<std::size_t>(g);
     const double f = g - static_cast<double>(k);
@@ -77,15 +83,23 @@ struct RampTable {
   }
 };
 
-const RampTable& ramp() {
-  static const RampTable t(0.5);
-  return t;
-}
-const RampTable& ramp15() {
-  static const RampTable t(1.5);
-  return t;
-}
+// The blurred limb ramp in units of B sqrt(sigma): the series above with
+// t = u / sigma, each term's table scaled by its power of sigma / rho.
+class LimbRamp {
+ public:
+  double operator()(double x, double sigma, double rho) const {
+    const double q = sigma / rho;
+    return g05_(x) - q * (g15_(x) / 4 + q * (g25_(x) / 32 + q * g35_(x) / 128));
+  }
 
+ private:
+  RampTable g05_{0.5}, g15_{1.5}, g25_{2.5}, g35_{3.5};
+};
+
+const LimbRamp& limb_ramp() {
+  static const LimbRamp t;
+  return t;
+}
 
 struct Bin {
   double d = 0, i = 0, w = 0;
@@ -113,13 +127,15 @@ class RadialDistance {
   double cx_, cy_, c_, s_, inv_a_, inv_b_;
 };
 
-// Interquartile mean: dust on the edge or leftover impulses in a bin must not
-// drag the profile (a plain mean would), and it resolves finer than a median
-// of 8-bit values.
-double trimmed_mean(std::vector<std::uint8_t>& v) {
+// Trimmed mean: dust on the edge or leftover impulses in a bin must not drag
+// the profile (a plain mean would), and it resolves finer than a median of
+// 8-bit values. `trim` is the fraction dropped at each end: the interquartile
+// mean (0.25) keeps ~83 % of the mean's efficiency on Gaussian noise, 0.1
+// keeps ~94 % (see the callers for which they use).
+double trimmed_mean(std::vector<std::uint8_t>& v, double trim) {
   // Exact, by counting: 8-bit values make a 256-bin histogram cheaper than
-  // selecting the quartiles (the wide pass pools ~100 values per bin).
-  const std::size_t lo = v.size() / 4, hi = v.size() - v.size() / 4;
+  // selecting the quantiles (the wide pass pools ~100 values per bin).
+  const auto lo = static_cast<std::size_t>(static_cast<double>(v.size()) * trim), hi = v.size() - lo;
   std::array<std::uint32_t, 256> count{};
   for (const std::uint8_t x : v) ++count[x];
   double acc = 0;
@@ -154,7 +170,7 @@ struct Model {
       const double x = (shift - bins[k].d) / sigma;
       const double sw = std::sqrt(bins[k].w);
       const Eigen::Vector3d m(sw, sw * 0.5 * std::erfc(-x / std::sqrt(2.0)),
-                              sw * ss * (ramp()(x) - sigma * ramp15()(x) / (4 * rho)));
+                              sw * ss * limb_ramp()(x, sigma, rho));
       const double y = sw * bins[k].i;
       cols[k] = m;
       A.noalias() += m * m.transpose();
@@ -172,14 +188,15 @@ struct Model {
 
 namespace {
 
-// Pools the pixels into 0.1 px bins of signed distance to the ellipse.
+// Pools the pixels with signed distance d in (-reach_in, reach_out) to the
+// ellipse into 0.1 px bins, each summarised by its `trim`-trimmed mean.
 template <class ForEachPixel>
 ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, const UndistortTable& undistort,
-                       double reach, ForEachPixel&& for_each_pixel) {
+                       double reach_in, double reach_out, double trim, ForEachPixel&& for_each_pixel) {
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
-  const int nbins = std::max(1, static_cast<int>(std::ceil(2 * reach / kBin)));
+  const int nbins = std::max(1, static_cast<int>(std::ceil((reach_in + reach_out) / kBin)));
   thread_local std::vector<Bin> acc;
   thread_local std::vector<std::vector<std::uint8_t>> values;
   acc.assign(static_cast<std::size_t>(nbins), Bin{});
@@ -191,8 +208,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     const cv::Point q = p - origin;
     if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) return;
     const double d = distance(undistort(p.x, p.y));
-    if (!(std::abs(d) < reach)) return;  // also NaN (the centre)
-    const auto k = std::min(static_cast<std::size_t>((d + reach) * inv_bin), static_cast<std::size_t>(nbins - 1));
+    if (!(d > -reach_in && d < reach_out)) return;  // also NaN (the centre)
+    const auto k = std::min(static_cast<std::size_t>((d + reach_in) * inv_bin), static_cast<std::size_t>(nbins - 1));
     acc[k].d += d;
     acc[k].w += 1;
     values[k].push_back(gray.at<std::uint8_t>(q));
@@ -214,7 +231,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   }
   std::vector<Bin> bins;
   for (std::size_t k = 0; k < acc.size(); ++k)
-    if (acc[k].w >= min_w) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k]), acc[k].w});
+    if (acc[k].w >= min_w) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w});
   if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
   Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), {}};
@@ -269,21 +286,29 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& e, const UndistortTable& undistort) {
-  return fit_profile(gray, origin, e, undistort, 4.5, [&](auto&& add) {
+  // Interquartile: where a speck notches the contour the band bulges inward,
+  // so the bins at the band's depth can be a fifth speck.
+  return fit_profile(gray, origin, e, undistort, 4.5, 4.5, 0.25, [&](auto&& add) {
     for (const cv::Point& p : band) add(p);
   });
 }
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
-                                  const UndistortTable& undistort, double reach_px) {
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px) {
   // Only the ring within reach of the silhouette matters: 8 x 8 blocks whose
-  // centre is further than reach + 7 px (half the block diagonal, 5.7 px, with
-  // room for the undistortion's local scale) from the ellipse are skipped
+  // centre is further than the reach + 7 px (half the block diagonal, 5.7 px,
+  // with room for the undistortion's local scale) from the ellipse are skipped
   // whole, which leaves out most of a large sphere's interior.
   constexpr int kBlock = 8;
   const RadialDistance distance(e);
-  const auto far_from_ring = [&](double x, double y) { return std::abs(distance(undistort(x, y))) > reach_px + 7.0; };
-  return fit_profile(gray, origin, e, undistort, reach_px, [&](auto&& add) {
+  const auto far_from_ring = [&](double x, double y) {
+    const double d = distance(undistort(x, y));
+    return d < -(reach_in_px + 7.0) || d > reach_out_px + 7.0;
+  };
+  // Every region pixel in reach enters, so a speck is the same small share of
+  // every bin it touches: 10 % trimming suffices, and the size on shaded
+  // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
+  return fit_profile(gray, origin, e, undistort, reach_in_px, reach_out_px, 0.10, [&](auto&& add) {
     for (int by = region.y; by < region.y + region.height; by += kBlock) {
       const int ye = std::min(by + kBlock, region.y + region.height);
       for (int bx = region.x; bx < region.x + region.width; bx += kBlock) {
@@ -296,10 +321,7 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   });
 }
 
-void warm_up_profile_tables() {
-  ramp();
-  ramp15();
-}
+void warm_up_profile_tables() { limb_ramp(); }
 
 bool ProfileFit::shaded() const {
   // The ramp's rise over the first 3 px inside the limb, relative to the step.

@@ -8,4 +8,4 @@ gtest_discover_tests(test_accuracy DISCOVERY_MODE PRE_TEST TEST_SUFFIX .baseline
 add_test(NAME Tools.ProfileCrbPrintsTheBound
   COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/accuracy-report/profile_crb.py)
 set_tests_properties(Tools.ProfileCrbPrintsTheBound PROPERTIES LABELS accuracy TIMEOUT 120
-  PASS_REGULAR_EXPRESSION "\\| 250 \\| 129 \\|.*\\| 400 \\| 81 \\|.*\\| 600 \\| 54 \\| 10.7 \\| 0.004")
+  PASS_REGULAR_EXPRESSION "\\| 250 \\| 129 \\|.*\\| 400 \\| 81 \\|.*\\| 600 \\| 54 \\| 21.5 / 13.3 \\| 0.003")

@@ -172,23 +172,28 @@ TEST(Pipeline, BadFramesAreErrorsNotExceptions) {
   EXPECT_TRUE(m.spheres.empty());
 }
 
+// Flat: the speck must not make the sphere look shaded (it once did: 0.56 mm).
+// Shaded: the profile fit pools every pixel near the limb, speck included.
 TEST(Pipeline, DustSpeckOnTheEdgeDoesNotMoveTheSphere) {
-  sim::SceneSpec s = three_spheres(6);
-  s.spheres.resize(1);
-  const auto clean = sim::render_spheres(s);
-  cv::Mat dusty = clean.image.clone();
-  const auto& t = clean.truth[0];
-  // A dark speck sitting on the silhouette's right-hand edge.
-  const cv::Point2d edge(t.bbox.x + t.bbox.width - 1, t.bbox.y + t.bbox.height / 2.0);
-  cv::circle(dusty, cv::Point(cvRound(edge.x) - 1, cvRound(edge.y)), 3, cv::Scalar(20), cv::FILLED, cv::LINE_AA);
-  Pipeline pa(s.camera, params()), pb(s.camera, params());
-  const Measurement a = pa.measure(frame_of(clean.image));
-  const Measurement b = pb.measure(frame_of(dusty));
-  ASSERT_EQ(a.spheres.size(), 1u);
-  ASSERT_EQ(b.spheres.size(), 1u);
-  ASSERT_TRUE(b.spheres[0].valid) << b.spheres[0].reason;
-  EXPECT_LT(cv::norm(a.spheres[0].position_mm - b.spheres[0].position_mm), 0.01);
-  EXPECT_LT(b.spheres[0].edge_points, a.spheres[0].edge_points) << "speck points are rejected";
+  for (sim::Look look : {sim::Look::bright, sim::Look::lambert}) {
+    sim::SceneSpec s = three_spheres(6);
+    s.spheres.resize(1);
+    s.look = look;
+    const auto clean = sim::render_spheres(s);
+    cv::Mat dusty = clean.image.clone();
+    const auto& t = clean.truth[0];
+    // A dark speck sitting on the silhouette's right-hand edge.
+    const cv::Point2d edge(t.bbox.x + t.bbox.width - 1, t.bbox.y + t.bbox.height / 2.0);
+    cv::circle(dusty, cv::Point(cvRound(edge.x) - 1, cvRound(edge.y)), 3, cv::Scalar(20), cv::FILLED, cv::LINE_AA);
+    Pipeline pa(s.camera, params()), pb(s.camera, params());
+    const Measurement a = pa.measure(frame_of(clean.image));
+    const Measurement b = pb.measure(frame_of(dusty));
+    ASSERT_EQ(a.spheres.size(), 1u);
+    ASSERT_EQ(b.spheres.size(), 1u);
+    ASSERT_TRUE(b.spheres[0].valid) << b.spheres[0].reason;
+    EXPECT_LT(cv::norm(a.spheres[0].position_mm - b.spheres[0].position_mm), 0.01) << sim::to_string(look);
+    EXPECT_LT(b.spheres[0].edge_points, a.spheres[0].edge_points) << "speck points are rejected";
+  }
 }
 
 TEST(Pipeline, BacklitAndShadedSpheresAreMeasured) {

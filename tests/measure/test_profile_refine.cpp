@@ -13,14 +13,14 @@ struct Scene {
   CameraModel camera;
 };
 
-Scene one_sphere(sim::Look look, double z_mm, std::uint64_t seed) {
+Scene one_sphere(sim::Look look, double z_mm, std::uint64_t seed, double noise = 2) {
   sim::SceneSpec s;
   s.camera = sim::paper_camera();
   s.size = {2592, 1944};
   s.spheres = {{{10, -5, z_mm}, 14}};
   s.look = look;
   s.blur_sigma_px = 1.0;
-  s.noise.gaussian_sigma = 2;
+  s.noise.gaussian_sigma = noise;
   s.noise.seed = seed;
   Scene out{sim::render_spheres(s), {}, s.camera};
   out.truth = out.frame.truth[0];
@@ -48,7 +48,7 @@ TEST(ProfileRefine, ShadedSphereIsDetectedAndItsSizeRecovered) {
   const Scene s = one_sphere(sim::Look::lambert, 400, 3);
   const UndistortTable table(s.camera, s.frame.image.size());
   const Ellipse given = shrunk(s.truth.ellipse_undistorted, 0.3);
-  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 12.0);
+  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 12.0, 12.0);
   ASSERT_TRUE(f.ok);
   EXPECT_TRUE(f.shaded()) << "ramp " << f.ramp << " step " << f.step;
   const Ellipse fixed = apply_profile_shift(given, f);
@@ -61,7 +61,7 @@ TEST(ProfileRefine, FlatSphereIsNotShadedAndLeftAlone) {
   const Scene s = one_sphere(sim::Look::bright, 400, 4);
   const UndistortTable table(s.camera, s.frame.image.size());
   const Ellipse given = s.truth.ellipse_undistorted;
-  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 6.0);
+  const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 6.0, 6.0);
   ASSERT_TRUE(f.ok);
   EXPECT_FALSE(f.shaded()) << "ramp " << f.ramp << " step " << f.step;
   EXPECT_NEAR(f.shift_px, 0.0, 0.03);
@@ -82,14 +82,15 @@ TEST(ProfileRefine, RegionFitSkipsOnlyPixelsOutOfReachForAnyReach) {
   for (int y = region.y; y < region.y + region.height; ++y)
     for (int x = region.x; x < region.x + region.width; ++x) all.emplace_back(x, y);
   for (double reach : {4.5, 7.33, 10.07, 12.0}) {
-    const ProfileFit a = fit_silhouette_profile(s.frame.image, {0, 0}, region, given, table, reach);
+    const ProfileFit a = fit_silhouette_profile(s.frame.image, {0, 0}, region, given, table, reach, reach);
     ASSERT_TRUE(a.ok) << reach;
     // The band variant has a fixed 4.5 px reach: compare there exactly, elsewhere
     // check the fit stays on the silhouette.
     if (reach == 4.5) {
       const ProfileFit b = fit_silhouette_profile(s.frame.image, {0, 0}, all, given, table);
-      EXPECT_EQ(a.samples, b.samples);
-      EXPECT_NEAR(a.shift_px, b.shift_px, 1e-9);  // same pixels, summed in another order
+      EXPECT_EQ(a.samples, b.samples);  // the same pixels
+      // ... summarised with another trim (the band's bins are interquartile).
+      EXPECT_NEAR(a.shift_px, b.shift_px, 0.01);
     }
     const Ellipse fixed = apply_profile_shift(given, a);
     EXPECT_NEAR(0.5 * (fixed.a + fixed.b),
@@ -98,14 +99,52 @@ TEST(ProfileRefine, RegionFitSkipsOnlyPixelsOutOfReachForAnyReach) {
   }
 }
 
+// Deep into the sphere the limb ramp bends away from sqrt(u): the model's
+// four-term series must follow it. Noise-free, so only model error (and 8-bit
+// rounding, ~0.002 px) is left; the old two-term model was 0.008 / 0.017 px
+// small at 0.4 / 0.6 rho here.
+TEST(ProfileRefine, DeepReachIntoTheLimbStaysUnbiased) {
+  for (double z : {250.0, 600.0}) {
+    const Scene s = one_sphere(sim::Look::lambert, z, 8, 0.0);
+    const UndistortTable table(s.camera, s.frame.image.size());
+    const Ellipse& truth = s.truth.ellipse_undistorted;
+    const Ellipse given = shrunk(truth, 0.3);
+    const double rho = 0.5 * (truth.a + truth.b);
+    for (double depth : {0.2, 0.4, 0.6}) {
+      const ProfileFit f = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, depth * rho, 12.0);
+      ASSERT_TRUE(f.ok) << z << " " << depth;
+      const Ellipse fixed = apply_profile_shift(given, f);
+      EXPECT_NEAR(0.5 * (fixed.a + fixed.b), rho, 0.004) << "Z " << z << " mm, reach " << depth << " rho";
+    }
+  }
+}
+
+// Inside and outside reach are separate: the outside one only drops pixels.
+TEST(ProfileRefine, OutsideReachOnlyLimitsTheBackgroundSide) {
+  const Scene s = one_sphere(sim::Look::lambert, 600, 9);
+  const UndistortTable table(s.camera, s.frame.image.size());
+  const Ellipse given = shrunk(s.truth.ellipse_undistorted, 0.3);
+  const double rho = 0.5 * (s.truth.ellipse_undistorted.a + s.truth.ellipse_undistorted.b);
+  const ProfileFit wide = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 20.0, 20.0);
+  const ProfileFit narrow = fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), given, table, 20.0, 5.0);
+  ASSERT_TRUE(wide.ok);
+  ASSERT_TRUE(narrow.ok);
+  // The ring 5..20 px outside the given ellipse (radius rho - 0.3) is all that
+  // is gone: pi ((rho + 19.7)^2 - (rho + 4.7)^2) pixels.
+  const double ring = 2 * M_PI * (rho - 0.3 + 12.5) * 15;
+  EXPECT_NEAR(wide.samples - narrow.samples, ring, 0.03 * ring);
+  for (const ProfileFit* f : {&wide, &narrow})
+    EXPECT_NEAR(0.5 * (apply_profile_shift(given, *f).a + apply_profile_shift(given, *f).b), rho, 0.015);
+}
+
 TEST(ProfileRefine, DegenerateInputIsNotOk) {
   const Scene s = one_sphere(sim::Look::lambert, 400, 6);
   const UndistortTable table(s.camera, s.frame.image.size());
   Ellipse bad = s.truth.ellipse_undistorted;
   bad.a = 0;
-  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), bad, table, 6.0).ok);
+  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), bad, table, 6.0, 6.0).ok);
   // Nowhere near the sphere: too few filled bins.
   Ellipse elsewhere = s.truth.ellipse_undistorted;
   elsewhere.cx += 600;
-  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), elsewhere, table, 6.0).shaded());
+  EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), elsewhere, table, 6.0, 6.0).shaded());
 }

@@ -42,9 +42,10 @@ struct PipelineParams {
   // edges.profile_refine: correct the fitted silhouette size from the pooled
   // radial profile (profile_refine.hpp); needed for shaded spheres.
   bool profile_refine = true;
-  // edges.profile_reach_px: how far either side of the silhouette a shaded
-  // sphere's pixels enter the profile fit; 0 = automatic (0.2 x the image radius,
-  // limited by the ROI's background margin, within [6, 20] px).
+  // edges.profile_reach_px: how far inside the silhouette a shaded sphere's
+  // pixels enter the profile fit; 0 = automatic (0.4 x the image radius, within
+  // [6, 24] px). Outside, the fit reaches as far as the ROI has background, at
+  // most this far.
   double profile_reach_px = 0;
   bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
   double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility

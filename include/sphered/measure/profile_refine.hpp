@@ -9,7 +9,10 @@
 // not. This stage pools every band pixel of one sphere into one profile against
 // its signed distance d to the fitted ellipse and fits
 //     I(d) = bg + A * Phi(x) + B * sqrt(sigma) * g(x),   x = (shift - d) / sigma,
-//     g(x) = integral_0^inf sqrt(t) phi(x - t) dt        (a blurred sqrt ramp),
+//     g(x) = integral_0^inf sqrt(t) c(t) phi(x - t) dt   (a blurred sqrt ramp),
+// c(t) = sqrt(1 - u / (2 rho)) (u = sigma t) the rest of cos(surface angle)
+// near the limb, expanded to four terms, 1 - u/(4 rho) - u^2/(32 rho^2) - ...,
+// with every coefficient fixed by the image radius rho,
 // with (bg, A, B) linear and (shift, sigma) found by Gauss-Newton; then grows the
 // ellipse by `shift` (plus the sigma^2 / 2 rho bias a blurred convex edge has).
 // A flat sphere gives B ~ 0 and a shift ~ 0: the stage only moves edges that are
@@ -59,10 +62,13 @@ struct ProfileFit {
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& ellipse, const UndistortTable& undistort);
 
-// The same over every pixel of `region` (image coordinates) within reach_px of
-// the ellipse: more samples, for the second pass on shaded spheres.
+// The same over every pixel of `region` (image coordinates) from reach_in_px
+// inside to reach_out_px outside the ellipse: more samples, for the second
+// pass on shaded spheres. The two differ because the interior carries the limb
+// ramp (the size information) while the outside is flat background after a
+// few blur widths - and may be cut short by the region.
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
-                                  const UndistortTable& undistort, double reach_px);
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px);
 
 // Builds the process-wide profile tables (a few ms, once) so the first frame
 // does not pay for them; called by the Pipeline constructor.
