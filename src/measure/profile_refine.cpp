@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -12,6 +13,7 @@ namespace sphered {
 
 UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step)
     : step_(step), inv_step_(1.0 / step) {
+  if (step < 1 || step > 64) throw std::invalid_argument("UndistortTable: step must be 1..64 px");
   identity_ = !cam.has_distortion();
   if (identity_) {
     // Still mark as built: the identity needs no table.
@@ -39,6 +41,21 @@ cv::Point2d UndistortTable::operator()(double x, double y) const {
   return {v[0], v[1]};
 }
 
+void UndistortTable::row_in_cell(int x0, int y, int n, cv::Point2d* out) const {
+  if (identity_) {
+    for (int k = 0; k < n; ++k) out[k] = {double(x0 + k), double(y)};
+    return;
+  }
+  const int i = std::min(x0 / step_, map_.cols - 2), j = std::min(y / step_, map_.rows - 2);
+  const double fy = (y - j * step_) * inv_step_;
+  const cv::Vec2d a = map_.at<cv::Vec2d>(j, i), b = map_.at<cv::Vec2d>(j, i + 1);
+  const cv::Vec2d c = map_.at<cv::Vec2d>(j + 1, i), d = map_.at<cv::Vec2d>(j + 1, i + 1);
+  const cv::Vec2d left = a * (1 - fy) + c * fy, right = b * (1 - fy) + d * fy;
+  const double fx0 = (x0 - i * step_) * inv_step_;
+  const cv::Vec2d v0 = left * (1 - fx0) + right * fx0, dv = (right - left) * inv_step_;
+  for (int k = 0; k < n; ++k) out[k] = {v0[0] + k * dv[0], v0[1] + k * dv[1]};
+}
+
 namespace {
 
 // g_p(x) = integral_0^inf t^p phi(x - t) dt: a limb term t^p blurred by a unit
@@ -52,57 +69,76 @@ namespace {
 // (no free parameter). Four terms are good to 1e-4 of the ramp within 0.4 rho
 // and 5e-4 at 0.6 rho; two terms were already 1.3e-3 off at 0.2 rho, which
 // both biased the size (-0.0015 px at 600 mm) and kept the fit shallow.
-struct RampTable {
-  static constexpr double x0 = -8, x1 = 24, h = 0.02;  // linear interpolation error < 1e-5
-  std::vector<double> v;
-  double power = 0.5;
-  explicit RampTable(double p) : power(p) {
+// The blurred step Phi(x) shares the table: the fit evaluates all five at the
+// same x, so one index computation serves them (linear interpolation error
+// < 1e-5 for every column).
+class ProfileTable {
+ public:
+  struct Values {
+    double phi, ramp;  // Phi(x); the limb ramp in units of B sqrt(sigma)
+  };
+  ProfileTable() {
     const int n = static_cast<int>((x1 - x0) / h) + 1;
-    v.resize(static_cast<std::size_t>(n));
+    v_.resize(static_cast<std::size_t>(n));
     for (int k = 0; k < n; ++k) {
       const double x = x0 + k * h;
       const double smax = std::sqrt(std::max(0.0, x) + 9.0);
       const int m = 400;
       const double ds = smax / m;
-      double acc = 0;
-      for (int q = 0; q <= m; ++q) {  // Simpson on s in [0, smax]
+      Node acc{};
+      for (int q = 0; q <= m; ++q) {  // Simpson on s in [0, smax]; t^(k + 1/2) = s t^k
         const double s = q * ds, t = s * s;
-        const double f = 2 * s * std::pow(t, power) * std::exp(-0.5 * (x - t) * (x - t)) / std::sqrt(2 * M_PI);
-        acc += f * (q == 0 || q == m ? 1 : (q % 2 ? 4 : 2));
+        const double f = 2 * s * std::exp(-0.5 * (x - t) * (x - t)) / std::sqrt(2 * M_PI) *
+                         (q == 0 || q == m ? 1 : (q % 2 ? 4 : 2)) * s;
+        acc.g[0] += f;
+        acc.g[1] += f * t;
+        acc.g[2] += f * t * t;
+        acc.g[3] += f * t * t * t;
       }
-      v[static_cast<std::size_t>(k)] = acc * ds / 3;
+      Node& out = v_[static_cast<std::size_t>(k)];
+      out.phi = 0.5 * std::erfc(-x / std::sqrt(2.0));
+      for (int p = 0; p < 4; ++p) out.g[p] = acc.g[p] * ds / 3;
     }
   }
-  double operator()(double x) const {
-    if (x <= x0) return 0;
-    if (x >= x1) return std::pow(x, power) * (1 + power * (power - 1) / (2 * x * x));
-    const double g = (x - x0) / h;
-    const auto k = static_cast<std::size_t>(g);
-    const double f = g - static_cast<double>(k);
-    return v[k] * (1 - f) + v[k + 1] * f;
-  }
-};
-
-// The blurred limb ramp in units of B sqrt(sigma): the series above with
-// t = u / sigma, each term's table scaled by its power of sigma / rho.
-class LimbRamp {
- public:
-  double operator()(double x, double sigma, double rho) const {
-    const double q = sigma / rho;
-    return g05_(x) - q * (g15_(x) / 4 + q * (g25_(x) / 32 + q * g35_(x) / 128));
+  // q = sigma / rho: the series above with t = u / sigma, each term's table
+  // scaled by its power of q.
+  Values operator()(double x, double q) const {
+    if (x <= x0) return {0, 0};
+    if (x >= x1) {
+      double g[4];
+      for (int p = 0; p < 4; ++p) {
+        const double pw = p + 0.5;
+        g[p] = std::pow(x, pw) * (1 + pw * (pw - 1) / (2 * x * x));
+      }
+      return {1, series(g, q)};
+    }
+    const double gx = (x - x0) * inv_h;
+    const auto k = static_cast<std::size_t>(gx);
+    const double f = gx - static_cast<double>(k);
+    const Node &a = v_[k], &b = v_[k + 1];
+    double g[4];
+    for (int p = 0; p < 4; ++p) g[p] = a.g[p] + f * (b.g[p] - a.g[p]);
+    return {a.phi + f * (b.phi - a.phi), series(g, q)};
   }
 
  private:
-  RampTable g05_{0.5}, g15_{1.5}, g25_{2.5}, g35_{3.5};
+  static constexpr double x0 = -8, x1 = 24, h = 0.02, inv_h = 1 / h;
+  struct Node {
+    double phi = 0;
+    double g[4] = {0, 0, 0, 0};  // g_0.5 .. g_3.5
+  };
+  static double series(const double* g, double q) { return g[0] - q * (g[1] / 4 + q * (g[2] / 32 + q * g[3] / 128)); }
+  std::vector<Node> v_;
 };
 
-const LimbRamp& limb_ramp() {
-  static const LimbRamp t;
+const ProfileTable& profile_table() {
+  static const ProfileTable t;
   return t;
 }
 
 struct Bin {
   double d = 0, i = 0, w = 0;
+  double sw = 0;  // sqrt(w): the fit's row weight
 };
 
 // Signed radial distance of undistorted points to an ellipse (+ outside),
@@ -163,22 +199,21 @@ struct Model {
     const std::size_t n = bins.size();
     r.resize(static_cast<Eigen::Index>(n));
     cols.resize(n);
-    const double ss = std::sqrt(sigma);
+    const double ss = std::sqrt(sigma), inv_sigma = 1 / sigma, q = sigma / rho;
+    const ProfileTable& table = profile_table();
     Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < n; ++k) {
-      const double x = (shift - bins[k].d) / sigma;
-      const double sw = std::sqrt(bins[k].w);
-      const Eigen::Vector3d m(sw, sw * 0.5 * std::erfc(-x / std::sqrt(2.0)),
-                              sw * ss * limb_ramp()(x, sigma, rho));
-      const double y = sw * bins[k].i;
+      const Bin& bin = bins[k];
+      const ProfileTable::Values t = table((shift - bin.d) * inv_sigma, q);
+      const Eigen::Vector3d m(bin.sw, bin.sw * t.phi, bin.sw * ss * t.ramp);
       cols[k] = m;
       A.noalias() += m * m.transpose();
-      b += y * m;
+      b += (bin.sw * bin.i) * m;
     }
     lin = A.ldlt().solve(b);
     if (!lin.allFinite()) return false;
-    for (std::size_t k = 0; k < n; ++k) r(static_cast<Eigen::Index>(k)) = std::sqrt(bins[k].w) * bins[k].i - cols[k].dot(lin);
+    for (std::size_t k = 0; k < n; ++k) r(static_cast<Eigen::Index>(k)) = bins[k].sw * bins[k].i - cols[k].dot(lin);
     return true;
   }
   std::vector<Eigen::Vector3d> cols;
@@ -190,9 +225,10 @@ namespace {
 
 // Pools the pixels with signed distance d in (-reach_in, reach_out) to the
 // ellipse into 0.1 px bins, each summarised by its `trim`-trimmed mean.
+// for_each_pixel(add) calls add(pixel, its undistorted position) for each.
 template <class ForEachPixel>
-ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, const UndistortTable& undistort,
-                       double reach_in, double reach_out, double trim, ForEachPixel&& for_each_pixel) {
+ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, double reach_in, double reach_out,
+                       double trim, ForEachPixel&& for_each_pixel) {
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
@@ -204,10 +240,10 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   for (auto& v : values) v.clear();
   const RadialDistance distance(e);
   const double inv_bin = 1 / kBin;
-  for_each_pixel([&](cv::Point p) {
+  for_each_pixel([&](cv::Point p, cv::Point2d undistorted) {
     const cv::Point q = p - origin;
     if (q.x < 0 || q.y < 0 || q.x >= gray.cols || q.y >= gray.rows) return;
-    const double d = distance(undistort(p.x, p.y));
+    const double d = distance(undistorted);
     if (!(d > -reach_in && d < reach_out)) return;  // also NaN (the centre)
     const auto k = std::min(static_cast<std::size_t>((d + reach_in) * inv_bin), static_cast<std::size_t>(nbins - 1));
     acc[k].d += d;
@@ -231,7 +267,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   }
   std::vector<Bin> bins;
   for (std::size_t k = 0; k < acc.size(); ++k)
-    if (acc[k].w >= min_w) bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w});
+    if (acc[k].w >= min_w)
+      bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w, std::sqrt(acc[k].w)});
   if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
   Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), {}};
@@ -288,40 +325,46 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
                                   const Ellipse& e, const UndistortTable& undistort) {
   // Interquartile: where a speck notches the contour the band bulges inward,
   // so the bins at the band's depth can be a fifth speck.
-  return fit_profile(gray, origin, e, undistort, 4.5, 4.5, 0.25, [&](auto&& add) {
-    for (const cv::Point& p : band) add(p);
+  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, [&](auto&& add) {
+    for (const cv::Point& p : band) add(p, undistort(p.x, p.y));
   });
 }
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px) {
-  // Only the ring within reach of the silhouette matters: 8 x 8 blocks whose
-  // centre is further than the reach + 7 px (half the block diagonal, 5.7 px,
-  // with room for the undistortion's local scale) from the ellipse are skipped
-  // whole, which leaves out most of a large sphere's interior.
-  constexpr int kBlock = 8;
+  // Only the ring within reach of the silhouette matters: blocks of one
+  // undistortion-table cell (8 x 8 px) whose centre is further than the reach
+  // + 7 px (half the block diagonal, 5.7 px, with room for the undistortion's
+  // local scale) from the ellipse are skipped whole, which leaves out most of
+  // a large sphere's interior. Within a cell the undistorted positions of a
+  // row are an arithmetic sequence: one table lookup per block row.
+  const int kBlock = undistort.step();
   const RadialDistance distance(e);
   const auto far_from_ring = [&](double x, double y) {
     const double d = distance(undistort(x, y));
     return d < -(reach_in_px + 7.0) || d > reach_out_px + 7.0;
   };
+  const int x_end = region.x + region.width, y_end = region.y + region.height;
   // Every region pixel in reach enters, so a speck is the same small share of
   // every bin it touches: 10 % trimming suffices, and the size on shaded
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
-  return fit_profile(gray, origin, e, undistort, reach_in_px, reach_out_px, 0.10, [&](auto&& add) {
-    for (int by = region.y; by < region.y + region.height; by += kBlock) {
-      const int ye = std::min(by + kBlock, region.y + region.height);
-      for (int bx = region.x; bx < region.x + region.width; bx += kBlock) {
-        const int xe = std::min(bx + kBlock, region.x + region.width);
-        if (far_from_ring(0.5 * (bx + xe - 1), 0.5 * (by + ye - 1))) continue;
-        for (int y = by; y < ye; ++y)
-          for (int x = bx; x < xe; ++x) add(cv::Point(x, y));
+  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, [&](auto&& add) {
+    std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
+    for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
+      const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
+      for (int bx = std::max(0, region.x) / kBlock * kBlock; bx < x_end; bx += kBlock) {
+        const int x0 = std::max(bx, region.x), xe = std::min(bx + kBlock, x_end);
+        if (x0 >= xe || far_from_ring(0.5 * (x0 + xe - 1), 0.5 * (y0 + ye - 1))) continue;
+        for (int y = y0; y < ye; ++y) {
+          undistort.row_in_cell(x0, y, xe - x0, row.data());
+          for (int x = x0; x < xe; ++x) add(cv::Point(x, y), row[static_cast<std::size_t>(x - x0)]);
+        }
       }
     }
   });
 }
 
-void warm_up_profile_tables() { limb_ramp(); }
+void warm_up_profile_tables() { profile_table(); }
 
 bool ProfileFit::shaded() const {
   // The ramp's rise over the first 3 px inside the limb, relative to the step.

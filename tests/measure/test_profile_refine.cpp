@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <array>
+#include <stdexcept>
+
 #include "sphered/measure/profile_refine.hpp"
 #include "sphered/sim/renderer.hpp"
 
@@ -135,6 +138,29 @@ TEST(ProfileRefine, OutsideReachOnlyLimitsTheBackgroundSide) {
   EXPECT_NEAR(wide.samples - narrow.samples, ring, 0.03 * ring);
   for (const ProfileFit* f : {&wide, &narrow})
     EXPECT_NEAR(0.5 * (apply_profile_shift(given, *f).a + apply_profile_shift(given, *f).b), rho, 0.015);
+}
+
+// The region pass takes undistorted positions a table cell's row at a time.
+TEST(ProfileRefine, TableRowsInACellMatchThePointLookup) {
+  const CameraModel cam = sim::paper_camera();
+  const UndistortTable table(cam, {2592, 1944});
+  double worst = 0;
+  std::array<cv::Point2d, 8> row;
+  for (int y : {0, 5, 803, 1943})
+    for (int x0 : {0, 3, 1296, 2584, 2591}) {
+      const int n = std::min(8 - x0 % 8, 2592 - x0);
+      table.row_in_cell(x0, y, n, row.data());
+      for (int k = 0; k < n; ++k) {
+        const cv::Point2d p = table(x0 + k, y);
+        worst = std::max(worst, cv::norm(row[static_cast<std::size_t>(k)] - p));
+      }
+    }
+  EXPECT_LT(worst, 1e-9);
+  // And the table is what the camera model says (its documented 2e-3 px).
+  for (const cv::Point2d p : {cv::Point2d(7, 9), cv::Point2d(1300, 1000), cv::Point2d(2590, 1940)})
+    EXPECT_LT(cv::norm(table(p.x, p.y) - cam.undistort_pixel(p)), 2e-3) << p;
+  EXPECT_THROW(UndistortTable(cam, {2592, 1944}, 0), std::invalid_argument);
+  EXPECT_THROW(UndistortTable(cam, {2592, 1944}, 65), std::invalid_argument);
 }
 
 TEST(ProfileRefine, DegenerateInputIsNotOk) {

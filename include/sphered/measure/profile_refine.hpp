@@ -33,7 +33,13 @@ class UndistortTable {
   UndistortTable() = default;
   UndistortTable(const CameraModel& cam, cv::Size size, int step = 8);
   bool empty() const { return map_.empty(); }
+  int step() const { return step_; }
   cv::Point2d operator()(double x, double y) const;
+  // The n pixels (x0 + i, y), i < n, of one row inside one table cell
+  // (x0 >= 0, y >= 0, x0 / step() == (x0 + n - 1) / step()): what operator()
+  // gives them, from one corner lookup - the interpolation is linear along a
+  // row within a cell.
+  void row_in_cell(int x0, int y, int n, cv::Point2d* out) const;
 
  private:
   cv::Mat map_;  // CV_64FC2, undistorted px at grid nodes
