@@ -141,9 +141,10 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // inner reach.
       const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
       const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-      // A configured reach is still held to 0.6 rho, where the model ends.
-      const double reach_in = params.profile_reach_px > 0 ? std::min(params.profile_reach_px, 0.6 * rho)
-                                                          : std::clamp(0.4 * rho, 6.0, 24.0);
+      // Either way held to 0.6 rho, where the model ends (the 6 px floor
+      // would pass it below rho = 10 px).
+      const double reach_in =
+          std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
       const double reach_out = std::clamp(margin, 4.0, reach_in);
       const ProfileFit wide =
           fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out);

@@ -44,7 +44,7 @@ struct PipelineParams {
   bool profile_refine = true;
   // edges.profile_reach_px: how far inside the silhouette a shaded sphere's
   // pixels enter the profile fit; 0 = automatic (0.4 x the image radius, within
-  // [6, 24] px); never more than 0.6 x the image radius (the limb model's end).
+  // [6, 24] px); either way at most 0.6 x the image radius (the limb model's end).
   // Outside, the fit reaches as far as the ROI has background, at most this far.
   double profile_reach_px = 0;
   bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
