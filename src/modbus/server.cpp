@@ -280,15 +280,17 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     }
     const std::string peer = peer_to_string(ss);
     const auto* sa = reinterpret_cast<const sockaddr*>(&ss);
+    // Counted before the close: a client that sees its connection refused
+    // must also see it in the stats (the tests read them right after).
     if (!network_list_allows(cfg.allow, sa)) {
-      ::close(fd);
       bump(&ModbusServerStats::connections_refused);
+      ::close(fd);
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: not in modbus.allow", peer);
       continue;
     }
     if (conns.size() >= static_cast<std::size_t>(cfg.max_clients)) {
-      ::close(fd);
       bump(&ModbusServerStats::connections_refused);
+      ::close(fd);
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
       continue;
     }
