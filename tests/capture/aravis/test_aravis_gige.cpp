@@ -170,12 +170,17 @@ TEST(AravisGige, StreamsTheRenderedSceneAndMeasuresItsTruth) {
       const Frame& p = frames[i - 1];
       EXPECT_GT(f.meta.source_frame_id, p.meta.source_frame_id);
       EXPECT_GT(f.meta.t_monotonic_ns, p.meta.t_monotonic_ns);
-      // Camera-side timestamps: at most 25 fps (40 ms), never faster.
-      EXPECT_GT(f.meta.t_realtime_ns - p.meta.t_realtime_ns, 35'000'000);
+      EXPECT_GT(f.meta.t_realtime_ns, p.meta.t_realtime_ns);
     }
     EXPECT_GT(f.meta.t_realtime_ns, t_start_rt - 1'000'000'000);
     EXPECT_LT(f.meta.t_realtime_ns, now_realtime_ns());
   }
+  // Camera-side timestamps: 25 fps (40 ms) on average. Not per pair: a fake
+  // camera scheduled late on a busy host catches up with a shorter interval
+  // (24.8 ms seen under a parallel test run).
+  const double mean_interval_ns =
+      double(frames.back().meta.t_realtime_ns - frames.front().meta.t_realtime_ns) / double(frames.size() - 1);
+  EXPECT_GT(mean_interval_ns, 35e6);
   const Measurement m = via_camera.measure(frames.back());
   expect_matches_truth(m, r.truth);
   // Bit-identical frames give bit-identical measurements.
