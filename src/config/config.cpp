@@ -111,6 +111,9 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
     p.profile_refine = s.boolean("profile_refine", p.profile_refine);
     p.profile_reach_px = s.number("profile_reach_px", p.profile_reach_px, 0, 40);
+    if (p.profile_reach_px > 0 && p.profile_reach_px < 4)
+      s.fail("profile_reach_px", ConfigSection::render(s.raw("profile_reach_px")),
+             "must be 0 (automatic) or in [4, 40]: within 4 px the limb ramp cannot be told from the blur");
     p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);
     s.finish();
   }

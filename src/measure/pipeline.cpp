@@ -145,7 +145,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // would pass it below rho = 10 px).
       const double reach_in =
           std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-      const double reach_out = std::clamp(margin, 4.0, reach_in);
+      const double reach_out = std::min(std::max(margin, 4.0), reach_in);
       const ProfileFit wide =
           fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out);
       if (wide.shaded() || !out.profile.ok) out.profile = wide;

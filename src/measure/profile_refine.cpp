@@ -67,11 +67,11 @@ namespace {
 //                      = sqrt(2u/rho) (1 - u/(4 rho) - u^2/(32 rho^2) - u^3/(128 rho^3) - ...),
 // so the ramp is B sqrt(u) times that series, every coefficient fixed by rho
 // (no free parameter). Four terms are good to 1e-4 of the ramp within 0.4 rho
-// and 5e-4 at 0.6 rho; two terms were already 1.3e-3 off at 0.2 rho, which
+// and 5e-4 at 0.6 rho; two terms were already 1.4e-3 off at 0.2 rho, which
 // both biased the size (-0.0015 px at 600 mm) and kept the fit shallow.
 // The blurred step Phi(x) shares the table: the fit evaluates all five at the
 // same x, so one index computation serves them (linear interpolation error
-// < 1e-5 for every column).
+// ~1e-5 relative for every column).
 class ProfileTable {
  public:
   struct Values {

@@ -109,4 +109,8 @@ TEST(Config, CandidateThinningAndProfileReachKeys) {
   EXPECT_NE(msg.find("-5"), std::string::npos) << msg;
   const std::string msg2 = config_error_of(std::string(kMinimal) + "edges:\n  profile_reach_px: 100\n");
   EXPECT_NE(msg2.find("edges.profile_reach_px"), std::string::npos) << msg2;
+  const std::string msg3 = config_error_of(std::string(kMinimal) + "edges:\n  profile_reach_px: 2.5\n");
+  EXPECT_NE(msg3.find("edges.profile_reach_px"), std::string::npos) << msg3;
+  EXPECT_NE(msg3.find("2.5"), std::string::npos) << msg3;
+  EXPECT_NE(msg3.find("[4, 40]"), std::string::npos) << msg3;
 }

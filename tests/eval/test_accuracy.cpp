@@ -113,6 +113,10 @@ TEST(Accuracy, BacklitSpheresAtSeveralRanges) {
   }
 }
 
+// The scenes' seeds are the ones these tests were written with (the 600 mm
+// frame failed at 0.030 mm before the four-term limb model), not picked to
+// pass. At 600 mm other seeds' single frames can reach ~0.03 mm (README
+// "Accuracy"): the next test holds the average over 12 of them.
 TEST(Accuracy, ShadedSpheresAtSeveralRanges) {
   for (double z : {250.0, 400.0, 600.0}) {
     const MultiSphereStats st = three_spheres(sim::Look::lambert, z);

@@ -196,6 +196,25 @@ TEST(Pipeline, DustSpeckOnTheEdgeDoesNotMoveTheSphere) {
   }
 }
 
+// The shortest edges.profile_reach_px the configuration takes; the pipeline
+// itself also copes with less (std::clamp with lo > hi once lurked there).
+TEST(Pipeline, ShortConfiguredProfileReachStillMeasures) {
+  sim::SceneSpec s = three_spheres(12);
+  s.look = sim::Look::lambert;
+  const auto r = sim::render_spheres(s);
+  PipelineParams p = params();
+  p.profile_reach_px = 4;
+  Pipeline pipe(s.camera, p);
+  const Measurement m = pipe.measure(frame_of(r.image));
+  ASSERT_EQ(m.spheres.size(), 3u);
+  for (const auto& sp : m.spheres) {
+    ASSERT_TRUE(sp.valid) << sp.reason;
+    double best = 1e9;
+    for (const auto& t : r.truth) best = std::min(best, cv::norm(sp.position_mm - t.center_mm));
+    EXPECT_LT(best, 0.06) << "a short reach is noisier (0.004-0.034 mm here), not wrong";
+  }
+}
+
 TEST(Pipeline, BacklitAndShadedSpheresAreMeasured) {
   for (sim::Look look : {sim::Look::backlit, sim::Look::lambert}) {
     sim::SceneSpec s = three_spheres(7);

@@ -104,7 +104,7 @@ TEST(ProfileRefine, RegionFitSkipsOnlyPixelsOutOfReachForAnyReach) {
 
 // Deep into the sphere the limb ramp bends away from sqrt(u): the model's
 // four-term series must follow it. Noise-free, so only model error (and 8-bit
-// rounding, ~0.002 px) is left; the old two-term model was 0.008 / 0.017 px
+// rounding, ~0.002 px) is left; the old two-term model was 0.005 / 0.015 px
 // small at 0.4 / 0.6 rho here.
 TEST(ProfileRefine, DeepReachIntoTheLimbStaysUnbiased) {
   for (double z : {250.0, 600.0}) {

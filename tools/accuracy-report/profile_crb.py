@@ -44,8 +44,9 @@ def model(theta, d, rho):
 
 def reaches(rho):
     """The pipeline's automatic reach (src/measure/pipeline.cpp): 0.4 rho inside
-    within [6, 24] px; outside, the ROI's margin (pad 12 + 0.08 rho, less 3 px)."""
-    reach_in = min(max(0.4 * rho, 6.0), 24.0)
+    within [6, 24] px and at most 0.6 rho; outside, the ROI's margin (pad
+    12 + 0.08 rho, less 3 px), at least 4 px and at most the inside reach."""
+    reach_in = min(min(max(0.4 * rho, 6.0), 24.0), 0.6 * rho)
     return reach_in, min(max(9.0 + 0.08 * rho, 4.0), reach_in)
 
 
