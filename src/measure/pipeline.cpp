@@ -49,14 +49,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   s.edge_pts.clear();
   const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
   const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
-  // Impulses are saturated pixels: a ROI without any 0 or 255 has none, and
-  // skips the filter (the usual case for a well-exposed camera).
-  bool cleaned = false;
-  if (params.impulse_filter) {
-    double lo = 0, hi = 0;
-    cv::minMaxLoc(gray(blob.roi), &lo, &hi);
-    cleaned = lo == 0 || hi == 255;
-  }
+  const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
   if (cleaned) {
     // Work on a cleaned copy of the ROI; candidates and results shift by its origin.
     const cv::Mat roi = gray(blob.roi);

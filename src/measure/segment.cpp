@@ -150,24 +150,25 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
   return blobs;
 }
 
+bool may_hold_impulses(const cv::Mat& gray_region) {
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(gray_region, &lo, &hi);
+  return lo == 0 || hi == 255;
+}
+
 namespace {
 
 // The external contour of the blob inside its ROI at the blob's own threshold:
 // the one enclosing the rough centre, else the largest. Offsets to full image.
 bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>& contour) {
-  // A 3x3 median first: impulse noise (salt and pepper up to ~20 %) would
-  // otherwise glue stray pixels to the contour and fray the band.
-  // Impulses are saturated pixels: a ROI without any 0 or 255 skips the median.
+  // A 3x3 median first where there can be impulses: salt and pepper (up to
+  // ~20 %) would otherwise glue stray pixels to the contour and fray the band.
   thread_local cv::Mat bin;
   const cv::Mat roi = gray(blob.roi);
-  double lo = 0, hi = 0;
-  cv::minMaxLoc(roi, &lo, &hi);
-  if (lo == 0 || hi == 255) {
-    cv::medianBlur(roi, bin, 3);
-    cv::threshold(bin, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
-  } else {
-    cv::threshold(roi, bin, blob.threshold, 255, blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
-  }
+  const bool impulses = may_hold_impulses(roi);
+  if (impulses) cv::medianBlur(roi, bin, 3);
+  cv::threshold(impulses ? bin : roi, bin, blob.threshold, 255,
+                blob.bright ? cv::THRESH_BINARY : cv::THRESH_BINARY_INV);
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, blob.roi.tl());
   const cv::Point2f c(static_cast<float>(blob.center_px.x), static_cast<float>(blob.center_px.y));

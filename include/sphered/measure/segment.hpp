@@ -57,6 +57,11 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& params
 // vector if any prior blob is lost, so the caller falls back to segment_frame.
 std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params,
                                   std::span<const Blob> prior);
+// Impulse (salt-and-pepper) noise is saturated pixels: a region without any 0
+// or 255 holds none, and the impulse-specific work on it (median, filter) is
+// skipped - the usual case for a well-exposed camera.
+bool may_hold_impulses(const cv::Mat& gray_region);
+
 // Candidate pixels for the edge operator: pixels within half_width of the
 // blob's boundary (threshold crossing), found on the grey image in blob.roi.
 void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out);
