@@ -405,30 +405,22 @@ template <int N>
   for (int i = 1; i < N; ++i) a[0] += a[i];
   for (int k = 0; k < kMoments; ++k) z[k] = a[0][k];
 }
-[[gnu::target("avx2,fma")]] void correlate_u8_7_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
-                                                     double z[kMoments]) {
-  correlate_u8_wide<7>(tl, step, p, z);
-}
-[[gnu::target("avx2,fma")]] void correlate_u8_9_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
-                                                     double z[kMoments]) {
-  correlate_u8_wide<9>(tl, step, p, z);
+template <int N>
+[[gnu::target("avx2,fma")]] void correlate_u8_avx2(const std::uint8_t* tl, std::size_t step, const float* p,
+                                                   double z[kMoments]) {
+  correlate_u8_wide<N>(tl, step, p, z);
 }
 // SPHERED_DISABLE_AVX2=1 forces the baseline loop (the tests run both).
 const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
                        std::getenv("SPHERED_DISABLE_AVX2") == nullptr;
 #endif
 
-void correlate_u8_7(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {
+template <int N>
+void correlate_u8(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {
 #ifdef SPHERED_HAVE_AVX2_PATH
-  if (kHaveAvx2) return correlate_u8_7_avx2(tl, step, p, z);
+  if (kHaveAvx2) return correlate_u8_avx2<N>(tl, step, p, z);
 #endif
-  correlate_u8_base<7>(tl, step, p, z);
-}
-void correlate_u8_9(const std::uint8_t* tl, std::size_t step, const float* p, double z[kMoments]) {
-#ifdef SPHERED_HAVE_AVX2_PATH
-  if (kHaveAvx2) return correlate_u8_9_avx2(tl, step, p, z);
-#endif
-  correlate_u8_base<9>(tl, step, p, z);
+  correlate_u8_base<N>(tl, step, p, z);
 }
 
 }  // namespace
@@ -466,8 +458,8 @@ void correlate(const cv::Mat& img, cv::Point p, const float* packed, int n, doub
   const int r = n / 2;
   switch (img.type()) {
     case CV_8UC1:
-      if (n == 7) correlate_u8_7(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
-      else if (n == 9) correlate_u8_9(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
+      if (n == 7) correlate_u8<7>(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
+      else if (n == 9) correlate_u8<9>(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
       else correlate_at<std::uint8_t>(img, p, packed, n, z);
       break;
     case CV_16UC1: correlate_at<std::uint16_t>(img, p, packed, n, z); break;
