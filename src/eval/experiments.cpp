@@ -286,4 +286,27 @@ MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMet
   return st;
 }
 
+MultiSeedStats multi_sphere_over_seeds(const MultiSphereExperiment& e, int draws, EdgeMethod method,
+                                       CenterMethod center) {
+  MultiSeedStats out;
+  out.draws = draws;
+  double distance_sum = 0, position_sum = 0;
+  for (int k = 1; k <= draws; ++k) {
+    MultiSphereExperiment ek = e;
+    ek.seed = e.seed + 1000 * static_cast<std::uint64_t>(k);
+    const MultiSphereStats st = multi_sphere_experiment(ek, method, center);
+    if (!st.all_found) continue;
+    ++out.frames_found;
+    distance_sum += st.mean_distance_error_mm * st.pairs;
+    out.pairs += st.pairs;
+    out.max_distance_error_mm = std::max(out.max_distance_error_mm, st.max_distance_error_mm);
+    position_sum += st.mean_position_error_mm;
+    out.size_errors_px.insert(out.size_errors_px.end(), st.size_errors_px.begin(), st.size_errors_px.end());
+    out.range_errors_mm.insert(out.range_errors_mm.end(), st.range_errors_mm.begin(), st.range_errors_mm.end());
+  }
+  if (out.pairs > 0) out.mean_distance_error_mm = distance_sum / out.pairs;
+  if (out.frames_found > 0) out.mean_position_error_mm = position_sum / out.frames_found;
+  return out;
+}
+
 }  // namespace sphered::eval

@@ -104,26 +104,18 @@ MultiSphereStats three_spheres(sim::Look look, double z) {
 }
 }  // namespace
 
-TEST(Accuracy, BacklitSpheresAtSeveralRanges) {
-  for (double z : {250.0, 400.0, 600.0}) {
-    const MultiSphereStats st = three_spheres(sim::Look::backlit, z);
-    ASSERT_TRUE(st.all_found) << "z=" << z;
-    EXPECT_EQ(st.pairs, 3);
-    EXPECT_LE(st.max_distance_error_mm, 0.02) << "z=" << z;
-  }
-}
-
-// The scenes' seeds are the ones these tests were written with (the 600 mm
-// frame failed at 0.030 mm before the four-term limb model), not picked to
-// pass. At 600 mm other seeds' single frames can reach ~0.03 mm (README
+// The scenes' seeds are the ones these tests were written with (the Lambert
+// 600 mm frame failed at 0.030 mm before the four-term limb model), not picked
+// to pass. At 600 mm other seeds' single frames can reach ~0.03 mm (README
 // "Accuracy"): the next test holds the average over 12 of them.
-TEST(Accuracy, ShadedSpheresAtSeveralRanges) {
-  for (double z : {250.0, 400.0, 600.0}) {
-    const MultiSphereStats st = three_spheres(sim::Look::lambert, z);
-    ASSERT_TRUE(st.all_found) << "z=" << z;
-    EXPECT_EQ(st.pairs, 3);
-    EXPECT_LE(st.max_distance_error_mm, 0.02) << "z=" << z;
-  }
+TEST(Accuracy, BacklitAndShadedSpheresAtSeveralRanges) {
+  for (sim::Look look : {sim::Look::backlit, sim::Look::lambert})
+    for (double z : {250.0, 400.0, 600.0}) {
+      const MultiSphereStats st = three_spheres(look, z);
+      ASSERT_TRUE(st.all_found) << sim::to_string(look) << " z=" << z;
+      EXPECT_EQ(st.pairs, 3);
+      EXPECT_LE(st.max_distance_error_mm, 0.02) << sim::to_string(look) << " z=" << z;
+    }
 }
 
 // One frame is three pairs; at 600 mm the range noise per sphere (~0.04 mm,
@@ -132,19 +124,11 @@ TEST(Accuracy, ShadedSpheresAtSeveralRanges) {
 // ones accuracy-report prints) the distances must stay within the target.
 TEST(Accuracy, FarSpheresWithinTargetOnAverageOverNoiseSeeds) {
   for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
-    const MultiSphereExperiment e = three_sphere_scene(look, 600);
-    double sum = 0;
-    int pairs = 0;
-    for (int k = 1; k <= 12; ++k) {
-      MultiSphereExperiment ek = e;
-      ek.seed = e.seed + 1000 * static_cast<std::uint64_t>(k);
-      const MultiSphereStats st = multi_sphere_experiment(ek, EdgeMethod::improved_zernike, CenterMethod::cone);
-      ASSERT_TRUE(st.all_found) << sim::to_string(look) << " seed " << ek.seed;
-      sum += st.mean_distance_error_mm * st.pairs;
-      pairs += st.pairs;
-    }
-    std::printf("%s z=600, 12 seeds: mean distance error %.4f mm\n", sim::to_string(look), sum / pairs);
-    EXPECT_LE(sum / pairs, 0.02) << sim::to_string(look);
+    const MultiSeedStats ms =
+        multi_sphere_over_seeds(three_sphere_scene(look, 600), 12, EdgeMethod::improved_zernike, CenterMethod::cone);
+    ASSERT_EQ(ms.frames_found, 12) << sim::to_string(look);
+    std::printf("%s z=600, 12 seeds: mean distance error %.4f mm\n", sim::to_string(look), ms.mean_distance_error_mm);
+    EXPECT_LE(ms.mean_distance_error_mm, 0.02) << sim::to_string(look);
   }
 }
 

@@ -192,22 +192,7 @@ int main(int argc, char** argv) {
     for (double z : {250.0, 400.0, 600.0}) {
       const MultiSphereExperiment e = three_sphere_scene(look, z);
       const MultiSphereStats st = multi_sphere_experiment(e, EdgeMethod::improved_zernike, CenterMethod::cone);
-      double dsum = 0, dmax = 0, psum = 0;
-      int pairs = 0, found = 0;
-      std::vector<double> sizes, ranges;
-      for (int k = 1; k <= kSeeds; ++k) {
-        MultiSphereExperiment ek = e;
-        ek.seed = e.seed + 1000 * static_cast<std::uint64_t>(k);
-        const MultiSphereStats sk = multi_sphere_experiment(ek, EdgeMethod::improved_zernike, CenterMethod::cone);
-        if (!sk.all_found) continue;
-        ++found;
-        dsum += sk.mean_distance_error_mm * sk.pairs;
-        pairs += sk.pairs;
-        dmax = std::max(dmax, sk.max_distance_error_mm);
-        psum += sk.mean_position_error_mm;
-        sizes.insert(sizes.end(), sk.size_errors_px.begin(), sk.size_errors_px.end());
-        ranges.insert(ranges.end(), sk.range_errors_mm.begin(), sk.range_errors_mm.end());
-      }
+      const MultiSeedStats ms = multi_sphere_over_seeds(e, kSeeds, EdgeMethod::improved_zernike, CenterMethod::cone);
       const auto sd = [](const std::vector<double>& v) {
         double m = 0, q = 0;
         for (double x : v) m += x;
@@ -215,14 +200,14 @@ int main(int argc, char** argv) {
         for (double x : v) q += (x - m) * (x - m);
         return std::sqrt(q / static_cast<double>(v.size() - 1));
       };
-      if (!st.all_found || found < kSeeds) {
-        std::printf("| %s | %.0f | not all found (%d of %d frames) | - | - | - | - |\n", sim::to_string(look), z, found,
-                    kSeeds);
+      if (!st.all_found || ms.frames_found < kSeeds) {
+        std::printf("| %s | %.0f | not all found (%d of %d frames) | - | - | - | - |\n", sim::to_string(look), z,
+                    ms.frames_found, kSeeds);
         continue;
       }
       std::printf("| %s | %.0f | %.4f | %.4f | %.4f / %.4f | %.4f | %.4f / %.4f |\n", sim::to_string(look), z,
-                  st.max_distance_error_mm, st.max_position_error_mm, dsum / pairs, dmax, psum / found, sd(sizes),
-                  sd(ranges));
+                  st.max_distance_error_mm, st.max_position_error_mm, ms.mean_distance_error_mm,
+                  ms.max_distance_error_mm, ms.mean_position_error_mm, sd(ms.size_errors_px), sd(ms.range_errors_mm));
     }
   }
 

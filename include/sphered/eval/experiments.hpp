@@ -83,6 +83,18 @@ struct MultiSphereStats {
 };
 MultiSphereStats multi_sphere_experiment(const MultiSphereExperiment& e, EdgeMethod method, CenterMethod center);
 
+// The same scene under `draws` further noise seeds (e.seed + 1000 k, k = 1..draws),
+// pooled: one frame of a few pairs is a small sample.
+struct MultiSeedStats {
+  int draws = 0, frames_found = 0;  // frames in which every sphere was found (only those are pooled)
+  int pairs = 0;
+  double mean_distance_error_mm = 0, max_distance_error_mm = 0;
+  double mean_position_error_mm = 0;  // mean over the frames of each frame's mean
+  std::vector<double> size_errors_px, range_errors_mm;  // every sphere of every frame
+};
+MultiSeedStats multi_sphere_over_seeds(const MultiSphereExperiment& e, int draws, EdgeMethod method,
+                                       CenterMethod center);
+
 // ---- The scenes the tests and accuracy-report share ----------------------
 // The paper's ellipse protocol at 140 or 280 px (semi-axes 45x30 scaled).
 EllipseProtocol paper_ellipse_protocol(int image_size, std::uint64_t seed);
