@@ -18,6 +18,8 @@ option(SPHERED_WITH_V4L2   "Build the V4L2 capture backend" ON)
 option(SPHERED_WITH_SYSTEMD "Link libsystemd for sd_notify / watchdog" ON)
 option(SPHERED_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 option(SPHERED_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+option(SPHERED_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SPHERED_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
 
 find_package(PkgConfig REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
@@ -25,7 +27,11 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
-pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+# libmodbus is an independent client for the tests and benchmarks; the daemon
+# does not link it (its server speaks the protocol itself).
+if(BUILD_TESTING OR SPHERED_BUILD_BENCHMARKS)
+  pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+endif()
 set_package_properties(OpenCV PROPERTIES TYPE REQUIRED PURPOSE "image I/O, undistortion, calibration")
 set_package_properties(Eigen3 PROPERTIES TYPE REQUIRED PURPOSE "conic fit and sphere geometry solvers")
 
@@ -48,8 +54,18 @@ add_feature_info(v4l2 SPHERED_WITH_V4L2 "V4L2 backend")
 add_feature_info(systemd SPHERED_WITH_SYSTEMD "sd_notify READY/WATCHDOG/STATUS")
 add_feature_info(benchmarks SPHERED_BUILD_BENCHMARKS "Google Benchmark targets")
 add_feature_info(fuzzers SPHERED_BUILD_FUZZERS "libFuzzer targets")
+add_feature_info(sanitize SPHERED_SANITIZE "AddressSanitizer + UndefinedBehaviorSanitizer build")
+add_feature_info(werror SPHERED_WERROR "warnings are errors")
+
+if(SPHERED_SANITIZE)
+  # Everything of ours (libraries, tools, tests) carries the sanitizers; the
+  # first report aborts the test that triggered it.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 include(cmake/SpheredWarnings.cmake)
+include(cmake/SpheredLayers.cmake)
 
 add_subdirectory(src)
 add_subdirectory(tools)

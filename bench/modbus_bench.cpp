@@ -24,8 +24,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "sphered/modbus/register_image.hpp"
-#include "sphered/modbus/server.hpp"
+#include "modbus/register_image.hpp"
+#include "modbus/server.hpp"
 
 using namespace sphered;
 using Clock = std::chrono::steady_clock;

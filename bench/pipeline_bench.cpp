@@ -11,8 +11,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/measure/pipeline.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "measure/pipeline.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 

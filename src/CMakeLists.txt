@@ -1,31 +1,21 @@
-# The core library: everything the daemon, the tools and the tests share.
-# Each area's folder adds its own sources with target_sources(), so areas can
-# grow independently; backends that need optional packages guard themselves.
-add_library(sphered_core STATIC)
-add_library(sphered::core ALIAS sphered_core)
-target_include_directories(sphered_core PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
-target_link_libraries(sphered_core
-  PUBLIC  ${OpenCV_LIBS} Eigen3::Eigen spdlog::spdlog Threads::Threads
-  PUBLIC  yaml-cpp
-  PRIVATE PkgConfig::MODBUS sphered_warnings)
-
+# The layers, bottom up (docs/architecture.md draws them). Each folder defines
+# its own layer with sphered_add_layer() and names the layers it may use.
 configure_file(${PROJECT_SOURCE_DIR}/include/sphered/version.hpp.in
                ${PROJECT_BINARY_DIR}/include/sphered/version.hpp @ONLY)
 
-add_subdirectory(common)
-add_subdirectory(config)
-add_subdirectory(measure)
-add_subdirectory(sim)
-add_subdirectory(calib)
-add_subdirectory(io)
-add_subdirectory(capture)
-add_subdirectory(runtime)
-add_subdirectory(modbus)
-add_subdirectory(eval)
+add_subdirectory(common)    # Frame, geometry, CameraModel, Measurement, ConfigSection
+add_subdirectory(io)        # image folders, JSON Lines
+add_subdirectory(measure)   # segment -> zernike -> conic fit -> sphere geometry
+add_subdirectory(sim)       # the renderer with exact ground truth
+add_subdirectory(capture)   # FrameSource backends: aravis | v4l2 | sim | folder
+add_subdirectory(state)     # ResultStore, StatusBoard, MeasurementControl, ErrorCode
+add_subdirectory(modbus)    # Modbus TCP server and register map
+add_subdirectory(runtime)   # capture thread -> FrameSlot -> measurement thread -> publish
+add_subdirectory(app)       # run_daemon, run_replay, Config and load_config
+add_subdirectory(eval)      # the paper's experiments (tools and tests only)
+add_subdirectory(calib)     # Zhang calibration (sphered-calibrate and tests only)
 
-# The daemon: main.cpp only parses arguments and hands over to the core.
+# The daemon: main.cpp only parses arguments and hands over to the app layer.
 add_executable(sphered main.cpp)
-target_link_libraries(sphered PRIVATE sphered::core sphered_warnings)
+target_link_libraries(sphered PRIVATE sphered::app sphered_warnings)
 install(TARGETS sphered RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)

@@ -11,10 +11,11 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/capture/frame_source.hpp"
-#include "sphered/config.hpp"
+#include "capture/frame_source_factory.hpp"
+#include "app/config.hpp"
 #include "sphered/error.hpp"
-#include "sphered/io/replay.hpp"
-#include "sphered/runtime/daemon.hpp"
+#include "app/replay.hpp"
+#include "app/daemon.hpp"
 #include "sphered/version.hpp"
 
 namespace {

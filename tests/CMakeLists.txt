@@ -1,15 +1,21 @@
 find_package(GTest REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)  # tests parse JSON output instead of searching substrings
 include(GoogleTest)
 
-# sphered_add_test(<name> SOURCES ... [LIBS ...] [LABELS ...] [TIMEOUT s])
-# One gtest executable linked to the core; each TEST() becomes a ctest entry.
+# sphered_add_test(<name> SOURCES ... LAYERS <layer>... [LIBS ...] [LABELS ...] [TIMEOUT s])
+# One gtest executable linked to the layers it tests (and what they need
+# themselves, transitively); each TEST() becomes a ctest entry.
 function(sphered_add_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LAYERS;LIBS;LABELS" ${ARGN})
+  if(NOT T_LAYERS)
+    message(FATAL_ERROR "sphered_add_test(${name}): name the LAYERS it tests")
+  endif()
+  list(TRANSFORM T_LAYERS PREPEND sphered::)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE sphered::core GTest::gtest GTest::gmock GTest::gtest_main sphered_warnings ${T_LIBS})
+  target_link_libraries(${name} PRIVATE ${T_LAYERS} GTest::gtest GTest::gmock GTest::gtest_main sphered_warnings ${T_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})  # support/ helpers
   target_compile_definitions(${name} PRIVATE
     SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
@@ -17,8 +23,8 @@ function(sphered_add_test name)
     PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
 endfunction()
 
-# One folder per area, mirroring src/.
-foreach(area config measure sim io eval capture runtime modbus calib integration fuzz)
+# One folder per layer, mirroring src/; then the black-box and fuzz tests.
+foreach(area common io measure sim capture state modbus runtime app eval calib integration fuzz layering)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -8,7 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "sphered/frame.hpp"
-#include "sphered/measure/conic_fit.hpp"
+#include "sphered/geometry.hpp"
 
 namespace sphered {
 

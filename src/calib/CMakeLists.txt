@@ -1,1 +1,5 @@
-target_sources(sphered_core PRIVATE calibrate.cpp)  # Zhang calibration around OpenCV (sphered-calibrate)
+# Zhang calibration around OpenCV (sphered-calibrate and its tests).
+sphered_add_layer(calib
+  SOURCES calibrate.cpp
+  DEPENDS io common
+  PUBLIC_LIBS opencv_calib3d opencv_imgcodecs)

@@ -1,4 +1,4 @@
-#include "sphered/calib/calibrate.hpp"
+#include "calib/calibrate.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -17,7 +17,7 @@
 #include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
-#include "sphered/io/image_files.hpp"
+#include "io/image_files.hpp"
 #include "sphered/version.hpp"
 
 namespace sphered::calib {

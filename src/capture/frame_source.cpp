@@ -2,6 +2,7 @@
 // optional package are compiled only when CMake found it; their factories are
 // then defined in their own folder and the fallbacks here name the option.
 #include "sphered/capture/frame_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 #include "sphered/error.hpp"
 

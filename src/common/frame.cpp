@@ -2,8 +2,6 @@
 
 #include <ctime>
 
-#include "sphered/measurement.hpp"
-
 namespace sphered {
 
 const char* to_string(FrameStatus s) {
@@ -11,15 +9,6 @@ const char* to_string(FrameStatus s) {
     case FrameStatus::ok: return "ok";
     case FrameStatus::incomplete: return "incomplete";
     case FrameStatus::corrupt: return "corrupt";
-  }
-  return "?";
-}
-
-const char* to_string(MeasureStatus s) {
-  switch (s) {
-    case MeasureStatus::ok: return "ok";
-    case MeasureStatus::no_sphere: return "no_sphere";
-    case MeasureStatus::error: return "error";
   }
   return "?";
 }

@@ -1,4 +1,4 @@
-#include "sphered/eval/experiments.hpp"
+#include "eval/experiments.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,1 +1,4 @@
-target_sources(sphered_core PRIVATE image_files.cpp jsonl.cpp replay.cpp)
+# Files in and out: image folder listings, JSON Lines.
+sphered_add_layer(io
+  SOURCES image_files.cpp jsonl.cpp
+  DEPENDS common)

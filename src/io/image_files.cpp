@@ -1,4 +1,4 @@
-#include "sphered/io/image_files.hpp"
+#include "io/image_files.hpp"
 
 #include <algorithm>
 #include <cctype>

@@ -1,4 +1,4 @@
-#include "sphered/io/jsonl.hpp"
+#include "io/jsonl.hpp"
 
 #include <cmath>
 #include <cstdio>

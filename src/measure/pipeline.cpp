@@ -1,4 +1,4 @@
-#include "sphered/measure/pipeline.hpp"
+#include "measure/pipeline.hpp"
 
 #include <algorithm>
 #include <chrono>

@@ -1,4 +1,4 @@
-#include "sphered/measure/profile_refine.hpp"
+#include "measure/profile_refine.hpp"
 
 #include <algorithm>
 #include <array>

@@ -1,4 +1,4 @@
-#include "sphered/measure/segment.hpp"
+#include "measure/segment.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "sphered/measure/sphere.hpp"
+#include "measure/sphere.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "sphered/measure/zernike.hpp"
+#include "measure/zernike.hpp"
 
 #include <algorithm>
 #include <array>

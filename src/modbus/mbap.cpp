@@ -1,4 +1,4 @@
-#include "sphered/modbus/mbap.hpp"
+#include "modbus/mbap.hpp"
 
 #include <array>
 #include <algorithm>

@@ -1,4 +1,4 @@
-#include "sphered/modbus/modbus_config.hpp"
+#include "modbus/modbus_config.hpp"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -7,8 +7,8 @@
 #include <charconv>
 #include <cstring>
 
-#include "sphered/config_reader.hpp"
-#include "sphered/modbus/register_map.hpp"
+#include "sphered/config_section.hpp"
+#include "modbus/register_map.hpp"
 
 namespace sphered {
 

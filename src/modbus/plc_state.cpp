@@ -1,4 +1,4 @@
-#include "sphered/modbus/plc_state.hpp"
+#include "modbus/plc_state.hpp"
 
 #include <spdlog/spdlog.h>
 

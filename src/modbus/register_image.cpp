@@ -1,4 +1,4 @@
-#include "sphered/modbus/register_image.hpp"
+#include "modbus/register_image.hpp"
 
 #include <algorithm>
 #include <bit>

@@ -1,4 +1,4 @@
-#include "sphered/modbus/register_map.hpp"
+#include "modbus/register_map.hpp"
 
 #include <array>
 #include <sstream>

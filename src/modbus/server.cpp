@@ -1,4 +1,4 @@
-#include "sphered/modbus/server.hpp"
+#include "modbus/server.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -19,8 +19,8 @@
 #include <mutex>
 
 #include "sphered/error.hpp"
-#include "sphered/modbus/mbap.hpp"
-#include "sphered/modbus/plc_state.hpp"
+#include "modbus/mbap.hpp"
+#include "modbus/plc_state.hpp"
 
 namespace sphered {
 

@@ -1,4 +1,4 @@
-#include "sphered/runtime/notify.hpp"
+#include "runtime/notify.hpp"
 
 #include <cstdlib>
 

@@ -1,4 +1,4 @@
-#include "sphered/runtime/runtime.hpp"
+#include "runtime/runtime.hpp"
 
 #include <algorithm>
 #include <cerrno>
@@ -6,8 +6,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "sphered/io/jsonl.hpp"
-#include "sphered/measure/pipeline.hpp"
+#include "io/jsonl.hpp"
+#include "sphered/error.hpp"
 
 namespace sphered {
 
@@ -51,36 +51,31 @@ std::string describe_error(const Measurement& m, ErrorCode c, int expected) {
 
 }  // namespace
 
-Runtime::Runtime(const Config& cfg, std::unique_ptr<FrameSource> source, ResultStore& results, StatusBoard& status,
-                 MeasurementControl& control, MeasureFn measure)
-    : cfg_(cfg), source_(std::move(source)), results_(results), status_(status), control_(control),
+void Runtime::FileCloser::operator()(std::FILE* f) const {
+  if (f == stdout) std::fflush(f);
+  else if (f) std::fclose(f);
+}
+
+Runtime::Runtime(const RuntimeOptions& options, std::unique_ptr<FrameSource> source, ResultStore& results,
+                 StatusBoard& status, MeasurementControl& control, MeasureFn measure)
+    : opts_(options), source_(std::move(source)), results_(results), status_(status), control_(control),
       measure_(std::move(measure)) {
-  if (!measure_) {
-    auto pipeline = std::make_shared<Pipeline>(cfg_.calibration, cfg_.pipeline);
-    measure_ = [pipeline](const Frame& f) { return pipeline->measure(f); };
-  }
+  if (!measure_) throw StartupError("runtime: no measurement function");
 }
 
 Runtime::~Runtime() { stop(); }
 
 void Runtime::start() {
   if (running_) return;
-  if (!cfg_.output.jsonl.empty()) {
-    if (cfg_.output.jsonl == "-") {
-      jsonl_ = stdout;
-      jsonl_is_stdout_ = true;
-    } else {
-      jsonl_ = std::fopen(cfg_.output.jsonl.c_str(), "a");
-      if (!jsonl_)
-        throw StartupError("output.jsonl: cannot open '" + cfg_.output.jsonl + "': " + std::strerror(errno));
-    }
+  if (!opts_.jsonl.empty()) {
+    jsonl_.reset(opts_.jsonl == "-" ? stdout : std::fopen(opts_.jsonl.c_str(), "a"));
+    if (!jsonl_) throw StartupError("output.jsonl: cannot open '" + opts_.jsonl + "': " + std::strerror(errno));
   }
   spdlog::info("camera: starting {}", source_->describe());
   try {
     source_->start();  // StartupError propagates: nothing else is running yet
   } catch (...) {
-    if (jsonl_ && !jsonl_is_stdout_) std::fclose(jsonl_);
-    jsonl_ = nullptr;
+    jsonl_.reset();
     throw;
   }
   status_.calibration_valid = true;  // load_config validated it
@@ -105,9 +100,7 @@ void Runtime::stop() {
   refresh_source_counters();
   status_.running = false;
   status_.camera_ok = false;
-  if (jsonl_ && !jsonl_is_stdout_) std::fclose(jsonl_);
-  else if (jsonl_) std::fflush(jsonl_);
-  jsonl_ = nullptr;
+  jsonl_.reset();
 }
 
 void Runtime::refresh_source_counters() {
@@ -119,9 +112,9 @@ void Runtime::refresh_source_counters() {
 }
 
 void Runtime::capture_loop() {
-  const std::int64_t timeout_ns = std::int64_t{cfg_.camera.frame_timeout_ms} * 1'000'000;
-  const std::int64_t reopen_ns = std::int64_t{cfg_.camera.reopen_after_ms} * 1'000'000;
-  const auto poll = std::min(kPoll, std::chrono::milliseconds(cfg_.camera.frame_timeout_ms));
+  const std::int64_t timeout_ns = std::int64_t{opts_.frame_timeout_ms} * 1'000'000;
+  const std::int64_t reopen_ns = std::int64_t{opts_.reopen_after_ms} * 1'000'000;
+  const auto poll = std::min(kPoll, std::chrono::milliseconds(opts_.frame_timeout_ms));
   std::int64_t last_frame = now_monotonic_ns(), last_reopen = 0;
   bool stalled = false;
   while (running_) {
@@ -174,8 +167,8 @@ void Runtime::capture_loop() {
 }
 
 void Runtime::publish(Measurement m, double proc_ms, bool measured, bool internal) {
-  const ErrorCode code = internal ? ErrorCode::internal : classify(m, cfg_.pipeline.expected_spheres);
-  const std::string text = describe_error(m, code, cfg_.pipeline.expected_spheres);
+  const ErrorCode code = internal ? ErrorCode::internal : classify(m, opts_.expected_spheres);
+  const std::string text = describe_error(m, code, opts_.expected_spheres);
   auto r = results_.publish(std::move(m));
   published_.fetch_add(1);
   if (measured) status_.frames_measured.fetch_add(1);
@@ -189,9 +182,9 @@ void Runtime::publish(Measurement m, double proc_ms, bool measured, bool interna
   }
   if (jsonl_) {
     const std::string line = to_json_line(r->measurement);
-    std::fputs(line.c_str(), jsonl_);
-    std::fputc('\n', jsonl_);
-    std::fflush(jsonl_);  // a reader tailing the file sees each result at once
+    std::fputs(line.c_str(), jsonl_.get());
+    std::fputc('\n', jsonl_.get());
+    std::fflush(jsonl_.get());  // a reader tailing the file sees each result at once
   }
 }
 

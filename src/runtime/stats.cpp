@@ -1,4 +1,4 @@
-#include "sphered/runtime/stats.hpp"
+#include "runtime/stats.hpp"
 
 #include <sys/resource.h>
 #include <unistd.h>

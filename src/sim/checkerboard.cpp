@@ -1,4 +1,4 @@
-#include "sphered/sim/checkerboard.hpp"
+#include "sim/checkerboard.hpp"
 
 #include <algorithm>
 #include <array>

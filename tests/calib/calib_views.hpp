@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "sphered/calib/calibrate.hpp"
+#include "calib/calibrate.hpp"
 #include "sphered/camera_model.hpp"
-#include "sphered/sim/checkerboard.hpp"
+#include "sim/checkerboard.hpp"
 
 namespace calibtest {
 

@@ -7,10 +7,10 @@
 #include <fstream>
 
 #include "calib_views.hpp"
-#include "sphered/calib/calibrate.hpp"
-#include "sphered/config.hpp"
-#include "sphered/measure/pipeline.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "calib/calibrate.hpp"
+#include "app/config.hpp"
+#include "measure/pipeline.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 

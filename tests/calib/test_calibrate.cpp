@@ -9,9 +9,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calib_views.hpp"
-#include "sphered/calib/calibrate.hpp"
-#include "sphered/config.hpp"
-#include "sphered/config_reader.hpp"
+#include "calib/calibrate.hpp"
+#include "app/config.hpp"
+#include "sphered/calibration_config.hpp"
+#include "sphered/config_section.hpp"
 
 using namespace sphered;
 using ::testing::HasSubstr;

@@ -14,7 +14,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "calib_views.hpp"
-#include "sphered/config.hpp"
+#include "app/config.hpp"
 
 using namespace sphered;
 using ::testing::HasSubstr;

@@ -3,14 +3,12 @@
 # SPHERED_TEST_V4L2_DEVICE names a device and is skipped otherwise).
 sphered_add_test(test_capture
   SOURCES test_camera_config.cpp test_sim_source.cpp test_folder_source.cpp
-  LABELS unit TIMEOUT 60)
-target_include_directories(test_capture PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  LAYERS capture app LABELS unit TIMEOUT 60)
 
 if(SPHERED_HAVE_V4L2)
   sphered_add_test(test_v4l2
     SOURCES test_v4l2_source.cpp test_v4l2_device.cpp
-    LABELS unit TIMEOUT 60)
-  target_include_directories(test_v4l2 PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+    LAYERS capture LABELS unit TIMEOUT 60)
 endif()
 
 if(SPHERED_WITH_ARAVIS)

@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include "sphered/capture/camera_config.hpp"
-#include "sphered/config.hpp"
+#include "capture/camera_config.hpp"
+#include "app/config.hpp"
 #include "sphered/error.hpp"
 #include "support/config_error.hpp"
 

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "capture/sim/sim_source.hpp"
+#include "capture/frame_source_factory.hpp"
 #include "sphered/error.hpp"
 
 using namespace sphered;

@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "sphered/capture/frame_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 using namespace sphered;
 

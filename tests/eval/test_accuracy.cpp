@@ -5,8 +5,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "sphered/eval/experiments.hpp"
-#include "sphered/measure/zernike.hpp"
+#include "eval/experiments.hpp"
+#include "measure/zernike.hpp"
 
 using namespace sphered;
 using namespace sphered::eval;

@@ -5,8 +5,8 @@
 #include <span>
 #include <vector>
 
-#include "sphered/modbus/mbap.hpp"
-#include "sphered/modbus/plc_state.hpp"
+#include "modbus/mbap.hpp"
+#include "modbus/plc_state.hpp"
 
 namespace sphered::fuzz {
 

@@ -1,2 +1,1 @@
-sphered_add_test(test_jsonl SOURCES test_jsonl.cpp LABELS unit)
-sphered_add_test(test_replay SOURCES test_replay.cpp LABELS unit)
+sphered_add_test(test_jsonl SOURCES test_jsonl.cpp LAYERS io LIBS nlohmann_json::nlohmann_json LABELS unit)

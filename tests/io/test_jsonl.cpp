@@ -2,9 +2,12 @@
 
 #include <cmath>
 
-#include "sphered/io/jsonl.hpp"
+#include <nlohmann/json.hpp>
+
+#include "io/jsonl.hpp"
 
 using namespace sphered;
+using json = nlohmann::json;
 
 namespace {
 Measurement sample() {
@@ -31,25 +34,46 @@ Measurement sample() {
 }
 }  // namespace
 
+// Every line is parsed by an independent JSON parser (nlohmann-json): a
+// malformed line fails here, whatever substrings it contains.
+json parse(const std::string& line) {
+  EXPECT_EQ(line.find('\n'), std::string::npos) << "one line per measurement";
+  return json::parse(line);  // throws (fails the test) on malformed JSON
+}
+
 TEST(Jsonl, ContractKeysArePresent) {
-  const std::string s = to_json_line(sample());
-  for (const char* k : {"\"frame\": \"l10_00.png\"", "\"seq\": 3", "\"status\": \"ok\"", "\"spheres\": [", "\"id\": 0",
-                        "\"valid\": true", "\"ellipse\": {\"cx\": 1367.950000", "\"a\": 107.200000", "\"angle_deg\": 12.3000",
-                        "\"center_px\": {\"u\": 1367.900000, \"v\": 1129.990000}",
-                        "\"position_mm\": {\"x\": 3.010000, \"y\": 15.500000, \"z\": 300.000000}",
-                        "\"edge_points\": 812", "\"fit_rms_px\": 0.021000",
-                        "\"distances_mm\": [{\"a\": 0, \"b\": 1, \"d\": 80.001000}]", "\"timing_ms\": {\"total\": 1.800}"})
-    EXPECT_NE(s.find(k), std::string::npos) << k << "\n in " << s;
-  EXPECT_EQ(s.find('\n'), std::string::npos);
+  const json j = parse(to_json_line(sample()));
+  EXPECT_EQ(j.at("frame"), "l10_00.png");
+  EXPECT_EQ(j.at("seq"), 3);
+  EXPECT_EQ(j.at("status"), "ok");
+  ASSERT_EQ(j.at("spheres").size(), 2u);
+  const json& a = j["spheres"][0];
+  EXPECT_EQ(a.at("id"), 0);
+  EXPECT_EQ(a.at("valid"), true);
+  EXPECT_DOUBLE_EQ(a.at("ellipse").at("cx").get<double>(), 1367.95);
+  EXPECT_DOUBLE_EQ(a.at("ellipse").at("a").get<double>(), 107.2);
+  EXPECT_NEAR(a.at("ellipse").at("angle_deg").get<double>(), 12.3, 1e-4);
+  EXPECT_DOUBLE_EQ(a.at("center_px").at("u").get<double>(), 1367.9);
+  EXPECT_DOUBLE_EQ(a.at("center_px").at("v").get<double>(), 1129.99);
+  EXPECT_DOUBLE_EQ(a.at("position_mm").at("x").get<double>(), 3.01);
+  EXPECT_DOUBLE_EQ(a.at("position_mm").at("y").get<double>(), 15.5);
+  EXPECT_DOUBLE_EQ(a.at("position_mm").at("z").get<double>(), 300.0);
+  EXPECT_EQ(a.at("edge_points"), 812);
+  EXPECT_DOUBLE_EQ(a.at("fit_rms_px").get<double>(), 0.021);
+  ASSERT_EQ(j.at("distances_mm").size(), 1u);
+  EXPECT_EQ(j["distances_mm"][0].at("a"), 0);
+  EXPECT_EQ(j["distances_mm"][0].at("b"), 1);
+  EXPECT_DOUBLE_EQ(j["distances_mm"][0].at("d").get<double>(), 80.001);
+  EXPECT_NEAR(j.at("timing_ms").at("total").get<double>(), 1.8, 1e-9);
 }
 
 TEST(Jsonl, InvalidSphereHasReasonAndNoPosition) {
-  const std::string s = to_json_line(sample());
-  const auto second = s.find("\"id\": 1");
-  ASSERT_NE(second, std::string::npos);
-  const std::string tail = s.substr(second);
-  EXPECT_NE(tail.find("\"valid\": false, \"reason\": \"cut by the image \\\"border\\\"\""), std::string::npos) << tail;
-  EXPECT_EQ(tail.substr(0, tail.find("\"distances_mm\"")).find("position_mm"), std::string::npos) << tail;
+  const json j = parse(to_json_line(sample()));
+  const json& b = j.at("spheres").at(1);
+  EXPECT_EQ(b.at("id"), 1);
+  EXPECT_EQ(b.at("valid"), false);
+  EXPECT_EQ(b.at("reason"), "cut by the image \"border\"");
+  EXPECT_FALSE(b.contains("position_mm")) << b.dump();
 }
 
 TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {
@@ -60,9 +84,10 @@ TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {
   SphereResult r;
   r.fit_rms_px = std::nan("");
   m.spheres.push_back(r);
-  const std::string s = to_json_line(m);
-  EXPECT_NE(s.find("\"status\": \"error\", \"error\": \"unreadable or corrupt image file\""), std::string::npos) << s;
-  EXPECT_NE(s.find("\"frame\": \"bad\\u0001.png\""), std::string::npos) << s;
-  EXPECT_NE(s.find("\"fit_rms_px\": null"), std::string::npos) << s;
-  EXPECT_EQ(s.find("nan"), std::string::npos) << s;
+  const std::string line = to_json_line(m);
+  const json j = parse(line);
+  EXPECT_EQ(j.at("status"), "error");
+  EXPECT_EQ(j.at("error"), "unreadable or corrupt image file");
+  EXPECT_EQ(j.at("frame"), "bad\x01.png");  // control character escaped, read back exactly
+  EXPECT_TRUE(j.at("spheres").at(0).at("fit_rms_px").is_null()) << line;
 }

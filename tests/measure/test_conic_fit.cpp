@@ -12,7 +12,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/measure/conic_fit.hpp"
+#include "measure/conic_fit.hpp"
 
 namespace sphered {
 namespace {

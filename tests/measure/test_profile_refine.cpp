@@ -3,8 +3,8 @@
 #include <array>
 #include <stdexcept>
 
-#include "sphered/measure/profile_refine.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "measure/profile_refine.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 

@@ -4,7 +4,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/measure/segment.hpp"
+#include "measure/segment.hpp"
 
 using namespace sphered;
 

@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "sphered/camera_model.hpp"
-#include "sphered/measure/conic_fit.hpp"
-#include "sphered/measure/sphere.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "measure/conic_fit.hpp"
+#include "measure/sphere.hpp"
+#include "sim/renderer.hpp"
 
 namespace sphered {
 namespace {

@@ -1,6 +1,6 @@
 // Zernike sub-pixel edge operator: masks, conventions and accuracy on edges
 // rendered here by exact area coverage (no dependency on the simulator).
-#include "sphered/measure/zernike.hpp"
+#include "measure/zernike.hpp"
 
 #include <gtest/gtest.h>
 

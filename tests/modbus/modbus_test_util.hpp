@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "sphered/measurement.hpp"
-#include "sphered/modbus/register_image.hpp"
-#include "sphered/modbus/register_map.hpp"
+#include "modbus/register_image.hpp"
+#include "modbus/register_map.hpp"
 
 namespace sphered::modbus::testing {
 

@@ -2,8 +2,8 @@
 #include <gtest/gtest.h>
 
 #include "modbus_test_util.hpp"
-#include "sphered/modbus/mbap.hpp"
-#include "sphered/modbus/plc_state.hpp"
+#include "modbus/mbap.hpp"
+#include "modbus/plc_state.hpp"
 #include "sphered/version.hpp"
 
 using namespace sphered;

@@ -5,8 +5,8 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 
-#include "sphered/config_reader.hpp"
-#include "sphered/modbus/modbus_config.hpp"
+#include "sphered/config_section.hpp"
+#include "modbus/modbus_config.hpp"
 
 using namespace sphered;
 

@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "modbus_test_util.hpp"
-#include "sphered/modbus/plc_state.hpp"
+#include "modbus/plc_state.hpp"
 
 using namespace sphered;
 using namespace sphered::modbus;

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "sphered/modbus/register_map.hpp"
-#include "sphered/runtime/status.hpp"
+#include "modbus/register_map.hpp"
+#include "sphered/state/status.hpp"
 
 using namespace sphered;
 using namespace sphered::modbus;

@@ -10,7 +10,7 @@
 
 #include "modbus_test_util.hpp"
 #include "sphered/error.hpp"
-#include "sphered/modbus/server.hpp"
+#include "modbus/server.hpp"
 
 using namespace sphered;
 using namespace sphered::modbus;
@@ -431,11 +431,22 @@ TEST_F(ServerTest, FullBlockReadsNeverMixTwoResultsUnderLoad) {
 }
 
 TEST_F(ServerTest, ListenerOutlivesTheServer) {
+  // The server's ResultStore listener outlives the server (the store has no
+  // removal). Publishing after the server is gone must neither touch it (the
+  // sanitizer tree turns a use-after-free into a failure here) nor disturb a
+  // new server on the same store, which must serve the newest result.
   start();
   server->stop();
   server.reset();
-  store.publish(synthetic_measurement(1));  // must not touch the destroyed server
-  SUCCEED();
+  const auto r = store.publish(synthetic_measurement(1));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(store.latest()->result_seq, r->result_seq);
+  start();
+  store.publish(synthetic_measurement(2));
+  Client c(port);
+  ASSERT_TRUE(c.ok());
+  EXPECT_TRUE(wait_seq(c, static_cast<std::uint32_t>(r->result_seq + 1)))
+      << "a new server on the same store serves the result published after it started";
 }
 
 }  // namespace

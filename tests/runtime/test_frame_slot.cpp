@@ -2,9 +2,10 @@
 
 #include <atomic>
 #include <future>
+#include <optional>
 #include <thread>
 
-#include "sphered/runtime/frame_slot.hpp"
+#include "runtime/frame_slot.hpp"
 
 using namespace sphered;
 
@@ -59,17 +60,22 @@ TEST(FrameSlot, FrameInUseIsNeverOverwrittenOrReleased) {
 
 TEST(FrameSlot, DroppedFrameIsReleasedOutsideTheLock) {
   // A backend's release hook may call back into the runtime; releasing under
-  // the slot's mutex would deadlock right here.
+  // the slot's mutex would deadlock it. A second thread probes the lock from
+  // inside the hook: it must be free (a regression fails here, not by hanging).
   FrameSlot slot;
-  std::atomic<std::uint64_t> seen{0};
+  bool hook_ran = false;
+  std::optional<std::uint64_t> seen;
   Frame f = frame(1);
   f.keepalive = std::shared_ptr<void>(new int(0), [&](void* p) {
     delete static_cast<int*>(p);
-    seen = slot.dropped();
+    hook_ran = true;
+    std::thread([&] { seen = slot.dropped_if_unlocked(); }).join();
   });
   slot.put(std::move(f));
   slot.put(frame(2));
-  EXPECT_EQ(seen, 1u);
+  ASSERT_TRUE(hook_ran);
+  ASSERT_TRUE(seen.has_value()) << "the dropped frame was released while the slot's lock was held";
+  EXPECT_EQ(*seen, 1u);
 }
 
 TEST(FrameSlot, TakeWaitsForAFrame) {

@@ -9,10 +9,12 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "sphered/config.hpp"
-#include "sphered/measure/pipeline.hpp"
-#include "sphered/runtime/runtime.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "app/config.hpp"
+#include "app/daemon.hpp"
+#include "measure/pipeline.hpp"
+#include "runtime/runtime.hpp"
+#include "capture/frame_source_factory.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 namespace fs = std::filesystem;
@@ -40,6 +42,11 @@ Config config(const std::string& extra_camera = "  backend: sim\n  fps: 100\n") 
   Config c = parse_config(kConfig + extra_camera);
   resolve_sim_radius(c.camera, c.pipeline.radius_mm);
   return c;
+}
+
+MeasureFn pipeline_of(const Config& cfg) {
+  auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
+  return [pipeline](const Frame& f) { return pipeline->measure(f); };
 }
 
 template <class Pred>
@@ -75,7 +82,7 @@ struct Harness {
 TEST(Runtime, PublishesOneResultPerFrameInOrder) {
   const Config cfg = config();
   Harness h;
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, pipeline_of(cfg));
   rt.start();
   ASSERT_TRUE(wait_for([&] { return h.count() >= 10; }));
   rt.stop();
@@ -114,7 +121,7 @@ TEST(Runtime, SlowMeasurementDropsFramesAndTheLatestWins) {
     std::this_thread::sleep_for(std::chrono::milliseconds(40));  // 25/s against 100 fps
     return pipeline->measure(f);
   };
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control, slow);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, slow);
   rt.start();
   ASSERT_TRUE(wait_for([&] { return h.count() >= 6; }));
   rt.stop();
@@ -157,7 +164,7 @@ TEST_F(FolderRuntime, CorruptFramesPublishErrorResults) {
   std::ofstream(dir_ / "b_broken.png") << "not an image";
   const Config cfg = folder_config(true, 50);
   Harness h;
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, pipeline_of(cfg));
   rt.start();
   ASSERT_TRUE(wait_for([&] { return h.count() >= 6; }));
   rt.stop();
@@ -186,7 +193,7 @@ TEST_F(FolderRuntime, CorruptFramesPublishErrorResults) {
 TEST_F(FolderRuntime, StalledCameraIsReportedThenReopened) {
   const Config cfg = folder_config(false, 50);  // one frame, then silence
   Harness h;
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, pipeline_of(cfg));
   rt.start();
   ASSERT_TRUE(wait_for([&] { return h.status.snapshot().error == ErrorCode::frame_timeout; }));
   EXPECT_FALSE(h.status.camera_ok.load());
@@ -203,7 +210,7 @@ TEST(Runtime, TriggerModeMeasuresOnlyTriggeredFrames) {
   const Config cfg = config();
   Harness h;
   h.control.set_trigger_mode(true);
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, pipeline_of(cfg));
   rt.start();
   ASSERT_TRUE(wait_for([&] { return rt.report(false).skipped >= 5; }));
   EXPECT_EQ(h.count(), 0u);
@@ -220,7 +227,7 @@ TEST(Runtime, AThrowingMeasurementIsAnInternalErrorResult) {
   const Config cfg = config();
   Harness h;
   MeasureFn broken = [](const Frame&) -> Measurement { throw std::logic_error("boom"); };
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control, broken);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, broken);
   rt.start();
   ASSERT_TRUE(wait_for([&] { return h.count() >= 3; }));  // it keeps going
   rt.stop();
@@ -233,6 +240,6 @@ TEST(Runtime, AThrowingMeasurementIsAnInternalErrorResult) {
 TEST(Runtime, StartupErrorFromTheSourcePropagates) {
   Config cfg = config("  backend: folder\n  folder: {path: /nonexistent/sphered}\n");
   Harness h;
-  Runtime rt(cfg, make_frame_source(cfg.camera), h.results, h.status, h.control);
+  Runtime rt(runtime_options(cfg), make_frame_source(cfg.camera), h.results, h.status, h.control, pipeline_of(cfg));
   EXPECT_THROW(rt.start(), StartupError);
 }

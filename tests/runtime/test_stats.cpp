@@ -2,7 +2,7 @@
 
 #include <thread>
 
-#include "sphered/runtime/stats.hpp"
+#include "runtime/stats.hpp"
 
 using namespace sphered;
 

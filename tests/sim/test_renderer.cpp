@@ -10,7 +10,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/sim/renderer.hpp"
+#include "sim/renderer.hpp"
 
 namespace {
 

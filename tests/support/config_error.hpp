@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "sphered/config.hpp"
+#include "app/config.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered::test_support {

@@ -1,2 +1,2 @@
 add_executable(accuracy-report main.cpp)
-target_link_libraries(accuracy-report PRIVATE sphered::core sphered_warnings)
+target_link_libraries(accuracy-report PRIVATE sphered::eval opencv_imgcodecs sphered_warnings)

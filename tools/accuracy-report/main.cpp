@@ -13,7 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/eval/experiments.hpp"
+#include "eval/experiments.hpp"
 
 using namespace sphered;
 using namespace sphered::eval;

@@ -14,7 +14,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include "sphered/calib/calibrate.hpp"
+#include "calib/calibrate.hpp"
 #include "sphered/version.hpp"
 
 namespace {

@@ -7,9 +7,9 @@ endif()
 add_library(sphered_fake_gige STATIC fake_gige_camera.cpp)
 target_include_directories(sphered_fake_gige PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(sphered_fake_gige
-  PUBLIC sphered::core
+  PUBLIC sphered::sim sphered::common
   PRIVATE PkgConfig::ARAVIS sphered_warnings)
 
 add_executable(sphered-fake-camera main.cpp)
-target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::core PkgConfig::ARAVIS sphered_warnings)
+target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::app PkgConfig::ARAVIS sphered_warnings)
 install(TARGETS sphered-fake-camera RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -26,9 +26,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "fake_gige_camera.hpp"
-#include "sphered/config.hpp"
+#include "app/config.hpp"
 #include "sphered/error.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "sim/renderer.hpp"
 
 namespace {
 

@@ -12,7 +12,6 @@
 #include <optional>
 #include <string>
 
-#include "sphered/capture/camera_config.hpp"
 #include "sphered/frame.hpp"
 
 namespace sphered {
@@ -47,14 +46,5 @@ class FrameSource {
   virtual void stop() = 0;
   virtual SourceStats stats() const = 0;
 };
-
-// Factories, one per backend folder. Those for backends not compiled in throw
-// StartupError naming the CMake option.
-std::unique_ptr<FrameSource> make_aravis_source(const CameraConfig& cfg);
-std::unique_ptr<FrameSource> make_v4l2_source(const CameraConfig& cfg);
-std::unique_ptr<FrameSource> make_sim_source(const CameraConfig& cfg);
-std::unique_ptr<FrameSource> make_folder_source(const CameraConfig& cfg);
-// Dispatches on cfg.backend.
-std::unique_ptr<FrameSource> make_frame_source(const CameraConfig& cfg);
 
 }  // namespace sphered

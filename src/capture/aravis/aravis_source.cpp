@@ -30,6 +30,7 @@
 #include "frame_id.hpp"
 #include "gobject_ptr.hpp"
 #include "sphered/capture/frame_source.hpp"
+#include "capture/frame_source_factory.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered {
@@ -232,30 +233,10 @@ class AravisSource final : public FrameSource {
  private:
   std::string device_label() const { return a_.device.empty() ? std::string("(first camera found)") : a_.device; }
 
-  // Syntax-level checks; the camera-dependent ranges are checked in apply().
+  // The same checks as the config parser (one definition of each rule), for
+  // a programmatic AravisConfig; the camera-dependent ranges are checked in apply().
   void validate() const {
-    if (a_.trigger != "free_run" && a_.trigger != "software" && a_.trigger != "line") {
-      throw StartupError("aravis: camera.trigger = '" + a_.trigger + "': must be free_run, software or line");
-    }
-    if (a_.trigger == "line" && a_.trigger_line.empty()) {
-      throw StartupError("aravis: camera.trigger_line must name a line (e.g. Line0) when camera.trigger is line");
-    }
-    if (a_.buffer_count < 2 || a_.buffer_count > 256) {
-      throw StartupError("aravis: camera.buffer_count = " + std::to_string(a_.buffer_count) + ": must be in [2, 256]");
-    }
-    if (a_.roi_x < 0 || a_.roi_y < 0 || a_.roi_width < 0 || a_.roi_height < 0) {
-      throw StartupError("aravis: camera.roi values must be >= 0");
-    }
-    if (!(a_.exposure_us > 0) || !std::isfinite(a_.exposure_us)) {
-      throw StartupError("aravis: camera.exposure_us = " + fmt_double(a_.exposure_us) + ": must be > 0");
-    }
-    if (!std::isfinite(a_.gain_db)) throw StartupError("aravis: camera.gain_db must be finite");
-    if (a_.trigger == "free_run" && !(a_.frame_rate_hz > 0)) {
-      throw StartupError("aravis: camera.frame_rate_hz = " + fmt_double(a_.frame_rate_hz) + ": must be > 0");
-    }
-    if (a_.packet_size < 0 || a_.packet_timeout_ms < 0 || a_.frame_retention_ms < 0 || a_.socket_buffer_bytes < 0) {
-      throw StartupError("aravis: camera.gige.* values must be >= 0");
-    }
+    if (const std::string e = aravis_config_error(a_); !e.empty()) throw StartupError("aravis: " + e);
   }
 
   // Opens, configures and starts the camera; on success conn_ is set.
@@ -500,15 +481,15 @@ class AravisSource final : public FrameSource {
       throw SettingsError("camera.trigger = software: this camera has no TriggerSoftware");
     }
     guint n = 0;
-    const char** sources = arv_camera_dup_available_trigger_sources(cam, &n, err.out());
+    // Owned from here on: the list is freed on every path, the throwing ones included.
+    const std::unique_ptr<const char*, GFree> sources(arv_camera_dup_available_trigger_sources(cam, &n, err.out()));
     check(err, "reading the trigger sources");
     bool found = false;
     std::string list;
     for (guint i = 0; i < n; ++i) {
-      if (source == sources[i]) found = true;
-      list += (i != 0 ? ", " : "") + std::string(sources[i]);
+      if (source == sources.get()[i]) found = true;
+      list += (i != 0 ? ", " : "") + std::string(sources.get()[i]);
     }
-    g_free(static_cast<void*>(sources));
     if (!found) {
       throw SettingsError("camera.trigger" + std::string(a_.trigger == "line" ? "_line = " : " = ") + source +
                           ": not a trigger source of this camera (it has: " + list + ")");

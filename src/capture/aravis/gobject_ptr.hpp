@@ -17,6 +17,11 @@ struct GObjectUnref {
 template <class T>
 using GPtr = std::unique_ptr<T, GObjectUnref>;
 
+// Frees memory Aravis hands over with g_malloc (transfer container).
+struct GFree {
+  void operator()(const void* p) const noexcept { g_free(const_cast<void*>(p)); }
+};
+
 // A GError out-parameter that frees itself. Usage: f(..., err.out()); if (err) ...
 class GErrorBox {
  public:

@@ -1,4 +1,5 @@
 #include "capture/folder/folder_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 #include <algorithm>
 #include <system_error>
@@ -8,7 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
-#include "sphered/io/image_files.hpp"
+#include "io/image_files.hpp"
 
 namespace sphered::capture {
 

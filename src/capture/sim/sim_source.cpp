@@ -1,4 +1,5 @@
 #include "capture/sim/sim_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 #include <cerrno>
 #include <cmath>

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "capture/pacer.hpp"
+#include "capture/camera_config.hpp"
 #include "sphered/capture/frame_source.hpp"
 
 namespace sphered::capture {

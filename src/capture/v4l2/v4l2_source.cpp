@@ -1,4 +1,5 @@
 #include "capture/v4l2/v4l2_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 #include <fcntl.h>
 #include <linux/videodev2.h>
@@ -133,6 +134,110 @@ void V4l2Source::error(const std::string& kind, const std::string& text) {
   stats_.last_error = text;
 }
 
+namespace {
+
+// The steps of bringing a device up. Each throws StartupError naming the device
+// and the step; `set` owns the fd, so an early exit closes it.
+[[noreturn]] void open_failed(const std::string& dev, const std::string& what) {
+  throw StartupError(fmt::format("v4l2 {}: {}", dev, what));
+}
+
+void check_capabilities(V4l2BufferSet& set, const std::string& dev) {
+  v4l2_capability cap{};
+  if (set.xioctl(VIDIOC_QUERYCAP, &cap) < 0)
+    open_failed(dev, fmt::format("not a V4L2 device (QUERYCAP: {})", std::strerror(errno)));
+  const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
+  if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) open_failed(dev, "not a video capture device");
+  if (!(caps & V4L2_CAP_STREAMING)) open_failed(dev, "does not support streaming I/O");
+}
+
+// camera.pixel_format among what the driver offers (auto: the first of kFormats).
+std::uint32_t choose_format(V4l2BufferSet& set, const std::string& dev, const std::string& wanted) {
+  std::vector<std::uint32_t> offered;
+  for (std::uint32_t i = 0;; ++i) {
+    v4l2_fmtdesc d{};
+    d.index = i;
+    d.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    if (set.xioctl(VIDIOC_ENUM_FMT, &d) < 0) break;  // EINVAL ends the list
+    offered.push_back(d.pixelformat);
+  }
+  std::string offered_text;
+  for (auto f : offered) offered_text += (offered_text.empty() ? "" : ", ") + fourcc_to_text(f);
+  const auto is_offered = [&](std::uint32_t f) { return std::find(offered.begin(), offered.end(), f) != offered.end(); };
+  if (wanted == "auto") {
+    for (auto f : kFormats)
+      if (is_offered(f)) return f;
+    open_failed(dev, "offers no 8-bit format sphered reads (offered: " + offered_text + ")");
+  }
+  std::uint32_t chosen = 0;
+  for (auto f : kFormats)
+    if (fourcc_to_text(f) == wanted) chosen = f;
+  if (!is_offered(chosen)) open_failed(dev, "camera.pixel_format " + wanted + " not offered (offered: " + offered_text + ")");
+  return chosen;
+}
+
+// S_FMT with the chosen format and camera.roi's size; the driver's answer.
+v4l2_format set_format(V4l2BufferSet& set, const std::string& dev, std::uint32_t chosen, const V4l2Config& c) {
+  v4l2_format fmt{};
+  fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  if (set.xioctl(VIDIOC_G_FMT, &fmt) < 0) open_failed(dev, fmt::format("G_FMT: {}", std::strerror(errno)));
+  fmt.fmt.pix.pixelformat = chosen;
+  if (c.width > 0) fmt.fmt.pix.width = static_cast<std::uint32_t>(c.width);
+  if (c.height > 0) fmt.fmt.pix.height = static_cast<std::uint32_t>(c.height);
+  fmt.fmt.pix.field = V4L2_FIELD_NONE;
+  fmt.fmt.pix.bytesperline = 0;  // let the driver choose the stride
+  if (set.xioctl(VIDIOC_S_FMT, &fmt) < 0)
+    open_failed(dev, fmt::format("S_FMT {}: {}", fourcc_to_text(chosen), std::strerror(errno)));
+  if (fmt.fmt.pix.pixelformat != chosen)
+    open_failed(dev, "driver replaced " + fourcc_to_text(chosen) + " with " + fourcc_to_text(fmt.fmt.pix.pixelformat));
+  if ((c.width > 0 && fmt.fmt.pix.width != static_cast<std::uint32_t>(c.width)) ||
+      (c.height > 0 && fmt.fmt.pix.height != static_cast<std::uint32_t>(c.height)))
+    open_failed(dev, fmt::format("camera.roi size {}x{} refused; the driver offers {}x{}", c.width, c.height,
+                                 fmt.fmt.pix.width, fmt.fmt.pix.height));
+  return fmt;
+}
+
+// camera.frame_rate_hz where the driver has a frame interval; a refusal is a warning.
+void set_frame_rate(V4l2BufferSet& set, const std::string& dev, double rate_hz) {
+  v4l2_streamparm parm{};
+  parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  if (set.xioctl(VIDIOC_G_PARM, &parm) == 0 && (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME)) {
+    parm.parm.capture.timeperframe.numerator = 1000;
+    parm.parm.capture.timeperframe.denominator = static_cast<std::uint32_t>(std::lround(rate_hz * 1000));
+    if (set.xioctl(VIDIOC_S_PARM, &parm) < 0)
+      spdlog::warn("v4l2 {}: cannot set {} fps: {}", dev, rate_hz, std::strerror(errno));
+  }
+}
+
+// REQBUFS, QUERYBUF, mmap and QBUF of camera.buffer_count buffers of at least
+// `min_size` bytes; returns how many the driver granted.
+std::uint32_t map_buffers(V4l2BufferSet& set, V4l2Io& io, const std::string& dev, int fd, int count,
+                          std::uint32_t min_size) {
+  v4l2_requestbuffers rb{};
+  rb.count = static_cast<std::uint32_t>(count);
+  rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  rb.memory = V4L2_MEMORY_MMAP;
+  if (set.xioctl(VIDIOC_REQBUFS, &rb) < 0) open_failed(dev, fmt::format("REQBUFS (mmap): {}", std::strerror(errno)));
+  if (rb.count < 2) open_failed(dev, fmt::format("driver granted only {} buffer(s)", rb.count));
+  set.bufs.resize(rb.count);
+  for (std::uint32_t i = 0; i < rb.count; ++i) {
+    v4l2_buffer b{};
+    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    b.memory = V4L2_MEMORY_MMAP;
+    b.index = i;
+    if (set.xioctl(VIDIOC_QUERYBUF, &b) < 0) open_failed(dev, fmt::format("QUERYBUF {}: {}", i, std::strerror(errno)));
+    if (b.length < min_size)
+      open_failed(dev, fmt::format("buffer {} holds {} bytes, a frame needs {}", i, b.length, min_size));
+    void* p = io.mmap(b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd, static_cast<off_t>(b.m.offset));
+    if (p == MAP_FAILED) open_failed(dev, fmt::format("mmap of buffer {}: {}", i, std::strerror(errno)));
+    set.bufs[i] = {p, b.length};
+    if (set.xioctl(VIDIOC_QBUF, &b) < 0) open_failed(dev, fmt::format("QBUF {}: {}", i, std::strerror(errno)));
+  }
+  return rb.count;
+}
+
+}  // namespace
+
 V4l2Source::OpenResult V4l2Source::open_device() {
   const std::string& dev = cfg_.v4l2.device;
   const int fd = io_->open(dev.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
@@ -142,91 +247,19 @@ V4l2Source::OpenResult V4l2Source::open_device() {
     return OpenResult::absent;
   }
   auto set = std::make_shared<V4l2BufferSet>(io_, fd);  // closes fd on every early exit
-  const auto fail = [&](const std::string& what) -> void {
-    throw StartupError(fmt::format("v4l2 {}: {}", dev, what));
-  };
 
-  v4l2_capability cap{};
-  if (set->xioctl(VIDIOC_QUERYCAP, &cap) < 0) fail(fmt::format("not a V4L2 device (QUERYCAP: {})", std::strerror(errno)));
-  const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
-  if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) fail("not a video capture device");
-  if (!(caps & V4L2_CAP_STREAMING)) fail("does not support streaming I/O");
-
-  std::vector<std::uint32_t> offered;
-  for (std::uint32_t i = 0;; ++i) {
-    v4l2_fmtdesc d{};
-    d.index = i;
-    d.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    if (set->xioctl(VIDIOC_ENUM_FMT, &d) < 0) break;  // EINVAL ends the list
-    offered.push_back(d.pixelformat);
-  }
-  std::string offered_text;
-  for (auto f : offered) offered_text += (offered_text.empty() ? "" : ", ") + fourcc_to_text(f);
-  std::uint32_t chosen = 0;
-  if (cfg_.v4l2.pixel_format == "auto") {
-    for (auto f : kFormats)
-      if (std::find(offered.begin(), offered.end(), f) != offered.end()) {
-        chosen = f;
-        break;
-      }
-    if (!chosen) fail("offers no 8-bit format sphered reads (offered: " + offered_text + ")");
-  } else {
-    for (auto f : kFormats)
-      if (fourcc_to_text(f) == cfg_.v4l2.pixel_format) chosen = f;
-    if (std::find(offered.begin(), offered.end(), chosen) == offered.end())
-      fail("camera.pixel_format " + cfg_.v4l2.pixel_format + " not offered (offered: " + offered_text + ")");
-  }
-
-  v4l2_format fmt{};
-  fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  if (set->xioctl(VIDIOC_G_FMT, &fmt) < 0) fail(fmt::format("G_FMT: {}", std::strerror(errno)));
-  fmt.fmt.pix.pixelformat = chosen;
-  if (cfg_.v4l2.width > 0) fmt.fmt.pix.width = static_cast<std::uint32_t>(cfg_.v4l2.width);
-  if (cfg_.v4l2.height > 0) fmt.fmt.pix.height = static_cast<std::uint32_t>(cfg_.v4l2.height);
-  fmt.fmt.pix.field = V4L2_FIELD_NONE;
-  fmt.fmt.pix.bytesperline = 0;  // let the driver choose the stride
-  if (set->xioctl(VIDIOC_S_FMT, &fmt) < 0) fail(fmt::format("S_FMT {}: {}", fourcc_to_text(chosen), std::strerror(errno)));
-  if (fmt.fmt.pix.pixelformat != chosen)
-    fail("driver replaced " + fourcc_to_text(chosen) + " with " + fourcc_to_text(fmt.fmt.pix.pixelformat));
-  if ((cfg_.v4l2.width > 0 && fmt.fmt.pix.width != static_cast<std::uint32_t>(cfg_.v4l2.width)) ||
-      (cfg_.v4l2.height > 0 && fmt.fmt.pix.height != static_cast<std::uint32_t>(cfg_.v4l2.height)))
-    fail(fmt::format("camera.roi size {}x{} refused; the driver offers {}x{}", cfg_.v4l2.width, cfg_.v4l2.height,
-                     fmt.fmt.pix.width, fmt.fmt.pix.height));
+  check_capabilities(*set, dev);
+  const std::uint32_t chosen = choose_format(*set, dev, cfg_.v4l2.pixel_format);
+  const v4l2_format fmt = set_format(*set, dev, chosen, cfg_.v4l2);
   const bool packed = chosen == V4L2_PIX_FMT_YUYV || chosen == V4L2_PIX_FMT_UYVY;
   const std::uint32_t min_stride = fmt.fmt.pix.width * (packed ? 2u : 1u);
   const std::uint32_t stride = std::max(fmt.fmt.pix.bytesperline, min_stride);
   const std::uint32_t min_size = stride * fmt.fmt.pix.height;
+  set_frame_rate(*set, dev, cfg_.v4l2.frame_rate_hz);
+  const std::uint32_t buffers = map_buffers(*set, *io_, dev, fd, cfg_.v4l2.buffer_count, min_size);
 
-  v4l2_streamparm parm{};
-  parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  if (set->xioctl(VIDIOC_G_PARM, &parm) == 0 && (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME)) {
-    parm.parm.capture.timeperframe.numerator = 1000;
-    parm.parm.capture.timeperframe.denominator = static_cast<std::uint32_t>(std::lround(cfg_.v4l2.frame_rate_hz * 1000));
-    if (set->xioctl(VIDIOC_S_PARM, &parm) < 0)
-      spdlog::warn("v4l2 {}: cannot set {} fps: {}", dev, cfg_.v4l2.frame_rate_hz, std::strerror(errno));
-  }
-
-  v4l2_requestbuffers rb{};
-  rb.count = static_cast<std::uint32_t>(cfg_.v4l2.buffer_count);
-  rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  rb.memory = V4L2_MEMORY_MMAP;
-  if (set->xioctl(VIDIOC_REQBUFS, &rb) < 0) fail(fmt::format("REQBUFS (mmap): {}", std::strerror(errno)));
-  if (rb.count < 2) fail(fmt::format("driver granted only {} buffer(s)", rb.count));
-  set->bufs.resize(rb.count);
-  for (std::uint32_t i = 0; i < rb.count; ++i) {
-    v4l2_buffer b{};
-    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    b.memory = V4L2_MEMORY_MMAP;
-    b.index = i;
-    if (set->xioctl(VIDIOC_QUERYBUF, &b) < 0) fail(fmt::format("QUERYBUF {}: {}", i, std::strerror(errno)));
-    if (b.length < min_size) fail(fmt::format("buffer {} holds {} bytes, a frame needs {}", i, b.length, min_size));
-    void* p = io_->mmap(b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd, static_cast<off_t>(b.m.offset));
-    if (p == MAP_FAILED) fail(fmt::format("mmap of buffer {}: {}", i, std::strerror(errno)));
-    set->bufs[i] = {p, b.length};
-    if (set->xioctl(VIDIOC_QBUF, &b) < 0) fail(fmt::format("QBUF {}: {}", i, std::strerror(errno)));
-  }
   int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  if (set->xioctl(VIDIOC_STREAMON, &type) < 0) fail(fmt::format("STREAMON: {}", std::strerror(errno)));
+  if (set->xioctl(VIDIOC_STREAMON, &type) < 0) open_failed(dev, fmt::format("STREAMON: {}", std::strerror(errno)));
   {
     std::lock_guard lk(set->mu);
     set->streaming = true;
@@ -240,7 +273,7 @@ V4l2Source::OpenResult V4l2Source::open_device() {
   have_driver_seq_ = false;
   set_ = std::move(set);
   spdlog::info("v4l2: {} streaming {} {}x{} (stride {}), {} buffers", dev, fourcc_text_, width_, height_, stride_,
-               rb.count);
+               buffers);
   std::lock_guard lk(mu_);
   stats_.connected = true;
   return OpenResult::ok;

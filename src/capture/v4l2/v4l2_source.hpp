@@ -25,6 +25,7 @@
 #include <mutex>
 
 #include "capture/v4l2/v4l2_io.hpp"
+#include "capture/camera_config.hpp"
 #include "sphered/capture/frame_source.hpp"
 
 namespace sphered::capture {

@@ -4,6 +4,7 @@
 # run at once (in this or any other test binary that takes the same lock).
 sphered_add_test(test_aravis_units
   SOURCES test_aravis_units.cpp
+  LAYERS capture
   LIBS PkgConfig::ARAVIS
   LABELS unit)
 target_include_directories(test_aravis_units PRIVATE ${PROJECT_SOURCE_DIR}/src/capture/aravis)
@@ -11,7 +12,7 @@ target_include_directories(test_aravis_units PRIVATE ${PROJECT_SOURCE_DIR}/src/c
 # Not sphered_add_test: it has no way to pass RESOURCE_LOCK to the discovered tests.
 add_executable(test_aravis_gige test_aravis_gige.cpp)
 target_link_libraries(test_aravis_gige PRIVATE
-  sphered::core sphered_fake_gige GTest::gtest GTest::gtest_main sphered_warnings)
+  sphered::capture sphered::app sphered_fake_gige GTest::gtest GTest::gtest_main sphered_warnings)
 target_compile_definitions(test_aravis_gige PRIVATE
   SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
 gtest_discover_tests(test_aravis_gige DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60

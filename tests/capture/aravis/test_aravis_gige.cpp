@@ -13,9 +13,10 @@
 
 #include "fake_gige_camera.hpp"
 #include "sphered/capture/frame_source.hpp"
+#include "capture/frame_source_factory.hpp"
 #include "sphered/error.hpp"
-#include "sphered/measure/pipeline.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "measure/pipeline.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 using namespace std::chrono_literals;

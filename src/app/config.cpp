@@ -1,0 +1,164 @@
+#include "app/config.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "sphered/calibration_config.hpp"
+#include "sphered/config_section.hpp"
+
+namespace sphered {
+
+namespace {
+
+std::string read_file(const std::filesystem::path& p, const std::string& key) {
+  std::ifstream in(p);
+  if (!in) throw ConfigError(key, "'" + p.string() + "'", "file must exist and be readable");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+YAML::Node parse_yaml(const std::string& text, const std::string& origin) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(origin + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
+                      std::to_string(e.mark.column + 1) + ": " + e.msg);
+  }
+}
+
+void parse_pipeline(ConfigSection& root, PipelineParams& p) {
+  {
+    ConfigSection s = root.section("sphere");
+    if (!s.has("radius_mm")) s.fail("radius_mm", "<missing>", "required: the reference sphere's radius in mm, > 0");
+    p.radius_mm = s.number("radius_mm", 14.0, 0.1, 1000.0);
+    p.expected_spheres = static_cast<int>(s.integer("expected_count", 0, 0, 64));
+    p.max_shape_error_px = s.number("max_shape_error_px", p.max_shape_error_px, 0.001, 100.0);
+    s.finish();
+  }
+  {
+    ConfigSection s = root.section("segmentation");
+    const std::string pol = s.choice("polarity", "auto", {"auto", "bright", "dark"});
+    p.segment.polarity = pol == "bright" ? Polarity::bright : pol == "dark" ? Polarity::dark : Polarity::automatic;
+    p.segment.decimation = static_cast<int>(s.integer("decimation", p.segment.decimation, 1, 16));
+    p.segment.threshold = s.number("threshold", p.segment.threshold, -1, 255);
+    p.segment.level_fraction = s.number("level_fraction", p.segment.level_fraction, 0.05, 0.95);
+    p.segment.min_radius_px = s.number("min_radius_px", p.segment.min_radius_px, 3, 5000);
+    p.segment.max_radius_px = s.number("max_radius_px", p.segment.max_radius_px, 3, 5000);
+    if (p.segment.max_radius_px < p.segment.min_radius_px)
+      s.fail("max_radius_px", std::to_string(p.segment.max_radius_px), "must be >= segmentation.min_radius_px");
+    p.segment.min_fill = s.number("min_fill", p.segment.min_fill, 0.05, 1.0);
+    p.segment.max_blobs = static_cast<int>(s.integer("max_blobs", p.segment.max_blobs, 1, 64));
+    p.segment.border_margin_px = static_cast<int>(s.integer("border_margin_px", p.segment.border_margin_px, 0, 100));
+    p.tracking = s.boolean("tracking", p.tracking);
+    p.redetect_every = static_cast<int>(s.integer("redetect_every", p.redetect_every, 0, 1000000));
+    s.finish();
+  }
+  {
+    ConfigSection s = root.section("edges");
+    const std::string op = s.choice("operator", "improved", {"improved", "classic"});
+    p.edges.op = op == "classic" ? zernike::Operator::classic : zernike::Operator::improved;
+    p.edges.window = static_cast<int>(s.integer("window", p.edges.window, 5, 15));
+    if (p.edges.window % 2 == 0) s.fail("window", std::to_string(p.edges.window), "must be odd");
+    p.edges.min_contrast = s.number("min_contrast", p.edges.min_contrast, 0.5, 255);
+    p.edges.max_spread_px = s.number("max_spread_px", p.edges.max_spread_px, 0.001, 5);
+    p.edges.max_offset_px = s.number("max_offset_px", p.edges.max_offset_px, 0.1, 3);
+    p.edges.ramp_correction = s.boolean("ramp_correction", p.edges.ramp_correction);
+    p.edges.edge_width_px = s.number("edge_width_px", p.edges.edge_width_px, -1, 10);
+    p.edges.curvature_correction = s.boolean("curvature_correction", p.edges.curvature_correction);
+    p.band_half_width_px = static_cast<int>(s.integer("band_half_width_px", p.band_half_width_px, 1, 10));
+    p.max_candidates = static_cast<int>(s.integer("max_candidates", p.max_candidates, 0, 1000000));
+    p.impulse_filter = s.boolean("impulse_filter", p.impulse_filter);
+    p.profile_refine = s.boolean("profile_refine", p.profile_refine);
+    p.profile_reach_px = s.number("profile_reach_px", p.profile_reach_px, 0, 40);
+    if (p.profile_reach_px > 0 && p.profile_reach_px < 4)
+      s.fail("profile_reach_px", ConfigSection::render(s.raw("profile_reach_px")),
+             "must be 0 (automatic) or in [4, 40]: within 4 px the limb ramp cannot be told from the blur");
+    p.impulse_threshold = s.number("impulse_threshold", p.impulse_threshold, 1, 255);
+    s.finish();
+  }
+  {
+    ConfigSection s = root.section("fit");
+    p.fit.min_points = static_cast<int>(s.integer("min_points", p.fit.min_points, 6, 100000));
+    p.fit.outlier_sigma = s.number("outlier_sigma", p.fit.outlier_sigma, 1.0, 100);
+    p.fit.outlier_floor_px = s.number("outlier_floor_px", p.fit.outlier_floor_px, 0.0, 10);
+    p.fit.max_rounds = static_cast<int>(s.integer("max_rounds", p.fit.max_rounds, 0, 50));
+    p.fit.geometric_refine = s.boolean("geometric_refine", p.fit.geometric_refine);
+    p.max_fit_rms_px = s.number("max_rms_px", p.max_fit_rms_px, 0.001, 100);
+    s.finish();
+  }
+  {
+    ConfigSection s = root.section("geometry");
+    const std::string m = s.choice("center_method", "cone", {"cone", "vieta", "tangent", "ellipse_centre"});
+    p.center_method = m == "vieta"            ? CenterMethod::vieta
+                      : m == "tangent"        ? CenterMethod::tangent
+                      : m == "ellipse_centre" ? CenterMethod::ellipse_centre
+                                              : CenterMethod::cone;
+    s.finish();
+  }
+}
+
+Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, const std::string& origin) {
+  Config cfg;
+  cfg.source_path = origin;
+  ConfigSection root(doc, "");
+  const bool inline_cal = root.has("calibration");
+  const bool file_cal = root.has("calibration_file");
+  if (inline_cal == file_cal)
+    throw ConfigError("calibration", inline_cal ? "<both given>" : "<missing>",
+                      "exactly one of 'calibration' (inline) or 'calibration_file' (path) is required");
+  if (inline_cal) {
+    ConfigSection s = root.section("calibration");
+    cfg.calibration = parse_calibration(s);
+    s.finish();
+  } else {
+    std::filesystem::path p = root.string("calibration_file", "");
+    if (p.is_relative()) p = base_dir / p;
+    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string());
+    // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
+    // a bare file has them at the top level.
+    ConfigSection file_root(cal, "");
+    if (file_root.has("calibration")) {
+      ConfigSection s = file_root.section("calibration");
+      cfg.calibration = parse_calibration(s);
+      s.finish();
+    } else {
+      ConfigSection s(cal, "");
+      cfg.calibration = parse_calibration(s);
+      // Bare files may carry extra metadata keys; only the three above are read.
+    }
+  }
+  parse_pipeline(root, cfg.pipeline);
+  {
+    ConfigSection s = root.section("camera");
+    cfg.camera = parse_camera_config(s, cfg.calibration);
+  }
+  {
+    ConfigSection s = root.section("modbus");
+    cfg.modbus = parse_modbus_config(s);
+  }
+  {
+    ConfigSection s = root.section("output");
+    cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
+    cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
+    s.finish();
+  }
+  cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
+  root.finish();
+  return cfg;
+}
+
+}  // namespace
+
+Config parse_config(const std::string& yaml_text, const std::string& base_dir) {
+  return parse_root(parse_yaml(yaml_text, "<config>"), base_dir, "<config>");
+}
+
+Config load_config(const std::string& path) {
+  const std::filesystem::path p(path);
+  const std::string text = read_file(p, "--config");
+  return parse_root(parse_yaml(text, path), p.has_parent_path() ? p.parent_path() : ".", path);
+}
+
+}  // namespace sphered

@@ -1,0 +1,18 @@
+#pragma once
+// `sphered --replay DIR`: the same Pipeline over saved frames, JSON Lines out.
+#include <string>
+
+#include "app/config.hpp"
+
+namespace sphered {
+
+struct ReplayOptions {
+  std::string dir;       // --replay DIR
+  std::string output;    // --output FILE ("" or "-" = stdout)
+};
+
+// Returns the process exit code (0 = run completed). Throws StartupError when
+// DIR or the output cannot be opened.
+int run_replay(const Config& cfg, const ReplayOptions& opts);
+
+}  // namespace sphered

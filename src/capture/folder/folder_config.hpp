@@ -1,0 +1,17 @@
+#pragma once
+// camera.* keys of the folder (image files) backend (src/capture/folder/). Each field's
+// comment names its config key.
+#include <string>
+
+namespace sphered {
+class ConfigSection;
+
+struct FolderConfig {
+  std::string path;                 // camera.folder.path (required for backend folder)
+  bool loop = true;                 // camera.folder.loop: start over after the last image
+};
+
+// Reads camera.folder (path is required when camera.backend is folder).
+void parse_folder_config(ConfigSection& folder, const std::string& backend, FolderConfig& out);
+
+}  // namespace sphered

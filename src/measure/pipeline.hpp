@@ -1,0 +1,101 @@
+#pragma once
+// The measurement stages wired together:
+//   segment -> boundary band -> Zernike edges -> undistort points ->
+//   robust ellipse fit -> eccentricity correction / 3D centre -> ids, distances.
+// Pipeline is stateful only in its tracking (ROIs from the previous frame);
+// call measure() from one thread (the measurement thread).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sphered/camera_model.hpp"
+#include "sphered/frame.hpp"
+#include "measure/conic_fit.hpp"
+#include "measure/profile_refine.hpp"
+#include "measure/segment.hpp"
+#include "measure/sphere.hpp"
+#include "measure/zernike.hpp"
+#include "sphered/measurement.hpp"
+
+namespace sphered {
+
+struct PipelineParams {
+  double radius_mm = 14.0;                      // sphere.radius_mm
+  SegmentParams segment;                        // segmentation.*
+  zernike::EdgeParams edges;                    // edges.*
+  FitParams fit;                                // fit.*
+  CenterMethod center_method = CenterMethod::cone;  // geometry.center_method
+  int band_half_width_px = 3;                   // edges.band_half_width_px
+  // edges.max_candidates: a band with more candidate pixels than this is thinned
+  // on a lattice (every 2nd pixel as a checkerboard, or every 4th) before the
+  // moments. The cost grows with the sphere's circumference while the centre's
+  // precision stops improving long before (~1/sqrt(points) against the
+  // systematic floor); 0 = never thin.
+  int max_candidates = 2000;
+  // edges.impulse_filter: before the moments, replace impulse-noise pixels
+  // (saturated 0 / 255 values that differ from their 3x3 median by more than
+  // edges.impulse_threshold grey levels) by the mean of their clean neighbours, inside the blob's ROI
+  // only. Clean pixels are left bit-exact, so it costs no accuracy on clean
+  // images; saturated sphere interiors are kept (their median is saturated too).
+  bool impulse_filter = true;
+  double impulse_threshold = 40;                // edges.impulse_threshold
+  // edges.profile_refine: correct the fitted silhouette size from the pooled
+  // radial profile (profile_refine.hpp); needed for shaded spheres.
+  bool profile_refine = true;
+  // edges.profile_reach_px: how far inside the silhouette a shaded sphere's
+  // pixels enter the profile fit; 0 = automatic (0.4 x the image radius, within
+  // [6, 24] px); either way at most 0.6 x the image radius (the limb model's end).
+  // Outside, the fit reaches as far as the ROI has background, at most this far.
+  double profile_reach_px = 0;
+  bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
+  double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
+  int expected_spheres = 0;                     // sphere.expected_count (0 = any)
+  // sphere.max_shape_error_px: the fitted ellipse's semi-axes may differ from those a
+  // sphere at the solved position would project by at most this much (rejects
+  // non-spherical blobs: reflections, holes, two spheres merged).
+  double max_shape_error_px = 0.5;
+  int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
+};
+
+// Stages 2-4 for one blob: band -> edges -> undistort -> robust fit. Shared by
+// Pipeline::measure and the evaluation code (plain-ellipse experiments).
+struct BlobFit {
+  bool ok = false;
+  std::string reason;                 // why !ok
+  zernike::EdgeStats edges;
+  EllipseFit fit;                     // in undistorted pixels (after profile refinement)
+  ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
+  int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
+};
+
+// Scratch buffers reused from call to call (no allocation in steady state).
+struct BlobScratch {
+  cv::Mat roi_clean, roi_median, impulse;
+  std::vector<cv::Point> band, band_full, band_local;
+  std::vector<zernike::EdgePoint> edge_pts;
+  std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+};
+
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& scratch);
+
+class Pipeline {
+ public:
+  Pipeline(CameraModel camera, PipelineParams params);
+  Measurement measure(const Frame& frame);      // never throws on bad data
+  void reset_tracking() { prior_.clear(); }
+  const CameraModel& camera() const { return camera_; }
+  const PipelineParams& params() const { return params_; }
+
+ private:
+  CameraModel camera_;
+  PipelineParams params_;
+  zernike::EdgeDetector edges_;
+  UndistortTable table_;                        // built for the first frame size seen
+  cv::Size table_size_;
+  std::vector<Blob> prior_;
+  std::uint64_t frames_since_cold_ = 0;
+  BlobScratch scratch_;
+};
+
+}  // namespace sphered

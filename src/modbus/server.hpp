@@ -1,0 +1,71 @@
+#pragma once
+// The Modbus TCP server: the PLC's view of sphered (register map v1, see
+// register_map.hpp and docs/modbus.md).
+//
+// The server does its own MBAP framing and PDU handling (mbap.hpp); libmodbus
+// is not used on the server side because it ignores the MBAP length field and
+// blocks in modbus_receive(). One poll()-based thread serves every client, so a
+// stalled or slow client cannot hold up the others.
+//
+// Threading:
+//  * Constructor, start(), stop() and the destructor: from one owning thread.
+//  * start() binds and listens on the calling thread (so a port clash is a
+//    StartupError there), then spawns the poll thread. stop() joins it.
+//  * The poll thread owns all protocol state (PlcStateMachine, register image,
+//    connections). It is the only thread that reads or writes the image, and
+//    every reply is built from one image, so a reply never mixes two results.
+//  * The server registers a listener on the ResultStore. The listener runs on
+//    the measurement thread (inside ResultStore::publish), only queues the
+//    result and wakes the poll thread, and stays harmless after stop() and
+//    after the server is destroyed (the ResultStore may outlive the server).
+//  * stats() may be called from any thread.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <thread>
+
+#include "modbus/modbus_config.hpp"
+#include "sphered/state/result_store.hpp"
+#include "sphered/state/status.hpp"
+
+namespace sphered {
+
+struct ModbusServerStats {
+  std::uint64_t connections_accepted = 0;
+  std::uint64_t connections_refused = 0;    // not in modbus.allow, or max_clients reached
+  std::uint64_t connections_closed_protocol = 0;  // malformed framing (bad protocol id, length, mismatch)
+  std::uint64_t connections_closed_timeout = 0;   // idle or partial-request timeout
+  std::uint64_t requests = 0;
+  std::uint64_t exceptions = 0;             // exception responses sent
+  std::uint64_t writes_refused = 0;         // writes from clients outside modbus.write_allow
+  std::uint64_t results_seen = 0;
+  std::uint64_t results_dropped_overrun = 0;  // buffered mode: queue full
+  std::uint32_t clients_now = 0;
+};
+
+class ModbusServer {
+ public:
+  ModbusServer(const ModbusConfig& config, ResultStore& results, StatusBoard& status, MeasurementControl& control);
+  ~ModbusServer();
+  ModbusServer(const ModbusServer&) = delete;
+  ModbusServer& operator=(const ModbusServer&) = delete;
+
+  // Binds modbus.listen:modbus.port and starts the poll thread. Throws
+  // StartupError if the address is invalid or cannot be bound. Idempotent
+  // calls are not allowed: start() once per server.
+  void start();
+  // Closes every connection and joins the poll thread. Safe to call twice.
+  void stop();
+
+  // The bound TCP port (useful with port 0); 0 before start().
+  std::uint16_t port() const { return bound_port_.load(); }
+  ModbusServerStats stats() const;
+
+  struct Impl;  // public only so the implementation's helpers can name it
+
+ private:
+  std::unique_ptr<Impl> impl_;
+  std::atomic<std::uint16_t> bound_port_{0};
+};
+
+}  // namespace sphered

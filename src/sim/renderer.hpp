@@ -1,0 +1,121 @@
+#pragma once
+// The simulator renderer: exact synthetic frames with analytic ground truth.
+// Ground truth is for checking only; nothing in the measurement path reads it.
+// Pure functions (deterministic for a given seed); thread-safe: no shared
+// mutable state, so concurrent calls on different scenes (or the same one) are fine.
+//
+// Preconditions (a malformed spec is a programming or configuration error and
+// throws std::invalid_argument; validate user input before the per-frame path):
+// non-empty size, supersample in [1, 64], radius > 0, fx, fy > 0, sigmas >= 0,
+// salt_pepper_density and lambert_ambient in [0, 1], blur_ksize 0 or odd >= 1,
+// and scene.camera.image_size (when set) equal to scene.size.
+// A sphere that is not wholly in front of the camera (z <= r) is data, not an
+// error: it is not drawn and its truth says imaged = false.
+//
+// Method: a pixel's value is the exact area mean over the pixel square (OpenCV
+// convention: pixel (i, j) covers [j - 1/2, j + 1/2] x [i - 1/2, i + 1/2]) of
+// "this ray, undistorted by the camera model, lies inside the cone tangent to
+// the sphere". Only pixels near the silhouette are integrated; the lens is
+// linearised per pixel (error < 3e-5 px for the paper camera). The rendered
+// edge lies on the truth ellipse, distorted, to ~5e-4 px mean (test).
+// Cost (2592 x 1944, three r ~ 107 px spheres, one loaded core): ~10-14 ms
+// bright/backlit, ~15-19 ms lambert, plus ~15-25 ms for Gaussian noise over
+// the whole frame; supersample barely matters (per-pixel undistortion dominates).
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "sphered/camera_model.hpp"
+#include "sphered/geometry.hpp"
+
+namespace sphered::sim {
+
+enum class Look {
+  bright,   // flat bright sphere on a dark background
+  backlit,  // dark sphere on a bright background
+  lambert,  // Lambert-shaded sphere lit from the camera: contrast drops toward the limb
+};
+const char* to_string(Look l);
+std::optional<Look> look_from_string(std::string_view s);  // "bright" | "backlit" | "lambert"
+
+// The paper's calibration (2592 x 1944, 5 mm lens, 2.2 um pixels): fx 2303.012,
+// fy 2303.633, cx 1344.870, cy 1010.973, k1 -0.123, k2 0.132, p1 -0.000382,
+// p2 -0.000755, k3 0.027.
+CameraModel paper_camera();
+
+struct SphereSpec {
+  cv::Vec3d center_mm;   // camera frame, x right, y down, z forward
+  double radius_mm = 14.0;
+};
+
+// Gaussian noise is added before quantisation, then each pixel is replaced
+// with probability salt_pepper_density by 0 or 255 (even odds). Generators are
+// defined in the renderer (xoshiro256**, ziggurat), so a seed gives the same
+// frame on every platform and library version.
+struct NoiseSpec {
+  double gaussian_sigma = 0;       // grey levels
+  double salt_pepper_density = 0;  // fraction of pixels set to 0 or 255
+  std::uint64_t seed = 1;
+};
+
+struct SceneSpec {
+  CameraModel camera;              // intrinsics + distortion used to render
+  cv::Size size{2592, 1944};
+  std::vector<SphereSpec> spheres;
+  Look look = Look::bright;
+  double background = 20;          // grey level
+  double foreground = 200;         // sphere level (bright/backlit: flat; lambert: at the disk centre)
+  double lambert_ambient = 0.35;   // lambert: fraction of contrast kept at the silhouette
+  double blur_sigma_px = 0;        // Gaussian PSF sigma, pixels (0 = none); kernel +-ceil(4 sigma),
+                                   // BORDER_REPLICATE at the frame edge
+  NoiseSpec noise;
+  int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
+                                   // the edge, each integrated exactly (lambert: shaded at this many
+                                   // points per line); pixels wholly in or out cost one evaluation
+};
+
+struct SphereTruth {
+  cv::Vec3d center_mm;
+  double radius_mm = 0;
+  cv::Point2d projected_center_px;    // pinhole projection of the centre, undistorted px
+  cv::Point2d projected_center_distorted_px;
+  Ellipse ellipse_undistorted;        // exact silhouette ellipse, undistorted px
+  Conic conic_undistorted;            // the same silhouette as a conic, undistorted px (K^-T Q K^-1)
+  cv::Rect bbox;                      // pixels the distorted silhouette touches, clipped to the frame
+                                      // (empty when it misses the frame)
+  bool fully_visible = true;          // silhouette plus 3 sigma blur margin inside the frame
+  bool imaged = true;                 // false: z <= r, not drawn, ellipse/conic/bbox empty
+};
+
+struct RenderedFrame {
+  cv::Mat image;                      // CV_8UC1
+  std::vector<SphereTruth> truth;
+};
+
+// truth[i] belongs to scene.spheres[i]. Overlapping spheres: the nearer one
+// (smaller |centre|) is composited over the farther one by its pixel coverage.
+RenderedFrame render_spheres(const SceneSpec& scene);
+// The same scene before quantisation: CV_32FC1 grey levels after PSF, Gaussian
+// noise and salt-and-pepper, not clamped. render_spheres(s).image equals this
+// rounded and saturated to 8 bits, pixel for pixel.
+cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* truth = nullptr);
+
+// The paper's plain-ellipse test images (no camera): a filled ellipse with
+// exact area coverage, then an optional k x k Gaussian blur (cv::GaussianBlur
+// with sigma 0, as the paper's 5 x 5 blur) and noise.
+struct EllipseImageSpec {
+  cv::Size size{140, 140};
+  Ellipse ellipse;                 // centre, semi-axes, angle: the truth
+  double background = 20, foreground = 200;
+  int blur_ksize = 5;              // 0 = no blur
+  double blur_sigma = 0;           // 0 = OpenCV's default for the kernel size
+  NoiseSpec noise;
+  int supersample = 16;            // lines per boundary pixel, as SceneSpec::supersample
+};
+cv::Mat render_ellipse_image(const EllipseImageSpec& spec);        // CV_8UC1
+cv::Mat render_ellipse_image_float(const EllipseImageSpec& spec);  // CV_32FC1, before quantisation
+
+}  // namespace sphered::sim

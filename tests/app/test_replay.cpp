@@ -1,0 +1,82 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "sphered/error.hpp"
+#include "app/replay.hpp"
+#include "sim/renderer.hpp"
+
+using namespace sphered;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("sphered-replay-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+Config config() {
+  Config c;
+  c.calibration = sim::paper_camera();
+  c.pipeline.radius_mm = 14;
+  return c;
+}
+
+std::vector<std::string> lines_of(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> v;
+  for (std::string l; std::getline(in, l);) v.push_back(l);
+  return v;
+}
+
+}  // namespace
+
+TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
+  TempDir d;
+  sim::SceneSpec s;
+  s.camera = sim::paper_camera();
+  s.spheres = {{{-40, 10, 300}, 14}, {{40, 10, 300}, 14}};
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 1;
+  const cv::Mat img = sim::render_spheres(s).image;
+  ASSERT_TRUE(cv::imwrite((d.path / "b_frame.png").string(), img));
+  ASSERT_TRUE(cv::imwrite((d.path / "a_frame.tiff").string(), img));
+  ASSERT_TRUE(cv::imwrite((d.path / "d_small.bmp").string(), cv::Mat(100, 100, CV_8UC1, cv::Scalar(0))));
+  ASSERT_TRUE(cv::imwrite((d.path / "e_empty.pgm").string(), cv::Mat(1944, 2592, CV_8UC1, cv::Scalar(30))));
+  { std::ofstream((d.path / "c_corrupt.png").string()) << "not a png at all"; }
+  { std::ofstream((d.path / "notes.txt").string()) << "ignored"; }
+
+  const fs::path out = d.path / "out.jsonl";
+  EXPECT_EQ(run_replay(config(), {d.path.string(), out.string()}), 0);
+  const auto lines = lines_of(out);
+  ASSERT_EQ(lines.size(), 5u);
+  EXPECT_NE(lines[0].find("\"frame\": \"a_frame.tiff\", \"seq\": 0, \"status\": \"ok\""), std::string::npos) << lines[0];
+  EXPECT_NE(lines[1].find("\"frame\": \"b_frame.png\", \"seq\": 1, \"status\": \"ok\""), std::string::npos) << lines[1];
+  EXPECT_NE(lines[2].find("\"frame\": \"c_corrupt.png\", \"seq\": 2, \"status\": \"error\", \"error\": \"unreadable"),
+            std::string::npos)
+      << lines[2];
+  EXPECT_NE(lines[3].find("\"status\": \"error\", \"error\": \"wrong frame size 100x100"), std::string::npos) << lines[3];
+  EXPECT_NE(lines[4].find("\"status\": \"no_sphere\""), std::string::npos) << lines[4];
+  for (std::size_t i : {0u, 1u}) {
+    const auto at = lines[i].find("\"distances_mm\": [{\"a\": 0, \"b\": 1, \"d\": ");
+    ASSERT_NE(at, std::string::npos) << lines[i];
+    const double dist = std::strtod(lines[i].c_str() + at + 39, nullptr);
+    EXPECT_NEAR(dist, 80.0, 0.02) << lines[i];
+  }
+}
+
+TEST(Replay, MissingDirectoryAndUnwritableOutputAreStartupErrors) {
+  EXPECT_THROW(run_replay(config(), {"/nonexistent/frames", ""}), StartupError);
+  TempDir d;
+  EXPECT_THROW(run_replay(config(), {d.path.string(), "/nonexistent/dir/out.jsonl"}), StartupError);
+}

@@ -1,1 +1,0 @@
-sphered_add_test(test_config SOURCES test_config.cpp LABELS unit)
