@@ -4,15 +4,16 @@
 # Check an edited file with:  sphered --config /etc/sphered/sphered.yaml --check-config
 
 # --- Calibration -------------------------------------------------------------
-# The intrinsics of the camera + lens, as written by sphered-calibrate. Either
-# inline (calibration:) or in a file (calibration_file: path, relative to this
-# file). The values below are an example camera (2592x1944, 5 mm lens): REPLACE
-# them with your camera's calibration, or measurements will be wrong.
-calibration:
-  camera_matrix: [[2303.012, 0, 1344.870], [0, 2303.633, 1010.973], [0, 0, 1]]
-  dist_coeffs: [-0.123, 0.132, -0.000382, -0.000755, 0.027]   # k1 k2 p1 p2 k3 (OpenCV)
-  image_size: [2592, 1944]   # frames of another size are rejected
-# calibration_file: calibration.yaml
+# The intrinsics of YOUR camera + lens. There is deliberately no example here:
+# numbers of another camera would pass every check and measure wrongly. Until
+# calibration.yaml exists, --check-config and the service refuse to start and
+# say so. Make it from 20-30 checkerboard views (sphered-calibrate(1),
+# /usr/share/doc/sphered/calibration.md), e.g. for 11 x 8 squares of 10 mm:
+#   sphered-calibrate --images DIR --board 10x7 --square-mm 10 --output /etc/sphered/calibration.yaml
+# A relative path is relative to this file. Inline values (calibration:
+# camera_matrix / dist_coeffs / image_size, see sphered.yaml(5)) work too,
+# instead of calibration_file, never together with it.
+calibration_file: calibration.yaml
 
 # --- Reference spheres (segmentation.*, edges.*, fit.*, geometry.*: see README "Configuration") ---
 sphere:
@@ -36,6 +37,7 @@ camera:
     packet_timeout_ms: 20
     frame_retention_ms: 200
     socket_buffer_bytes: 0   # 0 = auto (raise net.core.rmem_max: the shipped sysctl.d file does)
+    packet_resend: true      # ask the camera to resend lost stream packets
   frame_timeout_ms: 2000     # no frame for this long: error "frame_timeout" (camera_lost if disconnected)
   reopen_after_ms: 5000      # stalled this long: close and reopen the camera
   reconnect_backoff_max_ms: 10000

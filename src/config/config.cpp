@@ -154,6 +154,14 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
   } else {
     std::filesystem::path p = root.string("calibration_file", "");
     if (p.is_relative()) p = base_dir / p;
+    // The shipped config/sphered.yaml points here before any calibration
+    // exists: say how to make one rather than only that the file is missing.
+    std::error_code ec;
+    if (!std::filesystem::exists(p, ec))
+      throw ConfigError("calibration_file", "'" + p.string() + "'",
+                        "file does not exist: calibrate this camera first with  sphered-calibrate --images DIR "
+                        "--board COLSxROWS --square-mm MM --output " + p.string() +
+                        "  (see sphered-calibrate(1), docs/calibration.md)");
     const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string());
     // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
     // a bare file has them at the top level.

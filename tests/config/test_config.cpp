@@ -95,6 +95,10 @@ TEST(Config, YamlSyntaxErrorHasLine) {
 TEST(Config, MissingCalibrationFileNamesPath) {
   const std::string msg = config_error_of("calibration_file: /nonexistent/cal.yaml\nsphere:\n  radius_mm: 14\n");
   EXPECT_NE(msg.find("/nonexistent/cal.yaml"), std::string::npos) << msg;
+  // ... and says how to make one (the shipped real-camera config points at it).
+  EXPECT_NE(msg.find("sphered-calibrate --images DIR --board COLSxROWS --square-mm MM --output /nonexistent/cal.yaml"),
+            std::string::npos)
+      << msg;
 }
 
 TEST(Config, CandidateThinningAndProfileReachKeys) {

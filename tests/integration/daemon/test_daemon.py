@@ -161,11 +161,34 @@ def case_bad_arguments(a, tmp):
 
 
 def case_check_config_shipped(a, tmp):
-    for name in ("sphered.yaml", "sphered-sim.yaml"):
-        path = os.path.join(a.source_dir, "config", name)
-        r = run(a.sphered, "--config", path, "--check-config")
-        check(r.returncode == 0, f"{name}: --check-config exit {r.returncode}: {r.stderr}")
-        check("configuration valid" in r.stdout, f"{name}: stdout {r.stdout!r}")
+    # The simulator demo carries its own calibration and is valid as shipped.
+    path = os.path.join(a.source_dir, "config", "sphered-sim.yaml")
+    r = run(a.sphered, "--config", path, "--check-config")
+    check(r.returncode == 0, f"sphered-sim.yaml: --check-config exit {r.returncode}: {r.stderr}")
+    check("configuration valid" in r.stdout, f"sphered-sim.yaml: stdout {r.stdout!r}")
+    # The real-camera config must not pass until this camera is calibrated, and
+    # the message says how (a copy, as installed in /etc/sphered/, without calibration.yaml).
+    etc = os.path.join(tmp, "etc-sphered")
+    os.makedirs(etc)
+    real = os.path.join(etc, "sphered.yaml")
+    with open(os.path.join(a.source_dir, "config", "sphered.yaml")) as f, open(real, "w") as g:
+        g.write(f.read())
+    r = run(a.sphered, "--config", real, "--check-config")
+    cal = os.path.join(etc, "calibration.yaml")
+    check(r.returncode == 2, f"sphered.yaml without a calibration: exit {r.returncode} (want 2): {r.stderr}")
+    for want in ("calibration_file", "sphered-calibrate --images DIR", "--output " + cal):
+        check(want in r.stderr, f"sphered.yaml without a calibration: stderr lacks {want!r}: {r.stderr!r}")
+    # With the camera's calibration beside it (here the simulator's camera, in
+    # sphered-calibrate's layout) the rest of the shipped file is valid.
+    with open(cal, "w") as f:
+        f.write("calibration:\n  camera_matrix: [[2303.012, 0, 1344.870], [0, 2303.633, 1010.973], [0, 0, 1]]\n"
+                "  dist_coeffs: [-0.123, 0.132, -0.000382, -0.000755, 0.027]\n  image_size: [2592, 1944]\n"
+                "metadata:\n  tool: test\n")
+    r = run(a.sphered, "--config", real, "--check-config")
+    if "built without the Aravis backend" in r.stderr:
+        return  # a build without Aravis cannot validate camera.backend: aravis
+    check(r.returncode == 0, f"sphered.yaml with a calibration: --check-config exit {r.returncode}: {r.stderr}")
+    check("configuration valid (camera.backend aravis)" in r.stdout, f"sphered.yaml: stdout {r.stdout!r}")
 
 
 def case_check_config_bad(a, tmp):
