@@ -69,6 +69,7 @@ void parse_hardware(ConfigSection& s, CameraConfig& c) {
     c.aravis.frame_retention_ms = to_int(g.integer("frame_retention_ms", c.aravis.frame_retention_ms, 1, 60000));
     c.aravis.socket_buffer_bytes =
         to_int(g.integer("socket_buffer_bytes", c.aravis.socket_buffer_bytes, 0, 1024 * 1024 * 1024));
+    c.aravis.packet_resend = g.boolean("packet_resend", c.aravis.packet_resend);
     g.finish();
   }
 }

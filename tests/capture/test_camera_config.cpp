@@ -133,7 +133,8 @@ camera:
   exposure_us: 5000
   gain_db: 3
   trigger: software
-  gige: {packet_size: 8000, packet_timeout_ms: 40, frame_retention_ms: 300, socket_buffer_bytes: 33554432}
+  gige: {packet_size: 8000, packet_timeout_ms: 40, frame_retention_ms: 300, socket_buffer_bytes: 33554432,
+         packet_resend: false}
 )");
   EXPECT_EQ(c.camera.v4l2.device, "/dev/video3");
   EXPECT_EQ(c.camera.aravis.device, "/dev/video3");
@@ -149,6 +150,9 @@ camera:
   EXPECT_EQ(c.camera.aravis.packet_timeout_ms, 40);
   EXPECT_EQ(c.camera.aravis.frame_retention_ms, 300);
   EXPECT_EQ(c.camera.aravis.socket_buffer_bytes, 33554432);
+  EXPECT_FALSE(c.camera.aravis.packet_resend);
+  // Resending is on unless switched off (tools/sphered-fake-camera/README.md switches it off).
+  EXPECT_TRUE(parse_config(kBase).camera.aravis.packet_resend);
 }
 
 TEST(CameraConfig, HardwareKeyErrors) {
@@ -159,6 +163,8 @@ TEST(CameraConfig, HardwareKeyErrors) {
   EXPECT_NE(msg.find("camera.pixel_format"), std::string::npos) << msg;
   msg = config_error_of(kBase + "camera:\n  gige: {packet_size: 100}\n");
   EXPECT_NE(msg.find("camera.gige.packet_size"), std::string::npos) << msg;
+  msg = config_error_of(kBase + "camera:\n  gige: {packet_resend: sometimes}\n");
+  EXPECT_NE(msg.find("camera.gige.packet_resend"), std::string::npos) << msg;
   msg = config_error_of(kBase + "camera:\n  buffer_count: 1\n");
   EXPECT_NE(msg.find("camera.buffer_count"), std::string::npos) << msg;
   msg = config_error_of(kBase + "camera:\n  frame_timeout_ms: 0\n");
