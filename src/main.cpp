@@ -21,18 +21,49 @@ namespace {
 
 constexpr const char* kDefaultConfig = "/etc/sphered/sphered.yaml";
 
+// Kept in step with man/sphered.1 (tests/package/test_manpages.py checks that
+// both name every option).
 void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
                "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
                "       sphered --version | --help\n"
                "\n"
-               "  --config FILE      configuration (default %s)\n"
-               "  --log-level LEVEL  trace | debug | info | warn | error (overrides log_level)\n"
-               "  --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
-               "  --replay DIR       measure the images in DIR offline, JSON Lines out\n"
-               "  --output FILE      replay output (default: stdout)\n"
-               "  --version          print the version and exit\n",
+               "Measures reference spheres with a calibrated camera and serves the results over\n"
+               "Modbus TCP (live daemon), or measures saved images (--replay).\n"
+               "\n"
+               "options:\n"
+               "  -c, --config FILE      configuration (default %s)\n"
+               "      --log-level LEVEL  trace | debug | info | warn | error (overrides log_level)\n"
+               "      --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
+               "      --replay DIR       measure the images in DIR offline, JSON Lines out\n"
+               "  -o, --output FILE      replay output (default: stdout)\n"
+               "  -V, --version          print the version and exit\n"
+               "  -h, --help             print this text and exit\n"
+               "  a value may also follow '=', e.g. --config=FILE\n"
+               "\n"
+               "exit codes:\n"
+               "  0  clean stop (signal), replay completed, --check-config: valid\n"
+               "  1  start-up failure (camera, port, files)\n"
+               "  2  bad arguments or configuration (the message names key, value and rule)\n"
+               "\n"
+               "signals:\n"
+               "  SIGTERM, SIGINT  stop within a second, final stats logged, exit 0\n"
+               "  SIGPIPE          ignored (a closed output is counted as an error)\n"
+               "\n"
+               "files:\n"
+               "  /etc/sphered/sphered.yaml           the configuration, sphered.yaml(5)\n"
+               "  /etc/sphered/calibration.yaml       this camera's calibration, from sphered-calibrate(1)\n"
+               "  /usr/share/sphered/sphered-sim.yaml the simulator demo configuration\n"
+               "  /var/log/sphered/, /var/lib/sphered/ the service's log (output.jsonl) and state folders\n"
+               "\n"
+               "environment:\n"
+               "  NOTIFY_SOCKET, WATCHDOG_USEC  set by systemd: READY=1, STATUS=, WATCHDOG=1\n"
+               "  JOURNAL_STREAM                set by systemd: log lines without their own time stamp\n"
+               "  SPHERED_DISABLE_AVX2=1        use the portable SSE/NEON edge loop\n"
+               "\n"
+               "Logs go to stderr, measurements to stdout or --output. See sphered(1),\n"
+               "sphered.yaml(5), sphered-calibrate(1), /usr/share/doc/sphered/bring-up.md.\n",
                kDefaultConfig);
 }
 

@@ -2,4 +2,4 @@
 # in the core (sphered/calib/calibrate.hpp) so tests call it directly.
 add_executable(sphered-calibrate main.cpp)
 target_link_libraries(sphered-calibrate PRIVATE sphered::core sphered_warnings)
-install(TARGETS sphered-calibrate RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS sphered-calibrate RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)

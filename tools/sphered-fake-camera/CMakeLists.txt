@@ -12,4 +12,5 @@ target_link_libraries(sphered_fake_gige
 
 add_executable(sphered-fake-camera main.cpp)
 target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::core PkgConfig::ARAVIS sphered_warnings)
-install(TARGETS sphered-fake-camera RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# A test tool: installed by a plain `cmake --install`, not part of the package.
+install(TARGETS sphered-fake-camera RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT devtools)
