@@ -60,6 +60,7 @@ if(SPHERED_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
 
-include(cmake/Install.cmake)   # config, systemd unit, sysusers, sysctl and udev files
+include(cmake/Install.cmake)   # config, systemd unit, sysusers, tmpfiles, sysctl and udev files, man pages, docs
+include(cmake/Package.cmake)   # the Debian package (cpack -G DEB)
 
 feature_summary(WHAT ALL)

@@ -18,7 +18,7 @@ function(sphered_add_test name)
 endfunction()
 
 # One folder per area, mirroring src/.
-foreach(area config measure sim io eval capture runtime modbus calib integration fuzz)
+foreach(area config measure sim io eval capture runtime modbus calib integration fuzz package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package that sphered's build, tests and tools need.
 # Idempotent; run as root (or with sudo). Safe to run on a fresh machine.
+# Packaging (tests/package/): dpkg-dev (dpkg-shlibdeps for CPack), file (CPack
+# finds the ELF files with it), lintian, man-db (man --warnings); the bring-up
+# guide's arv-tool-0.8 is in aravis-tools-cli.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -13,4 +16,5 @@ $SUDO apt-get install -y -q --no-install-recommends \
   libmodbus-dev libsystemd-dev systemd \
   libgtest-dev libgmock-dev googletest libbenchmark-dev \
   python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib \
-  python3-serial-asyncio mbpoll clang libclang-rt-14-dev
+  python3-serial-asyncio mbpoll clang libclang-rt-14-dev \
+  dpkg-dev file lintian man-db aravis-tools-cli
