@@ -52,10 +52,10 @@ void usage(std::FILE* out) {
                "  SIGPIPE          ignored (a closed output is counted as an error)\n"
                "\n"
                "files:\n"
-               "  /etc/sphered/sphered.yaml           the configuration, sphered.yaml(5)\n"
-               "  /etc/sphered/calibration.yaml       this camera's calibration, from sphered-calibrate(1)\n"
-               "  /usr/share/sphered/sphered-sim.yaml the simulator demo configuration\n"
-               "  /var/log/sphered/, /var/lib/sphered/ the service's log (output.jsonl) and state folders\n"
+               "  /etc/sphered/sphered.yaml            the configuration, sphered.yaml(5)\n"
+               "  /etc/sphered/calibration.yaml        this camera's calibration, from sphered-calibrate(1)\n"
+               "  /usr/share/sphered/sphered-sim.yaml  the simulator demo configuration\n"
+               "  /var/log/sphered/, /var/lib/sphered/  the service's log (output.jsonl) and state folders\n"
                "\n"
                "environment:\n"
                "  NOTIFY_SOCKET, WATCHDOG_USEC  set by systemd: READY=1, STATUS=, WATCHDOG=1\n"
@@ -63,7 +63,7 @@ void usage(std::FILE* out) {
                "  SPHERED_DISABLE_AVX2=1        use the portable SSE/NEON edge loop\n"
                "\n"
                "Logs go to stderr, measurements to stdout or --output. See sphered(1),\n"
-               "sphered.yaml(5), sphered-calibrate(1), /usr/share/doc/sphered/bring-up.md.\n",
+               "sphered.yaml(5), sphered-calibrate(1), /usr/share/doc/sphered/docs/bring-up.md.\n",
                kDefaultConfig);
 }
 

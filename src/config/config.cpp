@@ -160,8 +160,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     if (!std::filesystem::exists(p, ec))
       throw ConfigError("calibration_file", "'" + p.string() + "'",
                         "file does not exist: calibrate this camera first with  sphered-calibrate --images DIR "
-                        "--board COLSxROWS --square-mm MM --output " + p.string() +
-                        "  (see sphered-calibrate(1), docs/calibration.md)");
+                        "--board COLSxROWS --square-mm MM --output " + p.string() + "  (see sphered-calibrate(1))");
     const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string());
     // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
     // a bare file has them at the top level.
