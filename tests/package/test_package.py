@@ -10,7 +10,8 @@ test's build tree and checked the way a Debian user would meet it.
             files with their debug symbols in the .ddeb, Depends generated from
             the binaries' NEEDED libraries, maintainer scripts that enable nothing.
   install   (root only) dpkg -i on this machine: user, folders, service files,
-            nothing enabled; the config edited and a calibration added; the same
+            nothing enabled, the installed daemon measures the shipped simulator
+            config; the config edited and a calibration added; the same
             package again and the newer one: the edit survives; dpkg -r keeps
             the conffile, calibration and state; dpkg -P removes them.
 
@@ -296,6 +297,26 @@ def case_install(a, tmp):
             run(["dpkg", "--purge", "sphered"], ok=False)
 
 
+def smoke_run_sim():
+    import json
+    import select
+    import signal
+    p = subprocess.Popen(["/usr/bin/sphered", "--config", "/usr/share/sphered/sphered-sim.yaml"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([p.stdout], [], [], 60)
+        check(ready, "the installed sphered printed no result within 60 s")
+        line = json.loads(p.stdout.readline())
+        check(line.get("status") == "ok" and len(line.get("spheres", [])) == 3, f"first result: {line}")
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=20)
+        check(p.returncode == 0 and "final stats" in err, f"SIGTERM: exit {p.returncode}\n{err}")
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
 def install_upgrade_remove_purge(a, first, second):
     r = dpkg("-i", first)
     print(r.stdout.strip(), r.stderr.strip(), sep="\n")
@@ -333,6 +354,8 @@ def install_upgrade_remove_purge(a, first, second):
     check(c.returncode == 2 and "sphered-calibrate" in c.stderr, f"uncalibrated config: {c.returncode} {c.stderr}")
     run(["/usr/bin/sphered", "--config", "/usr/share/sphered/sphered-sim.yaml", "--check-config"])
     run(["/usr/bin/sphered-calibrate", "--version"])
+    # The stripped, installed daemon measures: the shipped simulator config, one result, SIGTERM.
+    smoke_run_sim()
     # The administrator edits the config and calibrates.
     with open("/etc/sphered/sphered.yaml", "a") as f:
         f.write(EDIT)
