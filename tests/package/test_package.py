@@ -135,7 +135,7 @@ def kept_warnings(a):
 def case_lintian(a, tmp):
     need("lintian")
     first, _ = debs(a)
-    r = run(["lintian", "--fail-on", "error", "--display-level", ">=info", "--no-tag-display-limit", first],
+    r = run(["lintian", "--fail-on", "error", "--display-level", ">=info", "--tag-display-limit", "0", first],
             ok=False, timeout=600)
     out = (r.stdout + r.stderr).strip()
     print(out or "(lintian printed nothing)")
