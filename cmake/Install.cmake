@@ -29,7 +29,9 @@ install(CODE "
   string(REPLACE \"/usr/bin/sphered\" \"\${_prefix}/${CMAKE_INSTALL_BINDIR}/sphered\" _unit \"\${_unit}\")
   string(REPLACE \"/etc/sphered/\" \"${SPHERED_CONFIG_DIR}/\" _unit \"\${_unit}\")
   string(REPLACE \"/usr/share/doc/sphered/\" \"\${_prefix}/${CMAKE_INSTALL_DOCDIR}/\" _unit \"\${_unit}\")
-  set(_staged \"${PROJECT_BINARY_DIR}/systemd/install/sphered.service\")
+  # One staging file per destination: concurrent installs (ctest -j) must not copy each other's text.
+  string(MD5 _key \"\$ENV{DESTDIR}|\${_prefix}\")
+  set(_staged \"${PROJECT_BINARY_DIR}/systemd/install/\${_key}/sphered.service\")
   file(WRITE \"\${_staged}\" \"\${_unit}\")
   set(_dir \"${SPHERED_SYSTEMD_UNIT_DIR}\")
   if(NOT IS_ABSOLUTE \"\${_dir}\")
