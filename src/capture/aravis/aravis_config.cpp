@@ -27,6 +27,7 @@ void parse_aravis_config(ConfigSection& s, double fps, AravisConfig& c) {
   c.frame_retention_ms = static_cast<int>(g.integer("frame_retention_ms", c.frame_retention_ms, 1, 60000));
   c.socket_buffer_bytes =
       static_cast<int>(g.integer("socket_buffer_bytes", c.socket_buffer_bytes, 0, 1024 * 1024 * 1024));
+  c.packet_resend = g.boolean("packet_resend", c.packet_resend);
   g.finish();
 }
 
