@@ -152,7 +152,8 @@ int main(int argc, char** argv) {
       // A backend that is not compiled in is a configuration error too.
       resolve_sim_radius(cfg.camera, cfg.pipeline.radius_mm);
       (void)sphered::make_frame_source(cfg.camera);
-      std::printf("%s: configuration valid (camera.backend %s)\n", args.config.c_str(), cfg.camera.backend.c_str());
+      std::printf("%s: configuration valid (camera.backend %s)\n", args.config.c_str(),
+                  sphered::enum_name(sphered::kBackendNames, cfg.camera.backend));
       return 0;
     }
   } catch (const sphered::ConfigError& e) {

@@ -2,7 +2,8 @@
 # Fresh Debian 12 machine -> packages, build, whole test suite. Used by .ci/run.
 #
 # Two build trees:
-#  build/       RelWithDebInfo, warnings are errors: every test (unit, integration, accuracy, package).
+#  build/       RelWithDebInfo, warnings are errors: every test (unit, integration, accuracy, package),
+#               and the libFuzzer targets (clang) with a short bounded run over their corpora.
 #  build-asan/  AddressSanitizer + UndefinedBehaviorSanitizer, warnings are errors: the unit and
 #               integration tests again (not the long accuracy runs, which test numbers, not memory).
 # SPHERED_SKIP_ASAN=1 skips the second tree (a quick local run); CI never sets it.
@@ -18,7 +19,8 @@ if command -v ccache >/dev/null 2>&1; then
 fi
 
 echo "== build ($BUILD_DIR)"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPHERED_WERROR=ON "${launcher[@]}"
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPHERED_WERROR=ON -DSPHERED_BUILD_FUZZERS=ON \
+  "${launcher[@]}"
 cmake --build "$BUILD_DIR" -j "$jobs"
 echo "== tests ($BUILD_DIR)"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$jobs" --timeout 600

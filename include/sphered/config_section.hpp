@@ -12,6 +12,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "sphered/enum_names.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered {
@@ -34,6 +35,13 @@ class ConfigSection {
   std::string string(const std::string& key, const std::string& def);
   // One of `allowed`; the error lists them.
   std::string choice(const std::string& key, const std::string& def, std::initializer_list<const char*> allowed);
+  // One of an enumeration's names (its EnumTable, sphered/enum_names.hpp); the error lists them.
+  template <class E, std::size_t N>
+  E choice(const std::string& key, E def, const EnumTable<E, N>& table) {
+    const std::string v = string(key, enum_name(table, def));
+    if (const auto e = enum_value(table, v)) return *e;
+    fail(key, "'" + v + "'", "must be one of " + enum_names(table));
+  }
   // A list of numbers; size must be in [min_size, max_size].
   std::vector<double> numbers(const std::string& key, std::size_t min_size, std::size_t max_size);
   std::vector<std::string> strings(const std::string& key, const std::vector<std::string>& def);

@@ -6,6 +6,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "sphered/enum_names.hpp"
+
 namespace sphered {
 
 enum class FrameStatus : std::uint8_t {
@@ -13,6 +15,8 @@ enum class FrameStatus : std::uint8_t {
   incomplete,  // missing packets / truncated transfer: counted, not measured
   corrupt,     // unreadable or wrong size / format: counted, not measured
 };
+inline constexpr EnumTable<FrameStatus, 3> kFrameStatusNames{
+    {{FrameStatus::ok, "ok"}, {FrameStatus::incomplete, "incomplete"}, {FrameStatus::corrupt, "corrupt"}}};
 const char* to_string(FrameStatus s);
 
 struct FrameMetadata {

@@ -13,6 +13,8 @@
 namespace sphered {
 
 enum class MeasureStatus : std::uint8_t { ok, no_sphere, error };
+inline constexpr EnumTable<MeasureStatus, 3> kMeasureStatusNames{
+    {{MeasureStatus::ok, "ok"}, {MeasureStatus::no_sphere, "no_sphere"}, {MeasureStatus::error, "error"}}};
 const char* to_string(MeasureStatus s);
 
 struct SphereResult {

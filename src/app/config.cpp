@@ -39,8 +39,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
   }
   {
     ConfigSection s = root.section("segmentation");
-    const std::string pol = s.choice("polarity", "auto", {"auto", "bright", "dark"});
-    p.segment.polarity = pol == "bright" ? Polarity::bright : pol == "dark" ? Polarity::dark : Polarity::automatic;
+    p.segment.polarity = s.choice("polarity", p.segment.polarity, kPolarityNames);
     p.segment.decimation = static_cast<int>(s.integer("decimation", p.segment.decimation, 1, 16));
     p.segment.threshold = s.number("threshold", p.segment.threshold, -1, 255);
     p.segment.level_fraction = s.number("level_fraction", p.segment.level_fraction, 0.05, 0.95);
@@ -57,8 +56,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
   }
   {
     ConfigSection s = root.section("edges");
-    const std::string op = s.choice("operator", "improved", {"improved", "classic"});
-    p.edges.op = op == "classic" ? zernike::Operator::classic : zernike::Operator::improved;
+    p.edges.op = s.choice("operator", p.edges.op, zernike::kOperatorNames);
     p.edges.window = static_cast<int>(s.integer("window", p.edges.window, 5, 15));
     if (p.edges.window % 2 == 0) s.fail("window", std::to_string(p.edges.window), "must be odd");
     p.edges.min_contrast = s.number("min_contrast", p.edges.min_contrast, 0.5, 255);
@@ -90,11 +88,7 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
   }
   {
     ConfigSection s = root.section("geometry");
-    const std::string m = s.choice("center_method", "cone", {"cone", "vieta", "tangent", "ellipse_centre"});
-    p.center_method = m == "vieta"            ? CenterMethod::vieta
-                      : m == "tangent"        ? CenterMethod::tangent
-                      : m == "ellipse_centre" ? CenterMethod::ellipse_centre
-                                              : CenterMethod::cone;
+    p.center_method = s.choice("center_method", p.center_method, kCenterMethodNames);
     s.finish();
   }
 }

@@ -6,7 +6,7 @@ namespace sphered {
 
 CameraConfig parse_camera_config(ConfigSection& s, const CameraModel& calibration, double sphere_radius_mm) {
   CameraConfig c;
-  c.backend = s.choice("backend", c.backend, {"aravis", "v4l2", "sim", "folder"});
+  c.backend = s.choice("backend", c.backend, kBackendNames);
   c.fps = s.number("fps", c.fps, 0.1, 1000);
   c.frame_timeout_ms = static_cast<int>(s.integer("frame_timeout_ms", c.frame_timeout_ms, 10, 600000));
   c.reopen_after_ms = static_cast<int>(s.integer("reopen_after_ms", c.reopen_after_ms, 10, 3600000));
@@ -15,14 +15,14 @@ CameraConfig parse_camera_config(ConfigSection& s, const CameraModel& calibratio
   // Every backend's keys are validated, whichever is chosen: switching
   // camera.backend never turns a config that passed --check-config into an error.
   parse_aravis_config(s, c.fps, c.aravis);
-  parse_v4l2_config(s, c.backend, c.fps, c.v4l2);
+  parse_v4l2_config(s, c.backend == Backend::v4l2, c.fps, c.v4l2);
   {
     ConfigSection ss = s.section("sim");
     parse_sim_config(ss, calibration, sphere_radius_mm, c.sim);
   }
   {
     ConfigSection f = s.section("folder");
-    parse_folder_config(f, c.backend, c.folder);
+    parse_folder_config(f, c.backend == Backend::folder, c.folder);
   }
   s.finish();
   return c;

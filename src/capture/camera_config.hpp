@@ -16,12 +16,17 @@
 #include "capture/sim/sim_config.hpp"
 #include "capture/v4l2/v4l2_config.hpp"
 #include "sphered/camera_model.hpp"
+#include "sphered/enum_names.hpp"
 
 namespace sphered {
 class ConfigSection;
 
+enum class Backend { aravis, v4l2, sim, folder };
+inline constexpr EnumTable<Backend, 4> kBackendNames{
+    {{Backend::aravis, "aravis"}, {Backend::v4l2, "v4l2"}, {Backend::sim, "sim"}, {Backend::folder, "folder"}}};
+
 struct CameraConfig {
-  std::string backend = "sim";      // camera.backend: aravis | v4l2 | sim | folder
+  Backend backend = Backend::sim;   // camera.backend: aravis | v4l2 | sim | folder
   double fps = 25;                  // camera.fps (sim / folder pacing; default for camera.frame_rate_hz)
   int frame_timeout_ms = 2000;      // camera.frame_timeout_ms: no frame for this long = stalled
   int reopen_after_ms = 5000;       // camera.reopen_after_ms: stalled this long = reopen

@@ -24,11 +24,13 @@ std::unique_ptr<FrameSource> make_v4l2_source(const CameraConfig&) {
 #endif
 
 std::unique_ptr<FrameSource> make_frame_source(const CameraConfig& cfg) {
-  if (cfg.backend == "aravis") return make_aravis_source(cfg);
-  if (cfg.backend == "v4l2") return make_v4l2_source(cfg);
-  if (cfg.backend == "sim") return make_sim_source(cfg);
-  if (cfg.backend == "folder") return make_folder_source(cfg);
-  throw StartupError("camera.backend '" + cfg.backend + "' is not a known backend");
+  switch (cfg.backend) {
+    case Backend::aravis: return make_aravis_source(cfg);
+    case Backend::v4l2: return make_v4l2_source(cfg);
+    case Backend::sim: return make_sim_source(cfg);
+    case Backend::folder: return make_folder_source(cfg);
+  }
+  throw StartupError("camera.backend is not a known backend");
 }
 
 }  // namespace sphered

@@ -4,14 +4,7 @@
 
 namespace sphered {
 
-const char* to_string(FrameStatus s) {
-  switch (s) {
-    case FrameStatus::ok: return "ok";
-    case FrameStatus::incomplete: return "incomplete";
-    case FrameStatus::corrupt: return "corrupt";
-  }
-  return "?";
-}
+const char* to_string(FrameStatus s) { return enum_name(kFrameStatusNames, s); }
 
 static std::int64_t clock_ns(clockid_t id) {
   timespec ts{};

@@ -2,13 +2,6 @@
 
 namespace sphered {
 
-const char* to_string(MeasureStatus s) {
-  switch (s) {
-    case MeasureStatus::ok: return "ok";
-    case MeasureStatus::no_sphere: return "no_sphere";
-    case MeasureStatus::error: return "error";
-  }
-  return "?";
-}
+const char* to_string(MeasureStatus s) { return enum_name(kMeasureStatusNames, s); }
 
 }  // namespace sphered

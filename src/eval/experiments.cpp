@@ -8,14 +8,7 @@
 
 namespace sphered::eval {
 
-const char* to_string(EdgeMethod m) {
-  switch (m) {
-    case EdgeMethod::pixel_contour: return "pixel contour (OpenCV)";
-    case EdgeMethod::classic_zernike: return "classic Zernike";
-    case EdgeMethod::improved_zernike: return "improved Zernike";
-  }
-  return "?";
-}
+const char* to_string(EdgeMethod m) { return enum_name(kEdgeMethodNames, m); }
 
 EllipseProtocol paper_ellipse_protocol(int size, std::uint64_t seed) {
   EllipseProtocol p;

@@ -9,6 +9,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "sphered/enum_names.hpp"
 #include "measure/pipeline.hpp"
 #include "sim/renderer.hpp"
 
@@ -19,6 +20,9 @@ enum class EdgeMethod {
   classic_zernike,   // Ghosal step model, 7x7
   improved_zernike,  // the paper's 7x7 + 9x9 operator with sphered's ramp correction
 };
+inline constexpr EnumTable<EdgeMethod, 3> kEdgeMethodNames{{{EdgeMethod::pixel_contour, "pixel contour (OpenCV)"},
+                                                            {EdgeMethod::classic_zernike, "classic Zernike"},
+                                                            {EdgeMethod::improved_zernike, "improved Zernike"}}};
 const char* to_string(EdgeMethod m);
 
 // Measured ellipse (centre, axes) in an image without a camera model.

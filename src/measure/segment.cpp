@@ -10,14 +10,7 @@
 
 namespace sphered {
 
-const char* to_string(Polarity p) {
-  switch (p) {
-    case Polarity::automatic: return "auto";
-    case Polarity::bright: return "bright";
-    case Polarity::dark: return "dark";
-  }
-  return "?";
-}
+const char* to_string(Polarity p) { return enum_name(kPolarityNames, p); }
 
 namespace {
 

@@ -7,9 +7,14 @@
 
 #include <opencv2/core.hpp>
 
+#include "sphered/enum_names.hpp"
+
 namespace sphered {
 
 enum class Polarity { automatic, bright, dark };
+// segmentation.polarity
+inline constexpr EnumTable<Polarity, 3> kPolarityNames{
+    {{Polarity::automatic, "auto"}, {Polarity::bright, "bright"}, {Polarity::dark, "dark"}}};
 const char* to_string(Polarity p);
 
 struct SegmentParams {

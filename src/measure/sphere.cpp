@@ -8,21 +8,9 @@
 
 namespace sphered {
 
-const char* to_string(CenterMethod m) {
-  switch (m) {
-    case CenterMethod::ellipse_centre: return "ellipse_centre";
-    case CenterMethod::vieta: return "vieta";
-    case CenterMethod::cone: return "cone";
-    case CenterMethod::tangent: return "tangent";
-  }
-  return "?";
-}
+const char* to_string(CenterMethod m) { return enum_name(kCenterMethodNames, m); }
 
-std::optional<CenterMethod> center_method_from_string(std::string_view s) {
-  for (CenterMethod m : {CenterMethod::ellipse_centre, CenterMethod::vieta, CenterMethod::cone, CenterMethod::tangent})
-    if (s == to_string(m)) return m;
-  return std::nullopt;
-}
+std::optional<CenterMethod> center_method_from_string(std::string_view s) { return enum_value(kCenterMethodNames, s); }
 
 namespace {
 

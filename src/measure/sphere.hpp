@@ -9,6 +9,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "sphered/enum_names.hpp"
 #include "sphered/camera_model.hpp"
 #include "measure/conic_fit.hpp"
 
@@ -20,7 +21,12 @@ enum class CenterMethod {
   cone,            // closed-form eigen-decomposition of Q = K^T C K
   tangent,         // least-squares fit of X to the tangent rays of the edge points
 };
-const char* to_string(CenterMethod m);  // "ellipse_centre", "vieta", "cone", "tangent"
+// geometry.center_method
+inline constexpr EnumTable<CenterMethod, 4> kCenterMethodNames{{{CenterMethod::cone, "cone"},
+                                                                {CenterMethod::vieta, "vieta"},
+                                                                {CenterMethod::tangent, "tangent"},
+                                                                {CenterMethod::ellipse_centre, "ellipse_centre"}}};
+const char* to_string(CenterMethod m);
 std::optional<CenterMethod> center_method_from_string(std::string_view s);  // inverse of to_string
 
 struct SphereSolution {

@@ -14,13 +14,7 @@
 
 namespace sphered::zernike {
 
-const char* to_string(Operator op) {
-  switch (op) {
-    case Operator::classic: return "classic";
-    case Operator::improved: return "improved";
-  }
-  return "unknown";
-}
+const char* to_string(Operator op) { return enum_name(kOperatorNames, op); }
 
 namespace {
 

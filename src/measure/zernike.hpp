@@ -50,9 +50,13 @@
 
 #include <opencv2/core.hpp>
 
+#include "sphered/enum_names.hpp"
+
 namespace sphered::zernike {
 
 enum class Operator { classic, improved };
+// edges.operator
+inline constexpr EnumTable<Operator, 2> kOperatorNames{{{Operator::improved, "improved"}, {Operator::classic, "classic"}}};
 const char* to_string(Operator op);
 
 // Area-integrated masks of the conjugate Zernike polynomials over an N x N

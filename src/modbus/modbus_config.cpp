@@ -132,8 +132,7 @@ ModbusConfig parse_modbus_config(ConfigSection& s) {
   m.allow = parse_networks(s, "allow");
   if (s.has("write_allow")) m.write_allow = parse_networks(s, "write_allow");
   else s.raw("write_allow");  // an explicit null means "unset"
-  m.float_word_order = s.choice("float_word_order", "ABCD", {"ABCD", "CDAB"}) == "CDAB" ? FloatWordOrder::cdab
-                                                                                        : FloatWordOrder::abcd;
+  m.float_word_order = s.choice("float_word_order", m.float_word_order, kFloatWordOrderNames);
   m.plc_watchdog_ms = static_cast<int>(s.integer("plc_watchdog_ms", m.plc_watchdog_ms, 0, 3600000));
   m.result_queue_depth = static_cast<int>(s.integer("result_queue_depth", m.result_queue_depth, 8, 4096));
   m.idle_timeout_ms = static_cast<int>(s.integer("idle_timeout_ms", m.idle_timeout_ms, 0, 86400000));

@@ -3,6 +3,8 @@
 // start-up by parse_modbus_config(); every bad value throws ConfigError
 // naming the key, the value and the rule (see docs/modbus.md, "Configuration").
 #include <array>
+
+#include "sphered/enum_names.hpp"
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -34,6 +36,9 @@ enum class FloatWordOrder : std::uint8_t {
   abcd = 0,  // high word first (big-endian float, the Modbus convention)
   cdab = 1,  // low word first ("word swapped")
 };
+// modbus.float_word_order
+inline constexpr EnumTable<FloatWordOrder, 2> kFloatWordOrderNames{
+    {{FloatWordOrder::abcd, "ABCD"}, {FloatWordOrder::cdab, "CDAB"}}};
 
 struct ModbusConfig {
   bool enabled = false;                 // modbus.enabled

@@ -11,16 +11,7 @@ namespace sphered {
 
 namespace modbus {
 
-const char* to_string(RegType t) {
-  switch (t) {
-    case RegType::u16: return "u16";
-    case RegType::bits: return "bits";
-    case RegType::u32: return "u32";
-    case RegType::u64: return "u64";
-    case RegType::f32: return "float32";
-  }
-  return "?";
-}
+const char* to_string(RegType t) { return enum_name(kRegTypeNames, t); }
 
 namespace {
 

@@ -6,6 +6,8 @@
 // tables. Addresses are 0-based PDU addresses. Changing a number here is a
 // breaking change for every PLC program: append, never move.
 #include <cstdint>
+
+#include "sphered/enum_names.hpp"
 #include <span>
 #include <string>
 
@@ -79,6 +81,8 @@ inline constexpr std::uint16_t kDefinedMask = 0x003F;  // other bits set -> exce
 }  // namespace control_bit
 
 enum class RegType : std::uint8_t { u16, bits, u32, u64, f32 };
+inline constexpr EnumTable<RegType, 5> kRegTypeNames{
+    {{RegType::u16, "u16"}, {RegType::bits, "bits"}, {RegType::u32, "u32"}, {RegType::u64, "u64"}, {RegType::f32, "float32"}}};
 const char* to_string(RegType t);
 
 struct RegisterEntry {

@@ -12,21 +12,9 @@
 
 namespace sphered::sim {
 
-const char* to_string(Look l) {
-  switch (l) {
-    case Look::bright: return "bright";
-    case Look::backlit: return "backlit";
-    case Look::lambert: return "lambert";
-  }
-  return "unknown";
-}
+const char* to_string(Look l) { return enum_name(kLookNames, l); }
 
-std::optional<Look> look_from_string(std::string_view s) {
-  if (s == "bright") return Look::bright;
-  if (s == "backlit") return Look::backlit;
-  if (s == "lambert") return Look::lambert;
-  return std::nullopt;
-}
+std::optional<Look> look_from_string(std::string_view s) { return enum_value(kLookNames, s); }
 
 CameraModel paper_camera() {
   CameraModel c;

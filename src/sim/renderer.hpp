@@ -29,6 +29,7 @@
 #include <opencv2/core.hpp>
 
 #include "sphered/camera_model.hpp"
+#include "sphered/enum_names.hpp"
 #include "sphered/geometry.hpp"
 
 namespace sphered::sim {
@@ -38,8 +39,10 @@ enum class Look {
   backlit,  // dark sphere on a bright background
   lambert,  // Lambert-shaded sphere lit from the camera: contrast drops toward the limb
 };
+// camera.sim.look
+inline constexpr EnumTable<Look, 3> kLookNames{{{Look::bright, "bright"}, {Look::backlit, "backlit"}, {Look::lambert, "lambert"}}};
 const char* to_string(Look l);
-std::optional<Look> look_from_string(std::string_view s);  // "bright" | "backlit" | "lambert"
+std::optional<Look> look_from_string(std::string_view s);  // inverse of to_string
 
 // The paper's calibration (2592 x 1944, 5 mm lens, 2.2 um pixels): fx 2303.012,
 // fy 2303.633, cx 1344.870, cy 1010.973, k1 -0.123, k2 0.132, p1 -0.000382,

@@ -30,7 +30,7 @@ TEST(Config, MinimalConfigParsesWithDefaults) {
   EXPECT_DOUBLE_EQ(c.pipeline.radius_mm, 14.0);
   EXPECT_EQ(c.pipeline.edges.op, zernike::Operator::improved);
   EXPECT_EQ(c.pipeline.center_method, CenterMethod::cone);
-  EXPECT_EQ(c.camera.backend, "sim");
+  EXPECT_EQ(c.camera.backend, Backend::sim);
 }
 
 TEST(Config, UnknownKeyNamesTheKey) {

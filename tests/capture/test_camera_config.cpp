@@ -42,7 +42,7 @@ camera:
     truth_jsonl: /tmp/truth.jsonl
 )");
   const SimConfig& s = c.camera.sim;
-  EXPECT_EQ(c.camera.backend, "sim");
+  EXPECT_EQ(c.camera.backend, Backend::sim);
   EXPECT_DOUBLE_EQ(c.camera.fps, 10);
   EXPECT_EQ(s.scene.look, sim::Look::lambert);
   EXPECT_DOUBLE_EQ(s.scene.background, 30);
@@ -59,7 +59,7 @@ camera:
   ASSERT_EQ(s.scene.spheres.size(), 2u);
   EXPECT_EQ(s.scene.spheres[0].center_mm, cv::Vec3d(-20, 0, 300));
   EXPECT_DOUBLE_EQ(s.scene.spheres[1].radius_mm, 10);
-  EXPECT_EQ(s.motion.kind, "circular");
+  EXPECT_EQ(s.motion.kind, MotionKind::circular);
   EXPECT_DOUBLE_EQ(s.motion.radius_mm, 5);
   EXPECT_DOUBLE_EQ(s.motion.period_s, 4);
   EXPECT_EQ(s.truth_jsonl, "/tmp/truth.jsonl");
@@ -145,7 +145,7 @@ camera:
   EXPECT_DOUBLE_EQ(c.camera.v4l2.frame_rate_hz, 12);  // camera.fps when frame_rate_hz is absent
   EXPECT_DOUBLE_EQ(c.camera.aravis.exposure_us, 5000);
   EXPECT_DOUBLE_EQ(c.camera.aravis.gain_db, 3);
-  EXPECT_EQ(c.camera.aravis.trigger, "software");
+  EXPECT_EQ(c.camera.aravis.trigger, Trigger::software);
   EXPECT_EQ(c.camera.aravis.packet_size, 8000);
   EXPECT_EQ(c.camera.aravis.packet_timeout_ms, 40);
   EXPECT_EQ(c.camera.aravis.frame_retention_ms, 300);

@@ -36,7 +36,7 @@ class FolderSourceTest : public ::testing::Test {
   }
   CameraConfig cfg(bool loop) const {
     CameraConfig c;
-    c.backend = "folder";
+    c.backend = Backend::folder;
     c.fps = 500;
     c.folder.path = dir_.string();
     c.folder.loop = loop;

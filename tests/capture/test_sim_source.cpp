@@ -14,7 +14,7 @@ namespace {
 
 CameraConfig small_scene(double fps = 200) {
   CameraConfig c;
-  c.backend = "sim";
+  c.backend = Backend::sim;
   c.fps = fps;
   sim::SceneSpec& s = c.sim.scene;
   s.camera.fx = s.camera.fy = 400;
@@ -61,7 +61,7 @@ TEST(SimSource, SameConfigGivesTheSameFrames) {
 
 TEST(SimSource, LinearMotionBouncesWithinTravel) {
   CameraConfig c = small_scene();
-  c.sim.motion.kind = "linear";
+  c.sim.motion.kind = MotionKind::linear;
   c.sim.motion.velocity_mm_s = {10, 0, 0};
   EXPECT_NEAR(capture::sim_centres_at(c.sim, 1.0)[0][0], -20 + 10, 1e-12);  // unbounded
   c.sim.motion.travel_mm = 5;
@@ -75,7 +75,7 @@ TEST(SimSource, LinearMotionBouncesWithinTravel) {
 
 TEST(SimSource, CircularMotionStartsAtTheConfiguredCentre) {
   CameraConfig c = small_scene();
-  c.sim.motion.kind = "circular";
+  c.sim.motion.kind = MotionKind::circular;
   c.sim.motion.radius_mm = 4;
   c.sim.motion.period_s = 2;
   const auto at = [&](double t) { return capture::sim_centres_at(c.sim, t)[0]; };
@@ -87,7 +87,7 @@ TEST(SimSource, CircularMotionStartsAtTheConfiguredCentre) {
 
 TEST(SimSource, FramesFollowTheMotionAndTruthIsKept) {
   CameraConfig c = small_scene(100);
-  c.sim.motion.kind = "linear";
+  c.sim.motion.kind = MotionKind::linear;
   c.sim.motion.velocity_mm_s = {100, 0, 0};  // 1 mm per frame at 100 fps
   const auto truth_path = std::filesystem::temp_directory_path() / ("sphered_truth_" + std::to_string(getpid()) + ".jsonl");
   c.sim.truth_jsonl = truth_path.string();

@@ -13,7 +13,7 @@ TEST(V4l2Device, StreamsFramesFromARealDevice) {
   const char* dev = std::getenv("SPHERED_TEST_V4L2_DEVICE");
   if (!dev || !*dev) GTEST_SKIP() << "set SPHERED_TEST_V4L2_DEVICE=/dev/videoN to run against a real device";
   CameraConfig c;
-  c.backend = "v4l2";
+  c.backend = Backend::v4l2;
   c.v4l2.device = dev;
   auto src = make_frame_source(c);
   src->start();

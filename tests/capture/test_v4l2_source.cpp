@@ -13,7 +13,7 @@ namespace {
 
 CameraConfig cfg(const std::string& format = "auto") {
   CameraConfig c;
-  c.backend = "v4l2";
+  c.backend = Backend::v4l2;
   c.v4l2.device = "/dev/video9";
   c.v4l2.width = 64;
   c.v4l2.height = 48;

@@ -14,7 +14,10 @@ set(_fuzz_src
   $<TARGET_PROPERTY:sphered_state,SOURCES>
   $<TARGET_PROPERTY:sphered_common,SOURCES>)
 set(_fuzz_libs -lspdlog -lfmt -lopencv_core -lopencv_imgproc -lopencv_calib3d -lyaml-cpp -lpthread)
-set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
+set(_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1 -Wall -Wextra)
+if(SPHERED_WERROR)
+  list(APPEND _fuzz_flags -Werror)  # the fuzzer's clang, like the project's compiler
+endif()
 if(SPHERED_BUILD_FUZZERS)
   set(_fuzz_all ALL)
 else()

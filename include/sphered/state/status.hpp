@@ -9,6 +9,8 @@
 #include <optional>
 #include <string>
 
+#include "sphered/enum_names.hpp"
+
 namespace sphered {
 
 // Error codes as the PLC sees them (Modbus input register 3). Stable numbers:
@@ -24,6 +26,15 @@ enum class ErrorCode : std::uint16_t {
   plc_watchdog = 7,         // PLC heartbeat register stopped changing
   internal = 8,             // unexpected exception on the frame path (a bug; logged)
 };
+inline constexpr EnumTable<ErrorCode, 9> kErrorCodeNames{{{ErrorCode::none, "none"},
+                                                          {ErrorCode::no_sphere, "no_sphere"},
+                                                          {ErrorCode::fewer_spheres, "fewer_spheres"},
+                                                          {ErrorCode::camera_lost, "camera_lost"},
+                                                          {ErrorCode::frame_timeout, "frame_timeout"},
+                                                          {ErrorCode::fit_rejected, "fit_rejected"},
+                                                          {ErrorCode::frame_corrupt, "frame_corrupt"},
+                                                          {ErrorCode::plc_watchdog, "plc_watchdog"},
+                                                          {ErrorCode::internal, "internal"}}};
 const char* to_string(ErrorCode c);
 
 struct StatusSnapshot {

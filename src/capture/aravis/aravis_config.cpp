@@ -15,7 +15,7 @@ void parse_aravis_config(ConfigSection& s, double fps, AravisConfig& c) {
   c.exposure_us = s.number("exposure_us", c.exposure_us, 1, 10'000'000);
   c.gain_db = s.number("gain_db", c.gain_db, -20, 60);
   c.frame_rate_hz = s.number("frame_rate_hz", fps, 0.1, 1000);
-  c.trigger = s.choice("trigger", c.trigger, {"free_run", "software", "line"});
+  c.trigger = s.choice("trigger", c.trigger, kTriggerNames);
   c.trigger_line = s.string("trigger_line", c.trigger_line);
   if (c.trigger_line.empty()) s.fail("trigger_line", "''", "must name an input line, e.g. Line0");
   c.buffer_count = static_cast<int>(s.integer("buffer_count", c.buffer_count, kMinBufferCount, kMaxBufferCount));
@@ -32,9 +32,7 @@ void parse_aravis_config(ConfigSection& s, double fps, AravisConfig& c) {
 }
 
 std::string aravis_config_error(const AravisConfig& c) {
-  if (c.trigger != "free_run" && c.trigger != "software" && c.trigger != "line")
-    return "camera.trigger = '" + c.trigger + "': must be free_run, software or line";
-  if (c.trigger == "line" && c.trigger_line.empty())
+  if (c.trigger == Trigger::line && c.trigger_line.empty())
     return "camera.trigger_line must name a line (e.g. Line0) when camera.trigger is line";
   if (c.buffer_count < kMinBufferCount || c.buffer_count > kMaxBufferCount)
     return "camera.buffer_count = " + std::to_string(c.buffer_count) + ": must be in [" +
@@ -42,7 +40,7 @@ std::string aravis_config_error(const AravisConfig& c) {
   if (c.roi_x < 0 || c.roi_y < 0 || c.roi_width < 0 || c.roi_height < 0) return "camera.roi values must be >= 0";
   if (!(c.exposure_us > 0) || !(c.exposure_us < 1e300)) return "camera.exposure_us must be > 0 and finite";
   if (!(c.gain_db > -1e300 && c.gain_db < 1e300)) return "camera.gain_db must be finite";
-  if (c.trigger == "free_run" && !(c.frame_rate_hz > 0)) return "camera.frame_rate_hz must be > 0";
+  if (c.trigger == Trigger::free_run && !(c.frame_rate_hz > 0)) return "camera.frame_rate_hz must be > 0";
   if (c.packet_size < 0 || c.packet_timeout_ms < 0 || c.frame_retention_ms < 0 || c.socket_buffer_bytes < 0)
     return "camera.gige.* values must be >= 0";
   return {};

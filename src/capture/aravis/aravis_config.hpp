@@ -5,9 +5,15 @@
 // are shared with the v4l2 backend, so switching camera.backend is a one-line change.
 #include <string>
 
+#include "sphered/enum_names.hpp"
+
 namespace sphered {
 // Limits every backend and the parser share (one definition of each range).
 inline constexpr int kMinBufferCount = 2, kMaxBufferCount = 64;
+
+enum class Trigger { free_run, software, line };
+inline constexpr EnumTable<Trigger, 3> kTriggerNames{
+    {{Trigger::free_run, "free_run"}, {Trigger::software, "software"}, {Trigger::line, "line"}}};
 }  // namespace sphered
 
 namespace sphered {
@@ -20,7 +26,7 @@ struct AravisConfig {
   double exposure_us = 10000;       // camera.exposure_us
   double gain_db = 0;               // camera.gain_db
   double frame_rate_hz = 25;        // camera.frame_rate_hz (free-run; default camera.fps)
-  std::string trigger = "free_run"; // camera.trigger: free_run | software | line
+  Trigger trigger = Trigger::free_run;  // camera.trigger: free_run | software | line
   std::string trigger_line = "Line0";  // camera.trigger_line (trigger: line)
   int buffer_count = 8;             // camera.buffer_count
   int packet_size = 0;              // camera.gige.packet_size: 0 = auto-negotiate

@@ -198,7 +198,7 @@ class AravisSource final : public FrameSource {
   }
 
   void software_trigger() override {
-    if (a_.trigger != "software" || !conn_ || conn_->lost->load()) return;
+    if (a_.trigger != Trigger::software || !conn_ || conn_->lost->load()) return;
     GErrorBox err;
     arv_camera_software_trigger(conn_->camera.get(), err.out());
     if (err) {
@@ -287,7 +287,7 @@ class AravisSource final : public FrameSource {
     std::string desc = "aravis " + (a_.device.empty() ? c->device_id : a_.device) + " (" + c->model +
                        (c->serial.empty() ? "" : ", serial " + c->serial) + ")";
     spdlog::info("aravis: streaming from {}: {}x{} Mono8, {} buffers of {} bytes, trigger {}", desc, c->width,
-                 c->height, a_.buffer_count, payload, a_.trigger);
+                 c->height, a_.buffer_count, payload, enum_name(kTriggerNames, a_.trigger));
     conn_ = std::move(c);
     ids_.rebase();
     newest_id_.reset();
@@ -458,7 +458,7 @@ class AravisSource final : public FrameSource {
 
   void apply_trigger(ArvCamera* cam) {
     GErrorBox err;
-    if (a_.trigger == "free_run") {
+    if (a_.trigger == Trigger::free_run) {
       arv_camera_clear_triggers(cam, err.out());
       check(err, "camera.trigger = free_run (TriggerMode = Off)");
       if (arv_camera_is_frame_rate_available(cam, nullptr)) {
@@ -476,8 +476,8 @@ class AravisSource final : public FrameSource {
       }
       return;
     }
-    const std::string source = a_.trigger == "software" ? std::string("Software") : a_.trigger_line;
-    if (a_.trigger == "software" && !arv_camera_is_software_trigger_supported(cam, nullptr)) {
+    const std::string source = a_.trigger == Trigger::software ? std::string("Software") : a_.trigger_line;
+    if (a_.trigger == Trigger::software && !arv_camera_is_software_trigger_supported(cam, nullptr)) {
       throw SettingsError("camera.trigger = software: this camera has no TriggerSoftware");
     }
     guint n = 0;
@@ -491,12 +491,12 @@ class AravisSource final : public FrameSource {
       list += (i != 0 ? ", " : "") + std::string(sources.get()[i]);
     }
     if (!found) {
-      throw SettingsError("camera.trigger" + std::string(a_.trigger == "line" ? "_line = " : " = ") + source +
+      throw SettingsError("camera.trigger" + std::string(a_.trigger == Trigger::line ? "_line = " : " = ") + source +
                           ": not a trigger source of this camera (it has: " + list + ")");
     }
     // FrameStart, TriggerMode On, rising edge, the source; frame rate control off.
     arv_camera_set_trigger(cam, source.c_str(), err.out());
-    check(err, "camera.trigger = " + a_.trigger + " (TriggerSource = " + source + ")");
+    check(err, "camera.trigger = " + std::string(enum_name(kTriggerNames, a_.trigger)) + " (TriggerSource = " + source + ")");
   }
 
   void tune_gige_stream(ArvStream* stream) const {

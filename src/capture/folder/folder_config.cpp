@@ -4,10 +4,10 @@
 
 namespace sphered {
 
-void parse_folder_config(ConfigSection& f, const std::string& backend, FolderConfig& c) {
+void parse_folder_config(ConfigSection& f, bool selected, FolderConfig& c) {
   c.path = f.string("path", c.path);
   c.loop = f.boolean("loop", c.loop);
-  if (backend == "folder" && c.path.empty()) f.fail("path", "<missing>", "required when camera.backend is folder");
+  if (selected && c.path.empty()) f.fail("path", "<missing>", "required when camera.backend is folder");
   f.finish();
 }
 

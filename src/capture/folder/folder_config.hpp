@@ -11,7 +11,7 @@ struct FolderConfig {
   bool loop = true;                 // camera.folder.loop: start over after the last image
 };
 
-// Reads camera.folder (path is required when camera.backend is folder).
-void parse_folder_config(ConfigSection& folder, const std::string& backend, FolderConfig& out);
+// Reads camera.folder; `selected`: camera.backend is folder (then path is required).
+void parse_folder_config(ConfigSection& folder, bool selected, FolderConfig& out);
 
 }  // namespace sphered

@@ -13,14 +13,14 @@ namespace {
 int to_int(std::int64_t v) { return static_cast<int>(v); }
 
 void parse_motion(ConfigSection& m, SimMotion& mo) {
-  mo.kind = m.choice("kind", mo.kind, {"static", "linear", "circular"});
+  mo.kind = m.choice("kind", mo.kind, kMotionKindNames);
   mo.velocity_mm_s = read_vec3(m, "velocity_mm_s", mo.velocity_mm_s);
   mo.travel_mm = m.number("travel_mm", mo.travel_mm, 0, 1e5);
   mo.radius_mm = m.number("radius_mm", mo.radius_mm, 0, 1e5);
   mo.period_s = m.number("period_s", mo.period_s, 0.01, 1e6);
-  if (mo.kind == "linear" && cv::norm(mo.velocity_mm_s) == 0)
+  if (mo.kind == MotionKind::linear && cv::norm(mo.velocity_mm_s) == 0)
     m.fail("velocity_mm_s", "[0, 0, 0]", "linear motion needs a non-zero velocity");
-  if (mo.kind == "circular" && mo.radius_mm <= 0)
+  if (mo.kind == MotionKind::circular && mo.radius_mm <= 0)
     m.fail("radius_mm", std::to_string(mo.radius_mm), "circular motion needs radius_mm > 0");
   m.finish();
 }
@@ -55,8 +55,7 @@ void parse_sim_config(ConfigSection& s, const CameraModel& calibration, double s
   } else {
     s.raw("image_size");
   }
-  const std::string look = s.choice("look", "bright", {"bright", "backlit", "lambert"});
-  sc_scene.look = look == "backlit" ? sim::Look::backlit : look == "lambert" ? sim::Look::lambert : sim::Look::bright;
+  sc_scene.look = s.choice("look", sim::Look::bright, sim::kLookNames);
   // Defaults follow the look: a backlit sphere is dark on bright.
   const bool backlit = sc_scene.look == sim::Look::backlit;
   sc_scene.background = s.number("background", backlit ? 220 : sc_scene.background, 0, 255);

@@ -6,12 +6,17 @@
 #include <opencv2/core.hpp>
 
 #include "sim/renderer.hpp"
+#include "sphered/enum_names.hpp"
 
 namespace sphered {
 class ConfigSection;
 
+enum class MotionKind { still, linear, circular };
+inline constexpr EnumTable<MotionKind, 3> kMotionKindNames{
+    {{MotionKind::still, "static"}, {MotionKind::linear, "linear"}, {MotionKind::circular, "circular"}}};
+
 struct SimMotion {
-  std::string kind = "static";      // camera.sim.motion.kind: static | linear | circular
+  MotionKind kind = MotionKind::still;  // camera.sim.motion.kind: static | linear | circular
   cv::Vec3d velocity_mm_s{0, 0, 0}; // camera.sim.motion.velocity_mm_s (linear)
   double radius_mm = 0;             // camera.sim.motion.radius_mm (circular, in the x-y plane)
   double period_s = 10;             // camera.sim.motion.period_s (circular)

@@ -53,10 +53,10 @@ std::vector<cv::Vec3d> sim_centres_at(const SimConfig& cfg, double t_s) {
   out.reserve(cfg.scene.spheres.size());
   const SimMotion& m = cfg.motion;
   cv::Vec3d offset(0, 0, 0);
-  if (m.kind == "linear") {
+  if (m.kind == MotionKind::linear) {
     const double speed = cv::norm(m.velocity_mm_s);
     if (speed > 0) offset = m.velocity_mm_s * (bounce(speed * t_s, m.travel_mm) / speed);
-  } else if (m.kind == "circular") {
+  } else if (m.kind == MotionKind::circular) {
     // The path passes through the configured centre at t = 0 (so the scene
     // starts where the config puts it); the circle's centre lies radius_mm
     // towards -x of it and the angle grows from +x towards +y (image down).
@@ -77,7 +77,7 @@ SimSource::~SimSource() { stop(); }
 
 std::string SimSource::describe() const {
   return fmt::format("sim {}x{} {} sphere(s) {} motion @ {} fps", cfg_.sim.scene.size.width,
-                     cfg_.sim.scene.size.height, cfg_.sim.scene.spheres.size(), cfg_.sim.motion.kind, cfg_.fps);
+                     cfg_.sim.scene.size.height, cfg_.sim.scene.spheres.size(), enum_name(kMotionKindNames, cfg_.sim.motion.kind), cfg_.fps);
 }
 
 void SimSource::start() {

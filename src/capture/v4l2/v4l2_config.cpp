@@ -5,11 +5,11 @@
 
 namespace sphered {
 
-void parse_v4l2_config(ConfigSection& s, const std::string& backend, double fps, V4l2Config& c) {
+void parse_v4l2_config(ConfigSection& s, bool selected, double fps, V4l2Config& c) {
   const std::string device = s.string("device", "");
   if (!device.empty()) c.device = device;
   if (const auto r = read_roi(s)) {
-    if (backend == "v4l2" && ((*r)[0] != 0 || (*r)[1] != 0))
+    if (selected && ((*r)[0] != 0 || (*r)[1] != 0))
       s.fail("roi", ConfigSection::render(s.raw("roi")), "the v4l2 backend sets only the image size: x and y must be 0");
     c.width = (*r)[2];
     c.height = (*r)[3];

@@ -16,8 +16,8 @@ struct V4l2Config {
   std::string pixel_format = "auto";
 };
 
-// Reads the V4L2 keys of the camera: section (always validated). `backend` is
-// camera.backend (camera.roi's x and y must be 0 only when it is v4l2).
-void parse_v4l2_config(ConfigSection& camera, const std::string& backend, double fps, V4l2Config& out);
+// Reads the V4L2 keys of the camera: section (always validated). `selected`:
+// camera.backend is v4l2 (only then must camera.roi's x and y be 0).
+void parse_v4l2_config(ConfigSection& camera, bool selected, double fps, V4l2Config& out);
 
 }  // namespace sphered

@@ -73,7 +73,7 @@ std::unique_ptr<fake_gige::FakeGigeCamera> open_fake_camera(const fake_gige::Opt
 
 CameraConfig gige_config() {
   CameraConfig c;
-  c.backend = "aravis";
+  c.backend = Backend::aravis;
   c.reconnect_backoff_max_ms = 1000;
   c.aravis.device = "127.0.0.1";  // by IP: discovery is not needed (nor reliable on multi-homed hosts)
   c.aravis.exposure_us = 5000;
@@ -352,19 +352,19 @@ TEST(AravisGige, SettingsOutsideTheCameraRangeAreStartupErrors) {
   c.aravis.gain_db = 99;
   expect_startup_error(c, "camera.gain_db");
   c = gige_config();
-  c.aravis.trigger = "line";
+  c.aravis.trigger = Trigger::line;
   c.aravis.trigger_line = "Line7";
   expect_startup_error(c, "Line0");  // the message lists the camera's sources
   c = gige_config();
-  c.aravis.trigger = "sometimes";
-  expect_startup_error(c, "camera.trigger");
+  c.aravis.buffer_count = 100;  // the config's own rule (2..64), checked once for file and code alike
+  expect_startup_error(c, "camera.buffer_count = 100: must be in [2, 64]");
 }
 
 TEST(AravisGige, SoftwareTriggerModeIsConfigured) {
   auto cam_owner = open_fake_camera(fake_options(), rendered().image);
   fake_gige::FakeGigeCamera& cam = *cam_owner;
   CameraConfig cfg = gige_config();
-  cfg.aravis.trigger = "software";
+  cfg.aravis.trigger = Trigger::software;
   auto src = make_aravis_source(cfg);
   src->start();
   const auto regs = cam.registers();
