@@ -1,0 +1,15 @@
+# sphered on the SphereCalib frames of viewpoint B (see SOURCE: camera C2 of the origin): a matte ball of
+# radius ~300 mm (not published exactly) on a chair in a hall, 6-8 m away.
+#   sphered --config tests/data/real/spherecalib/b_sphered.yaml --replay DIR
+calibration_file: b_calibration.yaml
+sphere:
+  radius_mm: 300
+  expected_count: 1
+  expected_range_mm: [4000, 12000]
+  # The ball is an inflated exercise ball: its silhouette is an ellipse only to
+  # ~0.5-0.9 px RMS and its axes match a sphere's to ~1 % of its 150-260 px
+  # radius (residuals vary smoothly with the angle: shape, not noise). The
+  # plausibility gates are set for that target, not for a precision sphere.
+  max_shape_error_px: 3.0
+fit:
+  max_rms_px: 1.2
