@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
+#include <random>
 #include <utility>
 
 #include <opencv2/imgproc.hpp>
@@ -19,7 +21,64 @@ const char* to_string(Polarity p) {
   return "?";
 }
 
+const char* to_string(EdgeSearch e) {
+  switch (e) {
+    case EdgeSearch::automatic: return "auto";
+    case EdgeSearch::off: return "off";
+    case EdgeSearch::always: return "always";
+  }
+  return "?";
+}
+
+bool in_search_region(const SegmentParams& p, cv::Point2d c) {
+  if (p.search_rects.empty() && p.search_mask.empty()) return true;
+  const cv::Point q(static_cast<int>(std::lround(c.x)), static_cast<int>(std::lround(c.y)));
+  for (const cv::Rect& r : p.search_rects)
+    if (r.contains(q)) return true;
+  return !p.search_mask.empty() && q.x >= 0 && q.y >= 0 && q.x < p.search_mask.cols && q.y < p.search_mask.rows &&
+         p.search_mask.at<std::uint8_t>(q) != 0;
+}
+
 namespace {
+
+std::string fixed1(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f", v);
+  return buf;
+}
+
+// Why a candidate of image radius r (known to +-tol px) cannot be the sphere,
+// or "" when it can (or no range is configured).
+std::string radius_reason(const SegmentParams& p, double r, double tol) {
+  if (!(p.expected_max_radius_px > 0)) return {};
+  if (r + tol >= p.expected_min_radius_px && r - tol <= p.expected_max_radius_px) return {};
+  return "image radius " + fixed1(r) + " px outside [" + fixed1(p.expected_min_radius_px) + ", " +
+         fixed1(p.expected_max_radius_px) + "] px, the radius a sphere of sphere.radius_mm within " +
+         "sphere.expected_range_mm projects to";
+}
+
+// The frame decimated d x by area averaging (d = 1: the frame itself).
+cv::Mat decimate(const cv::Mat& gray, int d) {
+  cv::Mat small;
+  if (d == 1) {
+    small = gray;
+  } else if ((d & (d - 1)) == 0) {
+    // Powers of two as repeated 2x area averages: OpenCV has a vectorised path
+    // for exactly 2x (0.4 ms for 4x on 5 MP against 1.7 ms for one 4x resize),
+    // and the mean of 2x2 means is the 4x4 mean (up to rounding).
+    small = gray;
+    for (int k = d; k > 1; k /= 2) {
+      cv::Mat half;
+      cv::resize(small, half, cv::Size(small.cols / 2, small.rows / 2), 0, 0, cv::INTER_AREA);
+      small = half;
+    }
+    if (small.cols != gray.cols / d || small.rows != gray.rows / d)
+      small = small(cv::Rect(0, 0, gray.cols / d, gray.rows / d));
+  } else {
+    cv::resize(gray, small, cv::Size(gray.cols / d, gray.rows / d), 0, 0, cv::INTER_AREA);
+  }
+  return small;
+}
 
 // Median of a small sample (nth_element on a scratch copy).
 double median_of(std::vector<std::uint8_t>& v) {
@@ -82,24 +141,7 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
   std::vector<Blob> blobs;
   if (gray.empty() || gray.type() != CV_8UC1) return blobs;
   const int d = std::max(1, p.decimation);
-  cv::Mat small;
-  if (d == 1) {
-    small = gray;
-  } else if ((d & (d - 1)) == 0) {
-    // Powers of two as repeated 2x area averages: OpenCV has a vectorised path
-    // for exactly 2x (0.4 ms for 4x on 5 MP against 1.7 ms for one 4x resize),
-    // and the mean of 2x2 means is the 4x4 mean (up to rounding).
-    small = gray;
-    for (int k = d; k > 1; k /= 2) {
-      cv::Mat half;
-      cv::resize(small, half, cv::Size(small.cols / 2, small.rows / 2), 0, 0, cv::INTER_AREA);
-      small = half;
-    }
-    if (small.cols != gray.cols / d || small.rows != gray.rows / d)
-      small = small(cv::Rect(0, 0, gray.cols / d, gray.rows / d));
-  } else {
-    cv::resize(gray, small, cv::Size(gray.cols / d, gray.rows / d), 0, 0, cv::INTER_AREA);
-  }
+  const cv::Mat small = decimate(gray, d);
 
   cv::Mat mask;
   double t = p.threshold;
@@ -134,9 +176,13 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
     b.radius_px = radius;
     const cv::Rect tight(bb.x * d, bb.y * d, bb.width * d, bb.height * d);
     b.touches_border = touches_border(tight, gray.size(), p.border_margin_px + d);
-    // Something spanning the frame is background seen with the wrong polarity
-    // (or a lighting failure), never a sphere we could measure.
-    if (tight.width >= gray.cols * 9 / 10 || tight.height >= gray.rows * 9 / 10) continue;
+    // Something spanning the frame and cut by its border is background seen
+    // with the wrong polarity (or a lighting failure), never a sphere we could
+    // measure. A blob clear of the border is kept however large: a near sphere
+    // may fill 90 % of the frame height.
+    if (b.touches_border && (tight.width >= gray.cols * 9 / 10 || tight.height >= gray.rows * 9 / 10)) continue;
+    if (!in_search_region(p, b.center_px)) continue;
+    b.reason = radius_reason(p, radius, d);
     // A blob cut by the border has a low fill; keep it (reported invalid) rather
     // than silently dropping it, but reject genuinely non-round shapes.
     if (!b.touches_border && fill < p.min_fill) continue;
@@ -146,6 +192,362 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
   }
   std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) { return a.radius_px > b.radius_px; });
   if (static_cast<int>(blobs.size()) > p.max_blobs) blobs.resize(static_cast<std::size_t>(p.max_blobs));
+  std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) { return a.center_px.x < b.center_px.x; });
+  return blobs;
+}
+
+namespace {
+
+// Bilinear sample of an 8-bit image (caller keeps (x, y) inside [0, cols-1] x [0, rows-1]).
+inline double bilinear(const cv::Mat& g, double x, double y) {
+  const int x0 = std::min(static_cast<int>(x), g.cols - 2), y0 = std::min(static_cast<int>(y), g.rows - 2);
+  const double fx = x - x0, fy = y - y0;
+  const std::uint8_t* r0 = g.ptr<std::uint8_t>(y0) + x0;
+  const std::uint8_t* r1 = r0 + g.step[0];
+  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+}
+
+// Circle through three points; false when they are (nearly) collinear.
+bool circle_3p(cv::Point2d a, cv::Point2d b, cv::Point2d c, cv::Point2d& centre, double& radius) {
+  const double d = 2 * (a.x * (b.y - c.y) + b.x * (c.y - a.y) + c.x * (a.y - b.y));
+  if (std::abs(d) < 1e-9) return false;
+  const double a2 = a.dot(a), b2 = b.dot(b), c2 = c.dot(c);
+  centre = {(a2 * (b.y - c.y) + b2 * (c.y - a.y) + c2 * (a.y - b.y)) / d,
+            (a2 * (c.x - b.x) + b2 * (a.x - c.x) + c2 * (b.x - a.x)) / d};
+  radius = cv::norm(a - centre);
+  return std::isfinite(radius);
+}
+
+// Algebraic (Kasa) least-squares circle, relative to a reference point for conditioning.
+bool circle_lsq(const std::vector<cv::Point2d>& pts, cv::Point2d& centre, double& radius) {
+  if (pts.size() < 3) return false;
+  const cv::Point2d o = centre;
+  cv::Matx33d A = cv::Matx33d::zeros();
+  cv::Vec3d bvec(0, 0, 0);
+  for (const cv::Point2d& q : pts) {
+    const double x = q.x - o.x, y = q.y - o.y, z = x * x + y * y;
+    const cv::Vec3d row(x, y, 1);
+    A += row * row.t();
+    bvec += z * row;
+  }
+  cv::Vec3d sol;
+  if (!cv::solve(A, bvec, sol, cv::DECOMP_CHOLESKY)) return false;
+  centre = {o.x + 0.5 * sol[0], o.y + 0.5 * sol[1]};
+  const double r2 = sol[2] + 0.25 * (sol[0] * sol[0] + sol[1] * sol[1]);
+  if (!(r2 > 0)) return false;
+  radius = std::sqrt(r2);
+  return true;
+}
+
+}  // namespace
+
+bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, double r, double w, Blob& b) {
+  if (gray.empty() || gray.type() != CV_8UC1 || !(r > 2) || gray.cols < 4 || gray.rows < 4) return false;
+  // One ray per ~1.5 px of circumference: dense enough that a rim arc is a run
+  // of consecutive rays, few enough to stay far below the Zernike stage's cost.
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.5), 64, 2048);
+  const int guard = 7;  // samples beyond the window for the smoothing, the +-3 px levels and the flatness test
+  const double t0 = std::max(1.0, r - w) - guard;
+  const int len = static_cast<int>(std::ceil(std::min(r + w, r + w) - (t0 + guard))) + 1 + 2 * guard;
+  std::vector<double> prof(static_cast<std::size_t>(len)), sm(static_cast<std::size_t>(len));
+  // Up to H steps per ray (the strongest local maxima of the derivative): the
+  // rim need not be the strongest step in the window (a sharp wall panel
+  // behind a blurred, limb-darkened rim); the model below picks among them.
+  constexpr int H = 3;
+  struct Step {
+    cv::Point2d pt;
+    double contrast = 0, in = 0, out = 0;  // contrast > 0: inside brighter
+    bool flat = true;                      // background flat just outside
+    int ray = 0;
+  };
+  std::vector<Step> steps;
+  steps.reserve(static_cast<std::size_t>(n * H));
+  std::vector<std::pair<double, int>> peaks;
+  const double xmax = gray.cols - 1.001, ymax = gray.rows - 1.001;
+  for (int k = 0; k < n; ++k) {
+    const double phi = 2 * M_PI * k / n, ux = std::cos(phi), uy = std::sin(phi);
+    bool inside = true;
+    for (int j = 0; j < len && inside; ++j) {
+      const double t = t0 + j, x = c.x + t * ux, y = c.y + t * uy;
+      if (x < 0 || y < 0 || x > xmax || y > ymax) inside = false;
+      else prof[static_cast<std::size_t>(j)] = bilinear(gray, x, y);
+    }
+    if (!inside) continue;  // the rim leaves the frame here: no evidence either way
+    for (int j = 1; j + 1 < len; ++j)
+      sm[static_cast<std::size_t>(j)] = 0.25 * (prof[j - 1] + 2 * prof[j] + prof[j + 1]);
+    peaks.clear();
+    for (int j = guard; j < len - guard; ++j) {
+      const double dv = std::abs(sm[j + 1] - sm[j - 1]);
+      if (dv >= std::abs(sm[j] - sm[j - 2]) && dv > std::abs(sm[j + 2] - sm[j])) peaks.emplace_back(dv, j);
+    }
+    std::sort(peaks.begin(), peaks.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+    if (peaks.size() > H) peaks.resize(H);
+    for (const auto& [dv, best] : peaks) {
+      const double dm = std::abs(sm[best] - sm[best - 2]), dp = std::abs(sm[best + 2] - sm[best]);
+      const double den = dm - 2 * dv + dp;
+      const double off = std::abs(den) > 1e-12 ? std::clamp(0.5 * (dm - dp) / den, -0.5, 0.5) : 0.0;
+      const double t = t0 + best + off;
+      Step st;
+      st.pt = {c.x + t * ux, c.y + t * uy};
+      st.in = sm[best - 3];
+      st.out = sm[best + 3];
+      st.contrast = st.in - st.out;
+      // The edge operator's step model needs the background flat across its
+      // window (9 x 9): a brick joint or a floor line 3-6 px outside the rim
+      // moves the sub-pixel edge, so such rays are no rim evidence.
+      st.flat = std::abs(sm[best + 3] - sm[best + 6]) < 0.2 * std::abs(st.contrast) + 3;
+      st.ray = k;
+      steps.push_back(st);
+    }
+  }
+  // The sphere's polarity: forced, or the sign that carries more rim contrast.
+  double pos = 0, neg = 0;
+  for (const Step& st : steps)
+    if (std::abs(st.contrast) >= p.edge_min_contrast) (st.contrast > 0 ? pos : neg) += std::abs(st.contrast);
+  if (pos == 0 && neg == 0) return false;
+  const bool bright = p.polarity == Polarity::bright ? true : p.polarity == Polarity::dark ? false : pos >= neg;
+  std::vector<int> cand;
+  for (int i = 0; i < static_cast<int>(steps.size()); ++i)
+    if ((bright ? steps[i].contrast : -steps[i].contrast) >= p.edge_min_contrast) cand.push_back(i);
+  if (cand.size() < 8) return false;
+  const auto P = [&](int i) { return steps[static_cast<std::size_t>(i)].pt; };
+
+  // RANSAC circle through the candidate rim points (fixed seed: same frame,
+  // same answer), then least squares on its inliers.
+  const double tol = 1.5 + 0.01 * r;
+  std::mt19937 rng(12345);
+  std::uniform_int_distribution<std::size_t> pick(0, cand.size() - 1);
+  cv::Point2d best_c = c;
+  double best_r = r;
+  std::size_t best_in = 0;
+  for (int it = 0; it < 200; ++it) {
+    cv::Point2d cc;
+    double rr = 0;
+    const std::size_t i0 = pick(rng), i1 = pick(rng), i2 = pick(rng);
+    if (i0 == i1 || i1 == i2 || i0 == i2) continue;
+    if (!circle_3p(P(cand[i0]), P(cand[i1]), P(cand[i2]), cc, rr)) continue;
+    if (rr < 0.7 * r || rr > 1.4 * r || cv::norm(cc - c) > 0.3 * r + w) continue;
+    std::size_t in = 0;
+    for (int i : cand) in += std::abs(cv::norm(P(i) - cc) - rr) < tol;
+    if (in > best_in) {
+      best_in = in;
+      best_c = cc;
+      best_r = rr;
+    }
+  }
+  if (best_in < 8) return false;
+  std::vector<cv::Point2d> ip;
+  for (int round = 0; round < 2; ++round) {
+    ip.clear();
+    for (int i : cand)
+      if (std::abs(cv::norm(P(i) - best_c) - best_r) < tol) ip.push_back(P(i));
+    cv::Point2d cc = best_c;
+    double rr = best_r;
+    if (!circle_lsq(ip, cc, rr)) break;
+    best_c = cc;
+    best_r = rr;
+  }
+  std::vector<char> cin(steps.size(), 0);
+  for (int i : cand) cin[static_cast<std::size_t>(i)] = std::abs(cv::norm(P(i) - best_c) - best_r) < tol;
+  // Lens distortion, perspective and a target that is round only to ~1 % make
+  // the silhouette an ellipse that a circle's tolerance may miss on one side:
+  // fit one to the circle's inliers, re-select the rim points close to it, and
+  // grow that way (the set only grows while the fit stays near the circle).
+  cv::RotatedRect ell(cv::Point2f(static_cast<float>(best_c.x), static_cast<float>(best_c.y)),
+                      cv::Size2f(static_cast<float>(2 * best_r), static_cast<float>(2 * best_r)), 0);
+  double angle = 0, ecx = best_c.x, ecy = best_c.y, ax = best_r, ay = best_r, ca = 1, sa = 0;
+  const auto ellipse_dist = [&](cv::Point2d q) {
+    const double dx = q.x - ecx, dy = q.y - ecy;
+    const double u = (dx * ca + dy * sa) / ax, v = (-dx * sa + dy * ca) / ay;
+    return (std::sqrt(u * u + v * v) - 1) * 0.5 * (ax + ay);
+  };
+  std::vector<cv::Point2f> f;
+  for (int round = 0; round < 3; ++round) {
+    f.clear();
+    for (int i : cand)
+      if (cin[static_cast<std::size_t>(i)]) f.emplace_back(static_cast<float>(P(i).x), static_cast<float>(P(i).y));
+    if (f.size() < 12) break;
+    const cv::RotatedRect e = cv::fitEllipseAMS(f);
+    const double ew = e.size.width, eh = e.size.height;
+    const double ea = 0.5 * std::max(ew, eh), eb = 0.5 * std::min(ew, eh);
+    if (!(std::isfinite(ea) && ea < 1.25 * best_r && eb > 0.8 * best_r &&
+          cv::norm(cv::Point2d(static_cast<double>(e.center.x), static_cast<double>(e.center.y)) - best_c) <
+              0.1 * best_r + 2))
+      break;
+    ell = e;
+    angle = ell.angle;
+    ecx = ell.center.x;
+    ecy = ell.center.y;
+    ca = std::cos(angle * M_PI / 180);
+    sa = std::sin(angle * M_PI / 180);
+    ax = 0.5 * static_cast<double>(ell.size.width);
+    ay = 0.5 * static_cast<double>(ell.size.height);
+    const std::size_t before = f.size();
+    std::size_t after = 0;
+    for (int i : cand) {
+      cin[static_cast<std::size_t>(i)] = std::abs(ellipse_dist(P(i))) < tol;
+      after += cin[static_cast<std::size_t>(i)] != 0;
+    }
+    if (after <= before) break;
+  }
+  // Per ray the step closest to the model, if within the tolerance.
+  std::vector<char> inlier(static_cast<std::size_t>(n), 0);
+  std::vector<double> best_dist(static_cast<std::size_t>(n), tol);
+  std::vector<int> chosen(static_cast<std::size_t>(n), -1);
+  for (int i : cand) {
+    const double dist = std::abs(ellipse_dist(P(i)));
+    const int k = steps[static_cast<std::size_t>(i)].ray;
+    if (dist < best_dist[static_cast<std::size_t>(k)]) {
+      best_dist[static_cast<std::size_t>(k)] = dist;
+      chosen[static_cast<std::size_t>(k)] = i;
+      inlier[static_cast<std::size_t>(k)] = steps[static_cast<std::size_t>(i)].flat;
+    }
+  }
+  // Weak rim: where the background's grey nears the sphere's (the floor behind
+  // a shaded lower half, a same-grey wall) the step fades into a ramp that the
+  // edge operator's step model misplaces. Rays with less than a quarter of the
+  // rim's median contrast are not used.
+  {
+    std::vector<double> cs;
+    for (int k = 0; k < n; ++k)
+      if (inlier[static_cast<std::size_t>(k)])
+        cs.push_back(std::abs(steps[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])].contrast));
+    if (!cs.empty()) {
+      std::nth_element(cs.begin(), cs.begin() + static_cast<std::ptrdiff_t>(cs.size() / 2), cs.end());
+      const double floor_c = 0.25 * cs[cs.size() / 2];
+      for (int k = 0; k < n; ++k)
+        if (inlier[static_cast<std::size_t>(k)] &&
+            std::abs(steps[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])].contrast) < floor_c)
+          inlier[static_cast<std::size_t>(k)] = 0;
+    }
+  }
+  // Isolated rays that happen to sit on the circle (a support's edge crossing
+  // it, texture) are not rim arcs: runs shorter than ~1 % of the circumference go.
+  const int min_run = std::max(3, n / 100);
+  {
+    int start = -1;
+    for (int k = 0; k < n && start < 0; ++k)
+      if (!inlier[k]) start = k;
+    if (start >= 0) {
+      for (int i = 0; i < n;) {
+        const int k = (start + i) % n;
+        if (!inlier[k]) {
+          ++i;
+          continue;
+        }
+        int run = 0;
+        while (i + run < n && inlier[(start + i + run) % n]) ++run;
+        if (run < min_run)
+          for (int q = 0; q < run; ++q) inlier[(start + i + q) % n] = 0;
+        i += run;
+      }
+    }
+  }
+  int rim = 0;
+  std::vector<std::uint8_t> vin, vout;
+  for (int k = 0; k < n; ++k) {
+    if (!inlier[k]) continue;
+    ++rim;
+    const Step& st = steps[static_cast<std::size_t>(chosen[static_cast<std::size_t>(k)])];
+    vin.push_back(static_cast<std::uint8_t>(std::clamp(st.in, 0.0, 255.0)));
+    vout.push_back(static_cast<std::uint8_t>(std::clamp(st.out, 0.0, 255.0)));
+  }
+  if (rim == 0) return false;
+
+  b.from_edges = true;
+  b.rim_fraction = static_cast<double>(rim) / n;
+  b.bright = bright;
+  b.center_px = {ecx, ecy};
+  b.radius_px = std::max(ax, ay);
+  b.level_in = median_of(vin);
+  b.level_out = median_of(vout);
+  b.threshold = b.level_out + p.level_fraction * (b.level_in - b.level_out);
+  b.roi = padded_roi(b.center_px, b.radius_px, roi_pad(b.radius_px) + 2, gray.size());
+  const cv::Rect tight(static_cast<int>(std::floor(b.center_px.x - b.radius_px)),
+                       static_cast<int>(std::floor(b.center_px.y - b.radius_px)),
+                       static_cast<int>(std::ceil(2 * b.radius_px)) + 1, static_cast<int>(std::ceil(2 * b.radius_px)) + 1);
+  b.touches_border = touches_border(tight, gray.size(), p.border_margin_px);
+  // A partial rim: the wide profile fit would pool whatever lies around the
+  // missing arcs (the support, the shadow), so the look is fixed to flat.
+  if (b.rim_fraction < 0.95) b.shaded = 0;
+  // The band's contour: the ellipse at ~1 px steps over the arcs whose ray
+  // found the rim (the ray of a point is the one through it from c).
+  b.contour.clear();
+  const int m = std::max(16, static_cast<int>(std::ceil(2 * M_PI * b.radius_px)));
+  cv::Point last(-1, -1);
+  for (int i = 0; i < m; ++i) {
+    const double psi = 2 * M_PI * i / m;
+    const double ex = ax * std::cos(psi), ey = ay * std::sin(psi);
+    const cv::Point2d q(ecx + ex * ca - ey * sa, ecy + ex * sa + ey * ca);
+    double phi = std::atan2(q.y - c.y, q.x - c.x);
+    if (phi < 0) phi += 2 * M_PI;
+    const int k = static_cast<int>(std::lround(phi * n / (2 * M_PI))) % n;
+    if (!inlier[k]) continue;
+    const cv::Point qi(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
+    if (qi != last) b.contour.push_back(qi);
+    last = qi;
+  }
+  b.reason.clear();
+  if (b.rim_fraction < p.min_rim_fraction)
+    b.reason = "too little usable rim: " + fixed1(100 * b.rim_fraction) + " % of the circumference has a sphere edge (" +
+               "segmentation.min_rim_fraction " + fixed1(100 * p.min_rim_fraction) + " %)";
+  return true;
+}
+
+std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& p) {
+  std::vector<Blob> blobs;
+  if (gray.empty() || gray.type() != CV_8UC1) return blobs;
+  // The radii to look for: the configured range, or twice around the expected
+  // one (distractors of another size are then found and reported as such,
+  // while a search over every size would cost more and report more noise).
+  double rmin = p.min_radius_px, rmax = std::min(p.max_radius_px, 0.5 * std::min(gray.cols, gray.rows));
+  if (p.expected_max_radius_px > 0) {
+    rmin = std::max(rmin, 0.5 * p.expected_min_radius_px);
+    rmax = std::min(rmax, 2.0 * p.expected_max_radius_px);
+  }
+  if (rmax < rmin) return blobs;
+  // Decimate as far as the smallest expected radius allows: the gradient
+  // Hough finds a partial rim reliably down to ~16 px of radius on the small
+  // frame (13 px lost a 54 px ball on a brick wall in 2 of 3 noise seeds), and
+  // the cost is the small frame's area. Without sphere.expected_range_mm the
+  // search is tuned for radii >= 16 x segmentation.decimation (smaller ones
+  // are looked for but may be missed: configure the range).
+  const double r_target = p.expected_max_radius_px > 0 ? p.expected_min_radius_px : 16.0 * std::max(1, p.decimation);
+  int d = 1;
+  while (d < 16 && r_target / (2 * d) >= 16) d *= 2;
+  const cv::Mat small = decimate(gray, d);
+  cv::Rect area(0, 0, small.cols, small.rows);
+  if (!p.search_rects.empty() && p.search_mask.empty()) {
+    cv::Rect u;
+    for (const cv::Rect& r : p.search_rects) u |= r;
+    // Circles centred in the ROI may reach past it by their radius.
+    const int pad = static_cast<int>(std::ceil(rmax / d)) + 2;
+    area = cv::Rect(u.x / d - pad, u.y / d - pad, u.width / d + 2 * pad, u.height / d + 2 * pad) & area;
+  }
+  if (area.width < 8 || area.height < 8) return blobs;
+  std::vector<cv::Vec3f> circles;
+  const int rs_min = std::max(3, static_cast<int>(std::floor(rmin / d)));
+  const int rs_max = std::max(rs_min + 1, static_cast<int>(std::ceil(rmax / d)) + 1);
+  // HOUGH_GRADIENT_ALT: Scharr-gradient Canny (high threshold 150), circles
+  // whose edge pixels close to a "perfectness" of 0.8; no accumulator threshold
+  // to tune against the scene's contrast.
+  cv::HoughCircles(small(area), circles, cv::HOUGH_GRADIENT_ALT, 1.5, std::max(4, rs_min), 150, 0.8, rs_min, rs_max);
+  for (const cv::Vec3f& ci : circles) {
+    const cv::Point2d c((static_cast<double>(ci[0]) + area.x + 0.5) * d - 0.5,
+                        (static_cast<double>(ci[1]) + area.y + 0.5) * d - 0.5);
+    const double r = static_cast<double>(ci[2]) * d;
+    if (!in_search_region(p, c)) continue;
+    Blob b;
+    if (!refine_rim(gray, p, c, r, 2.0 * d + 4 + 0.05 * r, b)) continue;
+    bool dup = false;
+    for (const Blob& o : blobs)
+      dup |= cv::norm(o.center_px - b.center_px) < 0.3 * std::max(o.radius_px, b.radius_px) &&
+             std::abs(o.radius_px - b.radius_px) < 0.3 * std::max(o.radius_px, b.radius_px);
+    if (dup) continue;
+    if (b.reason.empty()) b.reason = radius_reason(p, b.radius_px, 1.0);
+    blobs.push_back(std::move(b));
+    if (static_cast<int>(blobs.size()) >= p.max_blobs) break;
+  }
   std::sort(blobs.begin(), blobs.end(), [](const Blob& a, const Blob& b) { return a.center_px.x < b.center_px.x; });
   return blobs;
 }
@@ -196,6 +598,16 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
   std::vector<cv::Point> contour;
   for (const Blob& old : prior) {
     Blob b = old;
+    if (old.from_edges) {
+      // Re-found the way it was found: along rays around last frame's rim
+      // (a threshold contour would merge the sphere with its support).
+      if (!refine_rim(gray, p, old.center_px, old.radius_px, 0.1 * old.radius_px + 6, b) || !b.reason.empty())
+        return {};
+      if (std::abs(b.radius_px - old.radius_px) > 0.2 * old.radius_px + 2) return {};
+      if (old.shaded >= 0) b.shaded = old.shaded;
+      out.push_back(std::move(b));
+      continue;
+    }
     // Search a generous window: the sphere may have moved since the last frame.
     b.roi = padded_roi(old.center_px, old.radius_px, roi_pad(old.radius_px) + 0.25 * old.radius_px + 8, gray.size());
     if (b.roi.width < 8 || b.roi.height < 8) return {};

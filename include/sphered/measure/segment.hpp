@@ -3,6 +3,7 @@
 // view of the frame (never per-pixel work on all 5 MP); steady-state search
 // only looks inside the previous frame's regions. Pure; thread-safe.
 #include <span>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -11,6 +12,17 @@ namespace sphered {
 
 enum class Polarity { automatic, bright, dark };
 const char* to_string(Polarity p);
+
+// segmentation.edge_search: when the cold search looks for round silhouette
+// edges (segment_edges) instead of, or after, the global Otsu threshold.
+//   automatic: Otsu first (uniform backgrounds: backlight, dark matte cell);
+//              edges when that finds no valid sphere (or fewer than
+//              sphere.expected_count), and from then on edges first until a
+//              cold search finds nothing with them;
+//   off:       Otsu only (today's behaviour);
+//   always:    edges only.
+enum class EdgeSearch { automatic, off, always };
+const char* to_string(EdgeSearch e);
 
 struct SegmentParams {
   Polarity polarity = Polarity::automatic;  // segmentation.polarity: auto | bright | dark
@@ -26,6 +38,26 @@ struct SegmentParams {
   double min_fill = 0.6;                    // segmentation.min_fill: blob area / enclosing-circle area
   int max_blobs = 16;                       // segmentation.max_blobs
   int border_margin_px = 6;                 // segmentation.border_margin_px
+
+  // --- where and how large (segmentation.search_roi, sphere.expected_range_mm) ---
+  // segmentation.search_roi: only candidates whose centre lies in one of these
+  // rectangles (full-resolution pixels) or in the mask's non-zero pixels are
+  // kept; both empty = the whole frame. The mask, when given, has the frame's size.
+  std::vector<cv::Rect> search_rects;
+  cv::Mat search_mask;                      // CV_8UC1
+  // The image radius a sphere of sphere.radius_mm can have anywhere in the
+  // frame within sphere.expected_range_mm (Pipeline derives it from the
+  // calibration); 0 = not configured. Candidates outside are reported, with
+  // that reason, and never measured.
+  double expected_min_radius_px = 0, expected_max_radius_px = 0;
+
+  // --- the edge-based cold search (segment_edges) ---
+  EdgeSearch edge_search = EdgeSearch::automatic;  // segmentation.edge_search
+  // segmentation.min_rim_fraction: the fraction of the circumference that must
+  // show a sphere edge (contrast >= edge_min_contrast, the sphere's polarity,
+  // on the fitted rim); less and the candidate is reported "too little usable rim".
+  double min_rim_fraction = 0.5;
+  double edge_min_contrast = 8;             // edges.min_contrast (grey levels across the rim)
 };
 
 struct Blob {
@@ -49,10 +81,34 @@ struct Blob {
   // coordinates): the band is built from it instead of tracing the blob again.
   // Empty after the cold search.
   std::vector<cv::Point> contour;
+
+  // Set by the edge search (segment_edges / segment_tracked on an edge blob):
+  // contour then holds only the rim arcs that have a sphere edge, so the band
+  // never reaches the support, the sphere's own shadow or a same-grey
+  // background. rim_fraction is the share of the circumference they cover.
+  bool from_edges = false;
+  double rim_fraction = 1;
+  // Non-empty: the candidate is not a measurable sphere (outside the expected
+  // image radius, too little usable rim); reported valid: false with this reason.
+  std::string reason;
 };
 
 // Cold: whole frame (decimated).
 std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& params);
+// Cold, from edges instead of a global threshold: circle evidence from the
+// gradient (cv::HoughCircles, HOUGH_GRADIENT_ALT) on a decimated frame, each
+// circle then re-found at full resolution along radial rays (the strongest
+// step of the sphere's polarity near the circle), a RANSAC circle through
+// those rim points and an ellipse through its inliers. The blob's contour is
+// the ellipse over the arcs that have a rim edge only. Pure; thread-safe.
+std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& params);
+// The full-resolution rim search of segment_edges around a known circle
+// (centre, radius, +-search_px along each ray): fills blob (from_edges, contour,
+// levels, roi, rim_fraction, reason). False when no rim was found at all.
+bool refine_rim(const cv::Mat& gray, const SegmentParams& params, cv::Point2d center, double radius,
+                double search_px, Blob& blob);
+// Whether a full-resolution point is inside segmentation.search_roi.
+bool in_search_region(const SegmentParams& params, cv::Point2d p);
 // Steady state: re-find blobs inside (enlarged) prior ROIs. Returns an empty
 // vector if any prior blob is lost, so the caller falls back to segment_frame.
 std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params,
