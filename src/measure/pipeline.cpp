@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <tuple>
 #include <cmath>
 #include <utility>
 
@@ -9,9 +10,31 @@
 
 namespace sphered {
 
+std::pair<double, double> expected_image_radius_px(const CameraModel& cam, double R, double zmin, double zmax) {
+  if (!(zmax > 0) || !(R > 0)) return {0, 0};
+  zmin = std::max(zmin, 1.01 * R);
+  zmax = std::max(zmax, zmin);
+  const double fmin = std::min(cam.fx, cam.fy), fmax = std::max(cam.fx, cam.fy);
+  // The farthest a frame point lies from the principal point, as an angle off
+  // the axis: the image of a sphere stretches radially by up to 1 / cos there.
+  const double w = cam.image_size ? cam.image_size->width : 2 * cam.cx;
+  const double h = cam.image_size ? cam.image_size->height : 2 * cam.cy;
+  const double dx = std::max(cam.cx, w - cam.cx) / cam.fx, dy = std::max(cam.cy, h - cam.cy) / cam.fy;
+  const double cos_max = 1 / std::sqrt(1 + dx * dx + dy * dy);
+  // Tangential semi-axis ~ f R / sqrt(z^2 - R^2) (least), radial ~ that / cos.
+  // The margin (0.8, 1.25) covers lens distortion of ordinary industrial lenses
+  // (the paper camera's shrinks the corners by ~12 %) and the coarse radius.
+  const double lo = 0.8 * fmin * R / std::sqrt(zmax * zmax - R * R);
+  const double hi = 1.25 * fmax * R / std::sqrt(zmin * zmin - R * R) / cos_max;
+  return {lo, hi};
+}
+
 Pipeline::Pipeline(CameraModel camera, PipelineParams params)
     : camera_(std::move(camera)), params_(std::move(params)), edges_(params_.edges) {
   if (params_.profile_refine) warm_up_profile_tables();
+  params_.segment.edge_min_contrast = params_.edges.min_contrast;
+  std::tie(params_.segment.expected_min_radius_px, params_.segment.expected_max_radius_px) =
+      expected_image_radius_px(camera_, params_.radius_mm, params_.expected_zmin_mm, params_.expected_zmax_mm);
   if (camera_.image_size) {
     table_ = UndistortTable(camera_, *camera_.image_size);
     table_size_ = *camera_.image_size;
@@ -179,18 +202,11 @@ Measurement Pipeline::measure(const Frame& frame) {
     return finish();
   }
 
-  std::vector<Blob> blobs;
-  const bool redetect =
-      params_.redetect_every > 0 && frames_since_cold_ + 1 >= static_cast<std::uint64_t>(params_.redetect_every);
-  if (params_.tracking && !prior_.empty() && !redetect) blobs = segment_tracked(img, params_.segment, prior_);
-  if (blobs.empty()) {
-    blobs = segment_frame(img, params_.segment);
-    frames_since_cold_ = 0;
-    // A periodic full search (redetect_every) finds new spheres; the ones it
-    // was already tracking keep their edge width as the estimate's start. The
-    // look (shaded or not) is decided again here, so a change of lighting is
-    // followed within redetect_every frames.
-    for (Blob& b : blobs)
+  // A cold search finds new spheres; the ones already tracked keep their edge
+  // width as the estimate's start. The look (shaded or not) is decided again
+  // there, so a change of lighting is followed within redetect_every frames.
+  const auto carry_widths = [&](std::vector<Blob>& found) {
+    for (Blob& b : found)
       for (const Blob& old : prior_)
         if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
             std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
@@ -198,12 +214,26 @@ Measurement Pipeline::measure(const Frame& frame) {
           b.width_var_q = old.width_var_q;
           break;
         }
+  };
+
+  std::vector<Blob> blobs;
+  const bool redetect =
+      params_.redetect_every > 0 && frames_since_cold_ + 1 >= static_cast<std::uint64_t>(params_.redetect_every);
+  if (params_.tracking && !prior_.empty() && !redetect) blobs = segment_tracked(img, params_.segment, prior_);
+  bool cold = false, used_edges = false;
+  if (blobs.empty()) {
+    cold = true;
+    const EdgeSearch es = params_.segment.edge_search;
+    used_edges = es == EdgeSearch::always || (es == EdgeSearch::automatic && edges_first_);
+    blobs = used_edges ? segment_edges(img, params_.segment) : segment_frame(img, params_.segment);
+    frames_since_cold_ = 0;
+    carry_widths(blobs);
   } else {
     ++frames_since_cold_;
+    used_edges = !blobs.empty() && blobs.front().from_edges;
   }
-
   std::vector<Blob> tracked;
-  for (Blob& blob : blobs) {
+  const auto measure_blob = [&](Blob& blob) {
     SphereResult r;
     r.roi = blob.roi;
     r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
@@ -215,7 +245,11 @@ Measurement Pipeline::measure(const Frame& frame) {
     };
     if (blob.touches_border) {
       reject("cut by the image border");
-      continue;
+      return;
+    }
+    if (!blob.reason.empty()) {
+      reject(blob.reason);
+      return;
     }
     if (table_.empty() || table_size_ != img.size()) {
       table_ = UndistortTable(camera_, img.size());
@@ -226,7 +260,7 @@ Measurement Pipeline::measure(const Frame& frame) {
     r.edge_points = bf.edges.accepted;
     if (!bf.ok) {
       reject(bf.reason);
-      continue;
+      return;
     }
     const EllipseFit& fit = bf.fit;
     r.ellipse = fit.ellipse;
@@ -236,7 +270,7 @@ Measurement Pipeline::measure(const Frame& frame) {
     r.fit_rms_px = fit.rms_px;
     if (fit.rms_px > params_.max_fit_rms_px) {
       reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
-      continue;
+      return;
     }
     // The tangent-ray method uses the inlier edge points only.
     auto& inliers = scratch_.inlier_pts;
@@ -247,14 +281,19 @@ Measurement Pipeline::measure(const Frame& frame) {
     const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
     if (!sol.ok) {
       reject("sphere solution failed: " + sol.reason);
-      continue;
+      return;
     }
     r.center_px = sol.center_px;
     r.position_mm = sol.position_mm;
     const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px)) {
       reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
-      continue;
+      return;
+    }
+    if (params_.expected_zmax_mm > 0 &&
+        (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm)) {
+      reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
+      return;
     }
     r.valid = true;
     m.spheres.push_back(r);
@@ -265,13 +304,60 @@ Measurement Pipeline::measure(const Frame& frame) {
     next.shaded = bf.shaded;
     next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
     next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
-    const cv::Rect ext = cv::boundingRect(scratch_.band);
-    next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
-    next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
+    if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
+      const cv::Rect ext = cv::boundingRect(scratch_.band);
+      next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
+      next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
+    }
     tracked.push_back(std::move(next));
+  };
+  for (Blob& blob : blobs) measure_blob(blob);
+  const auto valid_count = [&] {
+    return static_cast<int>(std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& s) { return s.valid; }));
+  };
+  // The fast path (Otsu on the decimated frame) holds for uniform backgrounds.
+  // When its blobs all fail the plausibility tests (or too few pass), the
+  // background is not uniform: search the silhouette edges instead, keep what
+  // the fast path measured validly and drop its rejected blobs (pieces of the
+  // background). And the other way round when edges came first and found nothing.
+  const int want = std::max(1, params_.expected_spheres);
+  if (cold && params_.segment.edge_search == EdgeSearch::automatic && valid_count() < want) {
+    std::vector<Blob> more = used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
+    carry_widths(more);
+    std::vector<SphereResult> first = m.spheres;
+    std::vector<Blob> first_tracked = tracked;
+    std::vector<SphereResult> kept;
+    for (const SphereResult& s : m.spheres)
+      if (s.valid) kept.push_back(s);
+    const std::size_t first_new = kept.size();
+    m.spheres = std::move(kept);
+    for (Blob& b : more) {
+      bool seen = false;
+      for (std::size_t i = 0; i < first_new; ++i)
+        seen |= cv::norm(m.spheres[i].ellipse_center_px - b.center_px) < 0.3 * b.radius_px;
+      if (!seen) measure_blob(b);
+    }
+    const int second_valid = static_cast<int>(std::count_if(
+        m.spheres.begin() + static_cast<std::ptrdiff_t>(first_new), m.spheres.end(),
+        [](const SphereResult& s) { return s.valid; }));
+    const bool second_is_edges = !used_edges;
+    if (second_valid > 0) {
+      // Start the next cold search with the search that found spheres.
+      edges_first_ = second_is_edges;
+      blobs = std::move(more);
+      used_edges = second_is_edges;
+    } else if (!second_is_edges || m.spheres.size() == first_new) {
+      // Neither found a sphere: the edge search's candidates and reasons are
+      // reported (a rim too short, a radius outside the range: about the real
+      // thing); only when it has none do the fast path's blobs stand.
+      m.spheres = std::move(first);
+      tracked = std::move(first_tracked);
+    }
   }
-  // Tracking is only trusted while every blob of the frame was measured.
-  if (tracked.size() == blobs.size()) prior_ = std::move(tracked);
+  // Tracking is only trusted while every blob of the frame was measured; the
+  // edge search's rejected candidates are round things that are not the
+  // sphere, checked again at every full search instead of every frame.
+  if (tracked.size() == blobs.size() || (used_edges && !tracked.empty())) prior_ = std::move(tracked);
   else prior_.clear();
 
   std::sort(m.spheres.begin(), m.spheres.end(),

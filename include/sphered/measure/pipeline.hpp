@@ -6,6 +6,7 @@
 // call measure() from one thread (the measurement thread).
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sphered/camera_model.hpp"
@@ -55,7 +56,19 @@ struct PipelineParams {
   // non-spherical blobs: reflections, holes, two spheres merged).
   double max_shape_error_px = 0.5;
   int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
+  // sphere.expected_range_mm: [zmin, zmax] of the sphere centres' z (camera
+  // frame); 0, 0 = not configured. With the calibration and radius_mm it bounds
+  // the image radius of a candidate (SegmentParams::expected_*_radius_px, set
+  // by the Pipeline) and a solved sphere outside it is reported invalid.
+  double expected_zmin_mm = 0, expected_zmax_mm = 0;
 };
+
+// The image radius range [min, max] (px) that a sphere of radius_mm with its
+// centre at z in [zmin, zmax] can have anywhere in a frame of the camera's
+// image size (or twice its principal point when none is set), with a margin
+// for lens distortion. {0, 0} when zmax <= 0.
+std::pair<double, double> expected_image_radius_px(const CameraModel& camera, double radius_mm, double zmin_mm,
+                                                   double zmax_mm);
 
 // Stages 2-4 for one blob: band -> edges -> undistort -> robust fit. Shared by
 // Pipeline::measure and the evaluation code (plain-ellipse experiments).
@@ -95,6 +108,9 @@ class Pipeline {
   cv::Size table_size_;
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
+  // segmentation.edge_search auto: the last cold search needed the edge search
+  // (the Otsu fast path found no valid sphere), so the next one starts there.
+  bool edges_first_ = false;
   BlobScratch scratch_;
 };
 
