@@ -4,6 +4,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "sphered/config_reader.hpp"
 
 namespace sphered {
@@ -67,13 +69,63 @@ YAML::Node parse_yaml(const std::string& text, const std::string& origin) {
   }
 }
 
-void parse_pipeline(ConfigSection& root, PipelineParams& p) {
+// segmentation.search_roi: [x, y, w, h], a list of them, or the path of a mask
+// image (non-zero = search), relative to the config file.
+void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, const CameraModel& cal,
+                      SegmentParams& seg) {
+  if (!s.has("search_roi")) return;
+  const YAML::Node n = s.raw("search_roi");
+  const std::string key = s.key_path("search_roi");
+  const char* rule =
+      "must be [x, y, width, height], a list of such rectangles (integers, width and height >= 8, x, y >= 0), or "
+      "the path of a mask image";
+  if (n.IsScalar()) {
+    std::filesystem::path mp = n.as<std::string>();
+    if (mp.is_relative()) mp = base_dir / mp;
+    cv::Mat mask = cv::imread(mp.string(), cv::IMREAD_GRAYSCALE);
+    if (mask.empty()) throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable");
+    if (cal.image_size && mask.size() != *cal.image_size)
+      throw ConfigError(key, "'" + mp.string() + "'", "mask image must have calibration.image_size");
+    if (cv::countNonZero(mask) == 0) throw ConfigError(key, "'" + mp.string() + "'", "mask image must not be all 0");
+    seg.search_mask = mask;
+    return;
+  }
+  if (!n.IsSequence() || n.size() == 0) throw ConfigError(key, ConfigSection::render(n), rule);
+  const auto rect_of = [&](const YAML::Node& r) {
+    if (!r.IsSequence() || r.size() != 4) throw ConfigError(key, ConfigSection::render(n), rule);
+    int v[4];
+    for (std::size_t i = 0; i < 4; ++i) {
+      double d = 0;
+      if (!r[i].IsScalar() || !YAML::convert<double>::decode(r[i], d) || d != std::floor(d) || d < 0 || d > 65535)
+        throw ConfigError(key, ConfigSection::render(n), rule);
+      v[i] = static_cast<int>(d);
+    }
+    if (v[2] < 8 || v[3] < 8) throw ConfigError(key, ConfigSection::render(n), rule);
+    if (cal.image_size && (v[0] + v[2] > cal.image_size->width || v[1] + v[3] > cal.image_size->height))
+      throw ConfigError(key, ConfigSection::render(n), "rectangles must lie inside calibration.image_size");
+    seg.search_rects.emplace_back(v[0], v[1], v[2], v[3]);
+  };
+  if (n[0].IsScalar()) rect_of(n);
+  else
+    for (const YAML::Node& r : n) rect_of(r);
+}
+
+void parse_pipeline(ConfigSection& root, PipelineParams& p, const std::filesystem::path& base_dir,
+                    const CameraModel& cal) {
   {
     ConfigSection s = root.section("sphere");
     if (!s.has("radius_mm")) s.fail("radius_mm", "<missing>", "required: the reference sphere's radius in mm, > 0");
     p.radius_mm = s.number("radius_mm", 14.0, 0.1, 1000.0);
     p.expected_spheres = static_cast<int>(s.integer("expected_count", 0, 0, 64));
     p.max_shape_error_px = s.number("max_shape_error_px", p.max_shape_error_px, 0.001, 100.0);
+    if (s.has("expected_range_mm")) {
+      const auto z = s.numbers("expected_range_mm", 2, 2);
+      if (!(z[0] > p.radius_mm) || !(z[1] > z[0]) || z[1] > 1e6)
+        s.fail("expected_range_mm", ConfigSection::render(s.raw("expected_range_mm")),
+               "must be [zmin, zmax] in mm with sphere.radius_mm < zmin < zmax <= 1e6");
+      p.expected_zmin_mm = z[0];
+      p.expected_zmax_mm = z[1];
+    }
     s.finish();
   }
   {
@@ -92,6 +144,10 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.segment.border_margin_px = static_cast<int>(s.integer("border_margin_px", p.segment.border_margin_px, 0, 100));
     p.tracking = s.boolean("tracking", p.tracking);
     p.redetect_every = static_cast<int>(s.integer("redetect_every", p.redetect_every, 0, 1000000));
+    const std::string es = s.choice("edge_search", "auto", {"auto", "off", "always"});
+    p.segment.edge_search = es == "off" ? EdgeSearch::off : es == "always" ? EdgeSearch::always : EdgeSearch::automatic;
+    p.segment.min_rim_fraction = s.number("min_rim_fraction", p.segment.min_rim_fraction, 0.1, 1.0);
+    parse_search_roi(s, base_dir, cal, p.segment);
     s.finish();
   }
   {
@@ -168,7 +224,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
       // Bare files may carry extra metadata keys; only the three above are read.
     }
   }
-  parse_pipeline(root, cfg.pipeline);
+  parse_pipeline(root, cfg.pipeline, base_dir, cfg.calibration);
   {
     ConfigSection s = root.section("camera");
     cfg.camera = parse_camera_config(s, cfg.calibration);

@@ -114,3 +114,63 @@ TEST(Config, CandidateThinningAndProfileReachKeys) {
   EXPECT_NE(msg3.find("2.5"), std::string::npos) << msg3;
   EXPECT_NE(msg3.find("[4, 40]"), std::string::npos) << msg3;
 }
+
+namespace {
+const char* kCal = R"(
+calibration:
+  camera_matrix: [[2303.012, 0, 1344.870], [0, 2303.633, 1010.973], [0, 0, 1]]
+  image_size: [2592, 1944]
+)";
+}  // namespace
+
+TEST(Config, SearchRoiAndExpectedRangeParse) {
+  Config c = parse_config(std::string(kCal) + R"(
+sphere:
+  radius_mm: 14
+  expected_range_mm: [250, 350]
+segmentation:
+  search_roi: [[100, 200, 800, 600], [1200, 0, 400, 400]]
+  edge_search: always
+  min_rim_fraction: 0.6
+)");
+  EXPECT_DOUBLE_EQ(c.pipeline.expected_zmin_mm, 250);
+  EXPECT_DOUBLE_EQ(c.pipeline.expected_zmax_mm, 350);
+  ASSERT_EQ(c.pipeline.segment.search_rects.size(), 2u);
+  EXPECT_EQ(c.pipeline.segment.search_rects[1], cv::Rect(1200, 0, 400, 400));
+  EXPECT_EQ(c.pipeline.segment.edge_search, EdgeSearch::always);
+  EXPECT_DOUBLE_EQ(c.pipeline.segment.min_rim_fraction, 0.6);
+  // One rectangle may be given flat.
+  Config one = parse_config(std::string(kCal) + "sphere: {radius_mm: 14}\nsegmentation: {search_roi: [0, 0, 64, 64]}\n");
+  ASSERT_EQ(one.pipeline.segment.search_rects.size(), 1u);
+  // Defaults: no ROI, no range, edges after a failed fast path.
+  Config d = parse_config(std::string(kCal) + "sphere: {radius_mm: 14}\n");
+  EXPECT_TRUE(d.pipeline.segment.search_rects.empty());
+  EXPECT_TRUE(d.pipeline.segment.search_mask.empty());
+  EXPECT_EQ(d.pipeline.expected_zmax_mm, 0);
+  EXPECT_EQ(d.pipeline.segment.edge_search, EdgeSearch::automatic);
+}
+
+TEST(Config, BadSearchRoiAndRangeNameKeyValueAndRule) {
+  const auto err = [](const std::string& body) { return config_error_of(std::string(kCal) + body); };
+  std::string msg = err("sphere: {radius_mm: 14, expected_range_mm: [350, 250]}\n");
+  EXPECT_NE(msg.find("sphere.expected_range_mm"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("zmin < zmax"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14, expected_range_mm: [10, 250]}\n");  // zmin inside the sphere
+  EXPECT_NE(msg.find("sphere.radius_mm < zmin"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14, expected_range_mm: [250]}\n");
+  EXPECT_NE(msg.find("sphere.expected_range_mm"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {search_roi: [0, 0, 4, 64]}\n");
+  EXPECT_NE(msg.find("segmentation.search_roi"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("width and height >= 8"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {search_roi: [[2500, 0, 400, 400]]}\n");
+  EXPECT_NE(msg.find("inside calibration.image_size"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {search_roi: [1.5, 0, 40, 40]}\n");
+  EXPECT_NE(msg.find("segmentation.search_roi"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {search_roi: no_such_mask.png}\n");
+  EXPECT_NE(msg.find("no_such_mask.png"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("mask image must exist"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {edge_search: sometimes}\n");
+  EXPECT_NE(msg.find("segmentation.edge_search"), std::string::npos) << msg;
+  msg = err("sphere: {radius_mm: 14}\nsegmentation: {min_rim_fraction: 0.05}\n");
+  EXPECT_NE(msg.find("segmentation.min_rim_fraction"), std::string::npos) << msg;
+}
