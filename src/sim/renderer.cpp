@@ -62,6 +62,16 @@ void validate(const SceneSpec& s) {
                 std::isfinite(sp.center_mm[1]) && std::isfinite(sp.center_mm[2]),
             "sphere radius must be > 0 and its centre finite");
   validate_noise(s.noise);
+  const SceneBackdrop& b = s.backdrop;
+  require(b.image.empty() || (b.image.size() == s.size && (b.image.type() == CV_8UC1 || b.image.type() == CV_32FC1)),
+          "backdrop.image must be CV_8UC1 or CV_32FC1 of the scene size");
+  require(b.occluder_alpha.empty() == b.occluder_image.empty(), "backdrop occluder needs both alpha and image");
+  require(b.occluder_alpha.empty() || (b.occluder_alpha.size() == s.size && b.occluder_alpha.type() == CV_32FC1),
+          "backdrop.occluder_alpha must be CV_32FC1 of the scene size");
+  require(b.occluder_image.empty() || (b.occluder_image.size() == s.size &&
+                                       (b.occluder_image.type() == CV_8UC1 || b.occluder_image.type() == CV_32FC1)),
+          "backdrop.occluder_image must be CV_8UC1 or CV_32FC1 of the scene size");
+  require(b.top_light >= 0 && b.top_light <= 1, "backdrop.top_light must be in [0, 1]");
 }
 
 // The lens model evaluated forward (normalised -> distorted pixel) with its
@@ -633,11 +643,56 @@ SceneLayers render_layers(const SceneSpec& scene) {
   return L;
 }
 
+// The cluttered-scene composition (SceneBackdrop): full-frame float layers,
+// backdrop + (sphere level - backdrop) x coverage, then the occluder, then
+// noise as compose() adds it. Only used when the backdrop is active, so plain
+// scenes keep compose()'s frames bit for bit.
+template <class T>
+cv::Mat compose_backdrop(const SceneSpec& scene, const SceneLayers& L) {
+  const SceneBackdrop& bd = scene.backdrop;
+  const cv::Size size = scene.size;
+  cv::Mat B;
+  if (bd.image.empty()) B = cv::Mat(size, CV_32F, cv::Scalar(L.level_bg));
+  else bd.image.convertTo(B, CV_32F);
+  cv::Mat F(size, CV_32F, cv::Scalar(L.level_fg));
+  if (bd.top_light > 0) {
+    for (const SphereTruth& t : L.truth) {
+      if (!t.imaged || t.bbox.empty()) continue;
+      const double yc = t.bbox.y + 0.5 * (t.bbox.height - 1), half = std::max(1.0, 0.5 * t.bbox.height);
+      for (int y = t.bbox.y; y < t.bbox.y + t.bbox.height; ++y) {
+        const double u = std::clamp((y - yc) / half, -1.0, 1.0);  // -1 top, +1 bottom
+        const float level = static_cast<float>(L.level_fg * (1 - bd.top_light * 0.5 * (u + 1)));
+        float* f = F.ptr<float>(y);
+        for (int x = t.bbox.x; x < t.bbox.x + t.bbox.width; ++x) f[x] = level;
+      }
+    }
+  }
+  cv::Mat U(size, CV_32F, cv::Scalar(0));
+  for (const Tile& t : L.tiles) U(t.rect) += t.u;
+  cv::Mat V = B + (F - B).mul(U);
+  if (!bd.occluder_alpha.empty()) {
+    cv::Mat O;
+    bd.occluder_image.convertTo(O, CV_32F);
+    V = V.mul(1.0 - bd.occluder_alpha) + O.mul(bd.occluder_alpha);
+  }
+  cv::Mat out(size, cv::traits::Type<T>::value);
+  RowNoise rn(scene.noise, size.width);
+  for (int y = 0; y < size.height; ++y) {
+    const float* v = V.ptr<float>(y);
+    T* dst = out.ptr<T>(y);
+    const float* z = rn.active() ? rn.next() : nullptr;
+    for (int x = 0; x < size.width; ++x) dst[x] = store<T>(z ? v[x] + z[x] : v[x]);
+  }
+  salt_and_pepper<T>(out, scene.noise);
+  return out;
+}
+
 }  // namespace
 
 cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* truth_out) {
   SceneLayers L = render_layers(scene);
-  cv::Mat img = compose<float>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
+  cv::Mat img = scene.backdrop.active() ? compose_backdrop<float>(scene, L)
+                                        : compose<float>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
   if (truth_out) *truth_out = std::move(L.truth);
   return img;
 }
@@ -645,7 +700,8 @@ cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* t
 RenderedFrame render_spheres(const SceneSpec& scene) {
   SceneLayers L = render_layers(scene);
   RenderedFrame f;
-  f.image = compose<std::uint8_t>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
+  f.image = scene.backdrop.active() ? compose_backdrop<std::uint8_t>(scene, L)
+                                    : compose<std::uint8_t>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
   f.truth = std::move(L.truth);
   return f;
 }

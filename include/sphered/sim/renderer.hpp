@@ -61,6 +61,24 @@ struct NoiseSpec {
   std::uint64_t seed = 1;
 };
 
+// Cluttered scenes: a textured backdrop, something in front of the sphere (its
+// support, a fixture) and light from above. All off by default; off, the frame
+// is bit-identical to the plain scene's. The sphere silhouettes and their truth
+// are unchanged; the backdrop mixes with them by pixel coverage after the PSF
+// (exact where the backdrop is smooth across the blur width).
+struct SceneBackdrop {
+  // Grey levels behind the spheres (CV_8UC1 or CV_32FC1, scene.size); empty =
+  // the flat `background` level.
+  cv::Mat image;
+  // In front of everything: alpha (CV_32FC1 in [0, 1], scene.size; blur it for
+  // a soft edge) of occluder_image (CV_8UC1 or CV_32FC1, scene.size). Empty = none.
+  cv::Mat occluder_alpha, occluder_image;
+  // Light from above: a sphere's level falls linearly from `foreground` at the
+  // top of its disc to (1 - top_light) x that at the bottom. 0 = off.
+  double top_light = 0;
+  bool active() const { return !image.empty() || !occluder_alpha.empty() || top_light != 0; }
+};
+
 struct SceneSpec {
   CameraModel camera;              // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
@@ -75,6 +93,7 @@ struct SceneSpec {
   int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
                                    // the edge, each integrated exactly (lambert: shaded at this many
                                    // points per line); pixels wholly in or out cost one evaluation
+  SceneBackdrop backdrop;          // cluttered scenes (off by default)
 };
 
 struct SphereTruth {
