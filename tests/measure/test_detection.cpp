@@ -1,0 +1,371 @@
+// Detection beyond uniform backgrounds (issue 16): real photographs of a ball
+// in a hall, rendered cluttered scenes (textured backdrop, bright floor, a
+// support in front of the sphere, light from above), distractors and a sphere
+// filling much of the frame. Truth is only compared with, never an input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "sphered/config.hpp"
+#include "sphered/measure/pipeline.hpp"
+#include "sphered/sim/renderer.hpp"
+
+using namespace sphered;
+
+namespace {
+
+Frame frame_of(const cv::Mat& img) {
+  Frame f;
+  f.image = img;
+  return f;
+}
+
+const std::string kReal = std::string(SPHERED_SOURCE_DIR) + "/tests/data/real/spherecalib/";
+const int kScenes[] = {1, 2, 3, 5, 7};
+
+struct RealResult {
+  bool found = false;
+  SphereResult s;
+  int valid = 0;
+};
+
+// view: 'a' or 'b', the two camera positions (tests/data/real/spherecalib/SOURCE).
+RealResult measure_real(char view, int scene) {
+  const Config cfg = load_config(kReal + view + "_sphered.yaml");
+  Pipeline pipe(cfg.calibration, cfg.pipeline);
+  const cv::Mat img = cv::imread(kReal + view + "_s" + std::to_string(scene) + ".png", cv::IMREAD_GRAYSCALE);
+  RealResult out;
+  if (img.empty()) return out;
+  const Measurement m = pipe.measure(frame_of(img));
+  for (const SphereResult& s : m.spheres) {
+    std::printf("  %c s%d: valid %d  ellipse (%.2f, %.2f) a %.2f b %.2f  z %.1f mm  rms %.3f  points %d  %s\n", view,
+                scene, s.valid, s.ellipse.cx, s.ellipse.cy, s.ellipse.a, s.ellipse.b, s.position_mm[2], s.fit_rms_px,
+                s.edge_points, s.reason.c_str());
+    if (s.valid) {
+      ++out.valid;
+      out.found = true;
+      out.s = s;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(RealFrames, BallFoundInEveryFrameOfBothCameras) {
+  for (char view : {'a', 'b'})
+    for (int scene : kScenes) {
+      const RealResult r = measure_real(view, scene);
+      EXPECT_EQ(r.valid, 1) << "view " << view << " scene " << scene;
+      if (!r.found) continue;
+      // The ball is 150-250 px in image radius in these frames (visible).
+      EXPECT_GT(r.s.ellipse.b, 150);
+      EXPECT_LT(r.s.ellipse.a, 280);
+    }
+}
+
+namespace {
+
+// The paper camera at half resolution (1296 x 972): the same lens, a quarter
+// of the pixels, so the rendered scenes stay cheap.
+CameraModel half_paper_camera() {
+  CameraModel c = sim::paper_camera();
+  c.fx *= 0.5;
+  c.fy *= 0.5;
+  c.cx = (c.cx + 0.5) * 0.5 - 0.5;
+  c.cy = (c.cy + 0.5) * 0.5 - 0.5;
+  c.image_size = cv::Size(1296, 972);
+  return c;
+}
+
+// A brick wall above a bright tiled floor: rows of 60 x 24 px bricks of
+// random grey (fixed seed) with dark mortar, the floor from floor_y down.
+cv::Mat hall_backdrop(cv::Size size, int floor_y, std::uint64_t seed) {
+  cv::Mat b(size, CV_8UC1, cv::Scalar(40));
+  cv::RNG rng(seed);
+  for (int y = 0; y < floor_y; y += 24)
+    for (int x = -((y / 24) % 2) * 30; x < size.width; x += 60)
+      cv::rectangle(b, cv::Rect(x + 2, y + 2, 56, 20), cv::Scalar(rng.uniform(45, 95)), cv::FILLED);
+  cv::rectangle(b, cv::Rect(0, floor_y, size.width, size.height - floor_y), cv::Scalar(185), cv::FILLED);
+  for (int x = 0; x < size.width; x += 80) cv::line(b, {x, floor_y}, {x - 200, size.height}, cv::Scalar(160), 2);
+  cv::Mat f;
+  cv::GaussianBlur(b, f, cv::Size(0, 0), 1.0);
+  return f;
+}
+
+PipelineParams cell_params(double radius_mm, double zmin, double zmax) {
+  PipelineParams p;
+  p.radius_mm = radius_mm;
+  p.expected_zmin_mm = zmin;
+  p.expected_zmax_mm = zmax;
+  return p;
+}
+
+sim::SceneSpec cluttered_scene(std::uint64_t seed) {
+  sim::SceneSpec s;
+  s.camera = half_paper_camera();
+  s.size = *s.camera.image_size;
+  s.spheres = {{{20, 10, 300}, 14}};  // image radius ~54 px
+  s.look = sim::Look::bright;
+  s.foreground = 210;
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = seed;
+  const cv::Point2d c = s.camera.project(s.spheres[0].center_mm);
+  s.backdrop.image = hall_backdrop(s.size, static_cast<int>(c.y + 20), seed);
+  s.backdrop.top_light = 0.6;  // the bottom of the ball at 0.4 x 210 = 84: darker than the floor
+  // The support: a dark seat under the ball and its post, in front of the
+  // ball's lowest 8 % of its diameter.
+  cv::Mat alpha(s.size, CV_32F, cv::Scalar(0));
+  const double r = 0.5 * 1151.5 * 28 / 300;
+  cv::ellipse(alpha, cv::Point(static_cast<int>(c.x), static_cast<int>(c.y + 0.92 * r)),
+              cv::Size(static_cast<int>(0.7 * r), static_cast<int>(0.12 * r)), 0, 0, 360, cv::Scalar(1), cv::FILLED);
+  cv::rectangle(alpha, cv::Rect(static_cast<int>(c.x - 4), static_cast<int>(c.y + r), 8, 200), cv::Scalar(1),
+                cv::FILLED);
+  cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), 1.0);
+  s.backdrop.occluder_alpha = alpha;
+  s.backdrop.occluder_image = cv::Mat(s.size, CV_8UC1, cv::Scalar(25));
+  return s;
+}
+
+}  // namespace
+
+// Off, the backdrop leaves the renderer's code path untouched (tests/sim keep
+// their frames); a flat backdrop at the background level gives the plain frame.
+TEST(Renderer, FlatBackdropGivesThePlainSceneAndTruthIsUnchanged) {
+  sim::SceneSpec s = cluttered_scene(3);
+  sim::SceneSpec plain = s;
+  plain.backdrop = {};
+  sim::SceneSpec flat = plain;
+  flat.backdrop.image = cv::Mat(s.size, CV_8UC1, cv::Scalar(plain.background));
+  const auto a = sim::render_spheres(plain), b = sim::render_spheres(flat);
+  // A flat backdrop at the background level is the plain scene (up to float
+  // rounding of the mix: at most one grey level, almost everywhere none).
+  cv::Mat d;
+  cv::absdiff(a.image, b.image, d);
+  double mx = 0;
+  cv::minMaxLoc(d, nullptr, &mx);
+  EXPECT_LE(mx, 1.0);
+  EXPECT_LT(cv::countNonZero(d), static_cast<int>(d.total() / 1000));
+  const auto c = sim::render_spheres(s);
+  ASSERT_EQ(c.truth.size(), 1u);
+  EXPECT_EQ(c.truth[0].ellipse_undistorted.a, a.truth[0].ellipse_undistorted.a);
+}
+
+TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
+  // Otsu on this frame separates the floor from the wall; the edge search
+  // finds the ball by its rim where it has contrast (top and sides against
+  // the wall), not where the seat touches it or the floor shows behind it.
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    const sim::SceneSpec s = cluttered_scene(seed);
+    const auto r = sim::render_spheres(s);
+    Pipeline pipe(s.camera, cell_params(14, 250, 350));
+    const Measurement m = pipe.measure(frame_of(r.image));
+    int valid = 0;
+    for (const SphereResult& sp : m.spheres) {
+      std::printf("  seed %d: valid %d (%.2f, %.2f) a %.3f  z %.3f  rms %.3f  pts %d  %s\n", static_cast<int>(seed),
+                  sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a, sp.position_mm[2], sp.fit_rms_px,
+                  sp.edge_points, sp.reason.c_str());
+      if (!sp.valid) continue;
+      ++valid;
+      // On a uniform background this sphere is good to ~0.01 mm. Here 62 % of
+      // its rim is usable and the backdrop is textured right behind it: the
+      // three seeds come out 0.11-0.62 mm (0.02-0.12 px) off. Asserted: 1 mm,
+      // 0.25 px (a per-sphere uncertainty would be the right yardstick).
+      EXPECT_LT(cv::norm(sp.position_mm - r.truth[0].center_mm), 1.0) << sp.position_mm << " vs " << r.truth[0].center_mm;
+      EXPECT_LT(cv::norm(sp.center_px - r.truth[0].projected_center_px), 0.25);
+    }
+    EXPECT_EQ(valid, 1) << "seed " << seed;
+  }
+}
+
+TEST(Detection, DistractorsAreReportedWithTheirReasonNeverMeasured) {
+  // The reference ball (14 mm, z 300: ~54 px) among round things that are not
+  // it: a second ball of another size at the same range (25 mm: it solves to
+  // z ~ 168 mm as a 14 mm ball), a washer (ring, 30 px), a hole (dark disc,
+  // 25 px) and a round lamp (saturated disc, 110 px) on a textured wall.
+  sim::SceneSpec s;
+  s.camera = half_paper_camera();
+  s.size = *s.camera.image_size;
+  s.spheres = {{{-60, 0, 300}, 14}, {{80, 10, 300}, 25}};
+  s.foreground = 200;
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = 5;
+  cv::Mat b = hall_backdrop(s.size, s.size.height, 5);
+  cv::circle(b, {300, 200}, 30, cv::Scalar(220), 8);           // washer
+  cv::circle(b, {1000, 800}, 25, cv::Scalar(5), cv::FILLED);   // hole
+  cv::circle(b, {1050, 230}, 110, cv::Scalar(255), cv::FILLED);  // lamp
+  cv::GaussianBlur(b, b, cv::Size(0, 0), 1.0);
+  s.backdrop.image = b;
+  const auto r = sim::render_spheres(s);
+  Pipeline pipe(s.camera, cell_params(14, 250, 350));
+  const Measurement m = pipe.measure(frame_of(r.image));
+  int valid = 0;
+  for (const SphereResult& sp : m.spheres) {
+    std::printf("  valid %d (%.1f, %.1f) a %.2f  z %.2f  %s\n", sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a,
+                sp.position_mm[2], sp.reason.c_str());
+    if (!sp.valid) {
+      EXPECT_FALSE(sp.reason.empty());
+      continue;
+    }
+    ++valid;
+    // The only valid one is the reference ball.
+    EXPECT_LT(cv::norm(sp.center_px - r.truth[0].projected_center_px), 0.25);
+    EXPECT_LT(cv::norm(sp.position_mm - r.truth[0].center_mm), 1.0);
+  }
+  EXPECT_EQ(valid, 1);
+  // The second ball is seen and rejected, not missed.
+  bool second_reported = false;
+  for (const SphereResult& sp : m.spheres)
+    second_reported |= !sp.valid && cv::norm(sp.ellipse_center_px - r.truth[1].projected_center_px) < 10;
+  EXPECT_TRUE(second_reported);
+}
+
+TEST(Detection, SphereFillingMuchOfTheFrameIsFound) {
+  // Image radius ~0.45 x the frame height (437 px of 972) on a uniform dark
+  // background: the fast path finds it; and the edge search alone does too.
+  sim::SceneSpec s;
+  s.camera = half_paper_camera();
+  s.size = *s.camera.image_size;
+  s.spheres = {{{0, 0, 280}, 100}};
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  s.supersample = 4;
+  const auto r = sim::render_spheres(s);
+  ASSERT_GT(r.truth[0].ellipse_undistorted.b, 0.44 * s.size.height);
+  for (EdgeSearch es : {EdgeSearch::automatic, EdgeSearch::always}) {
+    PipelineParams p = cell_params(100, 0, 0);
+    p.segment.edge_search = es;
+    Pipeline pipe(s.camera, p);
+    const Measurement m = pipe.measure(frame_of(r.image));
+    ASSERT_EQ(m.spheres.size(), 1u) << to_string(es);
+    const SphereResult& sp = m.spheres[0];
+    EXPECT_TRUE(sp.valid) << to_string(es) << ": " << sp.reason;
+    EXPECT_LT(cv::norm(sp.center_px - r.truth[0].projected_center_px), 0.1) << to_string(es);
+    EXPECT_LT(std::abs(sp.position_mm[2] - r.truth[0].center_mm[2]), 0.5) << to_string(es);
+  }
+}
+
+TEST(Detection, SphereWithTooLittleUsableRimIsInvalidWithThatReason) {
+  // The cluttered cell's ball shows a sphere edge on ~62 % of its rim (the
+  // seat and the floor behind its shaded lower half have none). Where the
+  // cell demands more (segmentation.min_rim_fraction 0.8), it is reported
+  // invalid with that reason, by the fast path's fallback as by the edge search.
+  const sim::SceneSpec s = cluttered_scene(1);
+  const auto r = sim::render_spheres(s);
+  for (EdgeSearch es : {EdgeSearch::automatic, EdgeSearch::always}) {
+    PipelineParams p = cell_params(14, 250, 350);
+    p.segment.min_rim_fraction = 0.8;
+    p.segment.edge_search = es;
+    Pipeline pipe(s.camera, p);
+    const Measurement m = pipe.measure(frame_of(r.image));
+    int valid = 0;
+    bool flagged = false;
+    for (const SphereResult& sp : m.spheres) {
+      valid += sp.valid;
+      flagged |= sp.reason.find("too little usable rim") != std::string::npos &&
+                 cv::norm(sp.ellipse_center_px - r.truth[0].projected_center_px) < 3;
+    }
+    EXPECT_EQ(valid, 0) << to_string(es);
+    EXPECT_TRUE(flagged) << to_string(es);
+  }
+}
+
+TEST(RealFrames, DistancesBetweenBallPositionsAgreeBetweenTheTwoCameras) {
+  // Two cameras saw the same five ball positions. Where each camera stands
+  // does not matter: the distance between two positions is the same in both
+  // camera frames. No ground truth is needed, and the radius (not published
+  // exactly) scales every distance of both cameras alike.
+  std::vector<RealResult> r1, r2;
+  for (int scene : kScenes) {
+    r1.push_back(measure_real('a', scene));
+    r2.push_back(measure_real('b', scene));
+    ASSERT_TRUE(r1.back().found && r2.back().found) << "scene " << scene;
+  }
+  // Per-position uncertainty: the range dominates (l = R / sin(theta)): a
+  // relative error e of the image size is e of the range. Noise: the size of a
+  // fit to n edge points of RMS residual s is uncertain by ~ s / sqrt(n / 2).
+  // But this ball's residuals are its shape (they vary smoothly along the rim,
+  // 0.5-0.9 px RMS; it is an inflated exercise ball on a seat), which does not
+  // average out over the points: counted as ~4 independent arcs, s / 2 more.
+  const auto sigma = [](const SphereResult& s) {
+    const double rho = 0.5 * (s.ellipse.a + s.ellipse.b);
+    const double noise = s.fit_rms_px / std::sqrt(0.5 * std::max(1, s.edge_points));
+    return cv::norm(s.position_mm) * std::hypot(noise, 0.5 * s.fit_rms_px) / rho;
+  };
+  double worst = 0, sum = 0;
+  int pairs = 0;
+  for (std::size_t i = 0; i < r1.size(); ++i)
+    for (std::size_t j = i + 1; j < r1.size(); ++j) {
+      const double d1 = cv::norm(r1[i].s.position_mm - r1[j].s.position_mm);
+      const double d2 = cv::norm(r2[i].s.position_mm - r2[j].s.position_mm);
+      // Each distance carries the uncertainty of both its ends.
+      const double u = std::sqrt(std::pow(sigma(r1[i].s), 2) + std::pow(sigma(r1[j].s), 2) +
+                                 std::pow(sigma(r2[i].s), 2) + std::pow(sigma(r2[j].s), 2));
+      std::printf("  S%d-S%d: view A %.1f mm, view B %.1f mm, difference %.1f mm (%.2f %%), combined sd %.1f mm\n",
+                  kScenes[i], kScenes[j], d1, d2, d1 - d2, 100 * (d1 - d2) / d2, u);
+      EXPECT_LT(std::abs(d1 - d2), 3 * u) << "S" << kScenes[i] << "-S" << kScenes[j];
+      worst = std::max(worst, std::abs(d1 - d2));
+      sum += std::abs(d1 - d2);
+      ++pairs;
+    }
+  std::printf("  inter-camera distance difference: mean %.1f mm, max %.1f mm over %d pairs\n", sum / pairs, worst, pairs);
+}
+
+TEST(Detection, SearchRoiKeepsOnlyCandidatesCentredInside) {
+  // Two spheres; the ROI (rectangle, then the same as a mask) holds one.
+  sim::SceneSpec s;
+  s.camera = half_paper_camera();
+  s.size = *s.camera.image_size;
+  s.spheres = {{{-60, 0, 300}, 14}, {{60, 0, 300}, 14}};
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  const auto r = sim::render_spheres(s);
+  const cv::Point2d keep = r.truth[1].projected_center_distorted_px;
+  const cv::Rect roi(static_cast<int>(keep.x) - 100, static_cast<int>(keep.y) - 100, 200, 200);
+  for (int use_mask : {0, 1})
+    for (EdgeSearch es : {EdgeSearch::automatic, EdgeSearch::always}) {
+      PipelineParams p = cell_params(14, 250, 350);
+      p.segment.edge_search = es;
+      if (use_mask) {
+        p.segment.search_mask = cv::Mat(s.size, CV_8UC1, cv::Scalar(0));
+        p.segment.search_mask(roi).setTo(255);
+      } else {
+        p.segment.search_rects = {roi};
+      }
+      Pipeline pipe(s.camera, p);
+      const Measurement m = pipe.measure(frame_of(r.image));
+      ASSERT_EQ(m.spheres.size(), 1u) << to_string(es) << " mask " << use_mask;
+      EXPECT_TRUE(m.spheres[0].valid) << m.spheres[0].reason;
+      EXPECT_LT(cv::norm(m.spheres[0].center_px - r.truth[1].projected_center_px), 0.05);
+    }
+}
+
+TEST(Detection, TrackingAnEdgeFoundSphereStaysOnIt) {
+  // The cluttered cell over a short move: after the cold edge search, the
+  // tracked frames re-find the rim along rays (no threshold contour, which
+  // would merge the ball with its seat) and stay as close to the truth as a
+  // cold search does (ClutteredCellSphereFoundAndAccurate: within 1 mm).
+  sim::SceneSpec s = cluttered_scene(2);
+  PipelineParams p = cell_params(14, 250, 350);
+  Pipeline tracked(s.camera, p);
+  p.tracking = false;
+  Pipeline cold(s.camera, p);
+  for (int k = 0; k < 4; ++k) {
+    s.spheres[0].center_mm[0] = 20 + 0.5 * k;
+    const auto r = sim::render_spheres(s);
+    const Measurement a = tracked.measure(frame_of(r.image)), b = cold.measure(frame_of(r.image));
+    ASSERT_EQ(a.spheres.size(), 1u) << k;
+    ASSERT_EQ(b.spheres.size(), 1u) << k;
+    ASSERT_TRUE(a.spheres[0].valid && b.spheres[0].valid) << k << ": " << a.spheres[0].reason << " / " << b.spheres[0].reason;
+    EXPECT_LT(cv::norm(a.spheres[0].position_mm - r.truth[0].center_mm), 1.0) << k;
+    EXPECT_LT(cv::norm(b.spheres[0].position_mm - r.truth[0].center_mm), 1.0) << k;
+  }
+}
