@@ -74,6 +74,68 @@ void BM_PipelineRedetect(benchmark::State& st) {
   run_pipeline(st, p, frame().image, 2);
 }
 
+// A cluttered cell (issue 16): the same three spheres in front of a brick
+// wall over a bright floor, lit from above. Otsu separates floor from wall
+// here; the edge search (segment_edges) finds the spheres.
+const sim::RenderedFrame& cluttered_frame() {
+  static const sim::RenderedFrame f = [] {
+    sim::SceneSpec s;
+    s.camera = sim::paper_camera();
+    s.size = {2592, 1944};
+    s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
+    s.foreground = 210;
+    s.blur_sigma_px = 1.2;
+    s.noise.gaussian_sigma = 2;
+    s.noise.seed = 5;
+    cv::Mat b(s.size, CV_8UC1, cv::Scalar(40));
+    cv::RNG rng(5);
+    const int floor_y = 1230;  // behind the lower third of the middle sphere
+    for (int y = 0; y < floor_y; y += 48)
+      for (int x = -((y / 48) % 2) * 60; x < s.size.width; x += 120)
+        cv::rectangle(b, cv::Rect(x + 4, y + 4, 112, 40), cv::Scalar(rng.uniform(45, 95)), cv::FILLED);
+    cv::rectangle(b, cv::Rect(0, floor_y, s.size.width, s.size.height - floor_y), cv::Scalar(185), cv::FILLED);
+    cv::GaussianBlur(b, b, cv::Size(0, 0), 1.5);
+    s.backdrop.image = b;
+    s.backdrop.top_light = 0.5;
+    return sim::render_spheres(s);
+  }();
+  return f;
+}
+
+PipelineParams cell_params(EdgeSearch es, bool tracking) {
+  PipelineParams p;
+  p.tracking = tracking;
+  p.segment.edge_search = es;
+  p.expected_spheres = 3;  // auto: the fast path finds 2 of the 3 here, so the edge search runs
+  p.expected_zmin_mm = 250;
+  p.expected_zmax_mm = 350;
+  return p;
+}
+
+// Cold frames of the cluttered cell: the edge search on every frame ...
+void BM_EdgeSearchCold(benchmark::State& st) {
+  run_pipeline(st, cell_params(EdgeSearch::always, false), cluttered_frame().image, 0);
+}
+// ... the same without sphere.expected_range_mm (every radius 8-972 px searched) ...
+void BM_EdgeSearchColdNoRange(benchmark::State& st) {
+  PipelineParams p = cell_params(EdgeSearch::always, false);
+  p.expected_zmin_mm = p.expected_zmax_mm = 0;
+  run_pipeline(st, p, cluttered_frame().image, 0);
+}
+// ... auto: Otsu first (2 of the 3 spheres), then edges: the worst cold frame.
+void BM_EdgeSearchColdAuto(benchmark::State& st) {
+  run_pipeline(st, cell_params(EdgeSearch::automatic, false), cluttered_frame().image, 0);
+}
+// Steady state there: the rays re-find each rim around last frame's.
+void BM_EdgeSearchSteady(benchmark::State& st) {
+  run_pipeline(st, cell_params(EdgeSearch::automatic, true), cluttered_frame().image, 2);
+}
+// The candidate stage alone (decimate, Hough, rays, RANSAC), with the range.
+void BM_StageSegmentEdges(benchmark::State& st) {
+  Pipeline pipe(sim::paper_camera(), cell_params(EdgeSearch::always, false));
+  for (auto _ : st) benchmark::DoNotOptimize(segment_edges(cluttered_frame().image, pipe.params().segment));
+}
+
 void BM_ThresholdFloor(benchmark::State& st) {
   cv::Mat out;
   for (auto _ : st) {
@@ -189,6 +251,11 @@ BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineRedetect)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateShaded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EdgeSearchCold)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EdgeSearchColdNoRange)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EdgeSearchColdAuto)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EdgeSearchSteady)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StageSegmentEdges)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -241,6 +308,14 @@ int main(int argc, char** argv) {
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);
     std::printf("  plain OpenCV / steady  %8.2f x faster than plain OpenCV\n", plain / steady);
     std::printf("  plain OpenCV / cold    %8.2f x\n", plain / cold);
+  }
+  if (get("BM_EdgeSearchCold") > 0) {
+    std::printf("\ncluttered cell (brick wall, bright floor, top light; 2592x1944, 3 spheres, expected range 250-350 mm):\n");
+    std::printf("  edge search, cold            %8.3f ms\n", get("BM_EdgeSearchCold"));
+    std::printf("  edge search, cold, no range  %8.3f ms\n", get("BM_EdgeSearchColdNoRange"));
+    std::printf("  auto: Otsu, then edges       %8.3f ms\n", get("BM_EdgeSearchColdAuto"));
+    std::printf("  steady state (rim rays)      %8.3f ms\n", get("BM_EdgeSearchSteady"));
+    std::printf("  candidate stage alone        %8.3f ms\n", get("BM_StageSegmentEdges"));
   }
   const char* stages[][2] = {{"BM_StageSegmentTracked", "tracked contours"}, {"BM_StageBand", "bands (thinned)"},
                              {"BM_StageEdges", "improved Zernike edges"}, {"BM_StageUndistort", "undistort edge points"},

@@ -324,32 +324,26 @@ Measurement Pipeline::measure(const Frame& frame) {
   if (cold && params_.segment.edge_search == EdgeSearch::automatic && valid_count() < want) {
     std::vector<Blob> more = used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
     carry_widths(more);
-    std::vector<SphereResult> first = m.spheres;
-    std::vector<Blob> first_tracked = tracked;
-    std::vector<SphereResult> kept;
-    for (const SphereResult& s : m.spheres)
-      if (s.valid) kept.push_back(s);
-    const std::size_t first_new = kept.size();
-    m.spheres = std::move(kept);
-    for (Blob& b : more) {
-      bool seen = false;
-      for (std::size_t i = 0; i < first_new; ++i)
-        seen |= cv::norm(m.spheres[i].ellipse_center_px - b.center_px) < 0.3 * b.radius_px;
-      if (!seen) measure_blob(b);
-    }
-    const int second_valid = static_cast<int>(std::count_if(
-        m.spheres.begin() + static_cast<std::ptrdiff_t>(first_new), m.spheres.end(),
-        [](const SphereResult& s) { return s.valid; }));
+    const int first_valid = valid_count();
+    std::vector<SphereResult> first = std::move(m.spheres);
+    std::vector<Blob> first_tracked = std::move(tracked);
+    m.spheres.clear();
+    tracked.clear();
+    for (Blob& b : more) measure_blob(b);
+    const int second_valid = valid_count();
     const bool second_is_edges = !used_edges;
-    if (second_valid > 0) {
-      // Start the next cold search with the search that found spheres.
+    if (second_valid > first_valid) {
+      // The second search found more: its report replaces the first's whole
+      // (so every sphere is tracked the way it was found), and the next cold
+      // search starts with it.
       edges_first_ = second_is_edges;
       blobs = std::move(more);
       used_edges = second_is_edges;
-    } else if (!second_is_edges || m.spheres.size() == first_new) {
-      // Neither found a sphere: the edge search's candidates and reasons are
-      // reported (a rim too short, a radius outside the range: about the real
-      // thing); only when it has none do the fast path's blobs stand.
+    } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty())) {
+      // Otherwise the first search's report stands, unless neither found a
+      // sphere and the edge search has candidates: its reasons (a rim too
+      // short, a radius outside the range) are about the real thing, the fast
+      // path's about pieces of floor and wall.
       m.spheres = std::move(first);
       tracked = std::move(first_tracked);
     }

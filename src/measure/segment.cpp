@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <random>
 #include <utility>
 
@@ -497,48 +498,62 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
 std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& p) {
   std::vector<Blob> blobs;
   if (gray.empty() || gray.type() != CV_8UC1) return blobs;
-  // The radii to look for: the configured range, or twice around the expected
-  // one (distractors of another size are then found and reported as such,
-  // while a search over every size would cost more and report more noise).
-  double rmin = p.min_radius_px, rmax = std::min(p.max_radius_px, 0.5 * std::min(gray.cols, gray.rows));
+  // The radii to look for: the expected range when configured (it has its
+  // margins), else from 16 x segmentation.decimation up (smaller spheres are
+  // the fast path's, or need the range): the Hough's cost grows with the span
+  // of radii and shrinks with the decimation.
+  double lo = p.min_radius_px, hi = std::min(p.max_radius_px, 0.5 * std::min(gray.cols, gray.rows));
   if (p.expected_max_radius_px > 0) {
-    rmin = std::max(rmin, 0.5 * p.expected_min_radius_px);
-    rmax = std::min(rmax, 2.0 * p.expected_max_radius_px);
+    lo = std::max(lo, p.expected_min_radius_px);
+    hi = std::min(hi, p.expected_max_radius_px);
+  } else {
+    lo = std::max(lo, 16.0 * std::max(1, p.decimation));
   }
-  if (rmax < rmin) return blobs;
-  // Decimate as far as the smallest expected radius allows: the gradient
-  // Hough finds a partial rim reliably down to ~16 px of radius on the small
-  // frame (13 px lost a 54 px ball on a brick wall in 2 of 3 noise seeds), and
-  // the cost is the small frame's area. Without sphere.expected_range_mm the
-  // search is tuned for radii >= 16 x segmentation.decimation (smaller ones
-  // are looked for but may be missed: configure the range).
-  const double r_target = p.expected_max_radius_px > 0 ? p.expected_min_radius_px : 16.0 * std::max(1, p.decimation);
-  int d = 1;
-  while (d < 16 && r_target / (2 * d) >= 16) d *= 2;
-  const cv::Mat small = decimate(gray, d);
-  cv::Rect area(0, 0, small.cols, small.rows);
-  if (!p.search_rects.empty() && p.search_mask.empty()) {
-    cv::Rect u;
-    for (const cv::Rect& r : p.search_rects) u |= r;
-    // Circles centred in the ROI may reach past it by their radius.
-    const int pad = static_cast<int>(std::ceil(rmax / d)) + 2;
-    area = cv::Rect(u.x / d - pad, u.y / d - pad, u.width / d + 2 * pad, u.height / d + 2 * pad) & area;
+  if (hi < lo) return blobs;
+  // Bands of radii 1:3, each on the frame decimated as far as its smallest
+  // radius allows: the gradient Hough finds a partial rim reliably down to
+  // ~16 px of radius on the small frame (13 px lost a 54 px ball on a brick
+  // wall in 2 of 3 noise seeds).
+  struct Found {
+    cv::Point2d c;
+    double r;
+    int d;
+  };
+  std::vector<Found> found;
+  std::map<int, cv::Mat> pyramid;
+  for (double b0 = lo; b0 <= hi; b0 *= 3) {
+    const double b1 = std::min(hi, 3 * b0);
+    int d = 1;
+    while (d < 16 && b0 / (2 * d) >= 16) d *= 2;
+    cv::Mat& small = pyramid[d];
+    if (small.empty()) small = decimate(gray, d);
+    cv::Rect area(0, 0, small.cols, small.rows);
+    if (!p.search_rects.empty() && p.search_mask.empty()) {
+      cv::Rect u;
+      for (const cv::Rect& r : p.search_rects) u |= r;
+      // Circles centred in the ROI may reach past it by their radius.
+      const int pad = static_cast<int>(std::ceil(b1 / d)) + 2;
+      area = cv::Rect(u.x / d - pad, u.y / d - pad, u.width / d + 2 * pad, u.height / d + 2 * pad) & area;
+    }
+    if (area.width >= 8 && area.height >= 8) {
+      std::vector<cv::Vec3f> circles;
+      const int rs_min = std::max(3, static_cast<int>(std::floor(b0 / d)));
+      const int rs_max = std::max(rs_min + 1, static_cast<int>(std::ceil(b1 / d)) + 1);
+      // HOUGH_GRADIENT_ALT: Scharr-gradient Canny (high threshold 150), circles
+      // whose edge pixels close to a "perfectness" of 0.8; no accumulator
+      // threshold to tune against the scene's contrast.
+      cv::HoughCircles(small(area), circles, cv::HOUGH_GRADIENT_ALT, 1.5, rs_min, 150, 0.8, rs_min, rs_max);
+      for (const cv::Vec3f& ci : circles)
+        found.push_back({{(static_cast<double>(ci[0]) + area.x + 0.5) * d - 0.5,
+                          (static_cast<double>(ci[1]) + area.y + 0.5) * d - 0.5},
+                         static_cast<double>(ci[2]) * d, d});
+    }
+    if (b1 >= hi) break;
   }
-  if (area.width < 8 || area.height < 8) return blobs;
-  std::vector<cv::Vec3f> circles;
-  const int rs_min = std::max(3, static_cast<int>(std::floor(rmin / d)));
-  const int rs_max = std::max(rs_min + 1, static_cast<int>(std::ceil(rmax / d)) + 1);
-  // HOUGH_GRADIENT_ALT: Scharr-gradient Canny (high threshold 150), circles
-  // whose edge pixels close to a "perfectness" of 0.8; no accumulator threshold
-  // to tune against the scene's contrast.
-  cv::HoughCircles(small(area), circles, cv::HOUGH_GRADIENT_ALT, 1.5, std::max(4, rs_min), 150, 0.8, rs_min, rs_max);
-  for (const cv::Vec3f& ci : circles) {
-    const cv::Point2d c((static_cast<double>(ci[0]) + area.x + 0.5) * d - 0.5,
-                        (static_cast<double>(ci[1]) + area.y + 0.5) * d - 0.5);
-    const double r = static_cast<double>(ci[2]) * d;
-    if (!in_search_region(p, c)) continue;
+  for (const Found& fc : found) {
+    if (!in_search_region(p, fc.c)) continue;
     Blob b;
-    if (!refine_rim(gray, p, c, r, 2.0 * d + 4 + 0.05 * r, b)) continue;
+    if (!refine_rim(gray, p, fc.c, fc.r, 2.0 * fc.d + 4 + 0.05 * fc.r, b)) continue;
     bool dup = false;
     for (const Blob& o : blobs)
       dup |= cv::norm(o.center_px - b.center_px) < 0.3 * std::max(o.radius_px, b.radius_px) &&
