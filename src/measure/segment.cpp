@@ -242,7 +242,8 @@ bool circle_lsq(const std::vector<cv::Point2d>& pts, cv::Point2d& centre, double
 
 }  // namespace
 
-bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, double r, double w, Blob& b) {
+bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, double r, double w, Blob& b,
+                bool from_prior) {
   if (gray.empty() || gray.type() != CV_8UC1 || !(r > 2) || gray.cols < 4 || gray.rows < 4) return false;
   // One ray per ~1.5 px of circumference: dense enough that a rim arc is a run
   // of consecutive rays, few enough to stay far below the Zernike stage's cost.
@@ -316,35 +317,43 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
   // RANSAC circle through the candidate rim points (fixed seed: same frame,
   // same answer), then least squares on its inliers.
   const double tol = 1.5 + 0.01 * r;
-  std::mt19937 rng(12345);
-  std::uniform_int_distribution<std::size_t> pick(0, cand.size() - 1);
   cv::Point2d best_c = c;
   double best_r = r;
-  std::size_t best_in = 0;
-  for (int it = 0; it < 200; ++it) {
-    cv::Point2d cc;
-    double rr = 0;
-    const std::size_t i0 = pick(rng), i1 = pick(rng), i2 = pick(rng);
-    if (i0 == i1 || i1 == i2 || i0 == i2) continue;
-    if (!circle_3p(P(cand[i0]), P(cand[i1]), P(cand[i2]), cc, rr)) continue;
-    if (rr < 0.7 * r || rr > 1.4 * r || cv::norm(cc - c) > 0.3 * r + w) continue;
-    std::size_t in = 0;
-    for (int i : cand) in += std::abs(cv::norm(P(i) - cc) - rr) < tol;
-    if (in > best_in) {
-      best_in = in;
-      best_c = cc;
-      best_r = rr;
+  if (!from_prior) {
+    std::mt19937 rng(12345);
+    std::uniform_int_distribution<std::size_t> pick(0, cand.size() - 1);
+    std::size_t best_in = 0;
+    for (int it = 0; it < 200; ++it) {
+      cv::Point2d cc;
+      double rr = 0;
+      const std::size_t i0 = pick(rng), i1 = pick(rng), i2 = pick(rng);
+      if (i0 == i1 || i1 == i2 || i0 == i2) continue;
+      if (!circle_3p(P(cand[i0]), P(cand[i1]), P(cand[i2]), cc, rr)) continue;
+      if (rr < 0.7 * r || rr > 1.4 * r || cv::norm(cc - c) > 0.3 * r + w) continue;
+      std::size_t in = 0;
+      for (int i : cand) in += std::abs(cv::norm(P(i) - cc) - rr) < tol;
+      if (in > best_in) {
+        best_in = in;
+        best_c = cc;
+        best_r = rr;
+      }
     }
+    if (best_in < 8) return false;
   }
-  if (best_in < 8) return false;
+  // Least squares on the inliers; from last frame's rim the first rounds take
+  // the motion since then (up to the search window) into the tolerance.
   std::vector<cv::Point2d> ip;
-  for (int round = 0; round < 2; ++round) {
+  const double tols[] = {from_prior ? std::max(tol, 0.5 * w) : tol, from_prior ? 2 * tol : tol, tol};
+  for (double t : tols) {
     ip.clear();
     for (int i : cand)
-      if (std::abs(cv::norm(P(i) - best_c) - best_r) < tol) ip.push_back(P(i));
+      if (std::abs(cv::norm(P(i) - best_c) - best_r) < t) ip.push_back(P(i));
     cv::Point2d cc = best_c;
     double rr = best_r;
-    if (!circle_lsq(ip, cc, rr)) break;
+    if (!circle_lsq(ip, cc, rr)) {
+      if (from_prior) return false;
+      break;
+    }
     best_c = cc;
     best_r = rr;
   }
@@ -616,7 +625,7 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
     if (old.from_edges) {
       // Re-found the way it was found: along rays around last frame's rim
       // (a threshold contour would merge the sphere with its support).
-      if (!refine_rim(gray, p, old.center_px, old.radius_px, 0.1 * old.radius_px + 6, b) || !b.reason.empty())
+      if (!refine_rim(gray, p, old.center_px, old.radius_px, 0.1 * old.radius_px + 6, b, true) || !b.reason.empty())
         return {};
       if (std::abs(b.radius_px - old.radius_px) > 0.2 * old.radius_px + 2) return {};
       if (old.shaded >= 0) b.shaded = old.shaded;

@@ -105,8 +105,10 @@ std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& params
 // The full-resolution rim search of segment_edges around a known circle
 // (centre, radius, +-search_px along each ray): fills blob (from_edges, contour,
 // levels, roi, rim_fraction, reason). False when no rim was found at all.
+// from_prior: centre and radius are last frame's fit of this rim (tracking):
+// no RANSAC, least squares from there.
 bool refine_rim(const cv::Mat& gray, const SegmentParams& params, cv::Point2d center, double radius,
-                double search_px, Blob& blob);
+                double search_px, Blob& blob, bool from_prior = false);
 // Whether a full-resolution point is inside segmentation.search_roi.
 bool in_search_region(const SegmentParams& params, cv::Point2d p);
 // Steady state: re-find blobs inside (enlarged) prior ROIs. Returns an empty
