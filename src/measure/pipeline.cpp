@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <tuple>
 #include <cmath>
+#include <tuple>
 #include <utility>
 
 #include <opencv2/imgproc.hpp>
