@@ -4,3 +4,4 @@ sphered_add_test(test_sphere SOURCES test_sphere.cpp LAYERS measure sim LABELS u
 sphered_add_test(test_segment SOURCES test_segment.cpp LAYERS measure LABELS unit)
 sphered_add_test(test_pipeline SOURCES test_pipeline.cpp LAYERS measure sim LABELS unit)
 sphered_add_test(test_profile_refine SOURCES test_profile_refine.cpp LAYERS measure sim LABELS unit)
+sphered_add_test(test_detection SOURCES test_detection.cpp LAYERS measure sim LABELS unit)
