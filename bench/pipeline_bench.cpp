@@ -117,6 +117,7 @@ struct Stages {
   std::vector<std::vector<zernike::EdgePoint>> edges;
   std::vector<std::vector<cv::Point2d>> undist;
   std::vector<EllipseFit> fits;
+  BlobScratch scratch;  // the stages' buffers, reused as the Pipeline reuses its own
   Stages() {
     for (const Blob& b : blobs) {
       full_bands.emplace_back();
@@ -141,14 +142,14 @@ Stages& stages() {
 
 void BM_StageSegmentTracked(benchmark::State& st) {
   Stages& s = stages();
-  for (auto _ : st) benchmark::DoNotOptimize(segment_tracked(frame().image, s.p.segment, s.prior));
+  for (auto _ : st) benchmark::DoNotOptimize(segment_tracked(frame().image, s.p.segment, s.prior, s.scratch.segment));
 }
 void BM_StageBand(benchmark::State& st) {
   Stages& s = stages();
   std::vector<cv::Point> band;
   for (auto _ : st)
     for (const Blob& b : s.blobs) {
-      band_from_contour(b.contour, b.roi, s.p.band_half_width_px, band);
+      band_from_contour(b.contour, b.roi, s.p.band_half_width_px, band, s.scratch.segment);
       thin_band(band, s.p.max_candidates);
     }
   st.counters["candidates"] = static_cast<double>(s.bands[0].size());
@@ -159,7 +160,7 @@ void BM_StageEdges(benchmark::State& st) {
   for (auto _ : st)
     for (std::size_t i = 0; i < s.bands.size(); ++i) {
       out.clear();
-      s.det.detect(frame().image, s.bands[i], out, &s.seeds[i]);
+      s.det.detect(frame().image, s.bands[i], out, &s.seeds[i], s.scratch.edges);
     }
   st.counters["edge_points"] = static_cast<double>(s.edges[0].size());
 }
@@ -182,7 +183,8 @@ void BM_StageProfile(benchmark::State& st) {
   Stages& s = stages();
   for (auto _ : st)
     for (std::size_t i = 0; i < s.blobs.size(); ++i)
-      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table));
+      benchmark::DoNotOptimize(
+          fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table, s.scratch.profile));
 }
 
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);

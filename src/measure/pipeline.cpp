@@ -33,75 +33,124 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 
 }  // namespace
 
-BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
-                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
-  BlobFit out;
+namespace {
+
+// The candidate band (traced, or from the tracker's contour), thinned when
+// long. The profile's look decision wants every band pixel; once the look is
+// known (tracked blob) the full band is not needed.
+void build_band(const cv::Mat& gray, const Blob& blob, const PipelineParams& params, BlobScratch& s) {
   s.band_full.clear();
-  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band);
-  else boundary_band(gray, blob, params.band_half_width_px, s.band);
+  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band, s.segment);
+  else boundary_band(gray, blob, params.band_half_width_px, s.band, s.segment);
   if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
-    // The profile's look decision wants every band pixel; once the look is
-    // known (tracked blob) the full band is not needed.
     if (params.profile_refine && blob.shaded < 0) s.band_full = s.band;
     thin_band(s.band, params.max_candidates);
   }
+}
 
+// Impulses: saturated pixels far from their 3x3 median, in a copy of the ROI
+// (s.roi_clean). Each is replaced by the mean of its clean neighbours (3x3,
+// else 5x5): on a smooth (blurred) edge the mean of symmetric neighbours is
+// the centre value, where a median of a corrupted neighbourhood would be
+// biased toward one side.
+void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s) {
+  roi.copyTo(s.roi_clean);
+  cv::medianBlur(roi, s.roi_median, 3);
+  const int thr = static_cast<int>(impulse_threshold);
+  s.impulse.create(roi.size(), CV_8UC1);
+  for (int y = 0; y < roi.rows; ++y) {
+    const std::uint8_t* c = roi.ptr<std::uint8_t>(y);
+    const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
+    std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
+  }
+  for (int y = 0; y < roi.rows; ++y) {
+    const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) {
+      if (!f[x]) continue;
+      int replaced = -1;
+      for (int r = 1; r <= 2 && replaced < 0; ++r) {
+        int sum = 0, n = 0;
+        for (int dy = -r; dy <= r; ++dy) {
+          const int yy = y + dy;
+          if (yy < 0 || yy >= roi.rows) continue;
+          const std::uint8_t* fr = s.impulse.ptr<std::uint8_t>(yy);
+          const std::uint8_t* vr = roi.ptr<std::uint8_t>(yy);
+          for (int dx = -r; dx <= r; ++dx) {
+            const int xx = x + dx;
+            if (xx < 0 || xx >= roi.cols || fr[xx]) continue;
+            sum += vr[xx];
+            ++n;
+          }
+        }
+        if (n >= 3) replaced = (sum + n / 2) / n;
+      }
+      dst[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
+    }
+  }
+}
+
+// The edge points of the band into s.edge_pts (full-image coordinates), on
+// the impulse-cleaned ROI when `cleaned`.
+zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned,
+                                const zernike::EdgeDetector& edges, BlobScratch& s) {
   s.edge_pts.clear();
   const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
   const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
-  const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
-  if (cleaned) {
-    // Work on a cleaned copy of the ROI; candidates and results shift by its origin.
-    const cv::Mat roi = gray(blob.roi);
-    roi.copyTo(s.roi_clean);
-    cv::medianBlur(roi, s.roi_median, 3);
-    const int thr = static_cast<int>(params.impulse_threshold);
-    // Impulses: saturated pixels far from their 3x3 median. Each is replaced by
-    // the mean of its clean neighbours (3x3, else 5x5): on a smooth (blurred)
-    // edge the mean of symmetric neighbours is the centre value, where a median
-    // of a corrupted neighbourhood would be biased toward one side.
-    s.impulse.create(roi.size(), CV_8UC1);
-    for (int y = 0; y < roi.rows; ++y) {
-      const std::uint8_t* c = roi.ptr<std::uint8_t>(y);
-      const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
-      std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
-      for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
-    }
-    for (int y = 0; y < roi.rows; ++y) {
-      const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
-      std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
-      for (int x = 0; x < roi.cols; ++x) {
-        if (!f[x]) continue;
-        int replaced = -1;
-        for (int r = 1; r <= 2 && replaced < 0; ++r) {
-          int sum = 0, n = 0;
-          for (int dy = -r; dy <= r; ++dy) {
-            const int yy = y + dy;
-            if (yy < 0 || yy >= roi.rows) continue;
-            const std::uint8_t* fr = s.impulse.ptr<std::uint8_t>(yy);
-            const std::uint8_t* vr = roi.ptr<std::uint8_t>(yy);
-            for (int dx = -r; dx <= r; ++dx) {
-              const int xx = x + dx;
-              if (xx < 0 || xx >= roi.cols || fr[xx]) continue;
-              sum += vr[xx];
-              ++n;
-            }
-          }
-          if (n >= 3) replaced = (sum + n / 2) / n;
-        }
-        dst[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
-      }
-    }
-    s.band_local.resize(s.band.size());
-    for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
-    out.edges = edges.detect(s.roi_clean, s.band_local, s.edge_pts, seed_ptr);
-    for (auto& e : s.edge_pts) {
-      e.x += blob.roi.x;
-      e.y += blob.roi.y;
-    }
-  } else {
-    out.edges = edges.detect(gray, s.band, s.edge_pts, seed_ptr);
+  if (!cleaned) return edges.detect(gray, s.band, s.edge_pts, seed_ptr, s.edges);
+  // Candidates and results shift by the cleaned ROI's origin.
+  s.band_local.resize(s.band.size());
+  for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
+  const zernike::EdgeStats st = edges.detect(s.roi_clean, s.band_local, s.edge_pts, seed_ptr, s.edges);
+  for (auto& e : s.edge_pts) {
+    e.x += blob.roi.x;
+    e.y += blob.roi.y;
   }
+  return st;
+}
+
+// Stage 4b: the look decision (on the band, unless the blob carries it) and,
+// for a shaded sphere, the size from the wide profile fit.
+void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
+                    const PipelineParams& params, BlobScratch& s, BlobFit& out) {
+  if (blob.shaded < 0)
+    out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
+                                         table, s.profile);
+  if (blob.shaded == 1 || out.profile.shaded()) {
+    // Shaded: the shift is worth more samples - every ROI pixel within reach
+    // of the silhouette. The limb ramp inside carries most of the size
+    // information (its Cramer-Rao bound keeps falling past 0.5 rho), so the
+    // reach inside is 0.4 rho, where the four-term limb model is still good
+    // to 1e-4 of the ramp, capped at 24 px for cost (at 250 mm that leaves
+    // the bound at 0.0022 px instead of 0.0020; tools/accuracy-report/
+    // profile_crb.py). Outside there is only background once past the blur:
+    // as far as the ROI has it (its margin less 3 px of blur), at most the
+    // inner reach.
+    const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+    const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+    // Either way held to 0.6 rho, where the model ends (the 6 px floor
+    // would pass it below rho = 10 px).
+    const double reach_in =
+        std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
+    const double reach_out = std::min(std::max(margin, 4.0), reach_in);
+    const ProfileFit wide =
+        fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile);
+    if (wide.shaded() || !out.profile.ok) out.profile = wide;
+    out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
+    out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+  }
+}
+
+}  // namespace
+
+BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
+  BlobFit out;
+  build_band(gray, blob, params, s);
+  const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
+  if (cleaned) clean_impulses(gray(blob.roi), params.impulse_threshold, s);
+  out.edges = detect_edges(gray, blob, cleaned, edges, s);
   if (static_cast<int>(s.edge_pts.size()) < params.fit.min_points) {
     out.reason = "too few edge points (" + std::to_string(s.edge_pts.size()) + " < fit.min_points " +
                  std::to_string(params.fit.min_points) + ")";
@@ -115,165 +164,114 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
-  if (params.profile_refine && blob.shaded != 0) {
-    const cv::Mat& src = cleaned ? s.roi_clean : gray;
-    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
-    // The decision (is there a limb ramp?) on the band, unless already known.
-    if (blob.shaded < 0)
-      out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
-                                           table);
-    if (blob.shaded == 1 || out.profile.shaded()) {
-      // Shaded: the shift is worth more samples - every ROI pixel within reach
-      // of the silhouette. The limb ramp inside carries most of the size
-      // information (its Cramer-Rao bound keeps falling past 0.5 rho), so the
-      // reach inside is 0.4 rho, where the four-term limb model is still good
-      // to 1e-4 of the ramp, capped at 24 px for cost (at 250 mm that leaves
-      // the bound at 0.0022 px instead of 0.0020; tools/accuracy-report/
-      // profile_crb.py). Outside there is only background once past the blur:
-      // as far as the ROI has it (its margin less 3 px of blur), at most the
-      // inner reach.
-      const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
-      const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-      // Either way held to 0.6 rho, where the model ends (the 6 px floor
-      // would pass it below rho = 10 px).
-      const double reach_in =
-          std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-      const double reach_out = std::min(std::max(margin, 4.0), reach_in);
-      const ProfileFit wide =
-          fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out);
-      if (wide.shaded() || !out.profile.ok) out.profile = wide;
-      out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
-      out.fit.conic = conic_from_ellipse(out.fit.ellipse);
-    }
-  }
+  if (params.profile_refine && blob.shaded != 0)
+    refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
+                   out);
   out.shaded = !params.profile_refine ? -1 : (blob.shaded >= 0 ? blob.shaded : (out.profile.shaded() ? 1 : 0));
   out.ok = true;
   return out;
 }
 
-Measurement Pipeline::measure(const Frame& frame) {
-  const auto t0 = std::chrono::steady_clock::now();
-  Measurement m;
-  m.frame = frame.meta;
-  const auto finish = [&]() -> Measurement {
-    m.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    return std::move(m);
-  };
-
-  if (frame.meta.status != FrameStatus::ok) {
-    m.status = MeasureStatus::error;
-    m.error = frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
-    return finish();
-  }
+std::string Pipeline::frame_error(const Frame& frame) const {
+  if (frame.meta.status != FrameStatus::ok)
+    return frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
   const cv::Mat& img = frame.image;
-  if (img.empty() || img.type() != CV_8UC1) {
-    m.status = MeasureStatus::error;
-    m.error = "frame is empty or not 8-bit mono";
-    prior_.clear();
-    return finish();
-  }
-  if (camera_.image_size && img.size() != *camera_.image_size) {
-    m.status = MeasureStatus::error;
-    m.error = "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
-    prior_.clear();
-    return finish();
-  }
+  if (img.empty() || img.type() != CV_8UC1) return "frame is empty or not 8-bit mono";
+  if (camera_.image_size && img.size() != *camera_.image_size)
+    return "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
+  return {};
+}
 
+// Tracked blobs from the previous frame's regions, else (and periodically) the
+// full search.
+std::vector<Blob> Pipeline::find_blobs(const cv::Mat& img) {
   std::vector<Blob> blobs;
   const bool redetect =
       params_.redetect_every > 0 && frames_since_cold_ + 1 >= static_cast<std::uint64_t>(params_.redetect_every);
-  if (params_.tracking && !prior_.empty() && !redetect) blobs = segment_tracked(img, params_.segment, prior_);
-  if (blobs.empty()) {
-    blobs = segment_frame(img, params_.segment);
-    frames_since_cold_ = 0;
-    // A periodic full search (redetect_every) finds new spheres; the ones it
-    // was already tracking keep their edge width as the estimate's start. The
-    // look (shaded or not) is decided again here, so a change of lighting is
-    // followed within redetect_every frames.
-    for (Blob& b : blobs)
-      for (const Blob& old : prior_)
-        if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
-            std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
-          b.width_var_r = old.width_var_r;
-          b.width_var_q = old.width_var_q;
-          break;
-        }
-  } else {
+  if (params_.tracking && !prior_.empty() && !redetect)
+    blobs = segment_tracked(img, params_.segment, prior_, scratch_.segment);
+  if (!blobs.empty()) {
     ++frames_since_cold_;
+    return blobs;
   }
+  blobs = segment_frame(img, params_.segment);
+  frames_since_cold_ = 0;
+  // A periodic full search (redetect_every) finds new spheres; the ones it
+  // was already tracking keep their edge width as the estimate's start. The
+  // look (shaded or not) is decided again here, so a change of lighting is
+  // followed within redetect_every frames.
+  for (Blob& b : blobs)
+    for (const Blob& old : prior_)
+      if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
+          std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
+        b.width_var_r = old.width_var_r;
+        b.width_var_q = old.width_var_q;
+        break;
+      }
+  return blobs;
+}
 
-  std::vector<Blob> tracked;
-  for (Blob& blob : blobs) {
-    SphereResult r;
-    r.roi = blob.roi;
-    r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
-    r.ellipse_center_px = r.center_px = blob.center_px;
-    const auto reject = [&](std::string why) {
-      r.valid = false;
-      r.reason = std::move(why);
-      m.spheres.push_back(r);
-    };
-    if (blob.touches_border) {
-      reject("cut by the image border");
-      continue;
-    }
-    if (table_.empty() || table_size_ != img.size()) {
-      table_ = UndistortTable(camera_, img.size());
-      table_size_ = img.size();
-    }
-    const BlobFit bf = fit_blob(img, blob, camera_, table_, edges_, params_, scratch_);
-    r.edge_width_px = bf.edges.edge_width_px;
-    r.edge_points = bf.edges.accepted;
-    if (!bf.ok) {
-      reject(bf.reason);
-      continue;
-    }
-    const EllipseFit& fit = bf.fit;
-    r.ellipse = fit.ellipse;
-    r.conic = fit.conic;
-    r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
-    r.edge_points = fit.inliers;
-    r.fit_rms_px = fit.rms_px;
-    if (fit.rms_px > params_.max_fit_rms_px) {
-      reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
-      continue;
-    }
-    // The tangent-ray method uses the inlier edge points only.
-    auto& inliers = scratch_.inlier_pts;
-    inliers.clear();
-    if (params_.center_method == CenterMethod::tangent)
-      for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
-        if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-    const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
-    if (!sol.ok) {
-      reject("sphere solution failed: " + sol.reason);
-      continue;
-    }
-    r.center_px = sol.center_px;
-    r.position_mm = sol.position_mm;
-    const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
-    if (!(shape <= params_.max_shape_error_px)) {
-      reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
-      continue;
-    }
-    r.valid = true;
+bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked) {
+  SphereResult r;
+  r.roi = blob.roi;
+  r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
+  r.ellipse_center_px = r.center_px = blob.center_px;
+  const auto reject = [&](std::string why) {
+    r.valid = false;
+    r.reason = std::move(why);
     m.spheres.push_back(r);
-
-    // Track from the distorted edge points' extent: exact even near the corners.
-    Blob next = std::move(blob);  // blob is not used after this
-    next.contour = {};            // the next frame traces its own
-    next.shaded = bf.shaded;
-    next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
-    next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
-    const cv::Rect ext = cv::boundingRect(scratch_.band);
-    next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
-    next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
-    tracked.push_back(std::move(next));
+    return false;
+  };
+  if (blob.touches_border) return reject("cut by the image border");
+  if (table_.empty() || table_size_ != img.size()) {
+    table_ = UndistortTable(camera_, img.size());
+    table_size_ = img.size();
   }
-  // Tracking is only trusted while every blob of the frame was measured.
-  if (tracked.size() == blobs.size()) prior_ = std::move(tracked);
-  else prior_.clear();
+  const BlobFit bf = fit_blob(img, blob, camera_, table_, edges_, params_, scratch_);
+  r.edge_width_px = bf.edges.edge_width_px;
+  r.edge_points = bf.edges.accepted;
+  if (!bf.ok) return reject(bf.reason);
+  const EllipseFit& fit = bf.fit;
+  r.ellipse = fit.ellipse;
+  r.conic = fit.conic;
+  r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
+  r.edge_points = fit.inliers;
+  r.fit_rms_px = fit.rms_px;
+  if (fit.rms_px > params_.max_fit_rms_px)
+    return reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
+  // The tangent-ray method uses the inlier edge points only.
+  auto& inliers = scratch_.inlier_pts;
+  inliers.clear();
+  if (params_.center_method == CenterMethod::tangent)
+    for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
+      if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
+  const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
+  if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
+  r.center_px = sol.center_px;
+  r.position_mm = sol.position_mm;
+  const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
+  if (!(shape <= params_.max_shape_error_px))
+    return reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+  r.valid = true;
+  m.spheres.push_back(r);
 
+  // Track from the distorted edge points' extent: exact even near the corners.
+  Blob next = std::move(blob);  // blob is not used after this
+  next.contour = {};            // the next frame traces its own
+  next.shaded = bf.shaded;
+  next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
+  next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
+  const cv::Rect ext = cv::boundingRect(scratch_.band);
+  next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
+  next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
+  tracked.push_back(std::move(next));
+  return true;
+}
+
+namespace {
+
+// Ids 0..N-1 left to right, and the distance of every pair of valid spheres.
+void number_and_pair(Measurement& m) {
   std::sort(m.spheres.begin(), m.spheres.end(),
             [](const SphereResult& a, const SphereResult& b) { return a.center_px.x < b.center_px.x; });
   for (std::size_t i = 0; i < m.spheres.size(); ++i) m.spheres[i].id = static_cast<int>(i);
@@ -285,6 +283,33 @@ Measurement Pipeline::measure(const Frame& frame) {
                              sphere_distance_mm(m.spheres[i].position_mm, m.spheres[j].position_mm)});
     }
   }
+}
+
+}  // namespace
+
+Measurement Pipeline::measure(const Frame& frame) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Measurement m;
+  m.frame = frame.meta;
+  const auto finish = [&]() -> Measurement {
+    m.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return std::move(m);
+  };
+  if (std::string why = frame_error(frame); !why.empty()) {
+    m.status = MeasureStatus::error;
+    m.error = std::move(why);
+    // A bad image (not a frame flagged bad by capture) also ends tracking.
+    if (frame.meta.status == FrameStatus::ok) prior_.clear();
+    return finish();
+  }
+  const cv::Mat& img = frame.image;
+  std::vector<Blob> blobs = find_blobs(img);
+  std::vector<Blob> tracked;
+  for (Blob& blob : blobs) measure_blob(img, blob, m, tracked);
+  // Tracking is only trusted while every blob of the frame was measured.
+  if (tracked.size() == blobs.size()) prior_ = std::move(tracked);
+  else prior_.clear();
+  number_and_pair(m);
   m.status = m.spheres.empty() ? MeasureStatus::no_sphere : MeasureStatus::ok;
   return finish();
 }

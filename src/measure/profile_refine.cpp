@@ -136,10 +136,7 @@ const ProfileTable& profile_table() {
   return t;
 }
 
-struct Bin {
-  double d = 0, i = 0, w = 0;
-  double sw = 0;  // sqrt(w): the fit's row weight
-};
+using Bin = ProfileBin;
 
 // Signed radial distance of undistorted points to an ellipse (+ outside),
 // along the ray from its centre: for the near-circles spheres make, the
@@ -228,13 +225,13 @@ namespace {
 // for_each_pixel(add) calls add(pixel, its undistorted position) for each.
 template <class ForEachPixel>
 ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, double reach_in, double reach_out,
-                       double trim, ForEachPixel&& for_each_pixel) {
+                       double trim, ProfileScratch& scratch, ForEachPixel&& for_each_pixel) {
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
   const int nbins = std::max(1, static_cast<int>(std::ceil((reach_in + reach_out) / kBin)));
-  thread_local std::vector<Bin> acc;
-  thread_local std::vector<std::vector<std::uint8_t>> values;
+  std::vector<Bin>& acc = scratch.acc;
+  std::vector<std::vector<std::uint8_t>>& values = scratch.values;
   acc.assign(static_cast<std::size_t>(nbins), Bin{});
   values.resize(static_cast<std::size_t>(nbins));
   for (auto& v : values) v.clear();
@@ -255,7 +252,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   // to it: where the band bulges (a dust speck notches the threshold contour)
   // a bin at the band's reach would hold only the speck's surroundings, and a
   // dark patch there reads as limb darkening.
-  thread_local std::vector<double> counts;
+  std::vector<double>& counts = scratch.counts;
   counts.clear();
   for (const Bin& b : acc)
     if (b.w > 0) counts.push_back(b.w);
@@ -265,7 +262,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     std::nth_element(counts.begin(), mid, counts.end());
     min_w = std::max(min_w, 0.25 * *mid);
   }
-  std::vector<Bin> bins;
+  std::vector<Bin>& bins = scratch.bins;
+  bins.clear();
   for (std::size_t k = 0; k < acc.size(); ++k)
     if (acc[k].w >= min_w)
       bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w, std::sqrt(acc[k].w)});
@@ -323,15 +321,28 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& e, const UndistortTable& undistort) {
+  ProfileScratch scratch;
+  return fit_silhouette_profile(gray, origin, band, e, undistort, scratch);
+}
+
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px) {
+  ProfileScratch scratch;
+  return fit_silhouette_profile(gray, origin, region, e, undistort, reach_in_px, reach_out_px, scratch);
+}
+
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& e, const UndistortTable& undistort, ProfileScratch& scratch) {
   // Interquartile: where a speck notches the contour the band bulges inward,
   // so the bins at the band's depth can be a fifth speck.
-  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, [&](auto&& add) {
+  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, scratch, [&](auto&& add) {
     for (const cv::Point& p : band) add(p, undistort(p.x, p.y));
   });
 }
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
-                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px) {
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px,
+                                  ProfileScratch& scratch) {
   // Only the ring within reach of the silhouette matters: blocks of one
   // undistortion-table cell (8 x 8 px) whose centre is further than the reach
   // + 7 px (half the block diagonal, 5.7 px, with room for the undistortion's
@@ -348,7 +359,7 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   // Every region pixel in reach enters, so a speck is the same small share of
   // every bin it touches: 10 % trimming suffices, and the size on shaded
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
-  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, [&](auto&& add) {
+  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, scratch, [&](auto&& add) {
     std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
     for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
       const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);

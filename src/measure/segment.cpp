@@ -160,10 +160,10 @@ namespace {
 
 // The external contour of the blob inside its ROI at the blob's own threshold:
 // the one enclosing the rough centre, else the largest. Offsets to full image.
-bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>& contour) {
+bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>& contour, SegmentScratch& scratch) {
   // A 3x3 median first where there can be impulses: salt and pepper (up to
   // ~20 %) would otherwise glue stray pixels to the contour and fray the band.
-  thread_local cv::Mat bin;
+  cv::Mat& bin = scratch.bin;
   const cv::Mat roi = gray(blob.roi);
   const bool impulses = may_hold_impulses(roi);
   if (impulses) cv::medianBlur(roi, bin, 3);
@@ -191,6 +191,12 @@ bool blob_contour(const cv::Mat& gray, const Blob& blob, std::vector<cv::Point>&
 }  // namespace
 
 std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, std::span<const Blob> prior) {
+  SegmentScratch scratch;
+  return segment_tracked(gray, p, prior, scratch);
+}
+
+std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, std::span<const Blob> prior,
+                                  SegmentScratch& scratch) {
   std::vector<Blob> out;
   if (gray.empty() || gray.type() != CV_8UC1) return out;
   std::vector<cv::Point> contour;
@@ -199,7 +205,7 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
     // Search a generous window: the sphere may have moved since the last frame.
     b.roi = padded_roi(old.center_px, old.radius_px, roi_pad(old.radius_px) + 0.25 * old.radius_px + 8, gray.size());
     if (b.roi.width < 8 || b.roi.height < 8) return {};
-    if (!blob_contour(gray, b, contour)) return {};
+    if (!blob_contour(gray, b, contour, scratch)) return {};
     const cv::Moments m = cv::moments(contour);
     if (m.m00 <= 0) return {};
     const cv::Rect tight = cv::boundingRect(contour);
@@ -219,14 +225,26 @@ std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& p, s
 }
 
 void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out) {
+  SegmentScratch scratch;
+  boundary_band(gray, blob, half_width_px, out, scratch);
+}
+
+void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out,
+                   SegmentScratch& scratch) {
   out.clear();
-  std::vector<cv::Point> contour;
-  if (blob.roi.empty() || !blob_contour(gray, blob, contour)) return;
-  band_from_contour(contour, blob.roi, half_width_px, out);
+  std::vector<cv::Point>& contour = scratch.contour;
+  if (blob.roi.empty() || !blob_contour(gray, blob, contour, scratch)) return;
+  band_from_contour(contour, blob.roi, half_width_px, out, scratch);
 }
 
 void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
                        std::vector<cv::Point>& out) {
+  SegmentScratch scratch;
+  band_from_contour(contour, roi, half_width_px, out, scratch);
+}
+
+void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
+                       std::vector<cv::Point>& out, SegmentScratch& scratch) {
   out.clear();
   if (roi.empty() || contour.empty()) return;
   // Every pixel within h - 1/2 px of a contour pixel, each once, in raster
@@ -234,12 +252,12 @@ void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, 
   // about h pixels either side of the threshold crossing (as a polyline of
   // width 2h - 1 would, at a fraction of the cost: a disc stamp per contour
   // pixel into a ROI mask, then one scan of the rows it touched).
-  thread_local cv::Mat mask;
+  cv::Mat& mask = scratch.mask;
   mask.create(roi.size(), CV_8UC1);
   mask.setTo(0);
   const double rad = half_width_px - 0.5;
   const int ri = static_cast<int>(std::floor(rad));
-  thread_local std::vector<cv::Point> disc;
+  std::vector<cv::Point>& disc = scratch.disc;
   disc.clear();
   for (int dy = -ri; dy <= ri; ++dy)
     for (int dx = -ri; dx <= ri; ++dx)

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -530,10 +531,13 @@ struct Scratch {
   Slice slice_a, slice_b, slice_c, slice_d, slice_q;
 };
 
-Scratch& scratch() {
-  thread_local Scratch s;
-  return s;
-}
+}  // namespace
+
+// The caller-owned scratch of detect() (zernike.hpp) is this file's Scratch.
+struct EdgeScratch::Impl : Scratch {};
+
+namespace {
+
 
 // Signed local curvature from the normals: along the edge dn/ds = -c t. Per
 // 8 x 8 px cell the sums of P, n, P n^T and P P^T are accumulated; over the
@@ -813,53 +817,55 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
 
 }  // namespace
 
+EdgeScratch::EdgeScratch() : impl_(std::make_unique<Impl>()) {}
+EdgeScratch::~EdgeScratch() = default;
+EdgeScratch::EdgeScratch(const EdgeScratch&) : EdgeScratch() {}
+EdgeScratch& EdgeScratch::operator=(const EdgeScratch&) { return *this; }
+EdgeScratch::EdgeScratch(EdgeScratch&&) noexcept = default;
+EdgeScratch& EdgeScratch::operator=(EdgeScratch&&) noexcept = default;
+
 EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
                                std::vector<EdgePoint>& out) const {
-  return detect(gray, candidates, out, nullptr);
+  EdgeScratch scratch;
+  return detect(gray, candidates, out, nullptr, scratch);
 }
 
 EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
                                const WidthSeed* seed) const {
-  EdgeStats st;
-  st.candidates = static_cast<int>(candidates.size());
-  const int t = gray.type();
-  if (gray.empty() || (t != CV_8UC1 && t != CV_16UC1 && t != CV_32FC1)) {
-    st.skipped_border = st.candidates;  // nothing can be measured on this image
-    return st;
-  }
-  const bool improved = params_.op == Operator::improved;
-  const bool estimate = params_.ramp_correction && params_.edge_width_px < 0;
-  // The partner window (N + 2) is needed by the improved operator's l3 and by
-  // the width estimate.
-  const bool partner = improved || estimate;
-  const int n_main = improved ? 7 : classic_n_;
-  const int n_partner = n_main + 2;
-  const double half_main = n_main / 2.0, half_partner = n_partner / 2.0;
-  const int r_load = partner ? n_partner / 2 : n_main / 2;
-  const float* packed_main = improved ? packed7_.data() : packed_classic_.data();
-  const float* packed_part = improved ? packed9_.data() : packed_partner_.data();
+  EdgeScratch scratch;
+  return detect(gray, candidates, out, seed, scratch);
+}
 
-  Scratch& sc = scratch();
-  std::vector<Record>& recs = sc.recs;
-  recs.clear();
-  recs.reserve(candidates.size());
-  // Candidates beyond max_offset_px are rejected, so the model is only needed a
-  // little beyond it (room for the curvature and width corrections).
-  const double u_max = std::min(0.9, (params_.max_offset_px + 0.75) / half_main);
-  for (Slice* sl : {&sc.slice_a, &sc.slice_b, &sc.slice_c, &sc.slice_d, &sc.slice_q}) sl->set_range(u_max);
+namespace {
 
-  // Pass 1: moments. The step estimate of the main window gates the candidates;
-  // the gate is loose (blur shrinks the step offset, it never enlarges it) and
-  // the final decision is taken after the width and curvature are known.
-  const double gate_offset = params_.max_offset_px + 0.1;
-  const double gate_contrast = 0.5 * params_.min_contrast;
+// What one detect() call runs: the window pair, its masks and the decisions
+// the parameters imply.
+struct DetectPlan {
+  bool improved = true;   // 7x7 + 9x9 (else the classic single window)
+  bool estimate = true;   // width estimated from the data
+  bool partner = true;    // the N + 2 window is evaluated (improved, or the width estimate)
+  int n_main = 7, n_partner = 9;
+  double half_main = 3.5, half_partner = 4.5;
+  int r_load = 4;         // window radius a candidate needs inside the image
+  const float* packed_main = nullptr;
+  const float* packed_part = nullptr;
+};
+
+// Pass 1: moments. The step estimate of the main window gates the candidates;
+// the gate is loose (blur shrinks the step offset, it never enlarges it) and
+// the final decision is taken after the width and curvature are known.
+void gather_moments(const cv::Mat& gray, std::span<const cv::Point> candidates, const DetectPlan& pl,
+                    const EdgeParams& params, std::vector<Record>& recs, EdgeStats& st) {
+  const double gate_offset = params.max_offset_px + 0.1;
+  const double gate_contrast = 0.5 * params.min_contrast;
+  const double half_main = pl.half_main;
   double z[kMoments];
   for (const cv::Point& p : candidates) {
-    if (!window_fits(gray, p, r_load)) {
+    if (!window_fits(gray, p, pl.r_load)) {
       ++st.skipped_border;
       continue;
     }
-    correlate(gray, p, packed_main, n_main, z);
+    correlate(gray, p, pl.packed_main, pl.n_main, z);
     // The offset gate first, in squares (|Z20| h <= g |Z11|): most candidates
     // fail it, and they need no square root or division.
     const double mag2 = z[1] * z[1] + z[2] * z[2];
@@ -884,8 +890,8 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       continue;
     }
     WindowMoments m9;
-    if (partner) {
-      correlate(gray, p, packed_part, n_partner, z);
+    if (pl.partner) {
+      correlate(gray, p, pl.packed_part, pl.n_partner, z);
       m9 = rotate(z);
       if (!m9.valid) {
         ++st.rejected_contrast;
@@ -899,17 +905,18 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     rec.ax = p.x + half_main * r * wm.nx;
     rec.ay = p.y + half_main * r * wm.ny;
   }
+}
 
-  // Pass 2: local curvature from the neighbouring normals.
-  if (params_.curvature_correction && recs.size() >= 5) estimate_curvature(recs, sc);
-
-  // Pass 3: edge width.
+// Pass 3: the edge width (given, or estimated from the records), written to
+// the stats; builds the model slices pass 4 inverts the moments with.
+void choose_width(const DetectPlan& pl, const EdgeParams& params, const EdgeDetector::WidthSeed* seed, Scratch& sc,
+                  EdgeStats& st) {
   double var_r = 0, var_q = 0;  // effective sigma^2 for the Z20 and the Z31 estimates, px^2
-  if (params_.ramp_correction) {
-    if (!estimate) {
-      var_r = var_q = params_.edge_width_px * params_.edge_width_px / 3;
+  if (params.ramp_correction) {
+    if (!pl.estimate) {
+      var_r = var_q = params.edge_width_px * params.edge_width_px / 3;
     } else {
-      const WidthEstimate we = estimate_width(recs, half_main, half_partner, sc, seed);
+      const WidthEstimate we = estimate_width(sc.recs, pl.half_main, pl.half_partner, sc, seed);
       st.width_samples = we.samples;
       if (we.ok) {
         var_r = we.var_r;
@@ -922,19 +929,22 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
   st.width_var_q = var_q;
   st.edge_width_px = std::sqrt(3 * var_r);
   st.blur_sigma_px = std::sqrt(std::max(0.0, var_r - kPixelVariance));
-  Slice& slice_main = sc.slice_a;
-  Slice& slice_part = sc.slice_b;
-  Slice& slice_q = sc.slice_q;
-  slice_main.build(std::sqrt(var_r) / half_main);
-  if (improved) {
-    slice_part.build(std::sqrt(var_r) / half_partner);
-    slice_q.build(std::sqrt(var_q) / half_main);
+  sc.slice_a.build(std::sqrt(var_r) / pl.half_main);
+  if (pl.improved) {
+    sc.slice_b.build(std::sqrt(var_r) / pl.half_partner);
+    sc.slice_q.build(std::sqrt(var_q) / pl.half_main);
   }
+}
 
-  // Pass 4: final estimates; contrast, offset and spread tests.
+// Pass 4: final estimates; contrast, offset and spread tests.
+void final_estimates(const DetectPlan& pl, const EdgeParams& params, Scratch& sc, EdgeStats& st) {
+  const Slice& slice_main = sc.slice_a;
+  const Slice& slice_part = sc.slice_b;
+  const Slice& slice_q = sc.slice_q;
+  const double half_main = pl.half_main, half_partner = pl.half_partner;
   std::vector<Final>& fin = sc.finals;
   fin.clear();
-  for (const Record& r : recs) {
+  for (const Record& r : sc.recs) {
     const double c_main = r.curv * half_main;
     const double u_main = slice_main.u_from_R(r.m7.z20 / r.m7.z11, c_main);
     if (!std::isfinite(u_main)) {
@@ -947,7 +957,7 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     e.ny = r.m7.ny;
     e.curvature = r.curv;
     double d = 0, k = 0;
-    if (!improved) {
+    if (!pl.improved) {
       d = half_main * u_main;
       k = r.m7.z11 / slice_main.k_unit(u_main, c_main);
     } else {
@@ -977,15 +987,15 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
       f.d13 = std::abs(l1 - l3);
       f.dk = std::abs(k1 - k2) / (k1 + k2);
     }
-    if (!(k >= params_.min_contrast)) {
+    if (!(k >= params.min_contrast)) {
       ++st.rejected_contrast;
       continue;
     }
-    if (!(std::abs(d) <= params_.max_offset_px)) {
+    if (!(std::abs(d) <= params.max_offset_px)) {
       ++st.rejected_offset;
       continue;
     }
-    if (improved && !(e.spread_px <= params_.max_spread_px)) {
+    if (pl.improved && !(e.spread_px <= params.max_spread_px)) {
       ++st.rejected_spread;
       continue;
     }
@@ -995,19 +1005,22 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     e.y = r.p.y + d * e.ny;
     fin.push_back(f);
   }
+}
 
-  // Pass 5 (improved): window agreement. A clean blurred step gives the same
-  // offset and step height in the 7x7 and 9x9 windows to within the image
-  // noise; an impulse (salt/pepper, dust) inside the windows weighs differently
-  // in the two and breaks the agreement long before it breaks the paper's
-  // spread test (measured at 1 % salt/pepper density: the spread test at 0.25 px
-  // keeps windows with 0.17 px RMS error, these tests keep 0.008 px RMS, as on
-  // clean edges). The limits adapt to the noise of this call. They are scaled
-  // from the 20th percentile over the candidates, not the median: at 1 %
-  // impulse density half of all 9x9 windows hold an impulse, and the lower
-  // quantile still comes from clean ones. For a half-normal disagreement
-  // 10 x p20 is its 99th percentile. Floors cover noise-free images.
-  if (improved && !fin.empty()) {
+// Pass 5 (improved): window agreement. A clean blurred step gives the same
+// offset and step height in the 7x7 and 9x9 windows to within the image
+// noise; an impulse (salt/pepper, dust) inside the windows weighs differently
+// in the two and breaks the agreement long before it breaks the paper's
+// spread test (measured at 1 % salt/pepper density: the spread test at 0.25 px
+// keeps windows with 0.17 px RMS error, these tests keep 0.008 px RMS, as on
+// clean edges). The limits adapt to the noise of this call. They are scaled
+// from the 20th percentile over the candidates, not the median: at 1 %
+// impulse density half of all 9x9 windows hold an impulse, and the lower
+// quantile still comes from clean ones. For a half-normal disagreement
+// 10 x p20 is its 99th percentile. Floors cover noise-free images.
+void window_agreement(const DetectPlan& pl, Scratch& sc, std::vector<EdgePoint>& out, EdgeStats& st) {
+  std::vector<Final>& fin = sc.finals;
+  if (pl.improved && !fin.empty()) {
     constexpr double kAgreeFactor = 10.0, kQuantile = 0.2, kFloorPx = 0.005, kFloorK = 0.001;
     std::vector<double>& w = sc.work;
     auto quantile = [&](double Final::*field) {
@@ -1021,13 +1034,53 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
     st.contrast_agreement_limit = std::max(kFloorK, kAgreeFactor * quantile(&Final::dk));
   }
   for (const Final& f : fin) {
-    if (improved && (f.d13 > st.agreement_limit_px || f.dk > st.contrast_agreement_limit)) {
+    if (pl.improved && (f.d13 > st.agreement_limit_px || f.dk > st.contrast_agreement_limit)) {
       ++st.rejected_spread;
       continue;
     }
     out.push_back(f.e);
     ++st.accepted;
   }
+}
+
+}  // namespace
+
+EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                               const WidthSeed* seed, EdgeScratch& scratch) const {
+  EdgeStats st;
+  st.candidates = static_cast<int>(candidates.size());
+  const int t = gray.type();
+  if (gray.empty() || (t != CV_8UC1 && t != CV_16UC1 && t != CV_32FC1)) {
+    st.skipped_border = st.candidates;  // nothing can be measured on this image
+    return st;
+  }
+  DetectPlan pl;
+  pl.improved = params_.op == Operator::improved;
+  pl.estimate = params_.ramp_correction && params_.edge_width_px < 0;
+  // The partner window (N + 2) is needed by the improved operator's l3 and by
+  // the width estimate.
+  pl.partner = pl.improved || pl.estimate;
+  pl.n_main = pl.improved ? 7 : classic_n_;
+  pl.n_partner = pl.n_main + 2;
+  pl.half_main = pl.n_main / 2.0;
+  pl.half_partner = pl.n_partner / 2.0;
+  pl.r_load = pl.partner ? pl.n_partner / 2 : pl.n_main / 2;
+  pl.packed_main = pl.improved ? packed7_.data() : packed_classic_.data();
+  pl.packed_part = pl.improved ? packed9_.data() : packed_partner_.data();
+
+  Scratch& sc = *scratch.impl_;
+  sc.recs.clear();
+  sc.recs.reserve(candidates.size());
+  // Candidates beyond max_offset_px are rejected, so the model is only needed a
+  // little beyond it (room for the curvature and width corrections).
+  const double u_max = std::min(0.9, (params_.max_offset_px + 0.75) / pl.half_main);
+  for (Slice* sl : {&sc.slice_a, &sc.slice_b, &sc.slice_c, &sc.slice_d, &sc.slice_q}) sl->set_range(u_max);
+
+  gather_moments(gray, candidates, pl, params_, sc.recs, st);                                  // pass 1
+  if (params_.curvature_correction && sc.recs.size() >= 5) estimate_curvature(sc.recs, sc);   // pass 2
+  choose_width(pl, params_, seed, sc, st);                                                     // pass 3
+  final_estimates(pl, params_, sc, st);                                                        // pass 4
+  window_agreement(pl, sc, out, st);                                                           // pass 5
   return st;
 }
 

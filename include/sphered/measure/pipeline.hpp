@@ -3,7 +3,9 @@
 //   segment -> boundary band -> Zernike edges -> undistort points ->
 //   robust ellipse fit -> eccentricity correction / 3D centre -> ids, distances.
 // Pipeline is stateful only in its tracking (ROIs from the previous frame);
-// call measure() from one thread (the measurement thread).
+// call measure() from one thread (the measurement thread). It owns the
+// scratch buffers of every stage (BlobScratch): one Pipeline per measuring
+// thread.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -68,12 +70,18 @@ struct BlobFit {
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
 };
 
-// Scratch buffers reused from call to call (no allocation in steady state).
+// Every buffer the measurement of one blob reuses from call to call (no
+// allocation in steady state): the scratch-buffer policy of zernike.hpp. The
+// Pipeline owns one; any other caller of fit_blob owns its own, one per
+// thread.
 struct BlobScratch {
   cv::Mat roi_clean, roi_median, impulse;
   std::vector<cv::Point> band, band_full, band_local;
   std::vector<zernike::EdgePoint> edge_pts;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+  zernike::EdgeScratch edges;
+  ProfileScratch profile;
+  SegmentScratch segment;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
@@ -93,6 +101,12 @@ class Pipeline {
   zernike::EdgeDetector edges_;
   UndistortTable table_;                        // built for the first frame size seen
   cv::Size table_size_;
+  // The stages of measure().
+  std::string frame_error(const Frame& frame) const;  // empty when the frame can be measured
+  std::vector<Blob> find_blobs(const cv::Mat& img);
+  // Measures one blob into m; returns the blob to track next frame when valid.
+  bool measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked);
+
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
   BlobScratch scratch_;

@@ -16,8 +16,10 @@
 // with (bg, A, B) linear and (shift, sigma) found by Gauss-Newton; then grows the
 // ellipse by `shift` (plus the sigma^2 / 2 rho bias a blurred convex edge has).
 // A flat sphere gives B ~ 0 and a shift ~ 0: the stage only moves edges that are
-// not steps. Pure; thread-safe.
+// not steps. Pure; thread-safe (each thread with its own ProfileScratch).
+#include <cstdint>
 #include <span>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -63,6 +65,22 @@ struct ProfileFit {
   bool shaded() const;
 };
 
+// One 0.1 px bin of the pooled profile: mean signed distance d, summarised
+// grey level i, pixel count w and its square root sw (the fit's row weight).
+struct ProfileBin {
+  double d = 0, i = 0, w = 0;
+  double sw = 0;
+};
+
+// The profile fit's reusable buffers (the scratch-buffer policy of
+// zernike.hpp: caller-owned, one per thread; the Pipeline's BlobScratch holds
+// one).
+struct ProfileScratch {
+  std::vector<ProfileBin> acc, bins;
+  std::vector<std::vector<std::uint8_t>> values;
+  std::vector<double> counts;
+};
+
 // band: distorted pixel coordinates in `gray` (the impulse-cleaned image the
 // edges came from, offset by `origin`); `ellipse` in undistorted px.
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
@@ -75,6 +93,12 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
 // few blur widths - and may be cut short by the region.
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px);
+// The same two with the caller's scratch (no allocation once it has grown).
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& ellipse, const UndistortTable& undistort, ProfileScratch& scratch);
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px,
+                                  ProfileScratch& scratch);
 
 // Builds the process-wide profile tables (a few ms, once) so the first frame
 // does not pay for them; called by the Pipeline constructor.

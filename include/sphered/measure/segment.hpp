@@ -1,7 +1,8 @@
 #pragma once
 // Stage 1: find each sphere's blob cheaply. Cold search works on a decimated
 // view of the frame (never per-pixel work on all 5 MP); steady-state search
-// only looks inside the previous frame's regions. Pure; thread-safe.
+// only looks inside the previous frame's regions. Pure; thread-safe (each
+// thread with its own SegmentScratch: the scratch-buffer policy of zernike.hpp).
 #include <span>
 #include <vector>
 
@@ -51,12 +52,20 @@ struct Blob {
   std::vector<cv::Point> contour;
 };
 
+// Reusable buffers of the contour tracing and band stamping (caller-owned).
+struct SegmentScratch {
+  cv::Mat bin, mask;
+  std::vector<cv::Point> disc, contour;
+};
+
 // Cold: whole frame (decimated).
 std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& params);
 // Steady state: re-find blobs inside (enlarged) prior ROIs. Returns an empty
 // vector if any prior blob is lost, so the caller falls back to segment_frame.
 std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params,
                                   std::span<const Blob> prior);
+std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params, std::span<const Blob> prior,
+                                  SegmentScratch& scratch);
 // Impulse (salt-and-pepper) noise is saturated pixels: a region without any 0
 // or 255 holds none, and the impulse-specific work on it (median, filter) is
 // skipped - the usual case for a well-exposed camera.
@@ -65,11 +74,15 @@ bool may_hold_impulses(const cv::Mat& gray_region);
 // Candidate pixels for the edge operator: pixels within half_width of the
 // blob's boundary (threshold crossing), found on the grey image in blob.roi.
 void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out);
+void boundary_band(const cv::Mat& gray, const Blob& blob, int half_width_px, std::vector<cv::Point>& out,
+                   SegmentScratch& scratch);
 // The band around an already traced contour (full-image coordinates), clipped
 // to roi: every pixel within half_width - 1/2 of a contour pixel, once, in
 // raster order.
 void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
                        std::vector<cv::Point>& out);
+void band_from_contour(std::span<const cv::Point> contour, const cv::Rect& roi, int half_width_px,
+                       std::vector<cv::Point>& out, SegmentScratch& scratch);
 // Thins a band with more than max_candidates pixels on a lattice (every 2nd
 // pixel as a checkerboard, every 4th when more than twice the limit); the
 // order of the kept pixels is unchanged. max_candidates <= 0: no thinning.

@@ -41,10 +41,19 @@
 //
 // Threading: EdgeDetector is immutable after construction (masks precomputed;
 // the blurred-step model tables are built once per process behind a static
-// initialiser) and detect() may be called from several threads at once; it
-// keeps its scratch buffers thread_local, so steady-state calls do not allocate
-// except for growing `out`.
+// initialiser) and detect() may be called from several threads at once, each
+// with its own EdgeScratch.
+//
+// Scratch-buffer policy (the whole measurement layer): a per-frame function
+// that reuses buffers takes them as an explicit scratch object owned by the
+// caller - zernike::EdgeScratch here, ProfileScratch (profile_refine.hpp),
+// SegmentScratch (segment.hpp) - never as hidden thread_local or static
+// state. The Pipeline owns one BlobScratch holding all of them (pipeline.hpp);
+// one Pipeline per measuring thread, so no scratch is ever shared between
+// threads and steady-state frames do not allocate. The overloads without a
+// scratch make a temporary one: for tests, tools and one-off calls.
 #include <complex>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -122,6 +131,23 @@ struct EdgeStats {
   double width_var_r = 0, width_var_q = 0;
 };
 
+// detect()'s reusable buffers (see the policy above). Opaque. Copying gives a
+// fresh, empty scratch: its content is never state, only capacity.
+class EdgeScratch {
+ public:
+  EdgeScratch();
+  ~EdgeScratch();
+  EdgeScratch(const EdgeScratch&);
+  EdgeScratch& operator=(const EdgeScratch&);
+  EdgeScratch(EdgeScratch&&) noexcept;
+  EdgeScratch& operator=(EdgeScratch&&) noexcept;
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+  friend class EdgeDetector;
+};
+
 class EdgeDetector {
  public:
   // Throws std::invalid_argument on an even / out-of-range window (start-up).
@@ -142,6 +168,9 @@ class EdgeDetector {
   };
   EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
                    const WidthSeed* seed) const;
+  // The same with the caller's scratch (no allocation once it has grown).
+  EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                   const WidthSeed* seed, EdgeScratch& scratch) const;
 
  private:
   EdgeParams params_;
