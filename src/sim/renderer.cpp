@@ -62,6 +62,13 @@ void validate(const SceneSpec& s) {
                 std::isfinite(sp.center_mm[1]) && std::isfinite(sp.center_mm[2]),
             "sphere radius must be > 0 and its centre finite");
   validate_noise(s.noise);
+  const NuisanceSpec& n = s.nuisance;
+  require(std::isfinite(n.highlight_level) && n.highlight_level >= 0, "nuisance.highlight_level must be >= 0");
+  require(n.highlight_radius > 0 && n.highlight_radius <= 1, "nuisance.highlight_radius must be in (0, 1]");
+  require(n.vignetting_corner > 0 && n.vignetting_corner <= 1, "nuisance.vignetting_corner must be in (0, 1]");
+  require(std::abs(n.gradient_x) + std::abs(n.gradient_y) < 2, "nuisance.gradient_x/y: |gx| + |gy| must be < 2");
+  require(std::isfinite(n.dust_radius_px) && n.dust_radius_px >= 0 && n.dust_radius_px <= 100,
+          "nuisance.dust_radius_px must be in [0, 100]");
 }
 
 // The lens model evaluated forward (normalised -> distorted pixel) with its
@@ -366,6 +373,61 @@ void draw_sphere(const SceneSpec& scene, const Lens& lens, const SphereWork& w, 
 
 int blur_halfwidth(double sigma) { return sigma > 0 ? static_cast<int>(std::ceil(4 * sigma)) : 0; }
 
+// Nuisances drawn into a contrast tile before the PSF (NuisanceSpec): the
+// specular highlight (added, in contrast units) and the dust speck
+// (composited by its coverage, 8 x 8 samples per pixel).
+void draw_highlight(const NuisanceSpec& n, const SphereTruth& t, double contrast, cv::Mat& u, cv::Point origin) {
+  if (n.highlight_level <= 0 || contrast == 0) return;
+  const double rho = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
+  const double sg = n.highlight_radius * rho;
+  const cv::Point2d c = t.projected_center_distorted_px + n.highlight_offset * rho;
+  const double amp = n.highlight_level / contrast, reach = 4 * sg;
+  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(c.x - reach)), static_cast<int>(std::floor(c.y - reach))),
+                                cv::Point(static_cast<int>(std::ceil(c.x + reach)) + 1,
+                                          static_cast<int>(std::ceil(c.y + reach)) + 1)) &
+                       cv::Rect(origin, u.size());
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    float* row = u.ptr<float>(y - origin.y);
+    for (int x = box.x; x < box.x + box.width; ++x) {
+      const double r2 = (x - c.x) * (x - c.x) + (y - c.y) * (y - c.y);
+      row[x - origin.x] += static_cast<float>(amp * std::exp(-0.5 * r2 / (sg * sg)));
+    }
+  }
+}
+
+void draw_dust(const NuisanceSpec& n, const CameraModel& cam, const SphereTruth& t, double level_bg,
+               double contrast, cv::Mat& u, cv::Point origin) {
+  if (n.dust_radius_px <= 0 || contrast == 0) return;
+  // The silhouette point at the angle, on the undistorted ellipse, distorted.
+  const Ellipse& e = t.ellipse_undistorted;
+  const double th = n.dust_angle_deg * std::numbers::pi / 180, phi = e.angle_deg * std::numbers::pi / 180;
+  const double ce = std::cos(th - phi), se = std::sin(th - phi);
+  const double r = 1 / std::sqrt(ce * ce / (e.a * e.a) + se * se / (e.b * e.b));
+  const cv::Point2d pu(e.cx + r * std::cos(th), e.cy + r * std::sin(th));
+  const cv::Point2d c = cam.distort_normalized({(pu.x - cam.cx) / cam.fx, (pu.y - cam.cy) / cam.fy});
+  const double rad = n.dust_radius_px, target = (n.dust_level - level_bg) / contrast;
+  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(c.x - rad - 1)), static_cast<int>(std::floor(c.y - rad - 1))),
+                                cv::Point(static_cast<int>(std::ceil(c.x + rad + 1)) + 1,
+                                          static_cast<int>(std::ceil(c.y + rad + 1)) + 1)) &
+                       cv::Rect(origin, u.size());
+  constexpr int kS = 8;
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    float* row = u.ptr<float>(y - origin.y);
+    for (int x = box.x; x < box.x + box.width; ++x) {
+      int in = 0;
+      for (int i = 0; i < kS; ++i)
+        for (int j = 0; j < kS; ++j) {
+          const double sx = x - 0.5 + (j + 0.5) / kS - c.x, sy = y - 0.5 + (i + 0.5) / kS - c.y;
+          in += sx * sx + sy * sy <= rad * rad;
+        }
+      if (!in) continue;
+      const double cov = static_cast<double>(in) / (kS * kS);
+      float& v = row[x - origin.x];
+      v = static_cast<float>(static_cast<double>(v) * (1 - cov) + target * cov);
+    }
+  }
+}
+
 // A patch of the contrast image; everything outside all tiles is background.
 struct Tile {
   cv::Rect rect;
@@ -536,17 +598,44 @@ void salt_and_pepper(cv::Mat& img, const NoiseSpec& n) {
   }
 }
 
-// Frame = background level + contrast * tiles + Gaussian noise, quantised to
-// T, then salt-and-pepper. One pass over the frame, no full-size scratch.
+// Frame = illumination x (background level + contrast * tiles) + Gaussian
+// noise, quantised to T, then salt-and-pepper. One pass over the frame, no
+// full-size scratch. Without a light field (NuisanceSpec) the illumination is
+// exactly 1 and the frame is what it was before the field existed.
 template <class T>
 cv::Mat compose(cv::Size size, const std::vector<Tile>& tiles, double level_bg, double level_fg,
-                const NoiseSpec& noise) {
+                const NoiseSpec& noise, const NuisanceSpec& nuisance) {
   cv::Mat out(size, cv::traits::Type<T>::value);
   RowNoise rn(noise, size.width);
   std::vector<float> row(static_cast<std::size_t>(size.width));
   const float bg = static_cast<float>(level_bg);
   const double contrast = level_fg - level_bg;
   const T bg_stored = store<T>(bg);
+  if (nuisance.light_field()) {
+    const double hw = 0.5 * size.width, hh = 0.5 * size.height, inv_rc2 = 1 / (hw * hw + hh * hh);
+    std::vector<float> level(static_cast<std::size_t>(size.width));
+    for (int y = 0; y < size.height; ++y) {
+      T* dst = out.ptr<T>(y);
+      std::fill(level.begin(), level.end(), bg);
+      for (const Tile& t : tiles) {
+        if (y < t.rect.y || y >= t.rect.y + t.rect.height) continue;
+        const float* u = t.u.ptr<float>(y - t.rect.y);
+        for (int x = 0; x < t.rect.width; ++x)
+          level[static_cast<std::size_t>(t.rect.x + x)] += static_cast<float>(contrast * static_cast<double>(u[x]));
+      }
+      const float* z = rn.active() ? rn.next() : nullptr;
+      const double dy = y - hh, gy = nuisance.gradient_y * (y / static_cast<double>(size.height) - 0.5);
+      for (int x = 0; x < size.width; ++x) {
+        const double dx = x - hw;
+        const double gain = (1 - (1 - nuisance.vignetting_corner) * (dx * dx + dy * dy) * inv_rc2) *
+                            (1 + nuisance.gradient_x * (x / static_cast<double>(size.width) - 0.5) + gy);
+        const float v = static_cast<float>(gain * static_cast<double>(level[static_cast<std::size_t>(x)]));
+        dst[x] = store<T>(z ? v + z[x] : v);
+      }
+    }
+    salt_and_pepper<T>(out, noise);
+    return out;
+  }
   for (int y = 0; y < size.height; ++y) {
     T* dst = out.ptr<T>(y);
     bool plain = !rn.active();
@@ -617,9 +706,21 @@ SceneLayers render_layers(const SceneSpec& scene) {
   const int h = blur_halfwidth(scene.blur_sigma_px);
   L.tiles = make_tiles(order, h, cv::Rect(0, 0, scene.size.width, scene.size.height));
   const Lens lens(scene.camera);
+  L.level_bg = scene.background;
+  L.level_fg = scene.foreground;
+  if (scene.look == Look::backlit) std::swap(L.level_bg, L.level_fg);
+  const NuisanceSpec& nz = scene.nuisance;
   for (Tile& t : L.tiles) {
     t.u = cv::Mat(t.rect.size(), CV_32F, cv::Scalar(0));
     for (const SphereWork* w : t.spheres) draw_sphere(scene, lens, *w, t.u, t.rect.tl());
+    if (nz.any()) {
+      for (const SphereWork* w : t.spheres) {
+        const auto i = static_cast<std::size_t>(w - work.data());
+        draw_highlight(nz, L.truth[i], L.level_fg - L.level_bg, t.u, t.rect.tl());
+        if (nz.dust_sphere < 0 || static_cast<std::size_t>(nz.dust_sphere) == i)
+          draw_dust(nz, scene.camera, L.truth[i], L.level_bg, L.level_fg - L.level_bg, t.u, t.rect.tl());
+      }
+    }
     if (h > 0) {
       cv::Mat blurred;
       cv::GaussianBlur(t.u, blurred, cv::Size(2 * h + 1, 2 * h + 1), scene.blur_sigma_px, scene.blur_sigma_px,
@@ -627,9 +728,6 @@ SceneLayers render_layers(const SceneSpec& scene) {
       t.u = blurred;
     }
   }
-  L.level_bg = scene.background;
-  L.level_fg = scene.foreground;
-  if (scene.look == Look::backlit) std::swap(L.level_bg, L.level_fg);
   return L;
 }
 
@@ -637,7 +735,7 @@ SceneLayers render_layers(const SceneSpec& scene) {
 
 cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* truth_out) {
   SceneLayers L = render_layers(scene);
-  cv::Mat img = compose<float>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
+  cv::Mat img = compose<float>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise, scene.nuisance);
   if (truth_out) *truth_out = std::move(L.truth);
   return img;
 }
@@ -645,7 +743,7 @@ cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* t
 RenderedFrame render_spheres(const SceneSpec& scene) {
   SceneLayers L = render_layers(scene);
   RenderedFrame f;
-  f.image = compose<std::uint8_t>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise);
+  f.image = compose<std::uint8_t>(scene.size, L.tiles, L.level_bg, L.level_fg, scene.noise, scene.nuisance);
   f.truth = std::move(L.truth);
   return f;
 }

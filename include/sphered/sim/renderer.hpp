@@ -61,6 +61,39 @@ struct NoiseSpec {
   std::uint64_t seed = 1;
 };
 
+// Envelope nuisances of the edge side (issue #11): what a real cell adds to the
+// ideal scene. Every default leaves the frame bit-identical to a scene without
+// them. Kept in one block (the occluder of the partial-occlusion work is a
+// separate field of SceneSpec).
+struct NuisanceSpec {
+  // Specular highlight: a Gaussian spot added inside every sphere before the
+  // PSF, highlight_level grey levels at its peak (saturates at 255 when the
+  // sum exceeds it), sigma highlight_radius x the sphere's image radius,
+  // centred highlight_offset x the image radius from the projected centre.
+  double highlight_level = 0;                    // 0 = none
+  double highlight_radius = 0.12;
+  cv::Point2d highlight_offset{-0.3, -0.25};
+  // Illumination field multiplying the whole frame (sphere and background):
+  // vignetting 1 - (1 - vignetting_corner) (r / r_corner)^2 about the frame
+  // centre (vignetting_corner = relative light at the corners, 1 = none), times
+  // a linear gradient 1 + gradient_x (x / W - 1/2) + gradient_y (y / H - 1/2).
+  double vignetting_corner = 1;
+  double gradient_x = 0, gradient_y = 0;
+  // Dust speck on the rim: a disc of dust_radius_px at grey level dust_level,
+  // centred on the silhouette of sphere dust_sphere (-1 = every sphere) at
+  // dust_angle_deg (image angle from the projected centre, 0 = +x, 90 = +y),
+  // drawn before the PSF with exact-ish (8 x 8 supersampled) coverage.
+  double dust_radius_px = 0;                     // 0 = none
+  double dust_level = 20;
+  double dust_angle_deg = 0;
+  int dust_sphere = -1;
+  bool any() const {
+    return highlight_level != 0 || vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0 ||
+           dust_radius_px > 0;
+  }
+  bool light_field() const { return vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0; }
+};
+
 struct SceneSpec {
   CameraModel camera;              // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
@@ -75,6 +108,7 @@ struct SceneSpec {
   int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
                                    // the edge, each integrated exactly (lambert: shaded at this many
                                    // points per line); pixels wholly in or out cost one evaluation
+  NuisanceSpec nuisance;           // highlight, vignetting, light gradient, dust speck (default: none)
 };
 
 struct SphereTruth {
