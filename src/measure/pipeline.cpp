@@ -1,9 +1,12 @@
 #include "sphered/measure/pipeline.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <utility>
+#include <cstdio>
+#include <cstdlib>
 
 #include <opencv2/imgproc.hpp>
 
@@ -43,7 +46,7 @@ void build_band(const cv::Mat& gray, const Blob& blob, const PipelineParams& par
   if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band, s.segment);
   else boundary_band(gray, blob, params.band_half_width_px, s.band, s.segment);
   if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
-    if (params.profile_refine && blob.shaded < 0) s.band_full = s.band;
+    if (params.profile_refine && blob.shade_weight < 0) s.band_full = s.band;
     thin_band(s.band, params.max_candidates);
   }
 }
@@ -92,54 +95,163 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
 }
 
 // The edge points of the band into s.edge_pts (full-image coordinates), on
-// the impulse-cleaned ROI when `cleaned`.
+// the impulse-cleaned ROI when `cleaned`. The window pair follows the edge
+// width (EdgeDetector::level_for_width): a tracked blob starts at the level
+// of last frame's width, a new one at the 7x7 / 9x9 pair; when this frame's
+// estimate asks for another level (or sits at the widest width the level's
+// model covers) the band is measured again there, each level at most once.
+// PipelineParams::defocus chooses how a wide edge is met (see there).
 zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned,
-                                const zernike::EdgeDetector& edges, BlobScratch& s) {
-  s.edge_pts.clear();
-  const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
-  const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
-  if (!cleaned) return edges.detect(gray, s.band, s.edge_pts, seed_ptr, s.edges);
+                                const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
+  using zernike::EdgeDetector;
+  const EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
+  const bool seeded = blob.width_var_r >= 0 && blob.width_var_q >= 0;
   // Candidates and results shift by the cleaned ROI's origin.
-  s.band_local.resize(s.band.size());
-  for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
-  const zernike::EdgeStats st = edges.detect(s.roi_clean, s.band_local, s.edge_pts, seed_ptr, s.edges);
-  for (auto& e : s.edge_pts) {
-    e.x += blob.roi.x;
-    e.y += blob.roi.y;
+  if (cleaned) {
+    s.band_local.resize(s.band.size());
+    for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
   }
+  const cv::Mat& img = cleaned ? s.roi_clean : gray;
+  const std::vector<cv::Point>& cands = cleaned ? s.band_local : s.band;
+  const bool adapt = params.defocus != DefocusMethod::none;
+  int level = seeded && adapt ? edges.level_for_width(blob.width_var_r) : 0;
+  const auto run = [&](int lv, const EdgeDetector::WidthSeed* sd) {
+    s.edge_pts.clear();
+    auto r = edges.detect(img, cands, s.edge_pts, sd, s.edges, lv);
+    if (std::getenv("EE_DEBUG"))
+      std::fprintf(stderr, "lv %d cand %d acc %d border %d contrast %d offset %d spread %d var_r %.3f var_q %.3f est %d\n", lv,
+                   r.candidates, r.accepted, r.skipped_border, r.rejected_contrast, r.rejected_offset, r.rejected_spread,
+                   r.width_var_r, r.width_var_q, r.width_estimated);
+    return r;
+  };
+  const auto to_full = [&]() {
+    if (cleaned)
+      for (auto& e : s.edge_pts) {
+        e.x += blob.roi.x;
+        e.y += blob.roi.y;
+      }
+  };
+  if (params.defocus == DefocusMethod::decimate && level > 0) level = 0;  // the seed's width is in full-res px
+  zernike::EdgeStats st = run(level, seeded && level == edges.level_for_width(blob.width_var_r) ? &seed : nullptr);
+  if (!adapt || !st.width_estimated) {
+    to_full();
+    return st;
+  }
+  // The next level: the one the width asks for; one up when the estimate sits
+  // at the level's limit, or when the level lost the sphere (too few points:
+  // under heavy blur the 7x7 / 9x9 estimate of the width itself falls short).
+  const auto wanted = [&](const zernike::EdgeStats& r, int lv) {
+    int n = edges.level_for_width(r.width_var_r);
+    if (EdgeDetector::width_at_limit(r, lv) || r.accepted < params.fit.min_points) n = std::max(n, lv + 1);
+    return std::min(n, EdgeDetector::kWindowLevels - 1);
+  };
+  int next = wanted(st, level);
+  if (params.defocus == DefocusMethod::decimate) {
+    if (next == 0) {
+      to_full();
+      return st;
+    }
+    // One octave down (2 x 2 pixel means, cv::INTER_AREA), the candidates
+    // with it; the windows there follow the width in half-resolution px.
+    const cv::Mat roi = img(cleaned ? cv::Rect(cv::Point(0, 0), blob.roi.size()) : blob.roi);
+    cv::resize(roi, s.roi_half, cv::Size(roi.cols / 2, roi.rows / 2), 0, 0, cv::INTER_AREA);
+    s.half_mask.create(s.roi_half.size(), CV_8UC1);
+    s.half_mask.setTo(0);
+    s.band_half.clear();
+    const cv::Point off = cleaned ? cv::Point(0, 0) : blob.roi.tl();
+    for (const cv::Point& p : cands) {
+      const cv::Point q((p.x - off.x) / 2, (p.y - off.y) / 2);
+      if (q.x < 0 || q.y < 0 || q.x >= s.roi_half.cols || q.y >= s.roi_half.rows) continue;
+      std::uint8_t& m = s.half_mask.at<std::uint8_t>(q);
+      if (!m) s.band_half.push_back(q);
+      m = 1;
+    }
+    int lv = edges.level_for_width(st.width_var_r / 4);
+    zernike::EdgeStats sh;
+    std::array<bool, EdgeDetector::kWindowLevels> tried_h{};
+    for (;;) {
+      s.edge_pts.clear();
+      sh = edges.detect(s.roi_half, s.band_half, s.edge_pts, nullptr, s.edges, lv);
+      tried_h[static_cast<std::size_t>(lv)] = true;
+      if (!sh.width_estimated) break;
+      const int nx = wanted(sh, lv);
+      if (nx == lv || tried_h[static_cast<std::size_t>(nx)]) break;
+      lv = nx;
+    }
+    for (auto& e : s.edge_pts) {
+      e.x = blob.roi.x + 2 * e.x + 0.5;
+      e.y = blob.roi.y + 2 * e.y + 0.5;
+      e.offset_px *= 2;
+      e.curvature *= 0.5;
+    }
+    // Widths back in full-resolution px (the seed of the next frame).
+    sh.width_var_r *= 4;
+    sh.width_var_q *= 4;
+    sh.edge_width_px *= 2;
+    sh.blur_sigma_px *= 2;
+    sh.window_px *= 2;
+    return sh;
+  }
+  std::array<bool, EdgeDetector::kWindowLevels> tried{};
+  tried[static_cast<std::size_t>(level)] = true;
+  zernike::EdgeStats best = st;  // the level that kept the most points, should a later one lose them
+  std::vector<zernike::EdgePoint>& kept = s.edge_pts_alt;
+  for (;;) {
+    if (next == level || tried[static_cast<std::size_t>(next)]) break;
+    if (st.accepted >= best.accepted) {
+      best = st;
+      kept.swap(s.edge_pts);
+    }
+    level = next;
+    tried[static_cast<std::size_t>(level)] = true;
+    st = run(level, nullptr);  // last frame's width belongs to another level
+    if (!st.width_estimated) break;
+    next = wanted(st, level);
+  }
+  if (st.accepted < params.fit.min_points && best.accepted > st.accepted) {
+    st = best;
+    s.edge_pts.swap(kept);
+  }
+  to_full();
   return st;
 }
 
-// Stage 4b: the look decision (on the band, unless the blob carries it) and,
-// for a shaded sphere, the size from the wide profile fit.
+// Stage 4b: the look decision (unless the blob carries it) and, for a
+// shaded sphere, the size from the wide profile fit, applied with the
+// decision's weight (ProfileFit::weight: 0 flat .. 1 shaded, blended near the
+// threshold so an unclear look cannot make the size jump). The decision is
+// taken on the wide fit too: within the +-4.5 px of the band a shaded limb
+// and a blurred step differ too little (ambient 0.6-0.8, noise 2: limb_z 2-6,
+// the Zernike size already 0.1-0.2 px off), deeper the limb's sqrt rise is
+// unmistakable. Every ROI pixel within reach of the silhouette enters: the
+// limb ramp inside carries most of the size information (its Cramer-Rao
+// bound keeps falling past 0.5 rho), so the reach inside is 0.4 rho, where
+// the four-term limb model is still good to 1e-4 of the ramp, capped at
+// 24 px for cost (at 250 mm that leaves the bound at 0.0022 px instead of
+// 0.0020; tools/accuracy-report/profile_crb.py). Outside there is only
+// background once past the blur: as far as the ROI has it (its margin less
+// 3 px of blur), at most the inner reach.
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
-  if (blob.shaded < 0)
-    out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
-                                         table, s.profile);
-  if (blob.shaded == 1 || out.profile.shaded()) {
-    // Shaded: the shift is worth more samples - every ROI pixel within reach
-    // of the silhouette. The limb ramp inside carries most of the size
-    // information (its Cramer-Rao bound keeps falling past 0.5 rho), so the
-    // reach inside is 0.4 rho, where the four-term limb model is still good
-    // to 1e-4 of the ramp, capped at 24 px for cost (at 250 mm that leaves
-    // the bound at 0.0022 px instead of 0.0020; tools/accuracy-report/
-    // profile_crb.py). Outside there is only background once past the blur:
-    // as far as the ROI has it (its margin less 3 px of blur), at most the
-    // inner reach.
-    const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
-    const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-    // Either way held to 0.6 rho, where the model ends (the 6 px floor
-    // would pass it below rho = 10 px).
-    const double reach_in =
-        std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-    const double reach_out = std::min(std::max(margin, 4.0), reach_in);
-    const ProfileFit wide =
-        fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile);
-    if (wide.shaded() || !out.profile.ok) out.profile = wide;
-    out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
-    out.fit.conic = conic_from_ellipse(out.fit.ellipse);
-  }
+  const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+  const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+  // Either way held to 0.6 rho, where the model ends (the 6 px floor
+  // would pass it below rho = 10 px).
+  const double reach_in =
+      std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
+  const double reach_out = std::min(std::max(margin, 4.0), reach_in);
+  const bool decide = blob.shade_weight < 0;
+  out.profile =
+      fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile, decide);
+  const double weight = decide ? out.profile.weight : blob.shade_weight;
+  out.shade_weight = weight;
+  if (std::getenv("EE_DEBUG"))
+    std::fprintf(stderr, "look: ok %d z %.2f w %.2f ramp %.3f step %.3f shift %.3f sigma %.3f bins %d rho %.1f\n",
+                 out.profile.ok, out.profile.limb_z, weight, out.profile.ramp, out.profile.step, out.profile.shift_px,
+                 out.profile.sigma_px, out.profile.bins, rho);
+  if (!(weight > 0)) return;
+  out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile, weight);
+  out.fit.conic = conic_from_ellipse(out.fit.ellipse);
 }
 
 }  // namespace
@@ -150,7 +262,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   build_band(gray, blob, params, s);
   const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
   if (cleaned) clean_impulses(gray(blob.roi), params.impulse_threshold, s);
-  out.edges = detect_edges(gray, blob, cleaned, edges, s);
+  out.edges = detect_edges(gray, blob, cleaned, edges, params, s);
   if (static_cast<int>(s.edge_pts.size()) < params.fit.min_points) {
     out.reason = "too few edge points (" + std::to_string(s.edge_pts.size()) + " < fit.min_points " +
                  std::to_string(params.fit.min_points) + ")";
@@ -164,10 +276,14 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
-  if (params.profile_refine && blob.shaded != 0)
-    refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
-                   out);
-  out.shaded = !params.profile_refine ? -1 : (blob.shaded >= 0 ? blob.shaded : (out.profile.shaded() ? 1 : 0));
+  if (params.profile_refine) {
+    if (blob.shade_weight != 0)
+      refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
+                     out);
+    else
+      out.shade_weight = 0;
+    out.shaded = out.shade_weight >= 0.5 ? 1 : 0;
+  }
   out.ok = true;
   return out;
 }
@@ -259,6 +375,7 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   Blob next = std::move(blob);  // blob is not used after this
   next.contour = {};            // the next frame traces its own
   next.shaded = bf.shaded;
+  next.shade_weight = bf.shade_weight;
   next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
   next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
   const cv::Rect ext = cv::boundingRect(scratch_.band);

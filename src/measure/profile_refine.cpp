@@ -190,6 +190,7 @@ struct Model {
   const std::vector<Bin>& bins;
   double rho;  // image radius of the sphere, px
   Eigen::Vector3d lin{0, 0, 0};
+  bool limb = true;  // false: the plain blurred step (B = 0), the look test's null model
   bool eval(double shift, double sigma, Eigen::VectorXd& r) {
     // Normal equations of the 3 linear parameters (well conditioned: the
     // columns are O(1) per unit weight), no per-call allocation beyond r.
@@ -208,7 +209,12 @@ struct Model {
       A.noalias() += m * m.transpose();
       b += (bin.sw * bin.i) * m;
     }
-    lin = A.ldlt().solve(b);
+    if (limb) {
+      lin = A.ldlt().solve(b);
+    } else {
+      lin.head<2>() = A.topLeftCorner<2, 2>().ldlt().solve(b.head<2>());
+      lin(2) = 0;
+    }
     if (!lin.allFinite()) return false;
     for (std::size_t k = 0; k < n; ++k) r(static_cast<Eigen::Index>(k)) = bins[k].sw * bins[k].i - cols[k].dot(lin);
     return true;
@@ -220,12 +226,81 @@ struct Model {
 
 namespace {
 
+// The widest edge the fit follows: the envelope's blur of 4 px with the
+// pixel's own width and room to converge (it stops at the bound, and a fit
+// stopped there is not ok).
+constexpr double kMaxSigma = 6.0;
+
+// Levenberg-Marquardt on (shift, sigma) of a variable-projection model from
+// the given start; r receives the final weighted residuals.
+bool fit_shift_sigma(Model& model, double& shift, double& sigma, Eigen::VectorXd& r) {
+  Eigen::VectorXd r1, r2;
+  if (!model.eval(shift, sigma, r)) return false;
+  double cost = r.squaredNorm(), lambda = 1e-3;
+  for (int it = 0; it < 40; ++it) {
+    const double h = 1e-4;
+    if (!model.eval(shift + h, sigma, r1) || !model.eval(shift, sigma + h, r2)) return false;
+    Eigen::MatrixXd J(r.size(), 2);
+    J.col(0) = (r1 - r) / h;
+    J.col(1) = (r2 - r) / h;
+    Eigen::Matrix2d H = J.transpose() * J;
+    const Eigen::Vector2d g = J.transpose() * r;
+    bool improved = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      Eigen::Matrix2d Hl = H;
+      Hl.diagonal() *= 1 + lambda;
+      const Eigen::Vector2d step = -Hl.ldlt().solve(g);
+      const double ns = std::clamp(shift + step(0), -1.5, 1.5), nsig = std::clamp(sigma + step(1), 0.3, kMaxSigma);
+      Eigen::VectorXd rn;
+      if (model.eval(ns, nsig, rn) && rn.squaredNorm() < cost) {
+        const double dshift = std::abs(ns - shift) + std::abs(nsig - sigma);
+        shift = ns;
+        sigma = nsig;
+        r = rn;
+        cost = r.squaredNorm();
+        lambda *= 0.3;
+        improved = true;
+        if (dshift < 1e-7) it = 1000;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) break;
+  }
+  return model.eval(shift, sigma, r);
+}
+
+}  // namespace
+
+namespace {
+
+// The look decision (ProfileFit::weight): 0 = a step, 1 = a shaded limb. The
+// limb model must explain the profile significantly better than a plain
+// blurred step (limb_z, the F test's z) and with plausible photometry: the
+// ramp rises into the sphere (same sign as the step) and by at most
+// kMaxRampRise steps over the half radius (Lambert limbs at 10-90 % of the
+// centre's contrast rise by 0.1-9). Between kLimbZFlat and kLimbZShaded the
+// weight goes linearly from 0 to 1, so a sphere near the threshold moves by a
+// fraction of the limb correction, not all of it, when the noise tips it.
+double shaded_weight(const ProfileFit& f, double rho) {
+  if (!f.ok || f.step == 0 || !(f.limb_z > 0)) return 0;
+  const double rise = f.ramp * std::sqrt(0.5 * rho) / f.step;
+  if (!(rise > 0 && rise <= ProfileFit::kMaxRampRise)) return 0;
+  return std::clamp((f.limb_z - ProfileFit::kLimbZFlat) / (ProfileFit::kLimbZShaded - ProfileFit::kLimbZFlat), 0.0, 1.0);
+}
+
+}  // namespace
+
+namespace {
+
 // Pools the pixels with signed distance d in (-reach_in, reach_out) to the
 // ellipse into 0.1 px bins, each summarised by its `trim`-trimmed mean.
 // for_each_pixel(add) calls add(pixel, its undistorted position) for each.
+// decide_trim > 0: also the look test (ProfileFit::limb_z, weight), on bins
+// summarised with that trim from the same pooled pixels.
 template <class ForEachPixel>
 ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, double reach_in, double reach_out,
-                       double trim, ProfileScratch& scratch, ForEachPixel&& for_each_pixel) {
+                       double trim, double decide_trim, ProfileScratch& scratch, ForEachPixel&& for_each_pixel) {
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
@@ -269,55 +344,62 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
       bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w, std::sqrt(acc[k].w)});
   if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
 
-  Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), {}};
+  Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), true, {}};
   double shift = 0, sigma = 1.0;
-  Eigen::VectorXd r, r1, r2;
-  if (!model.eval(shift, sigma, r)) return out;
-  double cost = r.squaredNorm(), lambda = 1e-3;
-  for (int it = 0; it < 40; ++it) {
-    const double h = 1e-4;
-    if (!model.eval(shift + h, sigma, r1) || !model.eval(shift, sigma + h, r2)) return out;
-    Eigen::MatrixXd J(r.size(), 2);
-    J.col(0) = (r1 - r) / h;
-    J.col(1) = (r2 - r) / h;
-    Eigen::Matrix2d H = J.transpose() * J;
-    const Eigen::Vector2d g = J.transpose() * r;
-    bool improved = false;
-    for (int tries = 0; tries < 8 && !improved; ++tries) {
-      Eigen::Matrix2d Hl = H;
-      Hl.diagonal() *= 1 + lambda;
-      const Eigen::Vector2d step = -Hl.ldlt().solve(g);
-      const double ns = std::clamp(shift + step(0), -1.5, 1.5), nsig = std::clamp(sigma + step(1), 0.3, 4.0);
-      Eigen::VectorXd rn;
-      if (model.eval(ns, nsig, rn) && rn.squaredNorm() < cost) {
-        const double dshift = std::abs(ns - shift) + std::abs(nsig - sigma);
-        shift = ns;
-        sigma = nsig;
-        r = rn;
-        cost = r.squaredNorm();
-        lambda *= 0.3;
-        improved = true;
-        if (dshift < 1e-7) it = 1000;
-      } else {
-        lambda *= 10;
-      }
-    }
-    if (!improved) break;
-  }
-  model.eval(shift, sigma, r);
+  Eigen::VectorXd r;
+  if (!fit_shift_sigma(model, shift, sigma, r)) return out;
   double wsum = 0;
   for (const Bin& b : bins) wsum += b.w;
-  out.ok = std::abs(shift) < 1.5 && sigma > 0.3 && sigma < 4.0;
+  out.ok = std::abs(shift) < 1.5 && sigma > 0.3 && sigma < kMaxSigma;
   out.shift_px = shift;
   out.sigma_px = sigma;
   out.background = model.lin(0);
   out.step = model.lin(1);
   out.ramp = model.lin(2);
   out.rms = std::sqrt(r.squaredNorm() / wsum);
+  out.bins = static_cast<int>(bins.size());
+  if (!(decide_trim > 0)) return out;
+  // The look test: the plain blurred step fitted to the same bins (its own
+  // shift and width, from the limb fit's and from the start) against the limb
+  // model, by the F statistic of the one extra parameter. Its bins may be
+  // trimmed harder than the shift's: a test must not be moved by what covers
+  // part of the circumference (a highlight reaching toward the limb, a speck),
+  // where the shift wants the efficiency of a light trim.
+  std::vector<Bin>& tbins = scratch.test_bins;
+  if (decide_trim != trim) {
+    tbins.clear();
+    for (std::size_t k = 0; k < acc.size(); ++k)
+      if (acc[k].w >= min_w)
+        tbins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], decide_trim), acc[k].w, std::sqrt(acc[k].w)});
+  }
+  const std::vector<Bin>& test = decide_trim != trim ? tbins : bins;
+  Model limb_model{test, model.rho, Eigen::Vector3d::Zero(), true, {}};
+  Model step_model{test, model.rho, Eigen::Vector3d::Zero(), false, {}};
+  double sh1 = shift, sg1 = sigma;
+  Eigen::VectorXd r1;
+  double rss1 = r.squaredNorm();
+  ProfileFit t = out;  // the test fit's photometry
+  if (decide_trim != trim) {
+    if (!fit_shift_sigma(limb_model, sh1, sg1, r1)) return out;
+    rss1 = r1.squaredNorm();
+    t.step = limb_model.lin(1);
+    t.ramp = limb_model.lin(2);
+  }
+  double rss0 = std::numeric_limits<double>::infinity();
+  for (const auto& [s0, g0] : {std::pair{sh1, sg1}, std::pair{0.0, 1.0}}) {
+    double sh = s0, sg = g0;
+    Eigen::VectorXd r0;
+    if (fit_shift_sigma(step_model, sh, sg, r0)) rss0 = std::min(rss0, r0.squaredNorm());
+  }
+  const double dof = std::max(1.0, static_cast<double>(test.size()) - 5);
+  if (std::isfinite(rss0) && rss1 > 0) t.limb_z = std::sqrt(std::max(0.0, (rss0 - rss1) / (rss1 / dof)));
+  out.limb_z = t.limb_z;
+  out.weight = shaded_weight(t, model.rho);
   return out;
 }
 
 }  // namespace
+
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& e, const UndistortTable& undistort) {
@@ -335,14 +417,14 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
                                   const Ellipse& e, const UndistortTable& undistort, ProfileScratch& scratch) {
   // Interquartile: where a speck notches the contour the band bulges inward,
   // so the bins at the band's depth can be a fifth speck.
-  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, scratch, [&](auto&& add) {
+  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, 0.25, scratch, [&](auto&& add) {
     for (const cv::Point& p : band) add(p, undistort(p.x, p.y));
   });
 }
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch) {
+                                  ProfileScratch& scratch, bool decide_look) {
   // Only the ring within reach of the silhouette matters: blocks of one
   // undistortion-table cell (8 x 8 px) whose centre is further than the reach
   // + 7 px (half the block diagonal, 5.7 px, with room for the undistortion's
@@ -359,7 +441,7 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   // Every region pixel in reach enters, so a speck is the same small share of
   // every bin it touches: 10 % trimming suffices, and the size on shaded
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
-  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, scratch, [&](auto&& add) {
+  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, scratch, [&](auto&& add) {
     std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
     for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
       const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
@@ -377,16 +459,15 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
 
 void warm_up_profile_tables() { profile_table(); }
 
-bool ProfileFit::shaded() const {
-  // The ramp's rise over the first 3 px inside the limb, relative to the step.
-  return ok && step != 0 && std::abs(ramp * std::sqrt(3.0) / step) > kShadedRampRatio;
-}
+bool ProfileFit::shaded() const { return ok && weight >= 0.5; }
 
-Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f) {
-  if (!f.shaded()) return e;
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f) { return apply_profile_shift(e, f, f.weight); }
+
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight) {
+  if (!f.ok || !(weight > 0)) return e;
   // A blurred convex edge reads sigma^2 / (2 rho) inside its true position.
   const double rho = 0.5 * (e.a + e.b);
-  const double grow = f.shift_px + f.sigma_px * f.sigma_px / (2 * rho);
+  const double grow = std::min(weight, 1.0) * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho));
   Ellipse out = e;
   out.a += grow;
   out.b += grow;

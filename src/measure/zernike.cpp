@@ -458,11 +458,23 @@ void correlate_at(const cv::Mat& img, cv::Point p, const float* packed, int n, d
 void correlate(const cv::Mat& img, cv::Point p, const float* packed, int n, double z[kMoments]) {
   const int r = n / 2;
   switch (img.type()) {
-    case CV_8UC1:
-      if (n == 7) correlate_u8<7>(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
-      else if (n == 9) correlate_u8<9>(img.ptr<std::uint8_t>(p.y - r) + (p.x - r), img.step[0], packed, z);
-      else correlate_at<std::uint8_t>(img, p, packed, n, z);
+    case CV_8UC1: {
+      const std::uint8_t* tl = img.ptr<std::uint8_t>(p.y - r) + (p.x - r);
+      const std::size_t st = img.step[0];
+      switch (n) {
+        case 7: correlate_u8<7>(tl, st, packed, z); break;
+        case 9: correlate_u8<9>(tl, st, packed, z); break;
+        // The wider pairs of the defocus levels (EdgeDetector::kWindowLevels).
+        case 11: correlate_u8<11>(tl, st, packed, z); break;
+        case 13: correlate_u8<13>(tl, st, packed, z); break;
+        case 15: correlate_u8<15>(tl, st, packed, z); break;
+        case 17: correlate_u8<17>(tl, st, packed, z); break;
+        case 19: correlate_u8<19>(tl, st, packed, z); break;
+        case 21: correlate_u8<21>(tl, st, packed, z); break;
+        default: correlate_at<std::uint8_t>(img, p, packed, n, z); break;
+      }
       break;
+    }
     case CV_16UC1: correlate_at<std::uint16_t>(img, p, packed, n, z); break;
     default: correlate_at<float>(img, p, packed, n, z); break;
   }
@@ -700,6 +712,10 @@ EdgeDetector::EdgeDetector(EdgeParams params) : params_(params) {
   auto packed_for = [&](int n) { return n == 7 ? packed7_ : (n == 9 ? packed9_ : pack(make_masks(n))); };
   packed_classic_ = packed_for(classic_n_);
   packed_partner_ = packed_for(classic_n_ + 2);
+  for (int level = 0; level < kWindowLevels; ++level) {
+    const int n = window_of_level(level);
+    level_masks_[static_cast<std::size_t>(level)] = {packed_for(n), packed_for(n + 2)};
+  }
   (void)ModelTable::get();  // build the process-wide model tables now, not on the first frame
 }
 
@@ -847,6 +863,11 @@ struct DetectPlan {
   int n_main = 7, n_partner = 9;
   double half_main = 3.5, half_partner = 4.5;
   int r_load = 4;         // window radius a candidate needs inside the image
+  // The spread test's limit. The three estimates' noise in px grows with the
+  // window (the same image noise spread over a wider edge), so a defocus
+  // level's wider pair scales it by N / 7; the 7x7 / 9x9 pair keeps
+  // edges.max_spread_px.
+  double max_spread_px = 0.25;
   const float* packed_main = nullptr;
   const float* packed_part = nullptr;
 };
@@ -995,7 +1016,7 @@ void final_estimates(const DetectPlan& pl, const EdgeParams& params, Scratch& sc
       ++st.rejected_offset;
       continue;
     }
-    if (pl.improved && !(e.spread_px <= params.max_spread_px)) {
+    if (pl.improved && !(e.spread_px <= pl.max_spread_px)) {
       ++st.rejected_spread;
       continue;
     }
@@ -1045,8 +1066,28 @@ void window_agreement(const DetectPlan& pl, Scratch& sc, std::vector<EdgePoint>&
 
 }  // namespace
 
+int EdgeDetector::level_for_width(double var_r) const {
+  if (params_.op != Operator::improved || !(var_r > 0)) return 0;
+  const double sg = std::sqrt(var_r);
+  for (int level = 0; level < kWindowLevels; ++level)
+    if (sg <= kMaxWidthPerHalfWindow * 0.5 * window_of_level(level)) return level;
+  return kWindowLevels - 1;
+}
+
+bool EdgeDetector::width_at_limit(const EdgeStats& st, int level) {
+  // The estimate is clamped to the model table's widest s (0.8 of the main
+  // window's half width): at the clamp the true width may be anything wider.
+  const double lim = 0.8 * 0.5 * window_of_level(level);
+  return st.width_estimated && st.width_var_r >= 0.98 * lim * lim;
+}
+
 EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
                                const WidthSeed* seed, EdgeScratch& scratch) const {
+  return detect(gray, candidates, out, seed, scratch, 0);
+}
+
+EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                               const WidthSeed* seed, EdgeScratch& scratch, int level) const {
   EdgeStats st;
   st.candidates = static_cast<int>(candidates.size());
   const int t = gray.type();
@@ -1060,13 +1101,17 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
   // The partner window (N + 2) is needed by the improved operator's l3 and by
   // the width estimate.
   pl.partner = pl.improved || pl.estimate;
-  pl.n_main = pl.improved ? 7 : classic_n_;
+  level = pl.improved ? std::clamp(level, 0, kWindowLevels - 1) : 0;
+  pl.n_main = pl.improved ? window_of_level(level) : classic_n_;
   pl.n_partner = pl.n_main + 2;
   pl.half_main = pl.n_main / 2.0;
   pl.half_partner = pl.n_partner / 2.0;
   pl.r_load = pl.partner ? pl.n_partner / 2 : pl.n_main / 2;
-  pl.packed_main = pl.improved ? packed7_.data() : packed_classic_.data();
-  pl.packed_part = pl.improved ? packed9_.data() : packed_partner_.data();
+  const auto& lm = level_masks_[static_cast<std::size_t>(level)];
+  pl.packed_main = pl.improved ? lm.first.data() : packed_classic_.data();
+  pl.packed_part = pl.improved ? lm.second.data() : packed_partner_.data();
+  st.window_px = pl.n_main;
+  pl.max_spread_px = params_.max_spread_px * (pl.improved ? pl.n_main / 7.0 : 1.0);
 
   Scratch& sc = *scratch.impl_;
   sc.recs.clear();

@@ -576,3 +576,57 @@ TEST(Renderer, RejectsMalformedSpecs) {
 }
 
 }  // namespace
+
+// The envelope nuisances (NuisanceSpec): each one does what it says, and none
+// touches a frame while at its default.
+TEST(Nuisances, DefaultsLeaveTheFrameUntouchedAndEachActsWhereItShould) {
+  SceneSpec s = small_scene();
+  s.spheres = {{{0, 0, 300}, 14}};
+  s.blur_sigma_px = 1;
+  s.background = 40;
+  s.foreground = 200;
+  const cv::Mat plain = render_spheres_float(s);
+  SceneSpec same = s;
+  same.nuisance.highlight_radius = 0.3;  // inert while highlight_level is 0
+  same.nuisance.dust_level = 0;          // inert while dust_radius_px is 0
+  EXPECT_EQ(cv::norm(render_spheres_float(same), plain, cv::NORM_INF), 0.0);
+
+  std::vector<SphereTruth> truth;
+  render_spheres_float(s, &truth);
+  const double rho = truth[0].ellipse_undistorted.a;
+  const cv::Point2d c = truth[0].projected_center_distorted_px;
+
+  SceneSpec hl = s;
+  hl.nuisance.highlight_level = 255;
+  const RenderedFrame h = render_spheres(hl);
+  const cv::Point spot(cvRound(c.x + hl.nuisance.highlight_offset.x * rho), cvRound(c.y + hl.nuisance.highlight_offset.y * rho));
+  EXPECT_EQ(h.image.at<std::uint8_t>(spot), 255) << "the highlight saturates";
+  const cv::Point rim(cvRound(c.x + rho + 3), cvRound(c.y));
+  EXPECT_EQ(h.image.at<std::uint8_t>(rim), render_spheres(s).image.at<std::uint8_t>(rim)) << "and stays inside";
+
+  SceneSpec vg = s;
+  vg.nuisance.vignetting_corner = 0.35;
+  const cv::Mat v = render_spheres_float(vg);
+  EXPECT_NEAR(v.at<float>(0, 0), 40 * (0.35 + 0.65 * (1 - (400.0 * 400 + 300.0 * 300) / (400.0 * 400 + 300.0 * 300))), 0.5);
+  EXPECT_NEAR(v.at<float>(300, 400), 40.0, 0.01) << "no fall-off at the centre";
+
+  SceneSpec gr = s;
+  gr.nuisance.gradient_x = 0.4;
+  const cv::Mat g = render_spheres_float(gr);
+  EXPECT_NEAR(g.at<float>(10, 0), 40 * 0.8, 0.01);
+  EXPECT_NEAR(g.at<float>(10, 799), 40 * (1 + 0.4 * (799.0 / 800 - 0.5)), 0.01);
+
+  SceneSpec du = s;
+  du.nuisance.dust_radius_px = 3;
+  du.nuisance.dust_level = 40;
+  du.nuisance.dust_angle_deg = 0;
+  const cv::Mat d = render_spheres_float(du);
+  cv::Mat diff;
+  cv::absdiff(d, plain, diff);
+  cv::Point where;
+  double most = 0;
+  cv::minMaxLoc(diff, nullptr, &most, nullptr, &where);
+  EXPECT_GT(most, 50) << "the speck darkens the rim";
+  EXPECT_NEAR(where.x, c.x + rho, 4);
+  EXPECT_NEAR(where.y, c.y, 4);
+}

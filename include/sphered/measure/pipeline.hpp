@@ -21,6 +21,15 @@
 
 namespace sphered {
 
+// How the edge operator meets a defocused (wide) edge; the edge width is
+// estimated per sphere (zernike.hpp). windows: the Zernike window pair grows
+// with the width (EdgeDetector levels); decimate: the band is measured one
+// octave down (2 x 2 means) with the pair the half-resolution width asks for;
+// none: always 7x7 / 9x9 (the operator of the paper, which loses spheres
+// above ~1.8 px of blur). Measured in docs/measurement.md: windows is the
+// default.
+enum class DefocusMethod { windows, decimate, none };
+
 struct PipelineParams {
   double radius_mm = 14.0;                      // sphere.radius_mm
   SegmentParams segment;                        // segmentation.*
@@ -56,6 +65,7 @@ struct PipelineParams {
   // sphere at the solved position would project by at most this much (rejects
   // non-spherical blobs: reflections, holes, two spheres merged).
   double max_shape_error_px = 0.5;
+  DefocusMethod defocus = DefocusMethod::windows;  // see DefocusMethod
   int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
 };
 
@@ -68,6 +78,7 @@ struct BlobFit {
   EllipseFit fit;                     // in undistorted pixels (after profile refinement)
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
+  double shade_weight = -1;           // the look's weight decided or carried (Blob::shade_weight)
 };
 
 // Every buffer the measurement of one blob reuses from call to call (no
@@ -75,9 +86,9 @@ struct BlobFit {
 // Pipeline owns one; any other caller of fit_blob owns its own, one per
 // thread.
 struct BlobScratch {
-  cv::Mat roi_clean, roi_median, impulse;
-  std::vector<cv::Point> band, band_full, band_local;
-  std::vector<zernike::EdgePoint> edge_pts;
+  cv::Mat roi_clean, roi_median, impulse, roi_half, half_mask;
+  std::vector<cv::Point> band, band_full, band_local, band_half;
+  std::vector<zernike::EdgePoint> edge_pts, edge_pts_alt;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
   zernike::EdgeScratch edges;
   ProfileScratch profile;

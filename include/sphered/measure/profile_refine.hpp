@@ -57,12 +57,24 @@ struct ProfileFit {
   double step = 0, ramp = 0, background = 0;  // A, B, bg
   double rms = 0;        // grey levels
   int samples = 0;
-  // The edge is shaded (not a step) when the ramp rises by more than
-  // kShadedRampRatio of the step over the first 3 px inside the limb. Only then
-  // is the ellipse moved: on a plain step the Zernike estimate is already
-  // unbiased and more precise than the profile's.
-  static constexpr double kShadedRampRatio = 0.1;
-  bool shaded() const;
+  int bins = 0;          // profile bins fitted
+  // The look decision by model selection. limb_z: sqrt of the F statistic of
+  // the limb term (the residual sum of squares of the plain blurred step
+  // minus the limb model's, over the limb model's residual variance; ~|N(0,1)|
+  // on a step). weight: how much of the profile's correction applies, 0 on a
+  // step (the Zernike estimate is already unbiased there and more precise
+  // than the profile's), 1 on a shaded limb: the limb model must be
+  // significant (limb_z from kLimbZFlat to kLimbZShaded blends 0 -> 1) and
+  // its photometry plausible (a ramp rising into the sphere by at most
+  // kMaxRampRise steps over half the image radius), else 0. The F test
+  // measures the improvement against the limb model's own misfit, so what
+  // neither model describes (a highlight, vignetting, a gradient, a speck:
+  // mostly averaged out by pooling all round) does not count as a limb.
+  double limb_z = 0;
+  double weight = 0;
+  static constexpr double kLimbZFlat = 4.0, kLimbZShaded = 8.0;
+  static constexpr double kMaxRampRise = 10.0;
+  bool shaded() const;   // weight >= 0.5 (the look carried while tracking)
 };
 
 // One 0.1 px bin of the pooled profile: mean signed distance d, summarised
@@ -76,7 +88,7 @@ struct ProfileBin {
 // zernike.hpp: caller-owned, one per thread; the Pipeline's BlobScratch holds
 // one).
 struct ProfileScratch {
-  std::vector<ProfileBin> acc, bins;
+  std::vector<ProfileBin> acc, bins, test_bins;
   std::vector<std::vector<std::uint8_t>> values;
   std::vector<double> counts;
 };
@@ -96,16 +108,22 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
 // The same two with the caller's scratch (no allocation once it has grown).
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& ellipse, const UndistortTable& undistort, ProfileScratch& scratch);
+// decide_look: also the look test (limb_z, weight; interquartile bins, so
+// that what covers part of the circumference - a highlight, a speck - does
+// not decide it); otherwise the region fit leaves them 0.
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch);
+                                  ProfileScratch& scratch, bool decide_look = false);
 
 // Builds the process-wide profile tables (a few ms, once) so the first frame
 // does not pay for them; called by the Pipeline constructor.
 void warm_up_profile_tables();
 
-// The ellipse grown by the fit's shift (and the convex-blur bias) when the
-// edge is shaded; unchanged otherwise.
+// The ellipse grown by weight x (the fit's shift + the convex-blur bias);
+// unchanged on a step (weight 0).
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
+// The same with the given share (0..1) of the correction (the look's weight
+// decided on another fit of the same sphere).
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight);
 
 }  // namespace sphered

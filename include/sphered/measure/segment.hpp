@@ -43,6 +43,9 @@ struct Blob {
   // from one frame to the next; the periodic full search decides again), which
   // also keeps the decision from flipping on noise between frames.
   int shaded = -1;
+  // The same decision as the share of the profile's correction applied
+  // (ProfileFit::weight, 0..1; -1 not decided): carried with `shaded`.
+  double shade_weight = -1;
   // The edge width estimated on the previous frame (EdgeStats::width_var_r / _q,
   // px^2), < 0 when none: the next frame's estimate starts from it.
   double width_var_r = -1, width_var_q = -1;

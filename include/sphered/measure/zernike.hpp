@@ -52,9 +52,11 @@
 // one Pipeline per measuring thread, so no scratch is ever shared between
 // threads and steady-state frames do not allocate. The overloads without a
 // scratch make a temporary one: for tests, tools and one-off calls.
+#include <array>
 #include <complex>
 #include <memory>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -129,6 +131,7 @@ struct EdgeStats {
   // The estimate's two widths (sigma^2, px^2: for the Z20 and the Z31 estimates);
   // pass them back as a WidthSeed for the same object in the next frame.
   double width_var_r = 0, width_var_q = 0;
+  int window_px = 0;  // main window used (improved: 7, or a defocus level's wider pair)
 };
 
 // detect()'s reusable buffers (see the policy above). Opaque. Copying gives a
@@ -172,12 +175,34 @@ class EdgeDetector {
   EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
                    const WidthSeed* seed, EdgeScratch& scratch) const;
 
+  // Defocus (improved operator): the window pair grows with the edge width.
+  // The blurred-step model holds for any window, but the moments' sensitivity
+  // to the offset falls as the edge fills the window (s = sigma / (N/2) in
+  // unit-disk units): past s ~ 0.5 the 7x7 / 9x9 estimates are so noisy and
+  // the Z31 estimate so flat that the consistency tests reject nearly every
+  // candidate (blur 2 px: 9-25 of ~500 survive), and past s = 0.8 the model
+  // table ends. Level L runs the pair (N, N + 2), N = 7 + 4 L, chosen as the
+  // smallest with sqrt(var_r) <= kMaxWidthPerHalfWindow * N / 2. Measured
+  // against two alternatives (docs/measurement.md): this is the most accurate.
+  static constexpr int kWindowLevels = 4;                  // N = 7, 11, 15, 19
+  static constexpr double kMaxWidthPerHalfWindow = 0.48;   // s at which a level hands over
+  static constexpr int window_of_level(int level) { return 7 + 4 * level; }
+  // The level whose window suits an edge of effective width var_r (px^2,
+  // EdgeStats::width_var_r); 0 for the classic operator.
+  int level_for_width(double var_r) const;
+  // True when the estimate of this call sits at the widest width the level's
+  // model covers (the edge may be wider still: try the next level).
+  static bool width_at_limit(const EdgeStats& st, int level);
+  EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out,
+                   const WidthSeed* seed, EdgeScratch& scratch, int level) const;
+
  private:
   EdgeParams params_;
   MaskSet m7_, m9_;
   // Packed single-precision masks for the hot loop: per window pixel 8 floats
   // (Z00, Re Z11, Im Z11, Z20, Re Z31, Im Z31, Z40, 0).
   std::vector<float> packed_classic_, packed_partner_, packed7_, packed9_;
+  std::array<std::pair<std::vector<float>, std::vector<float>>, kWindowLevels> level_masks_;  // (N, N + 2) per level
   int classic_n_ = 7;
 };
 
