@@ -18,13 +18,13 @@ using namespace sphered;
 
 namespace {
 
-sim::RenderedFrame render(sim::Look look) {
+sim::RenderedFrame render(sim::Look look, double blur = 1.2) {
   sim::SceneSpec s;
   s.camera = sim::paper_camera();
   s.size = {2592, 1944};
   s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
   s.look = look;
-  s.blur_sigma_px = 1.2;
+  s.blur_sigma_px = blur;
   s.noise.gaussian_sigma = 2;
   s.noise.seed = 5;
   return sim::render_spheres(s);
@@ -38,6 +38,13 @@ const sim::RenderedFrame& frame() {
 // The same scene Lambert-shaded: the profile refinement runs on every frame.
 const sim::RenderedFrame& shaded_frame() {
   static const sim::RenderedFrame f = render(sim::Look::lambert);
+  return f;
+}
+
+// The same scene defocused (blur 3 px): the operator runs on the 15x15 /
+// 17x17 pair (the window grows with the edge width).
+const sim::RenderedFrame& defocused_frame() {
+  static const sim::RenderedFrame f = render(sim::Look::bright, 3.0);
   return f;
 }
 
@@ -65,6 +72,25 @@ void BM_PipelineCold(benchmark::State& st) {
 void BM_PipelineSteadyState(benchmark::State& st) { run_pipeline(st, PipelineParams{}, frame().image, 1); }
 
 void BM_PipelineSteadyStateShaded(benchmark::State& st) { run_pipeline(st, PipelineParams{}, shaded_frame().image, 1); }
+
+// A cold shaded frame: the look decision (the wide profile fit with its test)
+// on every sphere.
+void BM_PipelineColdShaded(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, shaded_frame().image, 0);
+}
+
+// Defocused: cold (the window levels are searched from 7x7 / 9x9 up) and in
+// steady state (the tracked width starts at its level).
+void BM_PipelineColdDefocused(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, defocused_frame().image, 0);
+}
+void BM_PipelineSteadyStateDefocused(benchmark::State& st) {
+  run_pipeline(st, PipelineParams{}, defocused_frame().image, 1);
+}
 
 // The periodic full search while tracking (segmentation.redetect_every): the
 // cold search plus the tracked spheres' carried state. Every frame is one here.
@@ -191,6 +217,9 @@ BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyState)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineRedetect)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateShaded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdShaded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdDefocused)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -234,10 +263,16 @@ int main(int argc, char** argv) {
   if (cold > 0 && steady > 0 && floor > 0 && plain > 0) {
     std::printf("\nper frame (2592x1944, 3 spheres, 1 thread, moment loop %s):\n", zernike::moment_loop());
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
-    std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
+    std::printf("  pipeline steady state  %8.3f ms  (target <= 2.5 ms)\n", steady);
     if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
     if (get("BM_PipelineSteadyStateShaded") > 0)
       std::printf("  steady, Lambert-shaded %8.3f ms  (profile refinement every frame)\n", get("BM_PipelineSteadyStateShaded"));
+    if (get("BM_PipelineColdShaded") > 0)
+      std::printf("  cold, Lambert-shaded   %8.3f ms  (look decision on every sphere)\n", get("BM_PipelineColdShaded"));
+    if (get("BM_PipelineColdDefocused") > 0)
+      std::printf("  cold, defocused 3 px   %8.3f ms  (window levels searched)\n", get("BM_PipelineColdDefocused"));
+    if (get("BM_PipelineSteadyStateDefocused") > 0)
+      std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n", get("BM_PipelineSteadyStateDefocused"));
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);

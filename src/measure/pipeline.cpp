@@ -5,8 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <utility>
-#include <cstdio>
-#include <cstdlib>
 
 #include <opencv2/imgproc.hpp>
 
@@ -67,6 +65,25 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
     std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
     for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
   }
+  // A saturated plateau is not an impulse: on the rim of a sphere clipped at
+  // 255 (or a background clipped at 255 behind a backlit one) the saturated
+  // pixels next to the edge differ from their 3x3 median as much as salt does,
+  // and replacing them moved the silhouette by ~0.5 px. Impulses are isolated:
+  // at 10 % salt a 5 x 5 neighbourhood holds 2.4 others on average, and 8 or
+  // more with probability ~1e-3; a plateau's rim pixel has at least 8.
+  for (int y = 0; y < roi.rows; ++y) {
+    std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) {
+      if (!f[x]) continue;
+      const std::uint8_t v = roi.at<std::uint8_t>(y, x);
+      int same = 0;
+      for (int yy = std::max(0, y - 2); yy <= std::min(roi.rows - 1, y + 2); ++yy) {
+        const std::uint8_t* row = roi.ptr<std::uint8_t>(yy);
+        for (int xx = std::max(0, x - 2); xx <= std::min(roi.cols - 1, x + 2); ++xx) same += row[xx] == v;
+      }
+      if (same - 1 >= 8) f[x] = 0;
+    }
+  }
   for (int y = 0; y < roi.rows; ++y) {
     const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
     std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
@@ -100,7 +117,7 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
 // of last frame's width, a new one at the 7x7 / 9x9 pair; when this frame's
 // estimate asks for another level (or sits at the widest width the level's
 // model covers) the band is measured again there, each level at most once.
-// PipelineParams::defocus chooses how a wide edge is met (see there).
+// PipelineParams::defocus none keeps the 7x7 / 9x9 pair.
 zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned,
                                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   using zernike::EdgeDetector;
@@ -117,12 +134,7 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
   int level = seeded && adapt ? edges.level_for_width(blob.width_var_r) : 0;
   const auto run = [&](int lv, const EdgeDetector::WidthSeed* sd) {
     s.edge_pts.clear();
-    auto r = edges.detect(img, cands, s.edge_pts, sd, s.edges, lv);
-    if (std::getenv("EE_DEBUG"))
-      std::fprintf(stderr, "lv %d cand %d acc %d border %d contrast %d offset %d spread %d var_r %.3f var_q %.3f est %d\n", lv,
-                   r.candidates, r.accepted, r.skipped_border, r.rejected_contrast, r.rejected_offset, r.rejected_spread,
-                   r.width_var_r, r.width_var_q, r.width_estimated);
-    return r;
+    return edges.detect(img, cands, s.edge_pts, sd, s.edges, lv);
   };
   const auto to_full = [&]() {
     if (cleaned)
@@ -131,7 +143,6 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
         e.y += blob.roi.y;
       }
   };
-  if (params.defocus == DefocusMethod::decimate && level > 0) level = 0;  // the seed's width is in full-res px
   zernike::EdgeStats st = run(level, seeded && level == edges.level_for_width(blob.width_var_r) ? &seed : nullptr);
   if (!adapt || !st.width_estimated) {
     to_full();
@@ -146,52 +157,6 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
     return std::min(n, EdgeDetector::kWindowLevels - 1);
   };
   int next = wanted(st, level);
-  if (params.defocus == DefocusMethod::decimate) {
-    if (next == 0) {
-      to_full();
-      return st;
-    }
-    // One octave down (2 x 2 pixel means, cv::INTER_AREA), the candidates
-    // with it; the windows there follow the width in half-resolution px.
-    const cv::Mat roi = img(cleaned ? cv::Rect(cv::Point(0, 0), blob.roi.size()) : blob.roi);
-    cv::resize(roi, s.roi_half, cv::Size(roi.cols / 2, roi.rows / 2), 0, 0, cv::INTER_AREA);
-    s.half_mask.create(s.roi_half.size(), CV_8UC1);
-    s.half_mask.setTo(0);
-    s.band_half.clear();
-    const cv::Point off = cleaned ? cv::Point(0, 0) : blob.roi.tl();
-    for (const cv::Point& p : cands) {
-      const cv::Point q((p.x - off.x) / 2, (p.y - off.y) / 2);
-      if (q.x < 0 || q.y < 0 || q.x >= s.roi_half.cols || q.y >= s.roi_half.rows) continue;
-      std::uint8_t& m = s.half_mask.at<std::uint8_t>(q);
-      if (!m) s.band_half.push_back(q);
-      m = 1;
-    }
-    int lv = edges.level_for_width(st.width_var_r / 4);
-    zernike::EdgeStats sh;
-    std::array<bool, EdgeDetector::kWindowLevels> tried_h{};
-    for (;;) {
-      s.edge_pts.clear();
-      sh = edges.detect(s.roi_half, s.band_half, s.edge_pts, nullptr, s.edges, lv);
-      tried_h[static_cast<std::size_t>(lv)] = true;
-      if (!sh.width_estimated) break;
-      const int nx = wanted(sh, lv);
-      if (nx == lv || tried_h[static_cast<std::size_t>(nx)]) break;
-      lv = nx;
-    }
-    for (auto& e : s.edge_pts) {
-      e.x = blob.roi.x + 2 * e.x + 0.5;
-      e.y = blob.roi.y + 2 * e.y + 0.5;
-      e.offset_px *= 2;
-      e.curvature *= 0.5;
-    }
-    // Widths back in full-resolution px (the seed of the next frame).
-    sh.width_var_r *= 4;
-    sh.width_var_q *= 4;
-    sh.edge_width_px *= 2;
-    sh.blur_sigma_px *= 2;
-    sh.window_px *= 2;
-    return sh;
-  }
   std::array<bool, EdgeDetector::kWindowLevels> tried{};
   tried[static_cast<std::size_t>(level)] = true;
   zernike::EdgeStats best = st;  // the level that kept the most points, should a later one lose them
@@ -231,6 +196,10 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
 // 0.0020; tools/accuracy-report/profile_crb.py). Outside there is only
 // background once past the blur: as far as the ROI has it (its margin less
 // 3 px of blur), at most the inner reach.
+// A blob level at or beyond this (or 255 minus it) is a clipped level: its
+// noise, and with a step beyond the headroom the edge itself, is cut at 255.
+constexpr double kSaturatedLevel = 250;
+
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
   const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
@@ -240,15 +209,21 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   const double reach_in =
       std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
   const double reach_out = std::min(std::max(margin, 4.0), reach_in);
-  const bool decide = blob.shade_weight < 0;
-  out.profile =
-      fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile, decide);
+  // Clipped at 255 (or 0), inside or behind the sphere: the profile's
+  // unclipped part gives the size (apply_step_shift), the Zernike edge,
+  // which sees the clipped step, does not.
+  const bool saturated = std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+                         std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel;
+  const bool decide = blob.shade_weight < 0 || saturated;
+  out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
+                                       decide, saturated);
   const double weight = decide ? out.profile.weight : blob.shade_weight;
   out.shade_weight = weight;
-  if (std::getenv("EE_DEBUG"))
-    std::fprintf(stderr, "look: ok %d z %.2f w %.2f ramp %.3f step %.3f shift %.3f sigma %.3f bins %d rho %.1f\n",
-                 out.profile.ok, out.profile.limb_z, weight, out.profile.ramp, out.profile.step, out.profile.shift_px,
-                 out.profile.sigma_px, out.profile.bins, rho);
+  if (saturated && !(weight > 0)) {
+    out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
+    out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+    return;
+  }
   if (!(weight > 0)) return;
   out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile, weight);
   out.fit.conic = conic_from_ellipse(out.fit.ellipse);
@@ -277,7 +252,8 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     return out;
   }
   if (params.profile_refine) {
-    if (blob.shade_weight != 0)
+    if (blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+        std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel)
       refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
                      out);
     else

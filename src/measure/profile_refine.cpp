@@ -298,9 +298,12 @@ namespace {
 // for_each_pixel(add) calls add(pixel, its undistorted position) for each.
 // decide_trim > 0: also the look test (ProfileFit::limb_z, weight), on bins
 // summarised with that trim from the same pooled pixels.
+// censor: bins where more than `trim` of the pixels are clipped (0 or 255)
+// are left out; in the others the trimmed mean does not see the clipped tail.
 template <class ForEachPixel>
 ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, double reach_in, double reach_out,
-                       double trim, double decide_trim, ProfileScratch& scratch, ForEachPixel&& for_each_pixel) {
+                       double trim, double decide_trim, bool censor, ProfileScratch& scratch,
+                       ForEachPixel&& for_each_pixel) {
   ProfileFit out;
   if (e.a <= 0 || e.b <= 0) return out;
   constexpr double kBin = 0.1;
@@ -337,12 +340,18 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     std::nth_element(counts.begin(), mid, counts.end());
     min_w = std::max(min_w, 0.25 * *mid);
   }
+  if (censor)
+    for (std::size_t k = 0; k < acc.size(); ++k) {
+      std::size_t clipped = 0;
+      for (const std::uint8_t v : values[k]) clipped += v == 0 || v == 255;
+      if (static_cast<double>(clipped) > trim * static_cast<double>(values[k].size())) acc[k].w = 0;
+    }
   std::vector<Bin>& bins = scratch.bins;
   bins.clear();
   for (std::size_t k = 0; k < acc.size(); ++k)
     if (acc[k].w >= min_w)
       bins.push_back({acc[k].d / acc[k].w, trimmed_mean(values[k], trim), acc[k].w, std::sqrt(acc[k].w)});
-  if (bins.size() < static_cast<std::size_t>(nbins / 3)) return out;
+  if (bins.size() < static_cast<std::size_t>(nbins / (censor ? 6 : 3))) return out;
 
   Model model{bins, 0.5 * (e.a + e.b), Eigen::Vector3d::Zero(), true, {}};
   double shift = 0, sigma = 1.0;
@@ -389,8 +398,14 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   for (const auto& [s0, g0] : {std::pair{sh1, sg1}, std::pair{0.0, 1.0}}) {
     double sh = s0, sg = g0;
     Eigen::VectorXd r0;
-    if (fit_shift_sigma(step_model, sh, sg, r0)) rss0 = std::min(rss0, r0.squaredNorm());
+    if (fit_shift_sigma(step_model, sh, sg, r0) && r0.squaredNorm() < rss0) {
+      rss0 = r0.squaredNorm();
+      out.step_shift_px = sh;
+      out.step_sigma_px = sg;
+    }
   }
+  out.step_ok = std::isfinite(rss0) && std::abs(out.step_shift_px) < 1.5 && out.step_sigma_px > 0.3 &&
+                out.step_sigma_px < kMaxSigma;
   const double dof = std::max(1.0, static_cast<double>(test.size()) - 5);
   if (std::isfinite(rss0) && rss1 > 0) t.limb_z = std::sqrt(std::max(0.0, (rss0 - rss1) / (rss1 / dof)));
   out.limb_z = t.limb_z;
@@ -417,14 +432,14 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
                                   const Ellipse& e, const UndistortTable& undistort, ProfileScratch& scratch) {
   // Interquartile: where a speck notches the contour the band bulges inward,
   // so the bins at the band's depth can be a fifth speck.
-  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, 0.25, scratch, [&](auto&& add) {
+  return fit_profile(gray, origin, e, 4.5, 4.5, 0.25, 0.25, false, scratch, [&](auto&& add) {
     for (const cv::Point& p : band) add(p, undistort(p.x, p.y));
   });
 }
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch, bool decide_look) {
+                                  ProfileScratch& scratch, bool decide_look, bool censor) {
   // Only the ring within reach of the silhouette matters: blocks of one
   // undistortion-table cell (8 x 8 px) whose centre is further than the reach
   // + 7 px (half the block diagonal, 5.7 px, with room for the undistortion's
@@ -441,7 +456,8 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   // Every region pixel in reach enters, so a speck is the same small share of
   // every bin it touches: 10 % trimming suffices, and the size on shaded
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
-  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, scratch, [&](auto&& add) {
+  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, censor, scratch,
+                     [&](auto&& add) {
     std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
     for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
       const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
@@ -462,6 +478,16 @@ void warm_up_profile_tables() { profile_table(); }
 bool ProfileFit::shaded() const { return ok && weight >= 0.5; }
 
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f) { return apply_profile_shift(e, f, f.weight); }
+
+Ellipse apply_step_shift(const Ellipse& e, const ProfileFit& f) {
+  if (!f.step_ok) return e;
+  const double rho = 0.5 * (e.a + e.b);
+  const double grow = f.step_shift_px + f.step_sigma_px * f.step_sigma_px / (2 * rho);
+  Ellipse out = e;
+  out.a += grow;
+  out.b += grow;
+  return out;
+}
 
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight) {
   if (!f.ok || !(weight > 0)) return e;

@@ -608,7 +608,8 @@ TEST(Nuisances, DefaultsLeaveTheFrameUntouchedAndEachActsWhereItShould) {
   vg.nuisance.vignetting_corner = 0.35;
   const cv::Mat v = render_spheres_float(vg);
   EXPECT_NEAR(v.at<float>(0, 0), 40 * (0.35 + 0.65 * (1 - (400.0 * 400 + 300.0 * 300) / (400.0 * 400 + 300.0 * 300))), 0.5);
-  EXPECT_NEAR(v.at<float>(300, 400), 40.0, 0.01) << "no fall-off at the centre";
+  EXPECT_NEAR(v.at<float>(300, 0), 40 * (1 - 0.65 * 400.0 * 400 / (400.0 * 400 + 300.0 * 300)), 0.01)
+      << "quadratic in the distance from the centre";
 
   SceneSpec gr = s;
   gr.nuisance.gradient_x = 0.4;

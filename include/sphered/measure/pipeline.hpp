@@ -23,12 +23,10 @@ namespace sphered {
 
 // How the edge operator meets a defocused (wide) edge; the edge width is
 // estimated per sphere (zernike.hpp). windows: the Zernike window pair grows
-// with the width (EdgeDetector levels); decimate: the band is measured one
-// octave down (2 x 2 means) with the pair the half-resolution width asks for;
-// none: always 7x7 / 9x9 (the operator of the paper, which loses spheres
-// above ~1.8 px of blur). Measured in docs/measurement.md: windows is the
-// default.
-enum class DefocusMethod { windows, decimate, none };
+// with the width (EdgeDetector levels); none: always 7x7 / 9x9 (the operator
+// of the paper, which loses spheres above ~1.8 px of blur). Which method and
+// why: docs/measurement.md.
+enum class DefocusMethod { windows, none };
 
 struct PipelineParams {
   double radius_mm = 14.0;                      // sphere.radius_mm
@@ -86,8 +84,8 @@ struct BlobFit {
 // Pipeline owns one; any other caller of fit_blob owns its own, one per
 // thread.
 struct BlobScratch {
-  cv::Mat roi_clean, roi_median, impulse, roi_half, half_mask;
-  std::vector<cv::Point> band, band_full, band_local, band_half;
+  cv::Mat roi_clean, roi_median, impulse;
+  std::vector<cv::Point> band, band_full, band_local;
   std::vector<zernike::EdgePoint> edge_pts, edge_pts_alt;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
   zernike::EdgeScratch edges;

@@ -70,9 +70,12 @@ struct ProfileFit {
   // measures the improvement against the limb model's own misfit, so what
   // neither model describes (a highlight, vignetting, a gradient, a speck:
   // mostly averaged out by pooling all round) does not count as a limb.
+  // The plain blurred step's own fit (with the look test): shift and width.
+  double step_shift_px = 0, step_sigma_px = 0;
+  bool step_ok = false;
   double limb_z = 0;
   double weight = 0;
-  static constexpr double kLimbZFlat = 4.0, kLimbZShaded = 8.0;
+  static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
   static constexpr double kMaxRampRise = 10.0;
   bool shaded() const;   // weight >= 0.5 (the look carried while tracking)
 };
@@ -110,10 +113,13 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
                                   const Ellipse& ellipse, const UndistortTable& undistort, ProfileScratch& scratch);
 // decide_look: also the look test (limb_z, weight; interquartile bins, so
 // that what covers part of the circumference - a highlight, a speck - does
-// not decide it); otherwise the region fit leaves them 0.
+// not decide it); false leaves them 0 (a tracked sphere's look is known).
+// censor: for a saturated sphere (or background), the bins in which the
+// clipped pixels (0 or 255) are more than the trimmed share are left out, so
+// the fit sees only the unclipped part of the edge profile.
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch, bool decide_look = false);
+                                  ProfileScratch& scratch, bool decide_look = true, bool censor = false);
 
 // Builds the process-wide profile tables (a few ms, once) so the first frame
 // does not pay for them; called by the Pipeline constructor.
@@ -125,5 +131,10 @@ Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
 // The same with the given share (0..1) of the correction (the look's weight
 // decided on another fit of the same sphere).
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight);
+// The ellipse grown by the plain step fit's shift (+ its convex-blur bias):
+// the size of a saturated flat sphere, whose clipped edge moves the Zernike
+// estimate toward the dark side (by ~0.55 sigma when the step is 1.7x the
+// headroom to 255).
+Ellipse apply_step_shift(const Ellipse& e, const ProfileFit& f);
 
 }  // namespace sphered
