@@ -174,3 +174,27 @@ TEST(ProfileRefine, DegenerateInputIsNotOk) {
   elsewhere.cx += 600;
   EXPECT_FALSE(fit_silhouette_profile(s.frame.image, {0, 0}, region_of(s), elsewhere, table, 6.0, 6.0).shaded());
 }
+
+// The look decision cannot make the size jump: between the significance
+// thresholds the share of the limb correction grows continuously with the
+// test statistic, so a sphere whose limb_z the noise moves by a little moves
+// by a little.
+TEST(ProfileRefine, LookWeightBlendsContinuouslyBetweenTheThresholds) {
+  ProfileFit f;
+  f.ok = true;
+  f.shift_px = 0.3;
+  f.sigma_px = 1.0;
+  const Ellipse e{100, 100, 50, 50, 0};
+  double last_w = 0, last_a = e.a;
+  for (double w = 0; w <= 1.0 + 1e-12; w += 0.01) {
+    const Ellipse g = apply_profile_shift(e, f, w);
+    EXPECT_LE(g.a - last_a, 0.31 * 0.011) << "step " << w;
+    EXPECT_GE(g.a, last_a);
+    last_a = g.a;
+    last_w = w;
+  }
+  EXPECT_NEAR(last_a - e.a, 0.3 + 1.0 / 100, 1e-9) << "all of it at weight 1";
+  EXPECT_EQ(apply_profile_shift(e, f, 0.0).a, e.a) << "none of it at weight 0";
+  EXPECT_EQ(ProfileFit::kLimbZFlat < ProfileFit::kLimbZShaded, true);
+  (void)last_w;
+}
