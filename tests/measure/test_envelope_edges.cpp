@@ -198,7 +198,9 @@ TEST(EnvelopeEdges, DefocusShaded) {
 TEST(EnvelopeEdges, ContrastAndSaturation) {
   std::vector<Case> cases;
   std::uint64_t seed = 300;
-  for (double contrast : {10.0, 25.0, 50.0, 120.0, 235.0, 280.0, 400.0})
+  // 225 / 232: the sphere's level (245 / 252) on either side of the level at
+  // which the pipeline treats it as clipped (250).
+  for (double contrast : {10.0, 25.0, 50.0, 120.0, 225.0, 232.0, 235.0, 280.0, 400.0})
     for (sim::Look look : {sim::Look::bright, sim::Look::backlit}) {
       if (look == sim::Look::backlit && contrast > 235) continue;
       Case c;
