@@ -210,9 +210,10 @@ TEST(EnvelopeEdges, ContrastAndSaturation) {
       c.noise = contrast <= 25 ? 1.5 : 3;
       c.rho = 60;
       c.seed = ++seed;
-      // Clipped beyond the headroom (steps 1.2 and 1.7 x 235): 0.11 and
-      // 0.29 mm against 0.045 (the bound here ignores what the clipping
-      // takes away); backlit contrast 50 at noise 3: 0.24 mm against 0.195.
+      // Clipped beyond the headroom (steps 1.2 and 1.7 x 235): 0.08 and
+      // 0.29 mm against 0.042 / 0.044 (the bound here ignores what the
+      // clipping takes away); backlit contrast 50 at noise 3: 0.24 mm against
+      // 0.195.
       c.known_outside = contrast > 235 || (look == sim::Look::backlit && contrast == 50.0);
       cases.push_back(c);
     }
