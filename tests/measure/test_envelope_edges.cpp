@@ -20,8 +20,8 @@
 #include <string>
 #include <vector>
 
-#include "sphered/measure/pipeline.hpp"
-#include "sphered/sim/renderer.hpp"
+#include "measure/pipeline.hpp"
+#include "sim/renderer.hpp"
 
 using namespace sphered;
 

@@ -1,0 +1,140 @@
+#pragma once
+// Stage 4b: silhouette refinement from the pooled radial grey-level profile.
+//
+// The Zernike operator places an edge where a (blurred) step would be. A shaded
+// sphere is not a step: under Lambert-like lighting the level just inside the
+// limb rises like sqrt(distance) (cos of the surface angle near a smooth limb),
+// which pulls every edge point inward by a few tenths of a pixel - the same way
+// all around, so the centre survives but the size (and with it the range) does
+// not. This stage pools every band pixel of one sphere into one profile against
+// its signed distance d to the fitted ellipse and fits
+//     I(d) = bg + A * Phi(x) + B * sqrt(sigma) * g(x),   x = (shift - d) / sigma,
+//     g(x) = integral_0^inf sqrt(t) c(t) phi(x - t) dt   (a blurred sqrt ramp),
+// c(t) = sqrt(1 - u / (2 rho)) (u = sigma t) the rest of cos(surface angle)
+// near the limb, expanded to four terms, 1 - u/(4 rho) - u^2/(32 rho^2) - ...,
+// with every coefficient fixed by the image radius rho,
+// with (bg, A, B) linear and (shift, sigma) found by Gauss-Newton; then grows the
+// ellipse by `shift` (plus the sigma^2 / 2 rho bias a blurred convex edge has).
+// A flat sphere gives B ~ 0 and a shift ~ 0: the stage only moves edges that are
+// not steps. Pure; thread-safe (each thread with its own ProfileScratch).
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "sphered/camera_model.hpp"
+#include "measure/conic_fit.hpp"
+
+namespace sphered {
+
+// Distorted pixel -> undistorted pixel by bilinear interpolation in a table
+// built once per camera (8 px grid, < 2e-3 px error for the paper's lens).
+class UndistortTable {
+ public:
+  UndistortTable() = default;
+  UndistortTable(const CameraModel& cam, cv::Size size, int step = 8);
+  bool empty() const { return map_.empty(); }
+  int step() const { return step_; }
+  cv::Point2d operator()(double x, double y) const;
+  // The n pixels (x0 + i, y), i < n, of one row inside one table cell
+  // (x0 >= 0, y >= 0, x0 / step() == (x0 + n - 1) / step()): what operator()
+  // gives them, from one corner lookup - the interpolation is linear along a
+  // row within a cell.
+  void row_in_cell(int x0, int y, int n, cv::Point2d* out) const;
+
+ private:
+  cv::Mat map_;  // CV_64FC2, undistorted px at grid nodes
+  int step_ = 8;
+  double inv_step_ = 1.0 / 8;
+  bool identity_ = true;
+};
+
+struct ProfileFit {
+  bool ok = false;
+  double shift_px = 0;   // silhouette minus fitted ellipse, + = outward (undistorted px)
+  double sigma_px = 0;   // fitted edge blur
+  double step = 0, ramp = 0, background = 0;  // A, B, bg
+  double rms = 0;        // grey levels
+  int samples = 0;
+  int bins = 0;          // profile bins fitted
+  // The look decision by model selection. limb_z: sqrt of the F statistic of
+  // the limb term (the residual sum of squares of the plain blurred step
+  // minus the limb model's, over the limb model's residual variance; ~|N(0,1)|
+  // on a step). weight: how much of the profile's correction applies, 0 on a
+  // step (the Zernike estimate is already unbiased there and more precise
+  // than the profile's), 1 on a shaded limb: the limb model must be
+  // significant (limb_z from kLimbZFlat to kLimbZShaded blends 0 -> 1) and
+  // its photometry plausible (a ramp rising into the sphere by at most
+  // kMaxRampRise steps over half the image radius), else 0. The F test
+  // measures the improvement against the limb model's own misfit, so what
+  // neither model describes (a highlight, vignetting, a gradient, a speck:
+  // mostly averaged out by pooling all round) does not count as a limb.
+  // The plain blurred step's own fit (with the look test): shift and width.
+  double step_shift_px = 0, step_sigma_px = 0;
+  bool step_ok = false;
+  double limb_z = 0;
+  double weight = 0;
+  static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
+  static constexpr double kMaxRampRise = 10.0;
+  bool shaded() const;   // weight >= 0.5 (the look carried while tracking)
+};
+
+// One 0.1 px bin of the pooled profile: mean signed distance d, summarised
+// grey level i, pixel count w and its square root sw (the fit's row weight).
+struct ProfileBin {
+  double d = 0, i = 0, w = 0;
+  double sw = 0;
+};
+
+// The profile fit's reusable buffers (the scratch-buffer policy of
+// zernike.hpp: caller-owned, one per thread; the Pipeline's BlobScratch holds
+// one).
+struct ProfileScratch {
+  std::vector<ProfileBin> acc, bins, test_bins;
+  std::vector<std::vector<std::uint8_t>> values;
+  std::vector<double> counts;
+};
+
+// band: distorted pixel coordinates in `gray` (the impulse-cleaned image the
+// edges came from, offset by `origin`); `ellipse` in undistorted px.
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& ellipse, const UndistortTable& undistort);
+
+// The same over every pixel of `region` (image coordinates) from reach_in_px
+// inside to reach_out_px outside the ellipse: more samples, for the second
+// pass on shaded spheres. The two differ because the interior carries the limb
+// ramp (the size information) while the outside is flat background after a
+// few blur widths - and may be cut short by the region.
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px);
+// The same two with the caller's scratch (no allocation once it has grown).
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
+                                  const Ellipse& ellipse, const UndistortTable& undistort, ProfileScratch& scratch);
+// decide_look: also the look test (limb_z, weight; interquartile bins, so
+// that what covers part of the circumference - a highlight, a speck - does
+// not decide it); false leaves them 0 (a tracked sphere's look is known).
+// censor: for a saturated sphere (or background), the bins in which the
+// clipped pixels (0 or 255) are more than the trimmed share are left out, so
+// the fit sees only the unclipped part of the edge profile.
+ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
+                                  const UndistortTable& undistort, double reach_in_px, double reach_out_px,
+                                  ProfileScratch& scratch, bool decide_look = true, bool censor = false);
+
+// Builds the process-wide profile tables (a few ms, once) so the first frame
+// does not pay for them; called by the Pipeline constructor.
+void warm_up_profile_tables();
+
+// The ellipse grown by weight x (the fit's shift + the convex-blur bias);
+// unchanged on a step (weight 0).
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
+// The same with the given share (0..1) of the correction (the look's weight
+// decided on another fit of the same sphere).
+Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight);
+// The ellipse grown by the plain step fit's shift (+ its convex-blur bias):
+// the size of a saturated flat sphere, whose clipped edge moves the Zernike
+// estimate toward the dark side (by ~0.55 sigma when the step is 1.7x the
+// headroom to 255).
+Ellipse apply_step_shift(const Ellipse& e, const ProfileFit& f);
+
+}  // namespace sphered
