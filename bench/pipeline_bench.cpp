@@ -18,13 +18,13 @@ using namespace sphered;
 
 namespace {
 
-sim::RenderedFrame render(sim::Look look) {
+sim::RenderedFrame render(sim::Look look, double blur = 1.2) {
   sim::SceneSpec s;
   s.camera = sim::paper_camera();
   s.size = {2592, 1944};
   s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
   s.look = look;
-  s.blur_sigma_px = 1.2;
+  s.blur_sigma_px = blur;
   s.noise.gaussian_sigma = 2;
   s.noise.seed = 5;
   return sim::render_spheres(s);
@@ -38,6 +38,13 @@ const sim::RenderedFrame& frame() {
 // The same scene Lambert-shaded: the profile refinement runs on every frame.
 const sim::RenderedFrame& shaded_frame() {
   static const sim::RenderedFrame f = render(sim::Look::lambert);
+  return f;
+}
+
+// The same scene defocused (blur 3 px): the operator runs on the 15x15 /
+// 17x17 pair (the window grows with the edge width).
+const sim::RenderedFrame& defocused_frame() {
+  static const sim::RenderedFrame f = render(sim::Look::bright, 3.0);
   return f;
 }
 
@@ -65,6 +72,25 @@ void BM_PipelineCold(benchmark::State& st) {
 void BM_PipelineSteadyState(benchmark::State& st) { run_pipeline(st, PipelineParams{}, frame().image, 1); }
 
 void BM_PipelineSteadyStateShaded(benchmark::State& st) { run_pipeline(st, PipelineParams{}, shaded_frame().image, 1); }
+
+// A cold shaded frame: the look decision (the wide profile fit with its test)
+// on every sphere.
+void BM_PipelineColdShaded(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, shaded_frame().image, 0);
+}
+
+// Defocused: cold (the window levels are searched from 7x7 / 9x9 up) and in
+// steady state (the tracked width starts at its level).
+void BM_PipelineColdDefocused(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, defocused_frame().image, 0);
+}
+void BM_PipelineSteadyStateDefocused(benchmark::State& st) {
+  run_pipeline(st, PipelineParams{}, defocused_frame().image, 1);
+}
 
 // The periodic full search while tracking (segmentation.redetect_every): the
 // cold search plus the tracked spheres' carried state. Every frame is one here.
@@ -179,6 +205,7 @@ struct Stages {
   std::vector<std::vector<zernike::EdgePoint>> edges;
   std::vector<std::vector<cv::Point2d>> undist;
   std::vector<EllipseFit> fits;
+  BlobScratch scratch;  // the stages' buffers, reused as the Pipeline reuses its own
   Stages() {
     for (const Blob& b : blobs) {
       full_bands.emplace_back();
@@ -203,14 +230,14 @@ Stages& stages() {
 
 void BM_StageSegmentTracked(benchmark::State& st) {
   Stages& s = stages();
-  for (auto _ : st) benchmark::DoNotOptimize(segment_tracked(frame().image, s.p.segment, s.prior));
+  for (auto _ : st) benchmark::DoNotOptimize(segment_tracked(frame().image, s.p.segment, s.prior, s.scratch.segment));
 }
 void BM_StageBand(benchmark::State& st) {
   Stages& s = stages();
   std::vector<cv::Point> band;
   for (auto _ : st)
     for (const Blob& b : s.blobs) {
-      band_from_contour(b.contour, b.roi, s.p.band_half_width_px, band);
+      band_from_contour(b.contour, b.roi, s.p.band_half_width_px, band, s.scratch.segment);
       thin_band(band, s.p.max_candidates);
     }
   st.counters["candidates"] = static_cast<double>(s.bands[0].size());
@@ -221,7 +248,7 @@ void BM_StageEdges(benchmark::State& st) {
   for (auto _ : st)
     for (std::size_t i = 0; i < s.bands.size(); ++i) {
       out.clear();
-      s.det.detect(frame().image, s.bands[i], out, &s.seeds[i]);
+      s.det.detect(frame().image, s.bands[i], out, &s.seeds[i], s.scratch.edges);
     }
   st.counters["edge_points"] = static_cast<double>(s.edges[0].size());
 }
@@ -244,7 +271,8 @@ void BM_StageProfile(benchmark::State& st) {
   Stages& s = stages();
   for (auto _ : st)
     for (std::size_t i = 0; i < s.blobs.size(); ++i)
-      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table));
+      benchmark::DoNotOptimize(
+          fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table, s.scratch.profile));
 }
 
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
@@ -256,6 +284,9 @@ BENCHMARK(BM_EdgeSearchColdNoRange)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EdgeSearchColdAuto)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EdgeSearchSteady)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentEdges)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdShaded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdDefocused)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -299,10 +330,16 @@ int main(int argc, char** argv) {
   if (cold > 0 && steady > 0 && floor > 0 && plain > 0) {
     std::printf("\nper frame (2592x1944, 3 spheres, 1 thread, moment loop %s):\n", zernike::moment_loop());
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
-    std::printf("  pipeline steady state  %8.3f ms  (target <= 2 ms)\n", steady);
+    std::printf("  pipeline steady state  %8.3f ms  (target <= 2.5 ms)\n", steady);
     if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
     if (get("BM_PipelineSteadyStateShaded") > 0)
       std::printf("  steady, Lambert-shaded %8.3f ms  (profile refinement every frame)\n", get("BM_PipelineSteadyStateShaded"));
+    if (get("BM_PipelineColdShaded") > 0)
+      std::printf("  cold, Lambert-shaded   %8.3f ms  (look decision on every sphere)\n", get("BM_PipelineColdShaded"));
+    if (get("BM_PipelineColdDefocused") > 0)
+      std::printf("  cold, defocused 3 px   %8.3f ms  (window levels searched)\n", get("BM_PipelineColdDefocused"));
+    if (get("BM_PipelineSteadyStateDefocused") > 0)
+      std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n", get("BM_PipelineSteadyStateDefocused"));
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);

@@ -1,6 +1,7 @@
 #include "measure/pipeline.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <tuple>
@@ -56,75 +57,210 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
 
 }  // namespace
 
+namespace {
+
+// The candidate band (traced, or from the tracker's contour), thinned when
+// long. The profile's look decision wants every band pixel; once the look is
+// known (tracked blob) the full band is not needed.
+void build_band(const cv::Mat& gray, const Blob& blob, const PipelineParams& params, BlobScratch& s) {
+  s.band_full.clear();
+  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band, s.segment);
+  else boundary_band(gray, blob, params.band_half_width_px, s.band, s.segment);
+  if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
+    if (params.profile_refine && blob.shade_weight < 0) s.band_full = s.band;
+    thin_band(s.band, params.max_candidates);
+  }
+}
+
+// Impulses: saturated pixels far from their 3x3 median, in a copy of the ROI
+// (s.roi_clean). Each is replaced by the mean of its clean neighbours (3x3,
+// else 5x5): on a smooth (blurred) edge the mean of symmetric neighbours is
+// the centre value, where a median of a corrupted neighbourhood would be
+// biased toward one side.
+void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s) {
+  roi.copyTo(s.roi_clean);
+  cv::medianBlur(roi, s.roi_median, 3);
+  const int thr = static_cast<int>(impulse_threshold);
+  s.impulse.create(roi.size(), CV_8UC1);
+  for (int y = 0; y < roi.rows; ++y) {
+    const std::uint8_t* c = roi.ptr<std::uint8_t>(y);
+    const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
+    std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
+  }
+  // A saturated plateau is not an impulse: on the rim of a sphere clipped at
+  // 255 (or a background clipped at 255 behind a backlit one) the saturated
+  // pixels next to the edge differ from their 3x3 median as much as salt does,
+  // and replacing them moved the silhouette by ~0.5 px. Impulses are isolated:
+  // at 10 % salt a 5 x 5 neighbourhood holds 2.4 others on average, and 8 or
+  // more with probability ~1e-3; a plateau's rim pixel has at least 8.
+  for (int y = 0; y < roi.rows; ++y) {
+    std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) {
+      if (!f[x]) continue;
+      const std::uint8_t v = roi.at<std::uint8_t>(y, x);
+      int same = 0;
+      for (int yy = std::max(0, y - 2); yy <= std::min(roi.rows - 1, y + 2); ++yy) {
+        const std::uint8_t* row = roi.ptr<std::uint8_t>(yy);
+        for (int xx = std::max(0, x - 2); xx <= std::min(roi.cols - 1, x + 2); ++xx) same += row[xx] == v;
+      }
+      if (same - 1 >= 8) f[x] = 0;
+    }
+  }
+  for (int y = 0; y < roi.rows; ++y) {
+    const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
+    std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
+    for (int x = 0; x < roi.cols; ++x) {
+      if (!f[x]) continue;
+      int replaced = -1;
+      for (int r = 1; r <= 2 && replaced < 0; ++r) {
+        int sum = 0, n = 0;
+        for (int dy = -r; dy <= r; ++dy) {
+          const int yy = y + dy;
+          if (yy < 0 || yy >= roi.rows) continue;
+          const std::uint8_t* fr = s.impulse.ptr<std::uint8_t>(yy);
+          const std::uint8_t* vr = roi.ptr<std::uint8_t>(yy);
+          for (int dx = -r; dx <= r; ++dx) {
+            const int xx = x + dx;
+            if (xx < 0 || xx >= roi.cols || fr[xx]) continue;
+            sum += vr[xx];
+            ++n;
+          }
+        }
+        if (n >= 3) replaced = (sum + n / 2) / n;
+      }
+      dst[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
+    }
+  }
+}
+
+// The edge points of the band into s.edge_pts (full-image coordinates), on
+// the impulse-cleaned ROI when `cleaned`. The window pair follows the edge
+// width (EdgeDetector::level_for_width): a tracked blob starts at the level
+// of last frame's width, a new one at the 7x7 / 9x9 pair; when this frame's
+// estimate asks for another level (or sits at the widest width the level's
+// model covers) the band is measured again there, each level at most once.
+// PipelineParams::defocus none keeps the 7x7 / 9x9 pair.
+zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned,
+                                const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
+  using zernike::EdgeDetector;
+  const EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
+  const bool seeded = blob.width_var_r >= 0 && blob.width_var_q >= 0;
+  // Candidates and results shift by the cleaned ROI's origin.
+  if (cleaned) {
+    s.band_local.resize(s.band.size());
+    for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
+  }
+  const cv::Mat& img = cleaned ? s.roi_clean : gray;
+  const std::vector<cv::Point>& cands = cleaned ? s.band_local : s.band;
+  const bool adapt = params.defocus != DefocusMethod::none;
+  int level = seeded && adapt ? edges.level_for_width(blob.width_var_r) : 0;
+  const auto run = [&](int lv, const EdgeDetector::WidthSeed* sd) {
+    s.edge_pts.clear();
+    return edges.detect(img, cands, s.edge_pts, sd, s.edges, lv);
+  };
+  const auto to_full = [&]() {
+    if (cleaned)
+      for (auto& e : s.edge_pts) {
+        e.x += blob.roi.x;
+        e.y += blob.roi.y;
+      }
+  };
+  zernike::EdgeStats st = run(level, seeded && level == edges.level_for_width(blob.width_var_r) ? &seed : nullptr);
+  if (!adapt || !st.width_estimated) {
+    to_full();
+    return st;
+  }
+  // The next level: the one the width asks for; one up when the estimate sits
+  // at the level's limit, or when the level lost the sphere (too few points:
+  // under heavy blur the 7x7 / 9x9 estimate of the width itself falls short).
+  const auto wanted = [&](const zernike::EdgeStats& r, int lv) {
+    int n = edges.level_for_width(r.width_var_r);
+    if (EdgeDetector::width_at_limit(r, lv) || r.accepted < params.fit.min_points) n = std::max(n, lv + 1);
+    return std::min(n, EdgeDetector::kWindowLevels - 1);
+  };
+  int next = wanted(st, level);
+  std::array<bool, EdgeDetector::kWindowLevels> tried{};
+  tried[static_cast<std::size_t>(level)] = true;
+  zernike::EdgeStats best = st;  // the level that kept the most points, should a later one lose them
+  std::vector<zernike::EdgePoint>& kept = s.edge_pts_alt;
+  for (;;) {
+    if (next == level || tried[static_cast<std::size_t>(next)]) break;
+    if (st.accepted >= best.accepted) {
+      best = st;
+      kept.swap(s.edge_pts);
+    }
+    level = next;
+    tried[static_cast<std::size_t>(level)] = true;
+    st = run(level, nullptr);  // last frame's width belongs to another level
+    if (!st.width_estimated) break;
+    next = wanted(st, level);
+  }
+  if (st.accepted < params.fit.min_points && best.accepted > st.accepted) {
+    st = best;
+    s.edge_pts.swap(kept);
+  }
+  to_full();
+  return st;
+}
+
+// Stage 4b: the look decision (unless the blob carries it) and, for a
+// shaded sphere, the size from the wide profile fit, applied with the
+// decision's weight (ProfileFit::weight: 0 flat .. 1 shaded, blended near the
+// threshold so an unclear look cannot make the size jump). The decision is
+// taken on the wide fit too: within the +-4.5 px of the band a shaded limb
+// and a blurred step differ too little (ambient 0.6-0.8, noise 2: limb_z 2-6,
+// the Zernike size already 0.1-0.2 px off), deeper the limb's sqrt rise is
+// unmistakable. Every ROI pixel within reach of the silhouette enters: the
+// limb ramp inside carries most of the size information (its Cramer-Rao
+// bound keeps falling past 0.5 rho), so the reach inside is 0.4 rho, where
+// the four-term limb model is still good to 1e-4 of the ramp, capped at
+// 24 px for cost (at 250 mm that leaves the bound at 0.0022 px instead of
+// 0.0020; tools/accuracy-report/profile_crb.py). Outside there is only
+// background once past the blur: as far as the ROI has it (its margin less
+// 3 px of blur), at most the inner reach.
+// A blob level at or beyond this (or 255 minus it) is a clipped level: its
+// noise, and with a step beyond the headroom the edge itself, is cut at 255.
+constexpr double kSaturatedLevel = 250;
+
+void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
+                    const PipelineParams& params, BlobScratch& s, BlobFit& out) {
+  const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+  const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+  // Either way held to 0.6 rho, where the model ends (the 6 px floor
+  // would pass it below rho = 10 px).
+  const double reach_in =
+      std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
+  const double reach_out = std::min(std::max(margin, 4.0), reach_in);
+  // Clipped at 255 (or 0), inside or behind the sphere: the profile's
+  // unclipped part gives the size (apply_step_shift), the Zernike edge,
+  // which sees the clipped step, does not.
+  const bool saturated = std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+                         std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel;
+  const bool decide = blob.shade_weight < 0 || saturated;
+  out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
+                                       decide, saturated);
+  const double weight = decide ? out.profile.weight : blob.shade_weight;
+  out.shade_weight = weight;
+  if (saturated && !(weight > 0)) {
+    out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
+    out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+    return;
+  }
+  if (!(weight > 0)) return;
+  out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile, weight);
+  out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+}
+
+}  // namespace
+
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
                  const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   BlobFit out;
-  s.band_full.clear();
-  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band);
-  else boundary_band(gray, blob, params.band_half_width_px, s.band);
-  if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
-    // The profile's look decision wants every band pixel; once the look is
-    // known (tracked blob) the full band is not needed.
-    if (params.profile_refine && blob.shaded < 0) s.band_full = s.band;
-    thin_band(s.band, params.max_candidates);
-  }
-
-  s.edge_pts.clear();
-  const zernike::EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
-  const zernike::EdgeDetector::WidthSeed* seed_ptr = blob.width_var_r >= 0 && blob.width_var_q >= 0 ? &seed : nullptr;
+  build_band(gray, blob, params, s);
   const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
-  if (cleaned) {
-    // Work on a cleaned copy of the ROI; candidates and results shift by its origin.
-    const cv::Mat roi = gray(blob.roi);
-    roi.copyTo(s.roi_clean);
-    cv::medianBlur(roi, s.roi_median, 3);
-    const int thr = static_cast<int>(params.impulse_threshold);
-    // Impulses: saturated pixels far from their 3x3 median. Each is replaced by
-    // the mean of its clean neighbours (3x3, else 5x5): on a smooth (blurred)
-    // edge the mean of symmetric neighbours is the centre value, where a median
-    // of a corrupted neighbourhood would be biased toward one side.
-    s.impulse.create(roi.size(), CV_8UC1);
-    for (int y = 0; y < roi.rows; ++y) {
-      const std::uint8_t* c = roi.ptr<std::uint8_t>(y);
-      const std::uint8_t* md = s.roi_median.ptr<std::uint8_t>(y);
-      std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
-      for (int x = 0; x < roi.cols; ++x) f[x] = (c[x] == 0 || c[x] == 255) && std::abs(int(c[x]) - int(md[x])) > thr;
-    }
-    for (int y = 0; y < roi.rows; ++y) {
-      const std::uint8_t* f = s.impulse.ptr<std::uint8_t>(y);
-      std::uint8_t* dst = s.roi_clean.ptr<std::uint8_t>(y);
-      for (int x = 0; x < roi.cols; ++x) {
-        if (!f[x]) continue;
-        int replaced = -1;
-        for (int r = 1; r <= 2 && replaced < 0; ++r) {
-          int sum = 0, n = 0;
-          for (int dy = -r; dy <= r; ++dy) {
-            const int yy = y + dy;
-            if (yy < 0 || yy >= roi.rows) continue;
-            const std::uint8_t* fr = s.impulse.ptr<std::uint8_t>(yy);
-            const std::uint8_t* vr = roi.ptr<std::uint8_t>(yy);
-            for (int dx = -r; dx <= r; ++dx) {
-              const int xx = x + dx;
-              if (xx < 0 || xx >= roi.cols || fr[xx]) continue;
-              sum += vr[xx];
-              ++n;
-            }
-          }
-          if (n >= 3) replaced = (sum + n / 2) / n;
-        }
-        dst[x] = static_cast<std::uint8_t>(replaced >= 0 ? replaced : s.roi_median.at<std::uint8_t>(y, x));
-      }
-    }
-    s.band_local.resize(s.band.size());
-    for (std::size_t i = 0; i < s.band.size(); ++i) s.band_local[i] = s.band[i] - blob.roi.tl();
-    out.edges = edges.detect(s.roi_clean, s.band_local, s.edge_pts, seed_ptr);
-    for (auto& e : s.edge_pts) {
-      e.x += blob.roi.x;
-      e.y += blob.roi.y;
-    }
-  } else {
-    out.edges = edges.detect(gray, s.band, s.edge_pts, seed_ptr);
-  }
+  if (cleaned) clean_impulses(gray(blob.roi), params.impulse_threshold, s);
+  out.edges = detect_edges(gray, blob, cleaned, edges, params, s);
   if (static_cast<int>(s.edge_pts.size()) < params.fit.min_points) {
     out.reason = "too few edge points (" + std::to_string(s.edge_pts.size()) + " < fit.min_points " +
                  std::to_string(params.fit.min_points) + ")";
@@ -138,222 +274,173 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
-  if (params.profile_refine && blob.shaded != 0) {
-    const cv::Mat& src = cleaned ? s.roi_clean : gray;
-    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
-    // The decision (is there a limb ramp?) on the band, unless already known.
-    if (blob.shaded < 0)
-      out.profile = fit_silhouette_profile(src, origin, s.band_full.empty() ? s.band : s.band_full, out.fit.ellipse,
-                                           table);
-    if (blob.shaded == 1 || out.profile.shaded()) {
-      // Shaded: the shift is worth more samples - every ROI pixel within reach
-      // of the silhouette. The limb ramp inside carries most of the size
-      // information (its Cramer-Rao bound keeps falling past 0.5 rho), so the
-      // reach inside is 0.4 rho, where the four-term limb model is still good
-      // to 1e-4 of the ramp, capped at 24 px for cost (at 250 mm that leaves
-      // the bound at 0.0022 px instead of 0.0020; tools/accuracy-report/
-      // profile_crb.py). Outside there is only background once past the blur:
-      // as far as the ROI has it (its margin less 3 px of blur), at most the
-      // inner reach.
-      const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
-      const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-      // Either way held to 0.6 rho, where the model ends (the 6 px floor
-      // would pass it below rho = 10 px).
-      const double reach_in =
-          std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-      const double reach_out = std::min(std::max(margin, 4.0), reach_in);
-      const ProfileFit wide =
-          fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out);
-      if (wide.shaded() || !out.profile.ok) out.profile = wide;
-      out.fit.ellipse = apply_profile_shift(out.fit.ellipse, out.profile);
-      out.fit.conic = conic_from_ellipse(out.fit.ellipse);
-    }
+  if (params.profile_refine) {
+    if (blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+        std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel)
+      refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
+                     out);
+    else
+      out.shade_weight = 0;
+    out.shaded = out.shade_weight >= 0.5 ? 1 : 0;
   }
-  out.shaded = !params.profile_refine ? -1 : (blob.shaded >= 0 ? blob.shaded : (out.profile.shaded() ? 1 : 0));
   out.ok = true;
   return out;
 }
 
-Measurement Pipeline::measure(const Frame& frame) {
-  const auto t0 = std::chrono::steady_clock::now();
-  Measurement m;
-  m.frame = frame.meta;
-  const auto finish = [&]() -> Measurement {
-    m.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    return std::move(m);
-  };
-
-  if (frame.meta.status != FrameStatus::ok) {
-    m.status = MeasureStatus::error;
-    m.error = frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
-    return finish();
-  }
+std::string Pipeline::frame_error(const Frame& frame) const {
+  if (frame.meta.status != FrameStatus::ok)
+    return frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
   const cv::Mat& img = frame.image;
-  if (img.empty() || img.type() != CV_8UC1) {
-    m.status = MeasureStatus::error;
-    m.error = "frame is empty or not 8-bit mono";
-    prior_.clear();
-    return finish();
-  }
-  if (camera_.image_size && img.size() != *camera_.image_size) {
-    m.status = MeasureStatus::error;
-    m.error = "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
-    prior_.clear();
-    return finish();
-  }
+  if (img.empty() || img.type() != CV_8UC1) return "frame is empty or not 8-bit mono";
+  if (camera_.image_size && img.size() != *camera_.image_size)
+    return "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
+  return {};
+}
 
-  // A cold search finds new spheres; the ones already tracked keep their edge
-  // width as the estimate's start. The look (shaded or not) is decided again
-  // there, so a change of lighting is followed within redetect_every frames.
-  const auto carry_widths = [&](std::vector<Blob>& found) {
-    for (Blob& b : found)
-      for (const Blob& old : prior_)
-        if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
-            std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
-          b.width_var_r = old.width_var_r;
-          b.width_var_q = old.width_var_q;
-          break;
-        }
-  };
+// A cold search's blobs keep the edge width of the sphere they were already
+// tracking as the estimate's start. The look (shaded or not) is decided again
+// there, so a change of lighting is followed within redetect_every frames.
+void Pipeline::carry_widths(std::vector<Blob>& found) const {
+  for (Blob& b : found)
+    for (const Blob& old : prior_)
+      if (cv::norm(b.center_px - old.center_px) < 0.25 * old.radius_px &&
+          std::abs(b.radius_px - old.radius_px) < 0.2 * old.radius_px + 4) {
+        b.width_var_r = old.width_var_r;
+        b.width_var_q = old.width_var_q;
+        break;
+      }
+}
 
-  std::vector<Blob> blobs;
+// Tracked blobs from the previous frame's regions, else (and periodically) the
+// full search: the fast path (Otsu on the decimated frame) or the edge search,
+// whichever found the spheres last (segmentation.edge_search).
+Pipeline::FoundBlobs Pipeline::find_blobs(const cv::Mat& img) {
+  FoundBlobs f;
   const bool redetect =
       params_.redetect_every > 0 && frames_since_cold_ + 1 >= static_cast<std::uint64_t>(params_.redetect_every);
-  if (params_.tracking && !prior_.empty() && !redetect) blobs = segment_tracked(img, params_.segment, prior_);
-  bool cold = false, used_edges = false;
-  if (blobs.empty()) {
-    cold = true;
-    const EdgeSearch es = params_.segment.edge_search;
-    used_edges = es == EdgeSearch::always || (es == EdgeSearch::automatic && edges_first_);
-    blobs = used_edges ? segment_edges(img, params_.segment) : segment_frame(img, params_.segment);
-    frames_since_cold_ = 0;
-    carry_widths(blobs);
-  } else {
+  if (params_.tracking && !prior_.empty() && !redetect)
+    f.blobs = segment_tracked(img, params_.segment, prior_, scratch_.segment);
+  if (!f.blobs.empty()) {
     ++frames_since_cold_;
-    used_edges = !blobs.empty() && blobs.front().from_edges;
+    f.used_edges = f.blobs.front().from_edges;
+    return f;
   }
-  std::vector<Blob> tracked;
-  const auto measure_blob = [&](Blob& blob) {
-    SphereResult r;
-    r.roi = blob.roi;
-    r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
-    r.ellipse_center_px = r.center_px = blob.center_px;
-    const auto reject = [&](std::string why) {
-      r.valid = false;
-      r.reason = std::move(why);
-      m.spheres.push_back(r);
-    };
-    if (blob.touches_border) {
-      reject("cut by the image border");
-      return;
-    }
-    if (!blob.reason.empty()) {
-      reject(blob.reason);
-      return;
-    }
-    if (table_.empty() || table_size_ != img.size()) {
-      table_ = UndistortTable(camera_, img.size());
-      table_size_ = img.size();
-    }
-    const BlobFit bf = fit_blob(img, blob, camera_, table_, edges_, params_, scratch_);
-    r.edge_width_px = bf.edges.edge_width_px;
-    r.edge_points = bf.edges.accepted;
-    if (!bf.ok) {
-      reject(bf.reason);
-      return;
-    }
-    const EllipseFit& fit = bf.fit;
-    r.ellipse = fit.ellipse;
-    r.conic = fit.conic;
-    r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
-    r.edge_points = fit.inliers;
-    r.fit_rms_px = fit.rms_px;
-    if (fit.rms_px > params_.max_fit_rms_px) {
-      reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
-      return;
-    }
-    // The tangent-ray method uses the inlier edge points only.
-    auto& inliers = scratch_.inlier_pts;
-    inliers.clear();
-    if (params_.center_method == CenterMethod::tangent)
-      for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
-        if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-    const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
-    if (!sol.ok) {
-      reject("sphere solution failed: " + sol.reason);
-      return;
-    }
-    r.center_px = sol.center_px;
-    r.position_mm = sol.position_mm;
-    const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
-    if (!(shape <= params_.max_shape_error_px)) {
-      reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
-      return;
-    }
-    if (params_.expected_zmax_mm > 0 &&
-        (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm)) {
-      reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
-      return;
-    }
-    r.valid = true;
+  f.cold = true;
+  const EdgeSearch es = params_.segment.edge_search;
+  f.used_edges = es == EdgeSearch::always || (es == EdgeSearch::automatic && edges_first_);
+  f.blobs = f.used_edges ? segment_edges(img, params_.segment) : segment_frame(img, params_.segment);
+  frames_since_cold_ = 0;
+  carry_widths(f.blobs);
+  return f;
+}
+
+bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked) {
+  SphereResult r;
+  r.roi = blob.roi;
+  r.ellipse = {blob.center_px.x, blob.center_px.y, blob.radius_px, blob.radius_px, 0};
+  r.ellipse_center_px = r.center_px = blob.center_px;
+  const auto reject = [&](std::string why) {
+    r.valid = false;
+    r.reason = std::move(why);
     m.spheres.push_back(r);
-
-    // Track from the distorted edge points' extent: exact even near the corners.
-    Blob next = std::move(blob);  // blob is not used after this
-    next.contour = {};            // the next frame traces its own
-    next.shaded = bf.shaded;
-    next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
-    next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
-    if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
-      const cv::Rect ext = cv::boundingRect(scratch_.band);
-      next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
-      next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
-    }
-    tracked.push_back(std::move(next));
+    return false;
   };
-  for (Blob& blob : blobs) measure_blob(blob);
-  const auto valid_count = [&] {
-    return static_cast<int>(std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& s) { return s.valid; }));
-  };
-  // The fast path (Otsu on the decimated frame) holds for uniform backgrounds.
-  // When its blobs all fail the plausibility tests (or too few pass), the
-  // background is not uniform: search the silhouette edges instead, keep what
-  // the fast path measured validly and drop its rejected blobs (pieces of the
-  // background). And the other way round when edges came first and found nothing.
-  const int want = std::max(1, params_.expected_spheres);
-  if (cold && params_.segment.edge_search == EdgeSearch::automatic && valid_count() < want) {
-    std::vector<Blob> more = used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
-    carry_widths(more);
-    const int first_valid = valid_count();
-    std::vector<SphereResult> first = std::move(m.spheres);
-    std::vector<Blob> first_tracked = std::move(tracked);
-    m.spheres.clear();
-    tracked.clear();
-    for (Blob& b : more) measure_blob(b);
-    const int second_valid = valid_count();
-    const bool second_is_edges = !used_edges;
-    if (second_valid > first_valid) {
-      // The second search found more: its report replaces the first's whole
-      // (so every sphere is tracked the way it was found), and the next cold
-      // search starts with it.
-      edges_first_ = second_is_edges;
-      blobs = std::move(more);
-      used_edges = second_is_edges;
-    } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty())) {
-      // Otherwise the first search's report stands, unless neither found a
-      // sphere and the edge search has candidates: its reasons (a rim too
-      // short, a radius outside the range) are about the real thing, the fast
-      // path's about pieces of floor and wall.
-      m.spheres = std::move(first);
-      tracked = std::move(first_tracked);
-    }
+  if (blob.touches_border) return reject("cut by the image border");
+  if (!blob.reason.empty()) return reject(blob.reason);
+  if (table_.empty() || table_size_ != img.size()) {
+    table_ = UndistortTable(camera_, img.size());
+    table_size_ = img.size();
   }
-  // Tracking is only trusted while every blob of the frame was measured; the
-  // edge search's rejected candidates are round things that are not the
-  // sphere, checked again at every full search instead of every frame.
-  if (tracked.size() == blobs.size() || (used_edges && !tracked.empty())) prior_ = std::move(tracked);
-  else prior_.clear();
+  const BlobFit bf = fit_blob(img, blob, camera_, table_, edges_, params_, scratch_);
+  r.edge_width_px = bf.edges.edge_width_px;
+  r.edge_points = bf.edges.accepted;
+  if (!bf.ok) return reject(bf.reason);
+  const EllipseFit& fit = bf.fit;
+  r.ellipse = fit.ellipse;
+  r.conic = fit.conic;
+  r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
+  r.edge_points = fit.inliers;
+  r.fit_rms_px = fit.rms_px;
+  if (fit.rms_px > params_.max_fit_rms_px)
+    return reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
+  // The tangent-ray method uses the inlier edge points only.
+  auto& inliers = scratch_.inlier_pts;
+  inliers.clear();
+  if (params_.center_method == CenterMethod::tangent)
+    for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
+      if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
+  const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
+  if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
+  r.center_px = sol.center_px;
+  r.position_mm = sol.position_mm;
+  const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
+  if (!(shape <= params_.max_shape_error_px))
+    return reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+  if (params_.expected_zmax_mm > 0 &&
+      (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm))
+    return reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
+  r.valid = true;
+  m.spheres.push_back(r);
 
+  // Track from the distorted edge points' extent: exact even near the corners.
+  Blob next = std::move(blob);  // blob is not used after this
+  next.contour = {};            // the next frame traces its own
+  next.shaded = bf.shaded;
+  next.shade_weight = bf.shade_weight;
+  next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
+  next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
+  if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
+    const cv::Rect ext = cv::boundingRect(scratch_.band);
+    next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
+    next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
+  }
+  tracked.push_back(std::move(next));
+  return true;
+}
+
+// The fast path (Otsu on the decimated frame) holds for uniform backgrounds.
+// When its blobs all fail the plausibility tests (or too few pass), the
+// background is not uniform: search the silhouette edges instead, keep what
+// the fast path measured validly and drop its rejected blobs (pieces of the
+// background). And the other way round when edges came first and found nothing.
+void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement& m, std::vector<Blob>& tracked) {
+  const auto valid_count = [&] {
+    return static_cast<int>(
+        std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& s) { return s.valid; }));
+  };
+  const int want = std::max(1, params_.expected_spheres);
+  if (params_.segment.edge_search != EdgeSearch::automatic || valid_count() >= want) return;
+  std::vector<Blob> more = found.used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
+  carry_widths(more);
+  const int first_valid = valid_count();
+  std::vector<SphereResult> first = std::move(m.spheres);
+  std::vector<Blob> first_tracked = std::move(tracked);
+  m.spheres.clear();
+  tracked.clear();
+  for (Blob& b : more) measure_blob(img, b, m, tracked);
+  const int second_valid = valid_count();
+  const bool second_is_edges = !found.used_edges;
+  if (second_valid > first_valid) {
+    // The second search found more: its report replaces the first's whole
+    // (so every sphere is tracked the way it was found), and the next cold
+    // search starts with it.
+    edges_first_ = second_is_edges;
+    found.blobs = std::move(more);
+    found.used_edges = second_is_edges;
+  } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty())) {
+    // Otherwise the first search's report stands, unless neither found a
+    // sphere and the edge search has candidates: its reasons (a rim too
+    // short, a radius outside the range) are about the real thing, the fast
+    // path's about pieces of floor and wall.
+    m.spheres = std::move(first);
+    tracked = std::move(first_tracked);
+  }
+}
+
+namespace {
+
+// Ids 0..N-1 left to right, and the distance of every pair of valid spheres.
+void number_and_pair(Measurement& m) {
   std::sort(m.spheres.begin(), m.spheres.end(),
             [](const SphereResult& a, const SphereResult& b) { return a.center_px.x < b.center_px.x; });
   for (std::size_t i = 0; i < m.spheres.size(); ++i) m.spheres[i].id = static_cast<int>(i);
@@ -365,6 +452,36 @@ Measurement Pipeline::measure(const Frame& frame) {
                              sphere_distance_mm(m.spheres[i].position_mm, m.spheres[j].position_mm)});
     }
   }
+}
+
+}  // namespace
+
+Measurement Pipeline::measure(const Frame& frame) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Measurement m;
+  m.frame = frame.meta;
+  const auto finish = [&]() -> Measurement {
+    m.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return std::move(m);
+  };
+  if (std::string why = frame_error(frame); !why.empty()) {
+    m.status = MeasureStatus::error;
+    m.error = std::move(why);
+    // A bad image (not a frame flagged bad by capture) also ends tracking.
+    if (frame.meta.status == FrameStatus::ok) prior_.clear();
+    return finish();
+  }
+  const cv::Mat& img = frame.image;
+  FoundBlobs found = find_blobs(img);
+  std::vector<Blob> tracked;
+  for (Blob& blob : found.blobs) measure_blob(img, blob, m, tracked);
+  if (found.cold) second_search(img, found, m, tracked);
+  // Tracking is only trusted while every blob of the frame was measured; the
+  // edge search's rejected candidates are round things that are not the
+  // sphere, checked again at every full search instead of every frame.
+  if (tracked.size() == found.blobs.size() || (found.used_edges && !tracked.empty())) prior_ = std::move(tracked);
+  else prior_.clear();
+  number_and_pair(m);
   m.status = m.spheres.empty() ? MeasureStatus::no_sphere : MeasureStatus::ok;
   return finish();
 }

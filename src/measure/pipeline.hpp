@@ -3,7 +3,9 @@
 //   segment -> boundary band -> Zernike edges -> undistort points ->
 //   robust ellipse fit -> eccentricity correction / 3D centre -> ids, distances.
 // Pipeline is stateful only in its tracking (ROIs from the previous frame);
-// call measure() from one thread (the measurement thread).
+// call measure() from one thread (the measurement thread). It owns the
+// scratch buffers of every stage (BlobScratch): one Pipeline per measuring
+// thread.
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -19,6 +21,13 @@
 #include "sphered/measurement.hpp"
 
 namespace sphered {
+
+// How the edge operator meets a defocused (wide) edge; the edge width is
+// estimated per sphere (zernike.hpp). windows: the Zernike window pair grows
+// with the width (EdgeDetector levels); none: always 7x7 / 9x9 (the operator
+// of the paper, which loses spheres above ~1.8 px of blur). Which method and
+// why: docs/measurement.md.
+enum class DefocusMethod { windows, none };
 
 struct PipelineParams {
   double radius_mm = 14.0;                      // sphere.radius_mm
@@ -55,6 +64,7 @@ struct PipelineParams {
   // sphere at the solved position would project by at most this much (rejects
   // non-spherical blobs: reflections, holes, two spheres merged).
   double max_shape_error_px = 0.5;
+  DefocusMethod defocus = DefocusMethod::windows;  // see DefocusMethod
   int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
   // sphere.expected_range_mm: [zmin, zmax] of the sphere centres' z (camera
   // frame); 0, 0 = not configured. With the calibration and radius_mm it bounds
@@ -79,14 +89,21 @@ struct BlobFit {
   EllipseFit fit;                     // in undistorted pixels (after profile refinement)
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
+  double shade_weight = -1;           // the look's weight decided or carried (Blob::shade_weight)
 };
 
-// Scratch buffers reused from call to call (no allocation in steady state).
+// Every buffer the measurement of one blob reuses from call to call (no
+// allocation in steady state): the scratch-buffer policy of zernike.hpp. The
+// Pipeline owns one; any other caller of fit_blob owns its own, one per
+// thread.
 struct BlobScratch {
   cv::Mat roi_clean, roi_median, impulse;
   std::vector<cv::Point> band, band_full, band_local;
-  std::vector<zernike::EdgePoint> edge_pts;
+  std::vector<zernike::EdgePoint> edge_pts, edge_pts_alt;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+  zernike::EdgeScratch edges;
+  ProfileScratch profile;
+  SegmentScratch segment;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
@@ -106,6 +123,19 @@ class Pipeline {
   zernike::EdgeDetector edges_;
   UndistortTable table_;                        // built for the first frame size seen
   cv::Size table_size_;
+  // The stages of measure().
+  std::string frame_error(const Frame& frame) const;  // empty when the frame can be measured
+  struct FoundBlobs {
+    std::vector<Blob> blobs;
+    bool cold = false;        // a full search, not the tracked regions
+    bool used_edges = false;  // the edge search found them (else the fast path)
+  };
+  FoundBlobs find_blobs(const cv::Mat& img);
+  void carry_widths(std::vector<Blob>& found) const;
+  void second_search(const cv::Mat& img, FoundBlobs& found, Measurement& m, std::vector<Blob>& tracked);
+  // Measures one blob into m; returns the blob to track next frame when valid.
+  bool measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked);
+
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
   // segmentation.edge_search auto: the last cold search needed the edge search
