@@ -1,5 +1,7 @@
 #include "capture/aravis/aravis_config.hpp"
 
+#include <cmath>
+
 #include "capture/hardware_keys.hpp"
 
 namespace sphered {
@@ -38,8 +40,8 @@ std::string aravis_config_error(const AravisConfig& c) {
     return "camera.buffer_count = " + std::to_string(c.buffer_count) + ": must be in [" +
            std::to_string(kMinBufferCount) + ", " + std::to_string(kMaxBufferCount) + "]";
   if (c.roi_x < 0 || c.roi_y < 0 || c.roi_width < 0 || c.roi_height < 0) return "camera.roi values must be >= 0";
-  if (!(c.exposure_us > 0) || !(c.exposure_us < 1e300)) return "camera.exposure_us must be > 0 and finite";
-  if (!(c.gain_db > -1e300 && c.gain_db < 1e300)) return "camera.gain_db must be finite";
+  if (!(c.exposure_us > 0) || !std::isfinite(c.exposure_us)) return "camera.exposure_us must be > 0 and finite";
+  if (!std::isfinite(c.gain_db)) return "camera.gain_db must be finite";
   if (c.trigger == Trigger::free_run && !(c.frame_rate_hz > 0)) return "camera.frame_rate_hz must be > 0";
   if (c.packet_size < 0 || c.packet_timeout_ms < 0 || c.frame_retention_ms < 0 || c.socket_buffer_bytes < 0)
     return "camera.gige.* values must be >= 0";
