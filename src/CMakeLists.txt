@@ -5,6 +5,7 @@ configure_file(${PROJECT_SOURCE_DIR}/include/sphered/version.hpp.in
 
 add_subdirectory(common)    # Frame, geometry, CameraModel, Measurement, ConfigSection
 add_subdirectory(io)        # image folders, JSON Lines
+add_subdirectory(targets)   # rigid targets: matching, pose, stable sphere ids
 add_subdirectory(measure)   # segment -> zernike -> conic fit -> sphere geometry
 add_subdirectory(sim)       # the renderer with exact ground truth
 add_subdirectory(capture)   # FrameSource backends: aravis | v4l2 | sim | folder

@@ -9,6 +9,7 @@
 
 #include "sphered/frame.hpp"
 #include "sphered/geometry.hpp"
+#include "sphered/target.hpp"
 
 namespace sphered {
 
@@ -18,7 +19,13 @@ inline constexpr EnumTable<MeasureStatus, 3> kMeasureStatusNames{
 const char* to_string(MeasureStatus s);
 
 struct SphereResult {
-  int id = 0;                 // 0..N-1 by ascending u of center_px
+  // Stable id (docs/targets.md): a target's spheres are numbered by the
+  // target geometry (target t's sphere k is target_first_id(t) + k); any other
+  // sphere keeps its id while it is tracked from frame to frame and a new one
+  // gets the lowest free id (above the targets' ids).
+  int id = 0;
+  int target = -1;            // index of the configured target it belongs to, -1 = none
+  int target_sphere = -1;     // which of that target's spheres
   bool valid = false;
   std::string reason;         // why !valid (plausibility, fit, border, ...)
   Ellipse ellipse;            // undistorted pixels
@@ -42,7 +49,8 @@ struct Measurement {
   MeasureStatus status = MeasureStatus::no_sphere;
   std::string error;          // status == error: why
   std::vector<SphereResult> spheres;
-  std::vector<SphereDistance> distances;  // every pair of valid spheres, a < b
+  std::vector<SphereDistance> distances;  // every pair of valid spheres, by id, a < b
+  std::vector<TargetResult> targets;      // one per configured target, in config order
   double total_ms = 0;        // processing time of Pipeline::measure
   std::uint16_t trigger_tag = 0;  // echoed from the PLC trigger (0 in continuous mode)
 };

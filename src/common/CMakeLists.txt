@@ -3,6 +3,7 @@ sphered_add_layer(common
   SOURCES frame.cpp
           geometry.cpp            # Ellipse, Conic
           measurement.cpp         # Measurement, SphereResult
+          target.cpp              # TargetPose (quaternion, Euler angles, sigma)
           camera_model.cpp        # CameraModel, point undistortion
           config_section.cpp      # strict YAML reading (ConfigSection)
           calibration_config.cpp  # the calibration keys

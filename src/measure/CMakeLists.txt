@@ -6,4 +6,4 @@ sphered_add_layer(measure
           profile_refine.cpp  # stage 4b: silhouette position from the pooled radial profile
           sphere.cpp          # stages 5-6: eccentricity correction, 3D centre
           pipeline.cpp        # the stages wired together
-  DEPENDS common)
+  DEPENDS targets common)

@@ -31,7 +31,10 @@ std::pair<double, double> expected_image_radius_px(const CameraModel& cam, doubl
 }
 
 Pipeline::Pipeline(CameraModel camera, PipelineParams params)
-    : camera_(std::move(camera)), params_(std::move(params)), edges_(params_.edges) {
+    : camera_(std::move(camera)),
+      params_(std::move(params)),
+      edges_(params_.edges),
+      ids_(IdentifyParams{params_.targets, params_.radius_mm}) {
   if (params_.profile_refine) warm_up_profile_tables();
   params_.segment.edge_min_contrast = params_.edges.min_contrast;
   std::tie(params_.segment.expected_min_radius_px, params_.segment.expected_max_radius_px) =
@@ -437,25 +440,6 @@ void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement&
   }
 }
 
-namespace {
-
-// Ids 0..N-1 left to right, and the distance of every pair of valid spheres.
-void number_and_pair(Measurement& m) {
-  std::sort(m.spheres.begin(), m.spheres.end(),
-            [](const SphereResult& a, const SphereResult& b) { return a.center_px.x < b.center_px.x; });
-  for (std::size_t i = 0; i < m.spheres.size(); ++i) m.spheres[i].id = static_cast<int>(i);
-  for (std::size_t i = 0; i < m.spheres.size(); ++i) {
-    if (!m.spheres[i].valid) continue;
-    for (std::size_t j = i + 1; j < m.spheres.size(); ++j) {
-      if (!m.spheres[j].valid) continue;
-      m.distances.push_back({static_cast<int>(i), static_cast<int>(j),
-                             sphere_distance_mm(m.spheres[i].position_mm, m.spheres[j].position_mm)});
-    }
-  }
-}
-
-}  // namespace
-
 Measurement Pipeline::measure(const Frame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   Measurement m;
@@ -481,7 +465,7 @@ Measurement Pipeline::measure(const Frame& frame) {
   // sphere, checked again at every full search instead of every frame.
   if (tracked.size() == found.blobs.size() || (found.used_edges && !tracked.empty())) prior_ = std::move(tracked);
   else prior_.clear();
-  number_and_pair(m);
+  ids_.identify(m);
   m.status = m.spheres.empty() ? MeasureStatus::no_sphere : MeasureStatus::ok;
   return finish();
 }

@@ -18,6 +18,7 @@
 #include "measure/segment.hpp"
 #include "measure/sphere.hpp"
 #include "measure/zernike.hpp"
+#include "targets/identify.hpp"
 #include "sphered/measurement.hpp"
 
 namespace sphered {
@@ -71,6 +72,9 @@ struct PipelineParams {
   // the image radius of a candidate (SegmentParams::expected_*_radius_px, set
   // by the Pipeline) and a solved sphere outside it is reported invalid.
   double expected_zmin_mm = 0, expected_zmax_mm = 0;
+  // targets: rigid targets; their spheres are identified by the geometry and
+  // each gets a pose (targets/identify.hpp). Empty = ids by continuity only.
+  std::vector<TargetSpec> targets;
 };
 
 // The image radius range [min, max] (px) that a sphere of radius_mm with its
@@ -113,7 +117,10 @@ class Pipeline {
  public:
   Pipeline(CameraModel camera, PipelineParams params);
   Measurement measure(const Frame& frame);      // never throws on bad data
-  void reset_tracking() { prior_.clear(); }
+  void reset_tracking() {
+    prior_.clear();
+    ids_.reset_tracking();
+  }
   const CameraModel& camera() const { return camera_; }
   const PipelineParams& params() const { return params_; }
 
@@ -142,6 +149,7 @@ class Pipeline {
   // (the Otsu fast path found no valid sphere), so the next one starts there.
   bool edges_first_ = false;
   BlobScratch scratch_;
+  Identifier ids_;                              // ids, targets, distances (the last stage)
 };
 
 }  // namespace sphered
