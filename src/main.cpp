@@ -15,6 +15,8 @@
 #include "app/config.hpp"
 #include "sphered/error.hpp"
 #include "app/replay.hpp"
+#include "app/teach.hpp"
+#include "targets/target_spec.hpp"
 #include "app/daemon.hpp"
 #include "sphered/version.hpp"
 
@@ -28,6 +30,7 @@ void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
                "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
+               "       sphered --teach-target NAME --replay DIR [--output FILE] [--config FILE]\n"
                "       sphered --version | --help\n"
                "\n"
                "Measures reference spheres with a calibrated camera and serves the results over\n"
@@ -38,7 +41,9 @@ void usage(std::FILE* out) {
                "      --log-level LEVEL  trace | debug | info | warn | error (overrides log_level)\n"
                "      --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
                "      --replay DIR       measure the images in DIR offline, JSON Lines out\n"
-               "  -o, --output FILE      replay output (default: stdout)\n"
+               "  -o, --output FILE      replay / teach output (default: stdout)\n"
+               "      --teach-target NAME  with --replay: write target NAME's geometry (targets: entry)\n"
+               "                         from the averaged frames of DIR, with its scatter\n"
                "  -V, --version          print the version and exit\n"
                "  -h, --help             print this text and exit\n"
                "  a value may also follow '=', e.g. --config=FILE\n"
@@ -72,7 +77,7 @@ struct Args {
   std::string config = kDefaultConfig;
   std::string log_level;
   bool check = false, version = false, help = false;
-  std::string replay, output;
+  std::string replay, output, teach;
   bool has_output = false;
 };
 
@@ -102,10 +107,14 @@ Args parse_args(int argc, char** argv) {
     else if (arg == "--version" || arg == "-V") flag(), a.version = true;
     else if (arg == "--help" || arg == "-h") flag(), a.help = true;
     else if (arg == "--replay") a.replay = take();
+    else if (arg == "--teach-target") a.teach = take();
     else if (arg == "--output" || arg == "-o") a.output = take(), a.has_output = true;
     else throw std::invalid_argument("unknown argument '" + arg + "'");
   }
   if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
+  if (!a.teach.empty() && a.replay.empty()) throw std::invalid_argument("--teach-target needs --replay DIR");
+  if (!a.teach.empty() && !sphered::valid_target_name(a.teach))
+    throw std::invalid_argument("--teach-target '" + a.teach + "': a name is 1-64 characters of A-Z, a-z, 0-9, '_' and '-'");
   if (a.check && !a.replay.empty()) throw std::invalid_argument("--check-config and --replay exclude each other");
   if (!a.log_level.empty() && spdlog::level::from_str(a.log_level) == spdlog::level::off && a.log_level != "off")
     throw std::invalid_argument("--log-level '" + a.log_level + "': must be trace | debug | info | warn | error");
@@ -166,6 +175,13 @@ int main(int argc, char** argv) {
   if (args.log_level.empty()) spdlog::set_level(spdlog::level::from_str(cfg.log_level));
 
   try {
+    if (!args.teach.empty()) {
+      sphered::TeachOptions opts;
+      opts.name = args.teach;
+      opts.dir = args.replay;
+      opts.output = args.output;
+      return sphered::run_teach_target(cfg, opts);
+    }
     if (!args.replay.empty()) {
       sphered::ReplayOptions opts;
       opts.dir = args.replay;

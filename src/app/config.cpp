@@ -8,6 +8,7 @@
 
 #include "sphered/calibration_config.hpp"
 #include "sphered/config_section.hpp"
+#include "targets/target_spec.hpp"
 
 namespace sphered {
 
@@ -187,6 +188,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     }
   }
   parse_pipeline(root, cfg.pipeline, base_dir, cfg.calibration);
+  cfg.pipeline.targets = parse_targets(root);  // targets: (targets/target_spec.hpp)
   {
     ConfigSection s = root.section("camera");
     cfg.camera = parse_camera_config(s, cfg.calibration);

@@ -72,6 +72,95 @@ struct Obj {
   void close() { out += '}'; }
 };
 
+// targets: one object per configured target (docs/targets.md). The pose and
+// its sigma only when valid; the frame's scale error whenever distances were
+// measured.
+void append_targets(Obj& o, std::string& out, const Measurement& m) {
+  o.key("targets");
+  out += '[';
+  for (std::size_t i = 0; i < m.targets.size(); ++i) {
+    const TargetResult& t = m.targets[i];
+    if (i) out += ", ";
+    Obj to(out);
+    to.str("name", t.name);
+    to.boolean("valid", t.valid);
+    if (!t.reason.empty()) to.str("reason", t.reason);
+    to.integer("spheres_matched", t.spheres_matched);
+    to.integer("spheres_used", t.spheres_used);
+    if (t.valid) {
+      const auto xyz = [&](const char* k, const cv::Vec3d& v) {
+        to.key(k);
+        Obj p(out);
+        p.num("x", v[0]);
+        p.num("y", v[1]);
+        p.num("z", v[2]);
+        p.close();
+      };
+      xyz("position_mm", t.pose.translation_mm);
+      const auto q = t.pose.quaternion();
+      to.key("quaternion");
+      {
+        Obj qo(out);
+        qo.num("w", q[0], 9);
+        qo.num("x", q[1], 9);
+        qo.num("y", q[2], 9);
+        qo.num("z", q[3], 9);
+        qo.close();
+      }
+      const auto e = t.pose.euler_zyx_deg();
+      to.key("euler_zyx_deg");
+      {
+        Obj eo(out);
+        eo.num("rz", e[0]);
+        eo.num("ry", e[1]);
+        eo.num("rx", e[2]);
+        eo.close();
+      }
+      to.num("rms_mm", t.rms_mm);
+      to.key("sigma");
+      {
+        Obj so(out);
+        const cv::Vec3d st = t.pose.sigma_translation_mm(), sr = t.pose.sigma_rotation_deg();
+        so.key("position_mm");
+        Obj a(out);
+        a.num("x", st[0]);
+        a.num("y", st[1]);
+        a.num("z", st[2]);
+        a.close();
+        so.key("rotation_deg");
+        Obj b(out);
+        b.num("x", sr[0]);
+        b.num("y", sr[1]);
+        b.num("z", sr[2]);
+        b.close();
+        so.close();
+      }
+    }
+    to.key("spheres");
+    out += '[';
+    for (std::size_t k = 0; k < t.spheres.size(); ++k) {
+      const TargetSphereMatch& s = t.spheres[k];
+      if (k) out += ", ";
+      Obj so(out);
+      so.integer("id", s.id);
+      so.boolean("used", s.used);
+      if (s.outlier) so.boolean("outlier", true);
+      if (s.used || s.outlier) {
+        so.num("residual_mm", cv::norm(s.residual_mm));
+        so.num("residual_sigma", s.residual_sigma, 3);
+      }
+      so.close();
+    }
+    out += ']';
+    to.num("scale_error_ppm", t.scale_error_ppm, 1);
+    to.num("running_scale_error_ppm", t.running_scale_error_ppm, 1);
+    to.num("running_scale_sigma_ppm", t.running_scale_sigma_ppm, 1);
+    to.boolean("scale_alarm", t.scale_alarm);
+    to.close();
+  }
+  out += ']';
+}
+
 }  // namespace
 
 std::string to_json_line(const Measurement& m) {
@@ -90,6 +179,10 @@ std::string to_json_line(const Measurement& m) {
     Obj so(out);
     so.integer("id", s.id);
     so.boolean("valid", s.valid);
+    if (s.target >= 0 && static_cast<std::size_t>(s.target) < m.targets.size()) {
+      so.str("target", m.targets[static_cast<std::size_t>(s.target)].name);
+      so.integer("target_sphere", s.target_sphere);
+    }
     if (!s.valid) so.str("reason", s.reason);
     so.key("ellipse");
     {
@@ -133,6 +226,7 @@ std::string to_json_line(const Measurement& m) {
     d.close();
   }
   out += ']';
+  if (!m.targets.empty()) append_targets(o, out, m);
   if (m.trigger_tag) o.integer("trigger_tag", m.trigger_tag);
   o.key("timing_ms");
   {

@@ -45,8 +45,12 @@ T clamp_to(std::int64_t v) {
   return static_cast<T>(std::clamp<std::int64_t>(v, 0, static_cast<std::int64_t>(std::numeric_limits<T>::max())));
 }
 
+// Slot i serves the sphere whose stable id is i (docs/targets.md), so a PLC's
+// "sphere 1" stays the same physical sphere from frame to frame.
 const SphereResult* slot(const Measurement& m, int i) {
-  return i < static_cast<int>(m.spheres.size()) ? &m.spheres[static_cast<std::size_t>(i)] : nullptr;
+  for (const SphereResult& s : m.spheres)
+    if (s.id == i) return &s;
+  return nullptr;
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "targets/target_spec.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <cmath>
 #include <set>
@@ -19,10 +20,14 @@ std::string fmt(double v) {
   return o.str();
 }
 
-bool valid_name(const std::string& s) {
+}  // namespace
+
+bool valid_target_name(const std::string& s) {
   if (s.empty() || s.size() > 64) return false;
   return std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isalnum(c) || c == '_' || c == '-'; });
 }
+
+namespace {
 
 std::vector<cv::Vec3d> parse_spheres(ConfigSection& s) {
   const std::string rule = "must be a list of at least 3 sphere centres [x, y, z] (mm, finite numbers)";
@@ -158,7 +163,7 @@ std::vector<TargetSpec> parse_targets(ConfigSection& root) {
     ConfigSection s(n[i], path);
     TargetSpec t;
     t.name = s.string("name", "");
-    if (!valid_name(t.name))
+    if (!valid_target_name(t.name))
       s.fail("name", "'" + t.name + "'", "required: 1-64 characters of A-Z, a-z, 0-9, '_' and '-'");
     t.spheres_mm = parse_spheres(s);
     t.max_scale_error_ppm = s.number("max_scale_error_ppm", t.max_scale_error_ppm, 0, 1e6);

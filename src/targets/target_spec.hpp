@@ -36,6 +36,9 @@ struct TargetSpec {
   int scale_window = 100;
 };
 
+// 1-64 characters of A-Z, a-z, 0-9, '_' and '-'.
+bool valid_target_name(const std::string& name);
+
 // Parses `targets:` (a list of mappings; missing = none). Checks each target
 // and the set (check_targets); throws ConfigError naming key, value and rule.
 std::vector<TargetSpec> parse_targets(ConfigSection& root);

@@ -6,3 +6,4 @@ sphered_add_test(test_pipeline SOURCES test_pipeline.cpp LAYERS measure sim LABE
 sphered_add_test(test_profile_refine SOURCES test_profile_refine.cpp LAYERS measure sim LABELS unit)
 sphered_add_test(test_detection SOURCES test_detection.cpp LAYERS measure sim LABELS unit)
 sphered_add_test(test_envelope_edges SOURCES test_envelope_edges.cpp LAYERS measure sim LABELS unit)
+sphered_add_test(test_targets_rendered SOURCES test_targets_rendered.cpp LAYERS measure sim LABELS unit)

@@ -1,0 +1,216 @@
+// Rigid targets through the whole pipeline on rendered frames (issue #12):
+// three-, four- and five-ball targets at random poses (any rotation about the
+// view axis, tilts up to 60 degrees), with a missing ball, a reflection blob,
+// two targets in one frame; and ids that stay with their spheres while a
+// target turns, without targets configured. Fixed seeds; the renderer's truth
+// is used only to check (and to keep generated poses free of overlapping
+// silhouettes, which is scene generation, not measurement).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "measure/pipeline.hpp"
+#include "sim/renderer.hpp"
+#include "sim/target_scene.hpp"
+#include "targets/target_spec.hpp"
+
+using namespace sphered;
+
+namespace {
+
+constexpr double kRadius = 8.0;  // mm
+
+TargetSpec three_ball() {
+  TargetSpec t;
+  t.name = "three";
+  t.spheres_mm = {{0, 0, 0}, {70, 0, 0}, {15, 48, 0}};
+  return t;
+}
+TargetSpec four_ball() {
+  TargetSpec t;
+  t.name = "four";
+  t.spheres_mm = {{0, 0, 0}, {83, 0, 0}, {20, 62, 0}, {50, 25, 40}};
+  return t;
+}
+TargetSpec five_ball() {
+  TargetSpec t;
+  t.name = "five";
+  t.spheres_mm = {{0, 0, 0}, {95, 0, 0}, {12, 74, 0}, {60, 47, 28}, {-30, 30, 50}};
+  return t;
+}
+
+cv::Vec3d centroid(const TargetSpec& t) {
+  cv::Vec3d c(0, 0, 0);
+  for (const auto& p : t.spheres_mm) c += p;
+  return c / static_cast<double>(t.spheres_mm.size());
+}
+
+sim::SceneSpec base_scene(std::uint64_t seed) {
+  sim::SceneSpec s;
+  s.camera = sim::paper_camera();
+  s.size = {2592, 1944};
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = seed;
+  return s;
+}
+
+Frame frame_of(const cv::Mat& img, std::uint64_t seq) {
+  Frame f;
+  f.image = img;
+  f.meta.sequence = seq;
+  return f;
+}
+
+struct Placed {
+  std::size_t target;
+  int sphere;         // index in the target
+  std::size_t scene;  // index in SceneSpec::spheres
+};
+
+// Silhouettes apart (with a margin) and inside the frame: a generated pose
+// that fails is drawn again.
+bool scene_is_clean(const sim::SceneSpec& s) {
+  std::vector<sim::SphereTruth> truth;
+  sim::SceneSpec probe = s;
+  probe.noise = {};
+  probe.blur_sigma_px = 0;
+  sim::render_spheres_float(probe, &truth);
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    if (!truth[i].imaged || !truth[i].fully_visible) return false;
+    const auto& a = truth[i].ellipse_undistorted;
+    if (a.cx < 80 || a.cy < 80 || a.cx > s.size.width - 80 || a.cy > s.size.height - 80) return false;
+    for (std::size_t j = i + 1; j < truth.size(); ++j) {
+      const auto& b = truth[j].ellipse_undistorted;
+      if (std::hypot(a.cx - b.cx, a.cy - b.cy) < a.a + b.a + 25) return false;
+    }
+  }
+  return true;
+}
+
+// The measured sphere at the truth's projected centre (within 3 px).
+const SphereResult* measured_at(const Measurement& m, const sim::SphereTruth& t) {
+  for (const auto& s : m.spheres)
+    if (cv::norm(s.center_px - t.projected_center_px) < 3) return &s;
+  return nullptr;
+}
+
+struct FrameCase {
+  std::vector<std::size_t> targets;  // which targets are in view
+  int missing = -1;                  // sphere of the first target not drawn
+  bool reflection = false;
+};
+
+}  // namespace
+
+TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
+  const std::vector<TargetSpec> targets{three_ball(), four_ball(), five_ball()};
+  ASSERT_EQ(check_targets(targets), "");
+  PipelineParams p;
+  p.radius_mm = kRadius;
+  p.targets = targets;
+  Pipeline pipe(sim::paper_camera(), p);
+  std::mt19937 rng(2024);
+  std::uniform_real_distribution<double> about(0, 360), tilt(-60, 60), shift(-1, 1);
+  const std::vector<FrameCase> cases{
+      {{0}, -1, false}, {{1}, -1, false}, {{2}, -1, false},  // each alone
+      {{1}, 2, false},  {{2}, 4, false},  {{2}, 0, false},   // a ball missing
+      {{0}, -1, true},  {{1}, -1, true},  {{2}, 1, true},    // a reflection blob
+      {{0, 1}, -1, false}, {{1, 2}, -1, true}, {{2, 0}, 3, false},  // two targets in one frame
+  };
+  int frames = 0, checked_spheres = 0;
+  for (int round = 0; round < 3; ++round) {
+    for (const FrameCase& c : cases) {
+      sim::SceneSpec scene;
+      std::vector<Placed> placed;
+      for (int attempt = 0;; ++attempt) {
+        ASSERT_LT(attempt, 200) << "no clean pose found";
+        scene = base_scene(static_cast<std::uint64_t>(1000 + frames));
+        placed.clear();
+        const bool two = c.targets.size() == 2;
+        for (std::size_t ti = 0; ti < c.targets.size(); ++ti) {
+          const TargetSpec& T = targets[c.targets[ti]];
+          const cv::Matx33d R = sim::view_rotation(about(rng), tilt(rng), tilt(rng));
+          const double x0 = two ? (ti == 0 ? -75 : 75) : 40 * shift(rng);
+          const cv::Vec3d t = cv::Vec3d(x0, 25 * shift(rng), 480 + 40 * shift(rng)) - R * centroid(T);
+          const auto spheres = sim::place_target(T.spheres_mm, R, t, kRadius);
+          for (int k = 0; k < static_cast<int>(spheres.size()); ++k) {
+            if (ti == 0 && k == c.missing) continue;
+            placed.push_back({c.targets[ti], k, scene.spheres.size()});
+            scene.spheres.push_back(spheres[static_cast<std::size_t>(k)]);
+          }
+        }
+        if (scene_is_clean(scene)) break;
+      }
+      if (c.reflection) {
+        // A streak beside the target, bright as the spheres.
+        sim::add_reflection(scene, {300 + 2000 * (shift(rng) + 1) / 2, 200}, 60, 14, 30, 200);
+      }
+      const auto r = sim::render_spheres(scene);
+      pipe.reset_tracking();  // poses jump between frames: the geometry alone must identify
+      const Measurement m = pipe.measure(frame_of(r.image, static_cast<std::uint64_t>(frames)));
+      ASSERT_EQ(m.status, MeasureStatus::ok) << m.error;
+      ASSERT_EQ(m.targets.size(), targets.size());
+      for (const Placed& pl : placed) {
+        const SphereResult* s = measured_at(m, r.truth[pl.scene]);
+        ASSERT_NE(s, nullptr) << "frame " << frames << ": sphere not found";
+        ASSERT_TRUE(s->valid) << "frame " << frames << ": " << s->reason;
+        EXPECT_EQ(s->id, target_first_id(targets, pl.target) + pl.sphere) << "frame " << frames;
+        EXPECT_EQ(s->target, static_cast<int>(pl.target)) << "frame " << frames;
+        EXPECT_EQ(s->target_sphere, pl.sphere) << "frame " << frames;
+        ++checked_spheres;
+      }
+      for (std::size_t t = 0; t < targets.size(); ++t) {
+        const bool in_view = std::find(c.targets.begin(), c.targets.end(), t) != c.targets.end();
+        const int expect = !in_view ? 0 : static_cast<int>(targets[t].spheres_mm.size()) - (t == c.targets[0] && c.missing >= 0);
+        EXPECT_EQ(m.targets[t].spheres_matched, expect) << "frame " << frames << " target " << targets[t].name;
+      }
+      // Nothing else carries a target's id.
+      for (const auto& s : m.spheres)
+        if (s.target < 0) EXPECT_GE(s.id, total_target_spheres(targets)) << "frame " << frames;
+      ++frames;
+    }
+  }
+  EXPECT_EQ(frames, 36);
+  std::printf("  %d frames, %d target spheres identified\n", frames, checked_spheres);
+}
+
+// Without targets: a three-ball target turning a full turn about the view
+// axis in 10-degree steps keeps its ids (the rank by image column would swap
+// them several times a turn).
+TEST(TargetsRendered, IdsStayWithTheSpheresWhileATargetTurns) {
+  const TargetSpec T = three_ball();
+  PipelineParams p;
+  p.radius_mm = kRadius;
+  Pipeline pipe(sim::paper_camera(), p);
+  std::vector<int> first;
+  int swaps_by_column = 0;
+  std::vector<int> last_rank;
+  for (int f = 0; f <= 36; ++f) {
+    sim::SceneSpec scene = base_scene(static_cast<std::uint64_t>(500 + f));
+    const cv::Matx33d R = sim::view_rotation(10.0 * f, 20, -10);
+    scene.spheres = sim::place_target(T.spheres_mm, R, cv::Vec3d(0, 0, 450) - R * centroid(T), kRadius);
+    const auto r = sim::render_spheres(scene);
+    const Measurement m = pipe.measure(frame_of(r.image, static_cast<std::uint64_t>(f)));
+    ASSERT_EQ(m.spheres.size(), 3u) << "frame " << f;
+    std::vector<int> ids;
+    std::vector<double> u;
+    for (const auto& t : r.truth) {
+      const SphereResult* s = measured_at(m, t);
+      ASSERT_NE(s, nullptr) << "frame " << f;
+      ids.push_back(s->id);
+      u.push_back(t.projected_center_px.x);
+    }
+    if (f == 0) first = ids;
+    EXPECT_EQ(ids, first) << "frame " << f;
+    std::vector<int> rank(3);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) rank[static_cast<std::size_t>(i)] += u[static_cast<std::size_t>(j)] < u[static_cast<std::size_t>(i)];
+    if (!last_rank.empty() && rank != last_rank) ++swaps_by_column;
+    last_rank = rank;
+  }
+  EXPECT_GE(swaps_by_column, 3);  // the old numbering would have changed this often
+}
