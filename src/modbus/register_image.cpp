@@ -53,6 +53,50 @@ const SphereResult* slot(const Measurement& m, int i) {
   return nullptr;
 }
 
+constexpr std::uint16_t bit(int b) { return static_cast<std::uint16_t>(1u << b); }
+
+// One block per configured target (docs/targets.md); the pose and its sigma
+// only when valid (NaN otherwise), the running scale error whenever known.
+void encode_targets(const Measurement& m, std::uint32_t seq, FloatWordOrder order, RegisterBlock& b) {
+  for (std::size_t t = 0; t < m.targets.size() && t < static_cast<std::size_t>(kMaxTargets); ++t) {
+    const TargetResult& tr = m.targets[t];
+    std::uint16_t* base = &b[kTargetBase + kTargetStride * t];
+    put_u32(base + ir::target::seq_begin, seq);
+    put_u32(base + ir::target::seq_end, seq);
+    std::uint16_t flags = bit(target_bit::configured);
+    if (tr.valid) flags |= bit(target_bit::valid);
+    if (tr.spheres_matched >= 2) flags |= bit(target_bit::in_view);
+    if (tr.scale_alarm) flags |= bit(target_bit::scale_alarm);
+    std::uint16_t used = 0;
+    for (std::size_t k = 0; k < tr.spheres.size() && k < 16; ++k) {
+      if (tr.spheres[k].outlier) flags |= bit(target_bit::outlier);
+      if (tr.spheres[k].used) used = static_cast<std::uint16_t>(used | (1u << k));
+    }
+    base[ir::target::flags] = flags;
+    base[ir::target::matched] = clamp_to<std::uint16_t>(tr.spheres_matched);
+    base[ir::target::used] = clamp_to<std::uint16_t>(tr.spheres_used);
+    base[ir::target::used_bits] = used;
+    const auto f = [&](std::uint16_t off, double v) { put_f32(base + off, static_cast<float>(v), order); };
+    if (tr.valid) {
+      const auto q = tr.pose.quaternion();
+      const auto e = tr.pose.euler_zyx_deg();
+      const cv::Vec3d st = tr.pose.sigma_translation_mm(), sr = tr.pose.sigma_rotation_deg();
+      for (int k = 0; k < 3; ++k) {
+        f(static_cast<std::uint16_t>(ir::target::position + 2 * k), tr.pose.translation_mm[k]);
+        f(static_cast<std::uint16_t>(ir::target::euler_zyx + 2 * k), e[static_cast<std::size_t>(k)]);
+        f(static_cast<std::uint16_t>(ir::target::sigma_position + 2 * k), st[k]);
+        f(static_cast<std::uint16_t>(ir::target::sigma_rotation + 2 * k), sr[k]);
+      }
+      for (int k = 0; k < 4; ++k) f(static_cast<std::uint16_t>(ir::target::quaternion + 2 * k), q[static_cast<std::size_t>(k)]);
+      f(ir::target::rms, tr.rms_mm);
+    }
+    if (std::isfinite(tr.running_scale_error_ppm)) {
+      f(ir::target::scale_error, tr.running_scale_error_ppm);
+      f(ir::target::scale_sigma, tr.running_scale_sigma_ppm);
+    }
+  }
+}
+
 }  // namespace
 
 void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>> pairs, FloatWordOrder order,
@@ -68,6 +112,9 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
   for (int i = 0; i < kMaxSpheres; ++i)
     for (int k = 0; k < 4; ++k) put_f32(&b[ir::spheres + ir::kSphereStride * i + 2 * k], nan, order);
   for (int j = 0; j < kMaxDistances; ++j) put_f32(&b[ir::distances + 2 * j], nan, order);
+  for (int t = 0; t < kMaxTargets; ++t)
+    for (std::uint16_t k = ir::target::position; k < ir::target::reserved; k += 2)
+      put_f32(&b[kTargetBase + kTargetStride * t + k], nan, order);
   if (!r) return;
 
   const Measurement& m = r->measurement;
@@ -109,6 +156,7 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
     ++n_dist;
   }
   b[ir::n_distances] = n_dist;
+  encode_targets(m, seq, order, b);
 }
 
 }  // namespace sphered::modbus

@@ -14,7 +14,7 @@
 
 namespace sphered::modbus {
 
-using RegisterBlock = std::array<std::uint16_t, kBlockSize>;
+using RegisterBlock = std::array<std::uint16_t, kInputCount>;
 
 // u32/u64: high word first, always. float32: in the configured word order.
 void put_u32(std::uint16_t* r, std::uint32_t v);
@@ -24,7 +24,7 @@ std::uint32_t get_u32(const std::uint16_t* r);
 std::uint64_t get_u64(const std::uint16_t* r);
 float get_f32(const std::uint16_t* r, FloatWordOrder order);
 
-// Fills every result field (registers 6..121 and the constant words 0, 1, 19)
+// Fills every result field (registers 6..121, the target blocks, and the constant words 0, 1, 19)
 // from `r` (nullptr = nothing published yet: seq 0, counts 0, NaN slots).
 // Status, error and heartbeat (2..5) are left to the caller.
 void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>> distance_pairs,

@@ -35,8 +35,37 @@ constexpr std::array kInput{
                   "8 distances in mm, slot j at 84 + 2·j, for the configured pairs (default 0-1, 1-2, …, 6-7)"},
     RegisterEntry{ir::trigger_tag, 1, RegType::u16,
                   "trigger tag echoed from holding 1 for the trigger this result answers (0 in continuous mode)"},
-    RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16, "reserved (target pose, later), read 0"},
+    RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16, "reserved, read 0 (target poses: the target blocks from 142)"},
     RegisterEntry{ir::seq_end, 2, RegType::u32, "result sequence number again (seq end)"},
+    RegisterEntry{122, 20, RegType::u16, "reserved for the per-sphere uncertainty block (issue #11), read 0"},
+    RegisterEntry{kTargetBase, kMaxTargets * kTargetStride, RegType::u16,
+                  "4 target blocks of 48 registers, target t (config order) at 142 + 48·t (table below)"},
+};
+
+constexpr std::array kTarget{
+    RegisterEntry{ir::target::seq_begin, 2, RegType::u32, "result sequence number (= 6–7 of the same result)"},
+    RegisterEntry{ir::target::flags, 1, RegType::bits, "target flags (table below)"},
+    RegisterEntry{ir::target::matched, 1, RegType::u16, "spheres matched by their distances"},
+    RegisterEntry{ir::target::used, 1, RegType::u16, "spheres in the pose"},
+    RegisterEntry{ir::target::used_bits, 1, RegType::bits, "bit k: the target's sphere k is in the pose"},
+    RegisterEntry{ir::target::position, 6, RegType::f32, "x, y, z of the target origin, mm (camera frame)"},
+    RegisterEntry{ir::target::quaternion, 8, RegType::f32, "rotation target → camera as a quaternion w, x, y, z"},
+    RegisterEntry{ir::target::euler_zyx, 6, RegType::f32, "the same as Euler angles rz, ry, rx, deg (R = Rz·Ry·Rx)"},
+    RegisterEntry{ir::target::rms, 2, RegType::f32, "RMS residual of the spheres in the pose, mm"},
+    RegisterEntry{ir::target::sigma_position, 6, RegType::f32, "1σ of x, y, z, mm"},
+    RegisterEntry{ir::target::sigma_rotation, 6, RegType::f32, "1σ of the rotation about the camera's x, y, z, deg"},
+    RegisterEntry{ir::target::scale_error, 2, RegType::f32, "running scale error of the measured distances, ppm"},
+    RegisterEntry{ir::target::scale_sigma, 2, RegType::f32, "its 1σ, ppm"},
+    RegisterEntry{ir::target::reserved, 2, RegType::u16, "reserved, read 0"},
+    RegisterEntry{ir::target::seq_end, 2, RegType::u32, "result sequence number again (seq end of the block)"},
+};
+
+constexpr std::array kTargetBits{
+    BitEntry{target_bit::valid, "valid", "the pose (and its σ) is valid; pose registers are NaN otherwise"},
+    BitEntry{target_bit::in_view, "in view", "at least 2 of the target's spheres matched"},
+    BitEntry{target_bit::outlier, "sphere left out", "a matched sphere was left out of the pose: moved or damaged"},
+    BitEntry{target_bit::scale_alarm, "scale alarm", "running scale error above targets[].max_scale_error_ppm"},
+    BitEntry{target_bit::configured, "configured", "a target is configured for this block"},
 };
 
 constexpr std::array kHolding{
@@ -44,7 +73,7 @@ constexpr std::array kHolding{
     RegisterEntry{hr::trigger_tag, 1, RegType::u16, "trigger tag, latched on the trigger's rising edge, read/write"},
     RegisterEntry{hr::plc_heartbeat, 1, RegType::u16, "PLC heartbeat: change it more often than modbus.plc_watchdog_ms"},
     RegisterEntry{3, 7, RegType::u16, "reserved: written values are kept and read back, no effect"},
-    RegisterEntry{kMirrorBase, kBlockSize, RegType::u16, "read-only mirror of input registers 0–121 (FC03 only)"},
+    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–333 (FC03 only)"},
 };
 
 constexpr std::array kStatus{
@@ -64,6 +93,8 @@ constexpr std::array kStatus{
     BitEntry{status_bit::results_overrun, "results overrun",
              "buffered mode: a result was dropped because the queue was full (latched until clear error)"},
     BitEntry{status_bit::offline, "offline", "the PLC set offline: frames are not measured"},
+    BitEntry{status_bit::scale_alarm, "calibration scale alarm",
+             "a target's running scale error exceeds its targets[].max_scale_error_ppm: the calibration drifted"},
 };
 
 constexpr std::array kControl{
@@ -111,10 +142,12 @@ std::span<const RegisterEntry> holding_register_table() { return kHolding; }
 std::span<const BitEntry> status_bit_table() { return kStatus; }
 std::span<const BitEntry> control_bit_table() { return kControl; }
 std::span<const ErrorEntry> error_code_table() { return kErrors; }
+std::span<const RegisterEntry> target_block_table() { return kTarget; }
+std::span<const BitEntry> target_bit_table() { return kTargetBits; }
 
 std::string register_map_markdown() {
   std::ostringstream o;
-  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1121 for FC03)\n\n"
+  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1333 for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kInput) o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Holding registers (FC03; 0–9 also FC06/FC16)\n\n"
@@ -126,6 +159,15 @@ std::string register_map_markdown() {
   bit_table(o, kControl);
   o << "\n### Error codes (input register 3)\n\n| code | name | meaning |\n|---|---|---|\n";
   for (const auto& e : kErrors) o << "| " << e.code << " | " << e.name << " | " << e.meaning << " |\n";
+  o << "\n### Target block (48 registers per target, target t at input register 142 + 48·t)\n\n"
+    << "| offset | type | content |\n|---|---|---|\n";
+  for (const auto& e : kTarget) {
+    o << "| " << e.first;
+    if (e.count > 1) o << "–" << e.first + e.count - 1;
+    o << " | " << to_string(e.type) << " | " << e.content << " |\n";
+  }
+  o << "\n### Target flags (offset 2 of a target block)\n\n";
+  bit_table(o, kTargetBits);
   return o.str();
 }
 

@@ -21,6 +21,13 @@ inline constexpr int kMaxDistances = 8;
 // Input registers (FC04) 0..kBlockSize-1; mirrored read-only as holding
 // registers kMirrorBase.. (FC03).
 inline constexpr std::uint16_t kBlockSize = 122;
+// Appended blocks end here (input registers 0..kInputCount-1 exist; the
+// mirror covers them all). 122..141: the per-sphere uncertainty block of
+// issue #11; 142..: the target blocks.
+inline constexpr int kMaxTargets = 4;
+inline constexpr std::uint16_t kTargetBase = 142;
+inline constexpr std::uint16_t kTargetStride = 48;
+inline constexpr std::uint16_t kInputCount = kTargetBase + kMaxTargets * kTargetStride;  // 334
 inline constexpr std::uint16_t kMirrorBase = 1000;
 // Holding registers 0..kWritableCount-1 are the only writable ones.
 inline constexpr std::uint16_t kWritableCount = 10;
@@ -43,10 +50,37 @@ inline constexpr std::uint16_t spheres = 20;        // + kSphereStride * i: x, y
 inline constexpr std::uint16_t kSphereStride = 8;
 inline constexpr std::uint16_t distances = 84;      // + 2 * j (float32)
 inline constexpr std::uint16_t trigger_tag = 100;   // tag of the trigger this result answers
-inline constexpr std::uint16_t reserved = 101;      // 101..119 read 0 (target pose, later)
+inline constexpr std::uint16_t reserved = 101;      // 101..119 read 0 (target poses are appended from 142)
 inline constexpr std::uint16_t reserved_end = 119;
 inline constexpr std::uint16_t seq_end = 120;       // u32
+// Target block t (issue #12, docs/targets.md) at kTargetBase + kTargetStride * t,
+// bracketed by its own copies of the result sequence number. Offsets:
+namespace target {
+inline constexpr std::uint16_t seq_begin = 0;        // u32, = 6-7 of the same result
+inline constexpr std::uint16_t flags = 2;            // bits: target_bit::*
+inline constexpr std::uint16_t matched = 3;          // spheres matched by distance
+inline constexpr std::uint16_t used = 4;             // spheres in the pose
+inline constexpr std::uint16_t used_bits = 5;        // bit k: the target's sphere k is in the pose
+inline constexpr std::uint16_t position = 6;         // float32 x, y, z mm (camera frame)
+inline constexpr std::uint16_t quaternion = 12;      // float32 w, x, y, z
+inline constexpr std::uint16_t euler_zyx = 20;       // float32 rz, ry, rx deg (R = Rz Ry Rx)
+inline constexpr std::uint16_t rms = 26;             // float32 mm
+inline constexpr std::uint16_t sigma_position = 28;  // float32 x, y, z mm (1 sigma)
+inline constexpr std::uint16_t sigma_rotation = 34;  // float32 about x, y, z deg (1 sigma)
+inline constexpr std::uint16_t scale_error = 40;     // float32 running scale error, ppm
+inline constexpr std::uint16_t scale_sigma = 42;     // float32 its 1 sigma, ppm
+inline constexpr std::uint16_t reserved = 44;        // 44..45 read 0
+inline constexpr std::uint16_t seq_end = 46;         // u32
+}  // namespace target
 }  // namespace ir
+
+namespace target_bit {  // bits of a target block's flags register
+inline constexpr int valid = 0;         // the pose is valid
+inline constexpr int in_view = 1;       // >= 2 of its spheres matched
+inline constexpr int outlier = 2;       // a matched sphere was left out (moved or damaged)
+inline constexpr int scale_alarm = 3;   // running scale error above targets[].max_scale_error_ppm
+inline constexpr int configured = 4;    // a target is configured for this block
+}  // namespace target_bit
 
 namespace hr {  // writable holding register addresses
 inline constexpr std::uint16_t control = 0;
@@ -68,6 +102,8 @@ inline constexpr int inspection_completed = 8;
 inline constexpr int heartbeat = 9;
 inline constexpr int results_overrun = 10;
 inline constexpr int offline = 11;
+// Appended (issue #12); bits 12 and 13 are taken by the branch merge-hostile.
+inline constexpr int scale_alarm = 14;
 }  // namespace status_bit
 
 namespace control_bit {  // bits of holding register 0
@@ -109,6 +145,8 @@ std::span<const RegisterEntry> holding_register_table();
 std::span<const BitEntry> status_bit_table();
 std::span<const BitEntry> control_bit_table();
 std::span<const ErrorEntry> error_code_table();
+std::span<const RegisterEntry> target_block_table();  // offsets within one target block
+std::span<const BitEntry> target_bit_table();
 
 // The markdown tables of docs/modbus.md ("Register map v1" ... "Error codes"),
 // generated from the tables above.

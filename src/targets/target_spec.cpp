@@ -156,7 +156,7 @@ std::vector<TargetSpec> parse_targets(ConfigSection& root) {
   YAML::Node n = root.raw("targets");
   if (n.IsNull()) return out;
   if (!n.IsSequence()) root.fail("targets", ConfigSection::render(n), "must be a list of targets {name, spheres, ...}");
-  if (n.size() > 8) root.fail("targets", ConfigSection::render(n), "at most 8 targets");
+  if (n.size() > 4) root.fail("targets", ConfigSection::render(n), "at most 4 targets (one Modbus target block each)");
   for (std::size_t i = 0; i < n.size(); ++i) {
     const std::string path = "targets[" + std::to_string(i) + "]";
     if (!n[i].IsMap()) root.fail(path, ConfigSection::render(n[i]), "must be a mapping {name, spheres, ...}");

@@ -91,3 +91,51 @@ TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {
   EXPECT_EQ(j.at("frame"), "bad\x01.png");  // control character escaped, read back exactly
   EXPECT_TRUE(j.at("spheres").at(0).at("fit_rms_px").is_null()) << line;
 }
+
+// Targets (issue #12): the targets block and a sphere's target, parsed back.
+TEST(Jsonl, TargetsBlockWithPoseSigmaAndConventions) {
+  Measurement m = sample();
+  m.spheres[0].target = 0;
+  m.spheres[0].target_sphere = 2;
+  TargetResult t;
+  t.name = "plate";
+  t.valid = true;
+  t.spheres_matched = t.spheres_used = 3;
+  t.pose.rotation = {0, -1, 0, 1, 0, 0, 0, 0, 1};  // Rz(90 deg)
+  t.pose.translation_mm = {1, 2, 400};
+  for (int i = 0; i < 6; ++i) t.pose.covariance(i, i) = i < 3 ? std::pow(CV_PI / 180 * 0.01, 2) : 0.0004;
+  t.rms_mm = 0.003;
+  t.spheres.resize(3);
+  t.spheres[0].id = 0, t.spheres[0].used = true, t.spheres[0].residual_mm = {0.003, 0, 0.004}, t.spheres[0].residual_sigma = 0.5;
+  t.scale_error_ppm = 12.5;
+  TargetResult u;
+  u.name = "other";
+  u.reason = "not in view (fewer than 2 spheres match its distances)";
+  u.spheres.resize(3);
+  m.targets = {t, u};
+  const json j = parse(to_json_line(m));
+  EXPECT_EQ(j["spheres"][0]["target"], "plate");
+  EXPECT_EQ(j["spheres"][0]["target_sphere"], 2);
+  EXPECT_FALSE(j["spheres"][1].contains("target"));
+  ASSERT_EQ(j["targets"].size(), 2u);
+  const json& a = j["targets"][0];
+  EXPECT_EQ(a["name"], "plate");
+  EXPECT_TRUE(a["valid"]);
+  EXPECT_DOUBLE_EQ(a["position_mm"]["z"], 400.0);
+  EXPECT_NEAR(a["quaternion"]["w"].get<double>(), std::sqrt(0.5), 1e-9);
+  EXPECT_NEAR(a["quaternion"]["z"].get<double>(), std::sqrt(0.5), 1e-9);
+  EXPECT_NEAR(a["euler_zyx_deg"]["rz"].get<double>(), 90, 1e-6);
+  EXPECT_NEAR(a["sigma"]["position_mm"]["x"].get<double>(), 0.02, 1e-6);
+  EXPECT_NEAR(a["sigma"]["rotation_deg"]["z"].get<double>(), 0.01, 1e-6);
+  EXPECT_NEAR(a["spheres"][0]["residual_mm"].get<double>(), 0.005, 1e-6);
+  EXPECT_EQ(a["spheres"][1]["id"], -1);
+  EXPECT_NEAR(a["scale_error_ppm"].get<double>(), 12.5, 1e-9);
+  EXPECT_TRUE(a["running_scale_error_ppm"].is_null());
+  EXPECT_FALSE(a["scale_alarm"]);
+  const json& b = j["targets"][1];
+  EXPECT_FALSE(b["valid"]);
+  EXPECT_FALSE(b.contains("position_mm"));
+  EXPECT_NE(b["reason"].get<std::string>().find("not in view"), std::string::npos);
+  // Without targets configured the key is absent (lines unchanged).
+  EXPECT_FALSE(parse(to_json_line(sample())).contains("targets"));
+}

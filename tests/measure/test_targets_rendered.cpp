@@ -8,7 +8,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <array>
 #include <random>
+
+#include <opencv2/calib3d.hpp>
 
 #include <gtest/gtest.h>
 
@@ -121,7 +124,7 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
       {{0}, -1, true},  {{1}, -1, true},  {{2}, 1, true},    // a reflection blob
       {{0, 1}, -1, false}, {{1, 2}, -1, true}, {{2, 0}, 3, false},  // two targets in one frame
   };
-  int frames = 0, checked_spheres = 0;
+  int frames = 0, checked_spheres = 0, reflections_found = 0;
   for (int round = 0; round < 3; ++round) {
     for (const FrameCase& c : cases) {
       sim::SceneSpec scene;
@@ -169,13 +172,21 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
         EXPECT_EQ(m.targets[t].spheres_matched, expect) << "frame " << frames << " target " << targets[t].name;
       }
       // Nothing else carries a target's id.
-      for (const auto& s : m.spheres)
+      for (const auto& s : m.spheres) {
         if (s.target < 0) EXPECT_GE(s.id, total_target_spheres(targets)) << "frame " << frames;
+      }
+      // The reflection was found as a blob (else this frame tests nothing
+      // about it) and is on no target.
+      if (c.reflection) {
+        EXPECT_GT(m.spheres.size(), placed.size()) << "frame " << frames << ": the reflection was not found";
+        reflections_found += m.spheres.size() > placed.size();
+      }
       ++frames;
     }
   }
   EXPECT_EQ(frames, 36);
-  std::printf("  %d frames, %d target spheres identified\n", frames, checked_spheres);
+  std::printf("  %d frames, %d target spheres identified, %d reflection blobs found and left unmatched\n", frames,
+              checked_spheres, reflections_found);
 }
 
 // Without targets: a three-ball target turning a full turn about the view
@@ -213,4 +224,63 @@ TEST(TargetsRendered, IdsStayWithTheSpheresWhileATargetTurns) {
     last_rank = rank;
   }
   EXPECT_GE(swaps_by_column, 3);  // the old numbering would have changed this often
+}
+
+// The pose against the truth, normalised by the reported sigma: within 3
+// sigma and honest (normalised error RMS 0.7-1.5 per parameter) over random
+// poses of the three targets. Needs the per-sphere uncertainty of the
+// measurement (issue #11): without it no sphere can take part in a pose and
+// the test says so instead of passing.
+TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
+  const std::vector<TargetSpec> targets{three_ball(), four_ball(), five_ball()};
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> about(0, 360), tilt(-60, 60), shift(-1, 1);
+  std::array<double, 6> z2{};
+  int n = 0, within = 0, values = 0;
+  for (int f = 0; f < 30; ++f) {
+    const std::size_t ti = static_cast<std::size_t>(f % 3);
+    const TargetSpec& T = targets[ti];
+    PipelineParams p;
+    p.radius_mm = kRadius;
+    p.targets = {T};
+    Pipeline pipe(sim::paper_camera(), p);
+    sim::SceneSpec scene;
+    cv::Matx33d R;
+    cv::Vec3d t;
+    for (int attempt = 0;; ++attempt) {
+      ASSERT_LT(attempt, 200);
+      scene = base_scene(static_cast<std::uint64_t>(7000 + f));
+      R = sim::view_rotation(about(rng), tilt(rng), tilt(rng));
+      t = cv::Vec3d(40 * shift(rng), 25 * shift(rng), 480 + 40 * shift(rng)) - R * centroid(T);
+      scene.spheres = sim::place_target(T.spheres_mm, R, t, kRadius);
+      if (scene_is_clean(scene)) break;
+    }
+    const auto r = sim::render_spheres(scene);
+    const Measurement m = pipe.measure(frame_of(r.image, static_cast<std::uint64_t>(f)));
+    ASSERT_EQ(m.targets.size(), 1u);
+    const TargetResult& tr = m.targets[0];
+    if (!tr.valid && tr.reason.find("no uncertainty") != std::string::npos)
+      GTEST_SKIP() << "the measurement reports no per-sphere sigma yet: " << tr.reason;
+    ASSERT_TRUE(tr.valid) << "frame " << f << ": " << tr.reason;
+    if (tr.spheres_used < static_cast<int>(T.spheres_mm.size())) continue;  // an outlier call is its own test
+    cv::Vec3d w;
+    cv::Rodrigues(cv::Mat(tr.pose.rotation * R.t()), w);
+    for (int i = 0; i < 6; ++i) {
+      const double e = i < 3 ? w[i] : tr.pose.translation_mm[i - 3] - t[i - 3];
+      const double z = e / std::sqrt(tr.pose.covariance(i, i));
+      z2[static_cast<std::size_t>(i)] += z * z;
+      within += std::abs(z) <= 3;
+      ++values;
+    }
+    ++n;
+  }
+  ASSERT_GE(n, 25);
+  const char* names[6] = {"rot x", "rot y", "rot z", "x", "y", "z"};
+  for (int i = 0; i < 6; ++i) {
+    const double rms = std::sqrt(z2[static_cast<std::size_t>(i)] / n);
+    std::printf("  %s: |error|/sigma RMS %.2f over %d poses\n", names[i], rms, n);
+    EXPECT_GE(rms, 0.7) << names[i];
+    EXPECT_LE(rms, 1.5) << names[i];
+  }
+  EXPECT_GE(within, static_cast<int>(0.97 * values)) << within << " of " << values << " within 3 sigma";
 }

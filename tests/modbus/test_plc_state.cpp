@@ -280,15 +280,16 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   make();
   std::array<std::uint16_t, 125> out{};
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
-  EXPECT_EQ(sm->read_input(0, 123, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_input(122, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(kInputCount - 1, 1, out.data()), ex::none);  // the last target block's end
+  EXPECT_EQ(sm->read_input(kInputCount - 1, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(kInputCount, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(1121, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(1121, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(kMirrorBase + kInputCount - 1, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(kMirrorBase + kInputCount - 1, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
 
   ASSERT_TRUE(frame());
@@ -334,3 +335,63 @@ TEST_F(PlcStateTest, CdabWordOrderAndConfiguredPairs) {
 }
 
 }  // namespace
+
+// Targets (issue #12): a target block per configured target, the pose only
+// when valid, and the calibration scale alarm in the status word.
+TEST_F(PlcStateTest, TargetBlocksAndTheScaleAlarm) {
+  make();
+  Measurement m = synthetic_measurement(1);
+  TargetResult t;
+  t.name = "plate";
+  t.valid = true;
+  t.spheres_matched = 4;
+  t.spheres_used = 3;
+  t.pose.rotation = {0, -1, 0, 1, 0, 0, 0, 0, 1};  // Rz(90 deg)
+  t.pose.translation_mm = {10, -20, 450};
+  for (int i = 0; i < 6; ++i) t.pose.covariance(i, i) = 0.01 * 0.01;
+  t.rms_mm = 0.004;
+  t.spheres.resize(4);
+  t.spheres[0].used = t.spheres[1].used = t.spheres[3].used = true;
+  t.spheres[2].outlier = true;
+  t.running_scale_error_ppm = 1500;
+  t.running_scale_sigma_ppm = 20;
+  t.scale_alarm = true;
+  TargetResult u;  // a second target, not in view
+  u.name = "other";
+  u.spheres.resize(3);
+  m.targets = {t, u};
+  auto r = store.publish(std::move(m));
+  sm->on_result({r, gate.observe()});
+  const auto& b = sm->image();
+  const std::uint16_t* a = &b[kTargetBase];
+  EXPECT_EQ(get_u32(a + ir::target::seq_begin), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(get_u32(a + ir::target::seq_end), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(a[ir::target::flags], bit(target_bit::valid) | bit(target_bit::in_view) | bit(target_bit::outlier) |
+                                      bit(target_bit::scale_alarm) | bit(target_bit::configured));
+  EXPECT_EQ(a[ir::target::matched], 4);
+  EXPECT_EQ(a[ir::target::used], 3);
+  EXPECT_EQ(a[ir::target::used_bits], 0b1011);
+  const auto f = [&](const std::uint16_t* base, std::uint16_t off) { return get_f32(base + off, FloatWordOrder::abcd); };
+  EXPECT_FLOAT_EQ(f(a, ir::target::position + 4), 450.0f);
+  EXPECT_NEAR(f(a, ir::target::quaternion), std::sqrt(0.5), 1e-6);
+  EXPECT_NEAR(f(a, ir::target::quaternion + 6), std::sqrt(0.5), 1e-6);
+  EXPECT_NEAR(f(a, ir::target::euler_zyx), 90, 1e-4);
+  EXPECT_NEAR(f(a, ir::target::sigma_position), 0.01, 1e-7);
+  EXPECT_NEAR(f(a, ir::target::sigma_rotation), 0.01 * 180 / CV_PI, 1e-6);
+  EXPECT_FLOAT_EQ(f(a, ir::target::scale_error), 1500.0f);
+  const std::uint16_t* c = &b[kTargetBase + kTargetStride];
+  EXPECT_EQ(c[ir::target::flags], bit(target_bit::configured));
+  EXPECT_TRUE(std::isnan(f(c, ir::target::position)));
+  EXPECT_TRUE(std::isnan(f(c, ir::target::scale_error)));
+  const std::uint16_t* none = &b[kTargetBase + 2 * kTargetStride];
+  EXPECT_EQ(none[ir::target::flags], 0);
+  EXPECT_TRUE(st(status_bit::scale_alarm));
+  std::vector<std::uint16_t> out(kTargetStride);
+  EXPECT_EQ(sm->read_input(kTargetBase + 3 * kTargetStride, kTargetStride, out.data()), ex::none);
+  EXPECT_NE(sm->read_input(kInputCount - 1, 2, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(kMirrorBase + kTargetBase, kTargetStride, out.data()), ex::none);
+  EXPECT_EQ(out[ir::target::flags], a[ir::target::flags]);
+  // No alarm on a result without one.
+  sm->on_result({store.publish(synthetic_measurement(2)), gate.observe()});
+  EXPECT_FALSE(st(status_bit::scale_alarm));
+}

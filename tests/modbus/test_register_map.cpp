@@ -22,7 +22,7 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
     EXPECT_EQ(e.count % words, 0) << e.content;
     next = static_cast<std::uint16_t>(e.first + e.count);
   }
-  EXPECT_EQ(next, kBlockSize);
+  EXPECT_EQ(next, kInputCount);
   EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the block";
   EXPECT_EQ(ir::seq_end + 2, kBlockSize);
   EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
@@ -31,8 +31,18 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
 
 TEST(RegisterMap, BitsAndErrorCodesAreCompleteAndStable) {
   int b = 0;
-  for (const auto& e : status_bit_table()) EXPECT_EQ(e.bit, b++);
-  EXPECT_EQ(b, status_bit::offline + 1);
+  // Bits 0-11 of map v1 without gaps; appended bits ascending (12 and 13
+  // belong to another branch's appendix, 14 is the targets' scale alarm).
+  for (const auto& e : status_bit_table()) {
+    if (e.bit <= status_bit::offline) {
+      EXPECT_EQ(e.bit, b);
+    } else {
+      EXPECT_GE(e.bit, b);
+    }
+    b = e.bit + 1;
+  }
+  EXPECT_EQ(b, status_bit::scale_alarm + 1);
+  EXPECT_LT(b, 16);
   b = 0;
   for (const auto& e : control_bit_table()) EXPECT_EQ(e.bit, b++);
   EXPECT_EQ((1 << b) - 1, control_bit::kDefinedMask);
@@ -55,7 +65,24 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(ss.str().find(md), std::string::npos)
       << path << " does not contain the generated register map; paste this:\n" << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 1000–1121 | 41001–41122 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1333 | 41001–41334 |"), std::string::npos) << md;
+}
+
+TEST(RegisterMap, TargetBlockTilesItsStrideAndFitsOneRead) {
+  std::uint16_t next = 0;
+  for (const auto& e : target_block_table()) {
+    EXPECT_EQ(e.first, next) << e.content;
+    const int words = e.type == RegType::u32 || e.type == RegType::f32 ? 2 : 1;
+    EXPECT_EQ(e.count % words, 0) << e.content;
+    next = static_cast<std::uint16_t>(e.first + e.count);
+  }
+  EXPECT_EQ(next, kTargetStride);
+  EXPECT_LE(kTargetStride, 125);
+  EXPECT_EQ(ir::target::seq_end + 2, kTargetStride);
+  EXPECT_EQ(kTargetBase + kMaxTargets * kTargetStride, kInputCount);
+  EXPECT_LE(kMirrorBase + kInputCount, 65536);
+  int b = 0;
+  for (const auto& e : target_bit_table()) EXPECT_EQ(e.bit, b++);
 }
 
 }  // namespace
