@@ -149,8 +149,12 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
         if (scene_is_clean(scene)) break;
       }
       if (c.reflection) {
-        // A streak beside the target, bright as the spheres.
-        sim::add_reflection(scene, {300 + 2000 * (shift(rng) + 1) / 2, 200}, 60, 14, 30, 200);
+        // Two reflections near the top edge, bright as the spheres: an oval
+        // smear (not a sphere's image: rejected, or measured as nonsense) and
+        // a round one that measures as a valid sphere somewhere it is not.
+        const double x = 300 + 1800 * (shift(rng) + 1) / 2;
+        sim::add_reflection(scene, {x, 170}, 40, 26, 30, 200);
+        sim::add_reflection(scene, {x + 140, 170}, 34, 34, 0, 200);
       }
       const auto r = sim::render_spheres(scene);
       pipe.reset_tracking();  // poses jump between frames: the geometry alone must identify
