@@ -175,6 +175,9 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
     r.reason = "ambiguous: the measured spheres match this target's distances in more than one way";
     return r;
   }
+  // The scale check needs distances, not a pose: from every matched sphere
+  // until a pose says which ones to leave out.
+  std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(target, match.index, spheres);
   // Spheres without an uncertainty cannot be weighted, and a pose whose
   // covariance leaves one out would be reported more certain than it is.
   std::vector<int> use;
@@ -276,6 +279,8 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
   // With 3 spheres (3 degrees of freedom left) a moved sphere shows only in
   // the fit as a whole.
   if (use.size() == 3 && fit.chi2 > k2) {
+    // The geometry is inconsistent: no calibration signal in its distances.
+    r.scale_error_ppm = r.scale_sigma_ppm = std::numeric_limits<double>::quiet_NaN();
     char buf[200];
     std::snprintf(buf, sizeof buf,
                   "residual %.1f sigma: a sphere moved or was damaged, and with 3 spheres in the pose it cannot be "

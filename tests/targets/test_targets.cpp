@@ -481,3 +481,32 @@ TEST(Identify, TargetSpheresGetTheirGeometryIdsWhateverTheRotation) {
 
 }  // namespace
 }  // namespace sphered
+
+namespace sphered {
+namespace {
+
+// The calibration self-check through the Identifier: a camera that measures
+// every distance 1500 ppm long raises the alarm once the window holds 10
+// frames, and only then; a correct one never does.
+TEST(Identify, RunningScaleErrorRaisesTheAlarmAfterTenFrames) {
+  for (const double scale_ppm : {1500.0, 0.0}) {
+    TargetSpec T = four_ball();
+    T.max_scale_error_ppm = 1000;
+    Identifier ids(IdentifyParams{{T}, 14.0});
+    std::mt19937 rng(37);
+    for (int f = 0; f < 30; ++f) {
+      const cv::Matx33d R = random_rotation(rng);
+      Measurement m;
+      for (const auto& P : T.spheres_mm) m.spheres.push_back(sphere_at((R * P + cv::Vec3d(0, 0, 450)) * (1 + scale_ppm * 1e-6)));
+      ids.identify(m);
+      ASSERT_EQ(m.targets.size(), 1u);
+      const TargetResult& r = m.targets[0];
+      EXPECT_NEAR(r.scale_error_ppm, scale_ppm, 1) << "frame " << f;
+      EXPECT_NEAR(r.running_scale_error_ppm, scale_ppm, 1) << "frame " << f;
+      EXPECT_EQ(r.scale_alarm, scale_ppm > 0 && f >= 9) << "frame " << f;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace sphered
