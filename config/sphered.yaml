@@ -42,6 +42,16 @@ camera:
   reopen_after_ms: 5000      # stalled this long: close and reopen the camera
   reconnect_backoff_max_ms: 10000
 
+# --- Rigid targets (optional; docs/targets.md, sphered.yaml(5) TARGETS) --------
+# Spheres on one rigid body: identified by the geometry, given a pose, and a
+# calibration self-check against the known distances (Modbus status bit 14).
+# Every inter-sphere distance must differ from the others by several mm.
+# Teach one from saved frames:  sphered --teach-target plate --replay DIR
+#targets:
+#  - name: plate
+#    spheres: [[0, 0, 0], [83, 0, 0], [20, 62, 0], [50, 25, 40]]   # mm, target coordinates
+#    max_scale_error_ppm: 1000
+
 # --- Modbus TCP (the PLC's view; register map in docs/modbus.md) --------------
 modbus:
   enabled: true

@@ -3,3 +3,4 @@ sphered_add_test(test_config SOURCES test_config.cpp LAYERS app LABELS unit)
 sphered_add_test(test_replay SOURCES test_replay.cpp LAYERS app sim LABELS unit)
 # Real photographs (tests/data/real/): the shipped configs, the whole pipeline.
 sphered_add_test(test_real_frames SOURCES test_real_frames.cpp LAYERS app LABELS unit)
+sphered_add_test(test_teach SOURCES test_teach.cpp LAYERS app sim LABELS unit)
