@@ -15,6 +15,35 @@ std::optional<cv::Matx33d> sphere_covariance(const SphereResult& s) {
   return std::nullopt;
 }
 
+std::optional<cv::Matx33d> covariance_from_axis_sigma(const cv::Vec3d& p, const cv::Vec3d& sigma) {
+  const double r = cv::norm(p);
+  if (!(r > 0) || !std::isfinite(r)) return std::nullopt;
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(sigma[i]) || !(sigma[i] >= 0)) return std::nullopt;
+  const cv::Vec3d n = p / r;
+  // Normal equations of sum_i (a + b n_i^2 - s_i^2)^2 in (a, b).
+  double s11 = 3, s12 = 0, s22 = 0, t1 = 0, t2 = 0;
+  for (int i = 0; i < 3; ++i) {
+    const double q = n[i] * n[i], v = sigma[i] * sigma[i];
+    s12 += q, s22 += q * q, t1 += v, t2 += q * v;
+  }
+  const double det = s11 * s22 - s12 * s12;
+  double a, b;
+  if (det > 1e-9) {
+    a = (t1 * s22 - t2 * s12) / det;
+    b = (s11 * t2 - s12 * t1) / det;
+  } else {  // n along an axis with equal weights: no information to split
+    a = t1 / 3, b = 0;
+  }
+  // Positive definite, never below a hundredth of the mean variance in any
+  // direction (the fit of three numbers can undershoot on one side).
+  const double floor = 0.01 * t1 / 3;
+  a = std::max(a, floor);
+  b = std::max(b, floor - a);
+  if (!(t1 > 0)) return std::nullopt;
+  return a * cv::Matx33d::eye() + b * (n * n.t());
+}
+
 Identifier::Identifier(IdentifyParams params) : params_(std::move(params)), scale_history_(params_.targets.size()) {}
 
 void Identifier::running_scale(std::size_t t, TargetResult& r) {

@@ -22,6 +22,16 @@ namespace sphered {
 // finite sigma. See identify.cpp for how the correlations are restored.
 std::optional<cv::Matx33d> sphere_covariance(const SphereResult& s);
 
+// A sphere centre's covariance from its per-axis 1 sigma alone. A monocular
+// sphere's error is mostly along its line of sight (the range comes from the
+// image size) and small and near-isotropic across it, so the covariance is
+// modelled as a I + b n n^T with n the unit ray to the centre; a and b are the
+// least-squares fit of the three per-axis variances (a + b n_i^2 = sigma_i^2).
+// Exact when the transverse error is isotropic; it restores the strong x-z
+// and y-z correlation of an off-axis sphere that the per-axis sigmas lose.
+// nullopt when a sigma is not finite or the position is at the origin.
+std::optional<cv::Matx33d> covariance_from_axis_sigma(const cv::Vec3d& position_mm, const cv::Vec3d& sigma_mm);
+
 // Continuity between frames. Two sphere centres are never closer than two
 // radii, so a sphere that moved less than one radius since the last frame is
 // nearer its old centre than any other sphere can be: the gate is

@@ -510,3 +510,30 @@ TEST(Identify, RunningScaleErrorRaisesTheAlarmAfterTenFrames) {
 
 }  // namespace
 }  // namespace sphered
+
+namespace sphered {
+namespace {
+
+TEST(SphereCovariance, RayModelFromPerAxisSigmaRestoresTheCorrelation) {
+  // Off-axis sphere, range sigma 10x the transverse one: the per-axis sigmas
+  // of the true covariance give it back.
+  const cv::Vec3d p(150, -90, 320);
+  const cv::Vec3d n = p / cv::norm(p);
+  const cv::Matx33d C = 0.003 * 0.003 * (cv::Matx33d::eye() - n * n.t()) + 0.03 * 0.03 * (n * n.t());
+  const cv::Vec3d sigma(std::sqrt(C(0, 0)), std::sqrt(C(1, 1)), std::sqrt(C(2, 2)));
+  const auto R = covariance_from_axis_sigma(p, sigma);
+  ASSERT_TRUE(R);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR((*R)(i, j), C(i, j), 1e-9) << i << "," << j;
+  EXPECT_FALSE(covariance_from_axis_sigma(p, {std::nan(""), 0.01, 0.01}));
+  EXPECT_FALSE(covariance_from_axis_sigma({0, 0, 0}, {0.01, 0.01, 0.01}));
+  // On the axis: transverse x, y and range z exactly.
+  const auto A = covariance_from_axis_sigma({0, 0, 300}, {0.002, 0.002, 0.02});
+  ASSERT_TRUE(A);
+  EXPECT_NEAR((*A)(0, 0), 4e-6, 1e-12);
+  EXPECT_NEAR((*A)(2, 2), 4e-4, 1e-12);
+  EXPECT_NEAR((*A)(0, 2), 0, 1e-12);
+}
+
+}  // namespace
+}  // namespace sphered
