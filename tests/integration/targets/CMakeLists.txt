@@ -1,7 +1,7 @@
 # The sphered binary with targets: configured (issue #12): bad target
 # configurations and bad --teach-target arguments exit 2 naming the problem.
 set(_py /usr/bin/python3)
-foreach(case too_few_spheres duplicate_geometries teach_arguments)
+foreach(case too_few_spheres duplicate_geometries teach_arguments daemon_identifies_target)
   add_test(NAME targets.${case}
     COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_targets_cli.py --sphered $<TARGET_FILE:sphered> ${case})
   set_tests_properties(targets.${case} PROPERTIES LABELS "integration" TIMEOUT 60)

@@ -5,7 +5,11 @@ exit 2 and a message naming the key (or option), the value and the rule.
     test_targets_cli.py --sphered PATH CASE
 """
 import argparse
+import json
+import math
 import os
+import signal
+import time
 import subprocess
 import sys
 import tempfile
@@ -74,6 +78,74 @@ def case_teach_arguments(a, tmp):
         f.write(CONFIG)
     r = run(a.sphered, "--config", path, "--teach-target", "plate", "--replay", tmp)
     check(r.returncode == 1 and "usable frame" in r.stderr, f"no frames: exit {r.returncode}: {r.stderr!r}")
+
+
+GEOMETRY = [[0, 0, 0], [83, 0, 0], [20, 62, 0], [50, 25, 40]]
+
+
+def case_daemon_identifies_target(a, tmp):
+    """The live daemon on the simulator: a four-ball target (drawn turned by
+    150 degrees about the view axis, so the image-column order is not the
+    target's) is identified in every result and published in JSON Lines."""
+    c, s = math.cos(math.radians(150)), math.sin(math.radians(150))
+    centres = [[c * x - s * y - 0, s * x + c * y + 10, z + 450] for x, y, z in GEOMETRY]
+    spheres = ", ".join("{center_mm: [%.4f, %.4f, %.4f]}" % tuple(p) for p in centres)
+    out = os.path.join(tmp, "results.jsonl")
+    # Spheres of ~44 px image radius: without a per-sphere sigma the matching
+    # has match_tolerance_mm (0.3 mm) alone, which needs ranges good to ~0.1 mm.
+    config = f"""calibration:
+  camera_matrix: [[2000, 0, 639.5], [0, 2000, 479.5], [0, 0, 1]]
+  image_size: [1280, 960]
+sphere:
+  radius_mm: 10
+camera:
+  backend: sim
+  fps: 20
+  sim:
+    supersample: 4
+    noise_sigma: 1
+    spheres: [{spheres}]
+targets:
+  - name: plate
+    spheres: {GEOMETRY}
+output:
+  jsonl: {out}
+"""
+    path = os.path.join(tmp, "daemon.yaml")
+    with open(path, "w") as f:
+        f.write(config)
+    p = subprocess.Popen([a.sphered, "--config", path], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 20
+        while time.monotonic() < end:
+            if os.path.exists(out) and sum(1 for _ in open(out)) >= 8:
+                break
+            time.sleep(0.1)
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=10)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    check(p.returncode == 0, f"exit {p.returncode}: {err}")
+    lines = [json.loads(l) for l in open(out)]
+    check(len(lines) >= 8, f"only {len(lines)} results: {err}")
+    for r in lines:
+        check(r["status"] == "ok", f"frame {r['seq']}: {r['status']}")
+        check(len(r["targets"]) == 1 and r["targets"][0]["name"] == "plate", f"frame {r['seq']}: {r.get('targets')}")
+        t = r["targets"][0]
+        check(t["spheres_matched"] == 4, f"frame {r['seq']}: {t['spheres_matched']} matched: {t.get('reason')}")
+        got = {}
+        for sp in r["spheres"]:
+            check(sp.get("target") == "plate", f"frame {r['seq']}: sphere {sp['id']} not on the target")
+            got[sp["target_sphere"]] = sp
+        check(sorted(got) == [0, 1, 2, 3], f"frame {r['seq']}: target spheres {sorted(got)}")
+        for k, sp in got.items():
+            check(sp["id"] == k, f"frame {r['seq']}: target sphere {k} has id {sp['id']}")
+            d = math.dist([sp["position_mm"][ax] for ax in "xyz"], centres[k])
+            check(d < 2.0, f"frame {r['seq']}: sphere {k} is {d:.2f} mm from where target sphere {k} was drawn")
+        for dist in r["distances_mm"]:
+            want = math.dist(GEOMETRY[dist["a"]], GEOMETRY[dist["b"]])
+            check(abs(dist["d"] - want) < 1.0, f"frame {r['seq']}: distance {dist} vs nominal {want:.3f}")
 
 
 def main():
