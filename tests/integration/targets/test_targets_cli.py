@@ -9,6 +9,8 @@ import json
 import math
 import os
 import signal
+import socket
+import struct
 import time
 import subprocess
 import sys
@@ -80,6 +82,26 @@ def case_teach_arguments(a, tmp):
     check(r.returncode == 1 and "usable frame" in r.stderr, f"no frames: exit {r.returncode}: {r.stderr!r}")
 
 
+def free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def read_input_registers(port, address, count):
+    """One raw Modbus TCP FC04 request (MBAP framing by hand)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as c:
+        c.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, address, count))
+        data = b""
+        while len(data) < 9 + 2 * count:
+            chunk = c.recv(1024)
+            check(chunk, "Modbus connection closed early")
+            data += chunk
+    _, _, _, _, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
+    check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
+    return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))
+
+
 GEOMETRY = [[0, 0, 0], [83, 0, 0], [20, 62, 0], [50, 25, 40]]
 
 
@@ -91,6 +113,7 @@ def case_daemon_identifies_target(a, tmp):
     centres = [[c * x - s * y - 0, s * x + c * y + 10, z + 450] for x, y, z in GEOMETRY]
     spheres = ", ".join("{center_mm: [%.4f, %.4f, %.4f]}" % tuple(p) for p in centres)
     out = os.path.join(tmp, "results.jsonl")
+    port = free_port()
     # Spheres of ~44 px image radius: without a per-sphere sigma the matching
     # has match_tolerance_mm (0.3 mm) alone, which needs ranges good to ~0.1 mm.
     config = f"""calibration:
@@ -110,6 +133,10 @@ targets:
     spheres: {GEOMETRY}
 output:
   jsonl: {out}
+modbus:
+  enabled: true
+  listen: 127.0.0.1
+  port: {port}
 """
     path = os.path.join(tmp, "daemon.yaml")
     with open(path, "w") as f:
@@ -121,12 +148,21 @@ output:
             if os.path.exists(out) and sum(1 for _ in open(out)) >= 8:
                 break
             time.sleep(0.1)
+        # The target block (input 142..189) of the result the server shows.
+        blk = read_input_registers(port, 142, 48)
+        status = read_input_registers(port, 2, 1)[0]
+        unused = read_input_registers(port, 142 + 48, 48)
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=10)
     finally:
         if p.poll() is None:
             p.kill()
     check(p.returncode == 0, f"exit {p.returncode}: {err}")
+    check(blk[0:2] == blk[46:48] and (blk[0] << 16 | blk[1]) > 0, f"target block seq {blk[0:2]} / {blk[46:48]}")
+    check(blk[2] & (1 << 4) and blk[2] & (1 << 1), f"target flags {blk[2]:#06x}: want configured and in view")
+    check(blk[3] == 4, f"target block: {blk[3]} spheres matched")
+    check(not status & (1 << 14), f"status {status:#06x}: scale alarm set on a correct camera")
+    check(unused[2] == 0, f"an unconfigured target block has flags {unused[2]:#06x}")
     lines = [json.loads(l) for l in open(out)]
     check(len(lines) >= 8, f"only {len(lines)} results: {err}")
     for r in lines:
