@@ -9,10 +9,10 @@
 namespace sphered {
 
 std::optional<cv::Matx33d> sphere_covariance(const SphereResult& s) {
-  // The measurement does not carry an uncertainty yet (SphereResult has no
-  // sigma): no sphere can be weighted, so none takes part in a pose.
-  (void)s;
-  return std::nullopt;
+  // A rejected sphere, or one whose uncertainty was not computed (NaN sigma),
+  // has none: it cannot be weighted, so it takes no part in a pose.
+  if (!s.valid) return std::nullopt;
+  return covariance_from_axis_sigma(s.position_mm, s.sigma_mm);
 }
 
 std::optional<cv::Matx33d> covariance_from_axis_sigma(const cv::Vec3d& p, const cv::Vec3d& sigma) {

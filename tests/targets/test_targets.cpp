@@ -537,3 +537,36 @@ TEST(SphereCovariance, RayModelFromPerAxisSigmaRestoresTheCorrelation) {
 
 }  // namespace
 }  // namespace sphered
+
+namespace sphered {
+namespace {
+
+// Spheres that carry their per-axis sigma (SphereResult::sigma_mm) take part
+// in the pose; the pose is the truth's on exact positions.
+TEST(Identify, SpheresWithSigmaGiveAValidPose) {
+  std::mt19937 rng(41);
+  const TargetSpec T = five_ball();
+  Identifier ids(IdentifyParams{{T}, 14.0});
+  for (int f = 0; f < 20; ++f) {
+    const cv::Matx33d R = random_rotation(rng);
+    const cv::Vec3d t(30, -20, 420);
+    Measurement m;
+    for (const auto& P : T.spheres_mm) {
+      SphereResult s = sphere_at(R * P + t);
+      s.sigma_mm = {0.004, 0.004, 0.03};
+      m.spheres.push_back(s);
+    }
+    m.spheres[2].sigma_mm[1] = std::numeric_limits<double>::quiet_NaN();  // one without: left out, said so
+    ids.identify(m);
+    const TargetResult& r = m.targets.at(0);
+    ASSERT_TRUE(r.valid) << r.reason;
+    EXPECT_EQ(r.spheres_used, 4);
+    EXPECT_NE(r.reason.find("without uncertainty"), std::string::npos) << r.reason;
+    EXPECT_LT(cv::norm(r.pose.translation_mm - t), 1e-6);
+    EXPECT_LT(cv::norm(rotation_error(r.pose.rotation, R)), 1e-8);
+    EXPECT_GT(r.pose.sigma_translation_mm()[2], 0);
+  }
+}
+
+}  // namespace
+}  // namespace sphered
