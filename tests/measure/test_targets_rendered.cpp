@@ -177,7 +177,9 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
       }
       // Nothing else carries a target's id.
       for (const auto& s : m.spheres) {
-        if (s.target < 0) EXPECT_GE(s.id, total_target_spheres(targets)) << "frame " << frames;
+        if (s.target < 0) {
+          EXPECT_GE(s.id, total_target_spheres(targets)) << "frame " << frames;
+        }
       }
       // The reflection was found as a blob (else this frame tests nothing
       // about it) and is on no target.
