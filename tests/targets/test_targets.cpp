@@ -3,6 +3,7 @@
 // Fixed seeds throughout; the truth is used only to check.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <random>
 
@@ -151,6 +152,10 @@ TEST(TargetPose, CovarianceIsHonestAndWeightingHelps) {
     const PoseFit u = fit_pose(T.spheres_mm, Q, I, 0);
     err_u += cv::norm(u.pose.translation_mm - t);
   }
+  std::printf("  normalised error RMS per parameter (rot x y z, t x y z):");
+  for (int i = 0; i < 6; ++i) std::printf(" %.3f", std::sqrt(z2[static_cast<std::size_t>(i)] / trials));
+  std::printf("\n  6-dof chi2 mean %.2f; mean |t error| weighted %.4f mm, closed form %.4f mm\n", m2 / trials,
+              err_w / trials, err_u / trials);
   for (int i = 0; i < 6; ++i) {
     const double rms = std::sqrt(z2[static_cast<std::size_t>(i)] / trials);
     EXPECT_GT(rms, 0.9) << "parameter " << i;
