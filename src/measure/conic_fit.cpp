@@ -211,9 +211,7 @@ inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, 
 // Everything the fit needs about one point: signed orthogonal distance
 // (positive outside), unit outward normal at the foot point and the foot
 // point's unit-circle parameter u with foot = c + L u, L = R diag(a,b) R^T.
-struct FootInfo {
-  double d, nx, ny, ux, uy;
-};
+using FootInfo = detail::FitPointInfo;
 
 template <bool kWithJacobian>
 FootInfo foot_info(const Frame& f, double px, double py) {
@@ -282,44 +280,71 @@ const char* describe(DirectStatus s) {
   return "?";
 }
 
-// weights (may be null) and mask (may be null) select and weight points.
-DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const std::uint8_t* mask, Conic& out) {
-  const std::size_t n = pts.size();
-  auto weight = [&](std::size_t i) -> double {
+// Which points a direct fit uses, and with what weight: weights (may be null)
+// and mask (may be null) select and weight points; non-finite points never count.
+struct PointWeights {
+  std::span<const cv::Point2d> pts;
+  const double* w;
+  const std::uint8_t* mask;
+  double operator()(std::size_t i) const {
     if (mask && !mask[i]) return 0.0;
     return w ? w[i] : 1.0;
-  };
-  // Pass 1: weighted mean and RMS radius (normalisation keeps the 4th-order
-  // moments of pixel coordinates ~1e3 well inside double precision).
+  }
+  bool used(std::size_t i, double& wi) const {
+    wi = (*this)(i);
+    return wi > 0 && finite(pts[i]);
+  }
+};
+
+// u = s (x - m): zero weighted mean, unit RMS radius.
+struct Normalisation {
+  double mx = 0, my = 0, s = 0, sw = 0;
+};
+
+// Pass 1: weighted mean and RMS radius (normalisation keeps the 4th-order
+// moments of pixel coordinates ~1e3 well inside double precision).
+DirectStatus normalisation(const PointWeights& pw, Normalisation& nm) {
+  const std::size_t n = pw.pts.size();
   double sw = 0, sx = 0, sy = 0;
   std::size_t used = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const double wi = weight(i);
-    if (!(wi > 0) || !finite(pts[i])) continue;
+    double wi = 0;
+    if (!pw.used(i, wi)) continue;
     sw += wi;
-    sx += wi * pts[i].x;
-    sy += wi * pts[i].y;
+    sx += wi * pw.pts[i].x;
+    sy += wi * pw.pts[i].y;
     ++used;
   }
   if (used < 6 || !(sw > 0) || !std::isfinite(sw)) return DirectStatus::too_few;
   const double mx = sx / sw, my = sy / sw;
   double sr = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const double wi = weight(i);
-    if (!(wi > 0) || !finite(pts[i])) continue;
-    const double dx = pts[i].x - mx, dy = pts[i].y - my;
+    double wi = 0;
+    if (!pw.used(i, wi)) continue;
+    const double dx = pw.pts[i].x - mx, dy = pw.pts[i].y - my;
     sr += wi * (dx * dx + dy * dy);
   }
   if (!(sr > 0) || !std::isfinite(sr)) return DirectStatus::collinear;
-  const double s = 1.0 / std::sqrt(sr / sw);
+  nm = {mx, my, 1.0 / std::sqrt(sr / sw), sw};
+  return DirectStatus::ok;
+}
 
-  // Pass 2: the 15 moments of the design matrices D1 = [u^2 uv v^2], D2 = [u v 1].
+// The scatter matrices of the design matrices D1 = [u^2 uv v^2], D2 = [u v 1]
+// in normalised coordinates: S1 = D1^T D1, S2 = D1^T D2, S3 = D2^T D2.
+struct Scatter {
+  Eigen::Matrix3d S1, S2, S3;
+};
+
+// Pass 2: the 15 moments behind the scatter matrices.
+DirectStatus scatter(const PointWeights& pw, const Normalisation& nm, Scatter& sc) {
+  const std::size_t n = pw.pts.size();
+  const double mx = nm.mx, my = nm.my, s = nm.s;
   double m40 = 0, m31 = 0, m22 = 0, m13 = 0, m04 = 0, m30 = 0, m21 = 0, m12 = 0, m03 = 0, m20 = 0, m11 = 0, m02 = 0,
          m10 = 0, m01 = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const double wi = weight(i);
-    if (!(wi > 0) || !finite(pts[i])) continue;
-    const double u = s * (pts[i].x - mx), v = s * (pts[i].y - my);
+    double wi = 0;
+    if (!pw.used(i, wi)) continue;
+    const double u = s * (pw.pts[i].x - mx), v = s * (pw.pts[i].y - my);
     const double uu = u * u, uv = u * v, vv = v * v;
     m40 += wi * uu * uu;
     m31 += wi * uu * uv;
@@ -336,21 +361,26 @@ DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const
     m10 += wi * u;
     m01 += wi * v;
   }
-  const double m00 = sw;
+  const double m00 = nm.sw;
   // Collinearity test on the normalised covariance (unit trace by construction).
   {
     const double cxx = m20 / m00, cxy = m11 / m00, cyy = m02 / m00;
     const double tr = cxx + cyy, det = cxx * cyy - cxy * cxy;
     if (!(det > 1e-12 * tr * tr)) return DirectStatus::collinear;
   }
-  Eigen::Matrix3d S1, S2, S3;
-  S1 << m40, m31, m22, m31, m22, m13, m22, m13, m04;
-  S2 << m30, m21, m20, m21, m12, m11, m12, m03, m02;
-  S3 << m20, m11, m10, m11, m02, m01, m10, m01, m00;
-  const Eigen::LDLT<Eigen::Matrix3d> ldlt(S3);
+  sc.S1 << m40, m31, m22, m31, m22, m13, m22, m13, m04;
+  sc.S2 << m30, m21, m20, m21, m12, m11, m12, m03, m02;
+  sc.S3 << m20, m11, m10, m11, m02, m01, m10, m01, m00;
+  return DirectStatus::ok;
+}
+
+// Halir-Flusser: the constrained eigenproblem reduced to 3x3. The conic in
+// normalised coordinates.
+DirectStatus solve_reduced(const Scatter& sc, Conic& cu) {
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(sc.S3);
   if (ldlt.info() != Eigen::Success) return DirectStatus::collinear;
-  const Eigen::Matrix3d T = -ldlt.solve(S2.transpose());
-  const Eigen::Matrix3d M = S1 + S2 * T;  // reduced scatter matrix
+  const Eigen::Matrix3d T = -ldlt.solve(sc.S2.transpose());
+  const Eigen::Matrix3d M = sc.S1 + sc.S2 * T;  // reduced scatter matrix
   // C1^{-1} M with C1 = [[0,0,2],[0,-1,0],[2,0,0]].
   Eigen::Matrix3d Mc;
   Mc.row(0) = M.row(2) / 2;
@@ -378,9 +408,14 @@ DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const
   }
   if (best < 0 || !(best_cond > 1e-12)) return DirectStatus::no_ellipse;
   const Eigen::Vector3d a2 = T * a1;
-  Conic cu{a1[0], a1[1], a1[2], a2[0], a2[1], a2[2]};
-  // Back to input coordinates: u = s (x - m)  <=>  x = u / s + m.
-  Conic cx = cu.transformed({-s * mx, -s * my}, 1.0 / s);
+  cu = Conic{a1[0], a1[1], a1[2], a2[0], a2[1], a2[2]};
+  return DirectStatus::ok;
+}
+
+// Back to input coordinates (u = s (x - m)  <=>  x = u / s + m), scaled to
+// A + C = 1, checked to be a real ellipse.
+DirectStatus to_input_coordinates(const Conic& cu, const Normalisation& nm, Conic& out) {
+  Conic cx = cu.transformed({-nm.s * nm.mx, -nm.s * nm.my}, 1.0 / nm.s);
   if (!finite(cx)) return DirectStatus::degenerate;
   const double tr = cx.A + cx.C;
   if (!(std::abs(tr) > 0)) return DirectStatus::degenerate;
@@ -388,6 +423,18 @@ DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const
   if (!cx.is_ellipse() || !cx.ellipse()) return DirectStatus::degenerate;
   out = cx;
   return DirectStatus::ok;
+}
+
+DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const std::uint8_t* mask, Conic& out) {
+  const PointWeights pw{pts, w, mask};
+  Normalisation nm;
+  Scatter sc;
+  Conic cu;
+  DirectStatus st = normalisation(pw, nm);
+  if (st == DirectStatus::ok) st = scatter(pw, nm, sc);
+  if (st == DirectStatus::ok) st = solve_reduced(sc, cu);
+  if (st == DirectStatus::ok) st = to_input_coordinates(cu, nm, out);
+  return st;
 }
 
 }  // namespace
@@ -550,19 +597,131 @@ double inlier_rms(const std::vector<FootInfo>& d, const std::vector<std::uint8_t
   return count ? std::sqrt(s / count) : 0.0;
 }
 
-struct Workspace {
-  std::vector<std::uint8_t> finite_mask, mask, new_mask;
-  std::vector<double> scratch;
-  std::vector<FootInfo> info, trial;
+// One fit's working state: the points, their finiteness and the current
+// inlier set, the residuals of the current ellipse, and the scratch.
+struct RobustState {
+  std::span<const cv::Point2d> pts;
+  const FitParams& prm;
+  FitScratch& ws;
+  int need = 0;      // minimum inliers
+  int n_finite = 0;
+  Conic conic;
+  Ellipse ell;
 };
+
+// Direct fit on the current mask, then the residuals of every point against it.
+DirectStatus direct_fit_and_evaluate(RobustState& st, bool jac, std::string& why) {
+  const DirectStatus ds = direct_fit(st.pts, nullptr, st.ws.mask.data(), st.conic);
+  if (ds != DirectStatus::ok) {
+    why = describe(ds);
+    return ds;
+  }
+  st.ell = *st.conic.ellipse();
+  const auto frame = make_frame(st.ell);
+  if (!frame) {
+    why = "degenerate: fitted ellipse has a zero axis";
+    return DirectStatus::degenerate;
+  }
+  evaluate(st.pts, st.ws.finite_mask, *frame, jac, st.ws.info);
+  return DirectStatus::ok;
+}
+
+// Reject and refit until the inlier set is stable. Residuals are measured
+// against the current fit for every point, so a point rejected by an early,
+// outlier-pulled fit can come back. When the geometric refinement follows, a
+// change of a handful of points is left to it (its first step absorbs it and
+// it re-checks the set at convergence): that saves a pass over the points in
+// the common case of clean edges with a few tail residuals.
+// Returns false with `why` set (too few inliers, or a failed refit).
+bool reject_and_refit(RobustState& st, bool jac, std::string& why, int& too_few) {
+  auto& ws = st.ws;
+  const std::size_t n = st.pts.size();
+  for (int round = 0; round < std::max(1, st.prm.max_rounds); ++round) {
+    const int cnt = robust_mask(ws.info, ws.finite_mask, st.n_finite, st.prm, ws.scratch, ws.new_mask);
+    if (cnt < st.need) {
+      too_few = cnt;
+      return false;
+    }
+    int changed = 0;
+    for (std::size_t i = 0; i < n; ++i) changed += ws.new_mask[i] != ws.mask[i];
+    if (changed == 0) break;
+    ws.mask.swap(ws.new_mask);
+    if (st.prm.geometric_refine && changed <= std::max(2, st.n_finite / 200)) break;
+    if (direct_fit_and_evaluate(st, jac, why) != DirectStatus::ok) return false;
+  }
+  return true;
+}
+
+// Levenberg-Marquardt on the signed orthogonal distances. The algebraic fit
+// is a close start, so Gauss-Newton steps are normally accepted at once;
+// the damping only engages on a failed step. An undamped step below 1e-4
+// of the ellipse size is applied without another pass over the points and
+// ends the iteration: from there the Gauss-Newton model is accurate to
+// O(step^2 / size) plus the residual-curvature term O(step * rms / size),
+// i.e. ~1e-6 px for a 100 px sphere, far below the edge noise. One pass
+// over the points is then enough for clean edges.
+void refine_geometric(RobustState& st) {
+  auto& ws = st.ws;
+  Ellipse& ell = st.ell;
+  Params beta = params_from(ell);
+  Normal ne = accumulate(ws.info, ws.mask);
+  double mu = 0;
+  int mask_changes = 0;
+  const double tol = 1e-4 * std::max(1.0, ell.a);
+  for (int it = 0; it < 50; ++it) {
+    Eigen::Matrix<double, 5, 5> H = ne.JtJ();
+    const double dmax = H.diagonal().maxCoeff();
+    for (int k = 0; k < 5; ++k) H(k, k) += mu * H(k, k) + 1e-15 * dmax;
+    const Eigen::Matrix<double, 5, 1> delta = -H.ldlt().solve(ne.Jtd());
+    if (!delta.allFinite()) break;
+    const Params cand{beta.cx + delta[0], beta.cy + delta[1], beta.l11 + delta[2], beta.l12 + delta[3],
+                      beta.l22 + delta[4]};
+    const double step = delta.cwiseAbs().maxCoeff();
+    const auto cand_ell = ellipse_from(cand);
+    if (!cand_ell) {
+      mu = std::max(10 * mu, 1e-3);
+      continue;
+    }
+    if (step <= tol && mu == 0) {
+      // Converged: apply the last step; the residuals of the previous
+      // evaluation stand (they move by less than the step). Check that the inlier set agrees with the
+      // refined ellipse; if not, continue on the corrected set.
+      beta = cand;
+      ell = *cand_ell;
+      const int cnt = robust_mask(ws.info, ws.finite_mask, st.n_finite, st.prm, ws.scratch, ws.new_mask);
+      if (cnt >= st.need && ws.new_mask != ws.mask && mask_changes < st.prm.max_rounds) {
+        ++mask_changes;
+        ws.mask.swap(ws.new_mask);
+        ne = accumulate(ws.info, ws.mask);
+        continue;
+      }
+      break;
+    }
+    evaluate(st.pts, ws.finite_mask, *make_frame(*cand_ell), true, ws.trial);
+    const Normal ne_trial = accumulate(ws.trial, ws.mask);
+    if (ne_trial.cost <= ne.cost * (1 + 1e-12)) {
+      beta = cand;
+      ell = *cand_ell;
+      ws.info.swap(ws.trial);
+      ne = ne_trial;
+      mu *= 0.1;
+      if (mu < 1e-9) mu = 0;
+    } else {
+      mu = std::max(10 * mu, 1e-3);
+      if (mu > 1e8) break;  // no descent possible: keep the current (best) estimate
+    }
+  }
+  st.conic = conic_from_ellipse(ell);
+  st.conic = scaled(st.conic, 1.0 / (st.conic.A + st.conic.C));
+}
 
 }  // namespace
 
-EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& prm) {
+EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& prm, FitScratch& ws) {
   EllipseFit out;
   const std::size_t n = pts.size();
   out.inlier_mask.assign(n, 0);
-  const int need = std::max(6, prm.min_points);
+  RobustState st{pts, prm, ws, std::max(6, prm.min_points), 0, {}, {}};
   auto fail = [&](const std::string& why) {
     out.ok = false;
     out.reason = why;
@@ -570,134 +729,43 @@ EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams&
   };
   auto too_few_inliers = [&](int cnt, int of) {
     return fail("too few inliers: " + std::to_string(cnt) + " of " + std::to_string(of) + ", need " +
-                std::to_string(need));
+                std::to_string(st.need));
   };
 
-  // Per-thread scratch, reused from call to call: the hot path then allocates
-  // nothing but the returned mask. (Freeing ~250 kB per call lets malloc trim
-  // the heap, and re-faulting those pages cost more than the fit itself.)
-  thread_local Workspace ws;
-  auto& finite_mask = ws.finite_mask;
-  auto& mask = ws.mask;
-  auto& new_mask = ws.new_mask;
-  auto& scratch = ws.scratch;
-  auto& info = ws.info;
-  auto& trial = ws.trial;
-  finite_mask.assign(n, 0);
-  int n_finite = 0;
+  ws.finite_mask.assign(n, 0);
   for (std::size_t i = 0; i < n; ++i)
     if (finite(pts[i])) {
-      finite_mask[i] = 1;
-      ++n_finite;
+      ws.finite_mask[i] = 1;
+      ++st.n_finite;
     }
-  if (n_finite < need)
-    return fail("too few points: " + std::to_string(n_finite) + " usable, need " + std::to_string(need));
+  if (st.n_finite < st.need)
+    return fail("too few points: " + std::to_string(st.n_finite) + " usable, need " + std::to_string(st.need));
 
-  mask = finite_mask;
-  new_mask.assign(n, 0);
+  ws.mask = ws.finite_mask;
+  ws.new_mask.assign(n, 0);
   const bool jac = prm.geometric_refine;
-
-  Conic conic;
-  DirectStatus st = direct_fit(pts, nullptr, mask.data(), conic);
-  if (st != DirectStatus::ok) return fail(describe(st));
-  Ellipse ell = *conic.ellipse();
-  auto frame = make_frame(ell);
-  if (!frame) return fail("degenerate: fitted ellipse has a zero axis");
-  evaluate(pts, finite_mask, *frame, jac, info);
-
-  // Reject and refit until the inlier set is stable. Residuals are measured
-  // against the current fit for every point, so a point rejected by an early,
-  // outlier-pulled fit can come back. When the geometric refinement follows, a
-  // change of a handful of points is left to it (its first step absorbs it and
-  // it re-checks the set at convergence): that saves a pass over the points in
-  // the common case of clean edges with a few tail residuals.
-  for (int round = 0; round < std::max(1, prm.max_rounds); ++round) {
-    const int cnt = robust_mask(info, finite_mask, n_finite, prm, scratch, new_mask);
-    if (cnt < need) return too_few_inliers(cnt, n_finite);
-    int changed = 0;
-    for (std::size_t i = 0; i < n; ++i) changed += new_mask[i] != mask[i];
-    if (changed == 0) break;
-    mask.swap(new_mask);
-    if (prm.geometric_refine && changed <= std::max(2, n_finite / 200)) break;
-    st = direct_fit(pts, nullptr, mask.data(), conic);
-    if (st != DirectStatus::ok) return fail(describe(st));
-    ell = *conic.ellipse();
-    frame = make_frame(ell);
-    if (!frame) return fail("degenerate: fitted ellipse has a zero axis");
-    evaluate(pts, finite_mask, *frame, jac, info);
-  }
-
-  if (prm.geometric_refine) {
-    // Levenberg-Marquardt on the signed orthogonal distances. The algebraic fit
-    // is a close start, so Gauss-Newton steps are normally accepted at once;
-    // the damping only engages on a failed step. An undamped step below 1e-4
-    // of the ellipse size is applied without another pass over the points and
-    // ends the iteration: from there the Gauss-Newton model is accurate to
-    // O(step^2 / size) plus the residual-curvature term O(step * rms / size),
-    // i.e. ~1e-6 px for a 100 px sphere, far below the edge noise. One pass
-    // over the points is then enough for clean edges.
-    Params beta = params_from(ell);
-    Normal ne = accumulate(info, mask);
-    double mu = 0;
-    int mask_changes = 0;
-    const double tol = 1e-4 * std::max(1.0, ell.a);
-    for (int it = 0; it < 50; ++it) {
-      Eigen::Matrix<double, 5, 5> H = ne.JtJ();
-      const double dmax = H.diagonal().maxCoeff();
-      for (int k = 0; k < 5; ++k) H(k, k) += mu * H(k, k) + 1e-15 * dmax;
-      const Eigen::Matrix<double, 5, 1> delta = -H.ldlt().solve(ne.Jtd());
-      if (!delta.allFinite()) break;
-      const Params cand{beta.cx + delta[0], beta.cy + delta[1], beta.l11 + delta[2], beta.l12 + delta[3],
-                        beta.l22 + delta[4]};
-      const double step = delta.cwiseAbs().maxCoeff();
-      const auto cand_ell = ellipse_from(cand);
-      if (!cand_ell) {
-        mu = std::max(10 * mu, 1e-3);
-        continue;
-      }
-      if (step <= tol && mu == 0) {
-        // Converged: apply the last step; the residuals of the previous
-        // evaluation stand (they move by less than the step). Check that the inlier set agrees with the
-        // refined ellipse; if not, continue on the corrected set.
-        beta = cand;
-        ell = *cand_ell;
-        const int cnt = robust_mask(info, finite_mask, n_finite, prm, scratch, new_mask);
-        if (cnt >= need && new_mask != mask && mask_changes < prm.max_rounds) {
-          ++mask_changes;
-          mask.swap(new_mask);
-          ne = accumulate(info, mask);
-          continue;
-        }
-        break;
-      }
-      evaluate(pts, finite_mask, *make_frame(*cand_ell), true, trial);
-      const Normal ne_trial = accumulate(trial, mask);
-      if (ne_trial.cost <= ne.cost * (1 + 1e-12)) {
-        beta = cand;
-        ell = *cand_ell;
-        info.swap(trial);
-        ne = ne_trial;
-        mu *= 0.1;
-        if (mu < 1e-9) mu = 0;
-      } else {
-        mu = std::max(10 * mu, 1e-3);
-        if (mu > 1e8) break;  // no descent possible: keep the current (best) estimate
-      }
-    }
-    conic = conic_from_ellipse(ell);
-    conic = scaled(conic, 1.0 / (conic.A + conic.C));
-  }
+  std::string why;
+  if (direct_fit_and_evaluate(st, jac, why) != DirectStatus::ok) return fail(why);
+  int too_few = -1;
+  if (!reject_and_refit(st, jac, why, too_few))
+    return too_few >= 0 ? too_few_inliers(too_few, st.n_finite) : fail(why);
+  if (prm.geometric_refine) refine_geometric(st);
 
   int cnt = 0;
-  out.rms_px = inlier_rms(info, mask, cnt);
-  if (cnt < need) return too_few_inliers(cnt, n_finite);
+  out.rms_px = inlier_rms(ws.info, ws.mask, cnt);
+  if (cnt < st.need) return too_few_inliers(cnt, st.n_finite);
   out.ok = true;
   out.reason.clear();
-  out.conic = conic;
-  out.ellipse = ell;
+  out.conic = st.conic;
+  out.ellipse = st.ell;
   out.inliers = cnt;
-  out.inlier_mask.assign(mask.begin(), mask.end());
+  out.inlier_mask.assign(ws.mask.begin(), ws.mask.end());
   return out;
+}
+
+EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& params) {
+  FitScratch ws;
+  return fit_ellipse_robust(pts, params, ws);
 }
 
 }  // namespace sphered

@@ -110,7 +110,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   s.dist_pts.resize(s.edge_pts.size());
   for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
   camera.undistort_pixels(s.dist_pts, s.undist_pts);
-  out.fit = fit_ellipse_robust(s.undist_pts, params.fit);
+  out.fit = fit_ellipse_robust(s.undist_pts, params.fit, s.fit);
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;

@@ -1,7 +1,9 @@
 #pragma once
 // Double-precision ellipse fitting on (undistorted) edge points.
-// Pure functions; thread-safe (fit_ellipse_robust keeps per-thread scratch
-// buffers, so concurrent calls from different threads never share state).
+// Pure functions; thread-safe. fit_ellipse_robust works in a caller-owned
+// FitScratch: one per thread that fits (the Pipeline owns one for its
+// measurement thread), never shared between concurrent calls.
+#include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
@@ -69,6 +71,25 @@ struct EllipseFit {
   std::vector<std::uint8_t> inlier_mask;  // one per input point
 };
 
+namespace detail {
+// Per point: signed orthogonal distance (positive outside), unit outward normal
+// at the foot point and the foot point's unit-circle parameter u with
+// foot = c + L u, L = R diag(a, b) R^T.
+struct FitPointInfo {
+  double d, nx, ny, ux, uy;
+};
+}  // namespace detail
+
+// fit_ellipse_robust's buffers, reused from call to call: the hot path then
+// allocates nothing but the returned mask. (Freeing ~250 kB per call lets
+// malloc trim the heap, and re-faulting those pages cost more than the fit
+// itself.) Not thread-safe: one per thread.
+struct FitScratch {
+  std::vector<std::uint8_t> finite_mask, mask, new_mask;
+  std::vector<double> scratch;
+  std::vector<detail::FitPointInfo> info, trial;
+};
+
 // Direct fit + iterative outlier rejection (+ optional geometric refinement).
 //  1. direct fit on all finite points;
 //  2. signed orthogonal residuals of every point; inliers are those within
@@ -83,6 +104,8 @@ struct EllipseFit {
 // collinear input or a conic that is not an ellipse. Non-finite points are
 // ignored and marked as outliers. Cost: one or two passes over the points
 // (exact foot points) plus a few hundred ns of fixed work.
+EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& params, FitScratch& scratch);
+// Convenience for tests and one-off fits: a fresh scratch per call (allocates).
 EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& params = {});
 
 }  // namespace sphered

@@ -74,6 +74,7 @@ struct BlobScratch {
   std::vector<cv::Point> band, band_full, band_local;
   std::vector<zernike::EdgePoint> edge_pts;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+  FitScratch fit;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
