@@ -62,6 +62,11 @@ void validate(const SceneSpec& s) {
                 std::isfinite(sp.center_mm[1]) && std::isfinite(sp.center_mm[2]),
             "sphere radius must be > 0 and its centre finite");
   validate_noise(s.noise);
+  for (const auto& o : s.occluders) {
+    require(o.polygon.size() >= 3 && std::isfinite(o.level), "occluder needs >= 3 vertices and a finite level");
+    for (const auto& p : o.polygon) require(std::isfinite(p.x) && std::isfinite(p.y), "occluder vertices must be finite");
+    require(s.foreground != s.background, "occluders need foreground != background");
+  }
 }
 
 // The lens model evaluated forward (normalised -> distorted pixel) with its
@@ -366,6 +371,86 @@ void draw_sphere(const SceneSpec& scene, const Lens& lens, const SphereWork& w, 
 
 int blur_halfwidth(double sigma) { return sigma > 0 ? static_cast<int>(std::ceil(4 * sigma)) : 0; }
 
+// Exact area of the pixel square centred at (x, y) inside a convex polygon:
+// the square clipped by each edge's half-plane (Sutherland-Hodgman), then the
+// shoelace formula. `ccw` is the polygon's orientation in image coordinates.
+double polygon_coverage(const std::vector<cv::Point2d>& poly, bool ccw, double x, double y) {
+  std::vector<cv::Point2d> cur = {{x - 0.5, y - 0.5}, {x + 0.5, y - 0.5}, {x + 0.5, y + 0.5}, {x - 0.5, y + 0.5}};
+  std::vector<cv::Point2d> next;
+  for (std::size_t i = 0; i < poly.size() && !cur.empty(); ++i) {
+    const cv::Point2d a = poly[i], b = poly[(i + 1) % poly.size()];
+    const auto side = [&](cv::Point2d p) {
+      const double c = (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x);
+      return ccw ? c : -c;  // >= 0 inside
+    };
+    next.clear();
+    for (std::size_t k = 0; k < cur.size(); ++k) {
+      const cv::Point2d p = cur[k], q = cur[(k + 1) % cur.size()];
+      const double sp = side(p), sq = side(q);
+      if (sp >= 0) next.push_back(p);
+      if ((sp >= 0) != (sq >= 0)) next.push_back(p + (q - p) * (sp / (sp - sq)));
+    }
+    cur.swap(next);
+  }
+  double area = 0;
+  for (std::size_t k = 0; k < cur.size(); ++k) {
+    const cv::Point2d p = cur[k], q = cur[(k + 1) % cur.size()];
+    area += p.x * q.y - q.x * p.y;
+  }
+  return std::clamp(0.5 * std::abs(area), 0.0, 1.0);
+}
+
+// Draws an occluder into a tile of the contrast image u (value 0 =
+// background, 1 = foreground level): u <- u (1 - cov) + cov * level_u.
+void draw_occluder(const Occluder& o, double level_u, cv::Mat& u, cv::Point origin) {
+  double signed_area = 0;
+  for (std::size_t i = 0; i < o.polygon.size(); ++i) {
+    const cv::Point2d p = o.polygon[i], q = o.polygon[(i + 1) % o.polygon.size()];
+    signed_area += p.x * q.y - q.x * p.y;
+  }
+  const bool ccw = signed_area > 0;
+  // Signed distance of a pixel centre to each edge line (+ inside): a pixel
+  // more than half a diagonal inside every edge is covered, one that far
+  // outside any edge is not; only the others are clipped.
+  struct Line {
+    double nx, ny, c;
+  };
+  std::vector<Line> lines;
+  for (std::size_t i = 0; i < o.polygon.size(); ++i) {
+    const cv::Point2d a = o.polygon[i], b = o.polygon[(i + 1) % o.polygon.size()];
+    const double len = std::hypot(b.x - a.x, b.y - a.y);
+    if (!(len > 0)) continue;
+    const double s = ccw ? 1.0 : -1.0;
+    const double nx = -s * (b.y - a.y) / len, ny = s * (b.x - a.x) / len;
+    lines.push_back({nx, ny, -(nx * a.x + ny * a.y)});
+  }
+  for (int r = 0; r < u.rows; ++r) {
+    float* row = u.ptr<float>(r);
+    for (int c = 0; c < u.cols; ++c) {
+      const double x = origin.x + c, y = origin.y + r;
+      double dmin = 1e300;
+      for (const Line& l : lines) dmin = std::min(dmin, l.nx * x + l.ny * y + l.c);
+      if (dmin <= -0.7072) continue;
+      const double cov = dmin >= 0.7072 ? 1.0 : polygon_coverage(o.polygon, ccw, x, y);
+      if (cov <= 0) continue;
+      row[c] = static_cast<float>(static_cast<double>(row[c]) * (1 - cov) + cov * level_u);
+    }
+  }
+}
+
+cv::Rect occluder_rect(const Occluder& o, int h, cv::Rect frame) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (const auto& p : o.polygon) {
+    x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+  }
+  x0 = std::clamp(x0, -1.0, frame.width + 1.0), x1 = std::clamp(x1, -1.0, frame.width + 1.0);
+  y0 = std::clamp(y0, -1.0, frame.height + 1.0), y1 = std::clamp(y1, -1.0, frame.height + 1.0);
+  const cv::Rect r(static_cast<int>(std::floor(x0)) - 1 - h, static_cast<int>(std::floor(y0)) - 1 - h,
+                   static_cast<int>(std::ceil(x1) - std::floor(x0)) + 3 + 2 * h,
+                   static_cast<int>(std::ceil(y1) - std::floor(y0)) + 3 + 2 * h);
+  return r & frame;
+}
+
 // A patch of the contrast image; everything outside all tiles is background.
 struct Tile {
   cv::Rect rect;
@@ -378,7 +463,8 @@ struct Tile {
 // spheres come within a kernel radius of it, so blurring each tile on its own
 // (BORDER_REPLICATE: its border is background, except at the frame edge where
 // the frame's own edge is replicated) equals blurring the whole frame.
-std::vector<Tile> make_tiles(const std::vector<const SphereWork*>& order, int h, cv::Rect frame) {
+std::vector<Tile> make_tiles(const std::vector<const SphereWork*>& order, int h, cv::Rect frame,
+                             const std::vector<cv::Rect>& extra = {}) {
   std::vector<Tile> tiles;
   for (const SphereWork* w : order) {
     Tile t;
@@ -386,6 +472,8 @@ std::vector<Tile> make_tiles(const std::vector<const SphereWork*>& order, int h,
     t.spheres = {w};
     tiles.push_back(std::move(t));
   }
+  for (const cv::Rect& r : extra)
+    if (!r.empty()) tiles.push_back(Tile{r, cv::Mat(), {}});
   for (bool merged = true; merged;) {
     merged = false;
     for (std::size_t i = 0; i < tiles.size() && !merged; ++i)
@@ -615,11 +703,23 @@ SceneLayers render_layers(const SceneSpec& scene) {
                    [](const SphereWork* a, const SphereWork* b) { return cv::norm(a->X) > cv::norm(b->X); });
 
   const int h = blur_halfwidth(scene.blur_sigma_px);
-  L.tiles = make_tiles(order, h, cv::Rect(0, 0, scene.size.width, scene.size.height));
+  const cv::Rect frame(0, 0, scene.size.width, scene.size.height);
+  std::vector<cv::Rect> occluder_rects;
+  for (const Occluder& o : scene.occluders) occluder_rects.push_back(occluder_rect(o, h, frame));
+  L.tiles = make_tiles(order, h, frame, occluder_rects);
+  L.level_bg = scene.background;
+  L.level_fg = scene.foreground;
+  if (scene.look == Look::backlit) std::swap(L.level_bg, L.level_fg);
   const Lens lens(scene.camera);
   for (Tile& t : L.tiles) {
     t.u = cv::Mat(t.rect.size(), CV_32F, cv::Scalar(0));
     for (const SphereWork* w : t.spheres) draw_sphere(scene, lens, *w, t.u, t.rect.tl());
+    // Occluders lie in front of everything; each tile holds the part of
+    // every occluder that falls inside it.
+    for (std::size_t k = 0; k < scene.occluders.size(); ++k)
+      if (!(occluder_rects[k] & t.rect).empty())
+        draw_occluder(scene.occluders[k], (scene.occluders[k].level - L.level_bg) / (L.level_fg - L.level_bg), t.u,
+                      t.rect.tl());
     if (h > 0) {
       cv::Mat blurred;
       cv::GaussianBlur(t.u, blurred, cv::Size(2 * h + 1, 2 * h + 1), scene.blur_sigma_px, scene.blur_sigma_px,
@@ -627,9 +727,6 @@ SceneLayers render_layers(const SceneSpec& scene) {
       t.u = blurred;
     }
   }
-  L.level_bg = scene.background;
-  L.level_fg = scene.foreground;
-  if (scene.look == Look::backlit) std::swap(L.level_bg, L.level_fg);
   return L;
 }
 

@@ -61,6 +61,15 @@ struct NoiseSpec {
   std::uint64_t seed = 1;
 };
 
+// A straight-edged object in front of the spheres (issue #11, partial
+// occlusion): a convex polygon in distorted pixel coordinates (e.g. a rotated
+// rectangle), drawn with exact area coverage at a flat grey level over spheres
+// and background, before the PSF (it is in the scene, so it blurs like them).
+struct Occluder {
+  std::vector<cv::Point2d> polygon;  // convex, >= 3 vertices, either orientation
+  double level = 0;                  // grey level
+};
+
 struct SceneSpec {
   CameraModel camera;              // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
@@ -75,6 +84,12 @@ struct SceneSpec {
   int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
                                    // the edge, each integrated exactly (lambert: shaded at this many
                                    // points per line); pixels wholly in or out cost one evaluation
+
+  // ---- Occluders (partial occlusion, issue #11) --------------------------
+  // Drawn over everything in the given order. Empty (the default): the frame
+  // is bit-identical to one rendered without this block. Needs
+  // foreground != background.
+  std::vector<Occluder> occluders;
 };
 
 struct SphereTruth {
