@@ -2,6 +2,7 @@
 // The result of measuring one frame. A value type: produced by Pipeline on the
 // measurement thread, then published (immutable) through ResultStore.
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,14 @@ struct SphereResult {
   double fit_rms_px = 0;
   double edge_width_px = 0;   // estimated blur width used for the ramp correction
   cv::Rect roi;               // distorted-image region searched
+  // Uncertainty (issue #11; docs/accuracy.md): 1 sigma of center_px and of
+  // position_mm per axis, and the 3D 1 sigma (sqrt of the covariance's
+  // trace); NaN when not computed (the sphere was rejected before).
+  cv::Point2d sigma_px{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+  cv::Vec3d sigma_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                     std::numeric_limits<double>::quiet_NaN()};
+  double sigma_3d_mm = std::numeric_limits<double>::quiet_NaN();
+  double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
 };
 
 struct SphereDistance {

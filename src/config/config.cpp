@@ -74,6 +74,8 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p) {
     p.radius_mm = s.number("radius_mm", 14.0, 0.1, 1000.0);
     p.expected_spheres = static_cast<int>(s.integer("expected_count", 0, 0, 64));
     p.max_shape_error_px = s.number("max_shape_error_px", p.max_shape_error_px, 0.001, 100.0);
+    p.max_sigma_mm = s.number("max_sigma_mm", p.max_sigma_mm, 1e-6, 1000.0);
+    p.min_free_rim = s.number("min_free_rim", p.min_free_rim, 0.5, 1.0);
     s.finish();
   }
   {

@@ -715,7 +715,76 @@ void refine_geometric(RobustState& st) {
   st.conic = scaled(st.conic, 1.0 / (st.conic.A + st.conic.C));
 }
 
+// Edge points per unit of rim over which their noise stays correlated,
+// measured (docs/accuracy.md): the improved operator's 7x7 / 9x9 windows on
+// a blurred edge give tau ~ kCorrLengthPx * (points per px of rim).
+constexpr double kCorrLengthPx = 4.0;
+// Batch length of the per-fit estimate, well above that correlation length.
+constexpr double kBatchPx = 20.0;
+// Weight, in batches, of the measured value against the per-fit estimate.
+constexpr double kPriorBatches = 8.0;
+
+// Covariance of the parameters from the inliers' Jacobian and residuals
+// (see EllipseFit::param_cov).
+void fit_covariance(RobustState& st, EllipseFit& out) {
+  auto& ws = st.ws;
+  if (!st.prm.geometric_refine) {
+    // The algebraic path evaluated without the Jacobian: one more pass.
+    const auto frame = make_frame(st.ell);
+    if (!frame) return;
+    evaluate(st.pts, ws.finite_mask, *frame, true, ws.info);
+  }
+  const Normal ne = accumulate(ws.info, ws.mask);
+  const Eigen::Matrix<double, 5, 5> H = ne.JtJ();
+  const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(H);
+  if (ldlt.info() != Eigen::Success) return;
+  const Eigen::Matrix<double, 5, 5> Hinv = ldlt.solve(Eigen::Matrix<double, 5, 5>::Identity());
+  if (!Hinv.allFinite() || !(Hinv.diagonal().minCoeff() > 0)) return;
+  int n = 0;
+  double ss = 0;
+  const double rho = 0.5 * (st.ell.a + st.ell.b);
+  const double rim = 2 * std::numbers::pi * rho;
+  const int batches = std::max(1, static_cast<int>(rim / kBatchPx));
+  constexpr int kSectors = 72;
+  std::array<double, 256> bsum{};
+  std::array<std::uint8_t, kSectors> covered{};
+  for (std::size_t i = 0; i < ws.info.size(); ++i) {
+    if (!ws.mask[i]) continue;
+    const FootInfo& fi = ws.info[i];
+    ++n;
+    ss += fi.d * fi.d;
+    const double t = (std::atan2(fi.uy, fi.ux) + std::numbers::pi) / (2 * std::numbers::pi);  // [0, 1]
+    const int b = std::min(batches - 1, static_cast<int>(t * batches));
+    if (b < static_cast<int>(bsum.size())) bsum[static_cast<std::size_t>(b)] += fi.d;
+    covered[static_cast<std::size_t>(std::min(kSectors - 1, static_cast<int>(t * kSectors)))] = 1;
+  }
+  if (n <= 5 || !(ss > 0)) return;
+  const int used_batches = std::min(batches, static_cast<int>(bsum.size()));
+  double sb = 0;
+  for (int b = 0; b < used_batches; ++b) sb += bsum[static_cast<std::size_t>(b)] * bsum[static_cast<std::size_t>(b)];
+  const double tau_fit = sb / ss;  // batch means: var(sum of a batch) = m s^2 tau
+  const double tau_model = std::max(1.0, kCorrLengthPx * n / rim);
+  const double tau = std::max(1.0, (used_batches * tau_fit + kPriorBatches * tau_model) / (used_batches + kPriorBatches));
+  const double s2 = ss / (n - 5);
+  const Eigen::Matrix<double, 5, 5> cov = s2 * tau * Hinv;
+  Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.param_cov.data()) = cov;
+  out.noise_px = std::sqrt(s2);
+  out.corr_points = tau;
+  int c = 0;
+  for (auto v : covered) c += v;
+  out.arc_coverage = static_cast<double>(c) / kSectors;
+}
+
 }  // namespace
+
+EllipseParams ellipse_params(const Ellipse& e) {
+  const Params p = params_from(e);
+  return {p.cx, p.cy, p.l11, p.l12, p.l22};
+}
+
+std::optional<Ellipse> ellipse_from_params(const EllipseParams& p) {
+  return ellipse_from(Params{p[0], p[1], p[2], p[3], p[4]});
+}
 
 EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams& prm, FitScratch& ws) {
   EllipseFit out;
@@ -760,6 +829,7 @@ EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams&
   out.ellipse = st.ell;
   out.inliers = cnt;
   out.inlier_mask.assign(ws.mask.begin(), ws.mask.end());
+  fit_covariance(st, out);
   return out;
 }
 

@@ -1,11 +1,15 @@
 #include "sphered/measure/pipeline.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <utility>
 
 #include <opencv2/imgproc.hpp>
+
+#include "sphered/measure/uncertainty.hpp"
 
 namespace sphered {
 
@@ -115,7 +119,42 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
-  if (params.profile_refine && blob.shaded != 0) {
+  // Partial occlusion: measure from the free arc (measure/arc_select.hpp).
+  out.arc = select_free_arc(s.undist_pts, out.fit, params.fit, s.fit, out.edges.edge_width_px, s.arc_pts);
+  if (!out.fit.ok) {
+    out.reason = "ellipse fit failed: " + out.fit.reason;
+    return out;
+  }
+  if (out.arc.occluded && params.profile_refine && blob.shaded != 0) {
+    // The profile stage pools the whole rim, the occluder's edge with it: it
+    // cannot size a shaded sphere here, and a shaded sphere sized by the
+    // Zernike step model alone is a few tenths of a pixel small.
+    // The look is decided on the band of the free arc only: directions (about
+    // the centre) that hold an excluded edge point, and their neighbours, are
+    // left out, so the occluder's own edge cannot read as a limb.
+    const cv::Mat& src = cleaned ? s.roi_clean : gray;
+    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
+    const Ellipse& e = out.fit.ellipse;
+    constexpr int kDirs = 72;
+    std::array<std::uint8_t, kDirs> hidden{};
+    const auto dir = [&](cv::Point2d q) {
+      const double t = std::atan2(q.y - e.cy, q.x - e.cx);
+      return std::clamp(static_cast<int>((t + std::numbers::pi) / (2 * std::numbers::pi) * kDirs), 0, kDirs - 1);
+    };
+    for (std::size_t i = 0; i < s.undist_pts.size(); ++i)
+      if (!out.fit.inlier_mask[i] && std::isfinite(s.undist_pts[i].x)) {
+        const int k = dir(s.undist_pts[i]);
+        for (int dk = -1; dk <= 1; ++dk) hidden[static_cast<std::size_t>((k + dk + kDirs) % kDirs)] = 1;
+      }
+    std::vector<cv::Point> free_band;
+    for (const cv::Point& p : s.band_full.empty() ? s.band : s.band_full)
+      if (!hidden[static_cast<std::size_t>(dir(table(p.x, p.y)))]) free_band.push_back(p);
+    if (blob.shaded == 1 || fit_silhouette_profile(src, origin, free_band, e, table).shaded()) {
+      out.reason = "partially occluded shaded sphere: its size needs the whole rim's profile";
+      return out;
+    }
+  }
+  if (params.profile_refine && blob.shaded != 0 && !out.arc.occluded) {
     const cv::Mat& src = cleaned ? s.roi_clean : gray;
     const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
     // The decision (is there a limb ramp?) on the band, unless already known.
@@ -228,6 +267,14 @@ Measurement Pipeline::measure(const Frame& frame) {
       reject(bf.reason);
       continue;
     }
+    if (std::max(blob.level_in, blob.level_out) >= 254.0) {
+      // A clipped edge is not the blurred step (or limb) the edge operator
+      // and its ramp correction model: the size comes out tenths of a pixel
+      // off (~0.7 mm at rho 60) with a residual as clean as a good fit's, so
+      // neither the fit nor its sigma can see it.
+      reject("saturated: the sphere or its background reaches 255, the clipped edge biases the size");
+      continue;
+    }
     const EllipseFit& fit = bf.fit;
     r.ellipse = fit.ellipse;
     r.conic = fit.conic;
@@ -241,10 +288,18 @@ Measurement Pipeline::measure(const Frame& frame) {
     // The tangent-ray method uses the inlier edge points only.
     auto& inliers = scratch_.inlier_pts;
     inliers.clear();
-    if (params_.center_method == CenterMethod::tangent)
+    // A partially occluded sphere is solved from its free arc with the
+    // sphere model itself (three parameters): on a partial arc the ellipse's
+    // two further shape parameters are poorly held.
+    CenterMethod method = bf.arc.occluded ? CenterMethod::tangent : params_.center_method;
+    if (method == CenterMethod::tangent)
       for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
         if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-    const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
+    SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
+    if (!sol.ok && bf.arc.occluded) {  // the free arc's ellipse and the cone, with their own sigma
+      method = CenterMethod::cone;
+      sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
+    }
     if (!sol.ok) {
       reject("sphere solution failed: " + sol.reason);
       continue;
@@ -254,6 +309,29 @@ Measurement Pipeline::measure(const Frame& frame) {
     const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px)) {
       reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+      continue;
+    }
+    r.free_rim = bf.arc.free_fraction;
+    if (r.free_rim < params_.min_free_rim) {
+      reject("partially occluded: only " + std::to_string(static_cast<int>(std::lround(100 * r.free_rim))) +
+             " % of the rim is free (< " + std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) +
+             " %)");
+      continue;
+    }
+    // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
+    const SphereSigma sg =
+        bf.arc.occluded && method == CenterMethod::tangent
+            ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
+            : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
+    if (!sg.ok) {
+      reject("no uncertainty: the fit's covariance is degenerate");
+      continue;
+    }
+    r.sigma_px = sg.sigma_px;
+    r.sigma_mm = sg.sigma_mm;
+    r.sigma_3d_mm = sg.sigma_3d_mm;
+    if (!(sg.sigma_3d_mm <= params_.max_sigma_mm)) {
+      reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
       continue;
     }
     r.valid = true;

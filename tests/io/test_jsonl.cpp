@@ -20,6 +20,8 @@ Measurement sample() {
   a.position_mm = {3.01, 15.5, 300.0};
   a.edge_points = 812;
   a.fit_rms_px = 0.021;
+  a.sigma_px = {0.0012, 0.0015};
+  a.sigma_mm = {0.0011, 0.0012, 0.0043};
   SphereResult b = a;
   b.id = 1;
   b.valid = false;
@@ -38,6 +40,8 @@ TEST(Jsonl, ContractKeysArePresent) {
                         "\"center_px\": {\"u\": 1367.900000, \"v\": 1129.990000}",
                         "\"position_mm\": {\"x\": 3.010000, \"y\": 15.500000, \"z\": 300.000000}",
                         "\"edge_points\": 812", "\"fit_rms_px\": 0.021000",
+                        "\"sigma_px\": {\"u\": 0.001200, \"v\": 0.001500}",
+                        "\"sigma_mm\": {\"x\": 0.001100, \"y\": 0.001200, \"z\": 0.004300}",
                         "\"distances_mm\": [{\"a\": 0, \"b\": 1, \"d\": 80.001000}]", "\"timing_ms\": {\"total\": 1.800}"})
     EXPECT_NE(s.find(k), std::string::npos) << k << "\n in " << s;
   EXPECT_EQ(s.find('\n'), std::string::npos);
@@ -50,6 +54,7 @@ TEST(Jsonl, InvalidSphereHasReasonAndNoPosition) {
   const std::string tail = s.substr(second);
   EXPECT_NE(tail.find("\"valid\": false, \"reason\": \"cut by the image \\\"border\\\"\""), std::string::npos) << tail;
   EXPECT_EQ(tail.substr(0, tail.find("\"distances_mm\"")).find("position_mm"), std::string::npos) << tail;
+  EXPECT_EQ(tail.substr(0, tail.find("\"distances_mm\"")).find("sigma_mm"), std::string::npos) << tail;
 }
 
 TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {

@@ -3,6 +3,7 @@
 // Pure functions; thread-safe. fit_ellipse_robust works in a caller-owned
 // FitScratch: one per thread that fits (the Pipeline owns one for its
 // measurement thread), never shared between concurrent calls.
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -61,6 +62,13 @@ struct FitParams {
   bool geometric_refine = true;   // fit.geometric_refine: Gauss-Newton on orthogonal distances
 };
 
+// The fit's parametrisation: centre and the symmetric shape matrix L of
+// c + L u, |u| = 1 (no singularity at circles, where the angle is undefined):
+// {cx, cy, l11, l12, l22}, px.
+using EllipseParams = std::array<double, 5>;
+EllipseParams ellipse_params(const Ellipse& e);
+std::optional<Ellipse> ellipse_from_params(const EllipseParams& p);  // nullopt unless L is positive definite
+
 struct EllipseFit {
   bool ok = false;
   std::string reason;             // why !ok
@@ -69,6 +77,17 @@ struct EllipseFit {
   double rms_px = 0;              // RMS orthogonal residual of the inliers
   int inliers = 0;
   std::vector<std::uint8_t> inlier_mask;  // one per input point
+  // Uncertainty of the fit (docs/accuracy.md): covariance of EllipseParams,
+  // px^2, row-major, = noise_px^2 * corr_points * (J^T J)^-1 with J the
+  // Jacobian of the inliers' orthogonal distances. All zero when not computed.
+  std::array<double, 25> param_cov{};
+  double noise_px = 0;     // sd of one edge point's orthogonal residual (inliers, n - 5 dof)
+  // Edge points per independent sample: neighbouring points share most of
+  // their moment windows, so their noise is correlated along the contour.
+  // Estimated per fit from the residuals' batch means over 20 px of rim,
+  // shrunk toward the operator's measured value when the rim is short.
+  double corr_points = 1;
+  double arc_coverage = 0; // share of 5-degree sectors (of the ellipse's parameter angle) holding inliers
 };
 
 namespace detail {

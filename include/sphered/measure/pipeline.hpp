@@ -10,6 +10,7 @@
 
 #include "sphered/camera_model.hpp"
 #include "sphered/frame.hpp"
+#include "sphered/measure/arc_select.hpp"
 #include "sphered/measure/conic_fit.hpp"
 #include "sphered/measure/profile_refine.hpp"
 #include "sphered/measure/segment.hpp"
@@ -55,6 +56,13 @@ struct PipelineParams {
   // non-spherical blobs: reflections, holes, two spheres merged).
   double max_shape_error_px = 0.5;
   int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
+
+  // ---- Uncertainty and partial occlusion (issue #11) ----
+  // sphere.max_sigma_mm: a sphere whose 3D 1 sigma exceeds this is invalid.
+  double max_sigma_mm = 1.0;
+  // A partially occluded sphere is measured from its free arc if at least
+  // this share of its rim is free, else it is invalid.
+  double min_free_rim = 0.6;
 };
 
 // Stages 2-4 for one blob: band -> edges -> undistort -> robust fit. Shared by
@@ -66,6 +74,7 @@ struct BlobFit {
   EllipseFit fit;                     // in undistorted pixels (after profile refinement)
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
+  ArcSelection arc;                   // the free arc the fit used (partial occlusion)
 };
 
 // Scratch buffers reused from call to call (no allocation in steady state).
@@ -75,6 +84,7 @@ struct BlobScratch {
   std::vector<zernike::EdgePoint> edge_pts;
   std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
   FitScratch fit;
+  std::vector<cv::Point2d> arc_pts;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,

@@ -1,0 +1,40 @@
+#pragma once
+// Per-sphere uncertainty: the ellipse fit's parameter covariance
+// (EllipseFit::param_cov) propagated through the sphere geometry to the
+// corrected centre (px) and the 3D centre (mm). The model is described in
+// docs/accuracy.md. Pure; thread-safe.
+#include <array>
+#include <span>
+
+#include <opencv2/core.hpp>
+
+#include "sphered/camera_model.hpp"
+#include "sphered/measure/conic_fit.hpp"
+#include "sphered/measure/sphere.hpp"
+
+namespace sphered {
+
+struct SphereSigma {
+  bool ok = false;
+  cv::Point2d sigma_px;   // 1 sigma of the corrected centre, undistorted px
+  cv::Vec3d sigma_mm;     // 1 sigma of the 3D centre per camera axis
+  double sigma_3d_mm = 0; // sqrt of the covariance's trace: RMS of the 3D error
+};
+
+// cov: covariance of (cx, cy, l11, l12, l22) of `ellipse` (EllipseFit::param_cov).
+// A central-difference Jacobian of the configured solver (the tangent method
+// is linearised through the cone solution it starts from, which it equals to
+// first order on a sphere's image).
+SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<double, 25>& cov, CenterMethod method,
+                                   const CameraModel& cam, double radius_mm);
+
+// The tangent-ray fit's covariance at its solution X: residuals
+// |X - (n.X) n| - R of the unit rays n through the edge points (mm at the
+// sphere), cov(X) = s^2 tau (J^T J)^-1 with tau the fit's edge-point
+// correlation (EllipseFit::corr_points); the centre's through the projection.
+// For a partial arc, where the ellipse's two extra shape parameters are
+// poorly held and the sphere model (3 parameters) is not.
+SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam,
+                                 double radius_mm, const cv::Vec3d& X_mm, double corr_points);
+
+}  // namespace sphered

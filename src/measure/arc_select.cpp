@@ -1,0 +1,208 @@
+#include "sphered/measure/arc_select.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace sphered {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// Signed orthogonal residual (+ outside) and the parameter angle of p on e.
+void residual_and_angle(const Ellipse& e, cv::Point2d p, double& d, double& angle) {
+  const double th = e.angle_deg * kPi / 180.0;
+  const double dx = p.x - e.cx, dy = p.y - e.cy;
+  const double u = dx * std::cos(th) + dy * std::sin(th), v = -dx * std::sin(th) + dy * std::cos(th);
+  const double q = (u / e.a) * (u / e.a) + (v / e.b) * (v / e.b);
+  d = ellipse_distance(e, p) * (q < 1 ? -1.0 : 1.0);
+  angle = std::atan2(v / e.b, u / e.a);
+}
+
+double median(std::vector<double>& v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, const FitParams& prm, FitScratch& ws,
+                             double edge_width_px, std::vector<cv::Point2d>& masked) {
+  ArcSelection out;
+  if (!fit.ok) return out;
+  const std::size_t n = pts.size();
+  const double rho = 0.5 * (fit.ellipse.a + fit.ellipse.b);
+  // Sectors of ~4 px of rim (12-72 of them): fine enough to follow a
+  // junction, coarse enough to hold a few points each.
+  const int K = std::clamp(static_cast<int>(2 * kPi * rho / 4.0), 12, 72);
+  // A sector disagrees when its median residual is far outside what the
+  // edge noise allows: 0.3 px or 4 point sigmas (the chord of an occluder
+  // leaves the rim at a steep angle, so it passes this within a pixel or two
+  // of the junction).
+  std::vector<std::vector<double>> res(static_cast<std::size_t>(K));
+  std::vector<int> sector(n, -1);
+  std::vector<double> arc(n, 0);
+  std::vector<std::uint8_t> bad(static_cast<std::size_t>(K)), drop(n, 0);
+  // Junction margin along the rim: the 9x9 window's half width, a pixel of
+  // the band's reach, and the blur's tail.
+  const double margin_px = 6.0 + 3.0 * std::max(0.0, edge_width_px);
+  EllipseFit current = fit;
+  bool searched = false, refitted = false;
+  for (int iter = 0; iter < 6; ++iter) {
+    for (auto& r : res) r.clear();
+    // The first pass reads the residuals the fit left in its scratch (every
+    // finite point against the final ellipse; the angle is the foot point's on
+    // the unit circle, rotated with the ellipse, which only turns the sectors):
+    // the unoccluded case - nearly every sphere - costs no extra pass of
+    // foot-point solves. Refits drop points, so later passes recompute.
+    const bool reuse = iter == 0 && ws.info.size() == n;
+    for (std::size_t i = 0; i < n; ++i) {
+      sector[i] = -1;
+      if (!std::isfinite(pts[i].x) || !std::isfinite(pts[i].y)) continue;
+      double d = 0, a = 0;
+      if (reuse) {
+        const auto& fi = ws.info[i];
+        if (!std::isfinite(fi.d)) continue;
+        d = fi.d;
+        a = std::atan2(fi.uy, fi.ux);
+      } else {
+        residual_and_angle(current.ellipse, pts[i], d, a);
+      }
+      const int k = std::min(K - 1, static_cast<int>((a + kPi) / (2 * kPi) * K));
+      sector[i] = k;
+      arc[i] = a;
+      res[static_cast<std::size_t>(k)].push_back(d);
+    }
+    // The scale of disagreement is the typical sector's, not the fit's RMS:
+    // an occluder's chord can hold so many points that the first fit takes
+    // it in (RMS of pixels), while most sectors still lie on the rim. Each
+    // refit on the free arc lowers it, so the search is repeated.
+    std::vector<double> med(static_cast<std::size_t>(K), 0.0), absmed;
+    for (int k = 0; k < K; ++k) {
+      auto& r = res[static_cast<std::size_t>(k)];
+      if (r.size() < 2) continue;
+      med[static_cast<std::size_t>(k)] = median(r);
+      absmed.push_back(std::abs(med[static_cast<std::size_t>(k)]));
+    }
+    if (absmed.size() < 6) break;
+    const double typical = median(absmed);
+    const double thr = std::max(0.3, 5.0 * typical);
+    // Within-sector scatter of the points about their sector's median: the
+    // edge noise, whatever the fit. A fit whose typical sector sits several
+    // of those off is bent out of shape (a long chord taken in).
+    std::vector<double> dev;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (sector[i] < 0 || res[static_cast<std::size_t>(sector[i])].size() < 3) continue;
+      double d = 0, a = 0;
+      if (reuse) d = ws.info[i].d;
+      else residual_and_angle(current.ellipse, pts[i], d, a);
+      dev.push_back(std::abs(d - med[static_cast<std::size_t>(sector[i])]));
+    }
+    const double scatter = dev.size() >= 12 ? 1.4826 * median(dev) : 0.0;
+    const bool bent = typical > std::max(0.1, 2.0 * scatter);
+    for (int k = 0; k < K; ++k)
+      bad[static_cast<std::size_t>(k)] =
+          res[static_cast<std::size_t>(k)].size() >= 2 && std::abs(med[static_cast<std::size_t>(k)]) > thr;
+    // Only runs of >= 3 disagreeing sectors are an occluder; isolated ones
+    // (a speck, an impulse) are the MAD rejection's business.
+    std::vector<std::uint8_t> run(static_cast<std::size_t>(K), 0);
+    int excluded_sectors = 0;
+    for (int k = 0; k < K; ++k) {
+      if (!bad[static_cast<std::size_t>(k)]) continue;
+      int len = 0;
+      while (len < K && bad[static_cast<std::size_t>((k + len) % K)]) ++len;
+      int back = 0;
+      while (back < K && bad[static_cast<std::size_t>((k - back - 1 + K) % K)]) ++back;
+      if (len + back >= 3) run[static_cast<std::size_t>(k)] = 1;
+    }
+    for (int k = 0; k < K; ++k) excluded_sectors += run[static_cast<std::size_t>(k)];
+    if (excluded_sectors == 0) {
+      if (bent && !searched) {
+        // Find the rim that agrees with itself: leave out each of 12
+        // windows of 45 % of the rim in turn, fit the rest, and keep the fit
+        // that most points (the left-out ones included) lie on. The next
+        // pass then cuts the occluder's sectors precisely against it.
+        searched = true;
+        const int len = static_cast<int>(std::ceil(0.45 * K));
+        const double tol = std::max(0.3, 4.0 * scatter);
+        int best_score = -1;
+        EllipseFit best;
+        for (int w = 0; w < 12; ++w) {
+          const int start = w * K / 12;
+          masked.assign(pts.begin(), pts.end());
+          for (std::size_t i = 0; i < n; ++i)
+            if (sector[i] >= 0 && (sector[i] - start + K) % K < len)
+              masked[i] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+          EllipseFit cand = fit_ellipse_robust(masked, prm, ws);
+          if (!cand.ok) continue;
+          int score = 0;
+          for (std::size_t i = 0; i < n; ++i) {
+            if (sector[i] < 0) continue;
+            double d = 0, a = 0;
+            residual_and_angle(cand.ellipse, pts[i], d, a);
+            score += std::abs(d) < tol;
+          }
+          if (score > best_score) best_score = score, best = std::move(cand);
+        }
+        if (best_score > 0) {
+          current = std::move(best);
+          continue;
+        }
+      }
+      if (!refitted) return ArcSelection{};  // nothing disagrees: the fit stands unchanged
+      break;
+    }
+    // Angular distance of each point to the nearest excluded sector's edge.
+    const double sector_w = 2 * kPi / K;
+    // The occluder's edge runs on outside the silhouette along the chord, so
+    // rim points near a junction see it in their windows until the rim has
+    // moved a window's reach away from that line; the rim leaves it at the
+    // chord's half-angle (pi x the hidden share), slowly for small occluders.
+    const double half_angle = std::max(0.2, kPi * excluded_sectors / K);
+    const double margin_rad = margin_px / std::sin(std::min(half_angle, kPi / 2)) / std::max(rho, 1.0);
+    int dropped = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      drop[i] = 0;
+      if (sector[i] < 0) continue;
+      if (run[static_cast<std::size_t>(sector[i])]) {
+        drop[i] = 1;
+      } else {
+        for (int k = 0; k < K && !drop[i]; ++k) {
+          if (!run[static_cast<std::size_t>(k)]) continue;
+          const double lo = -kPi + k * sector_w, hi = lo + sector_w;
+          double da = std::min(std::abs(std::remainder(arc[i] - lo, 2 * kPi)),
+                               std::abs(std::remainder(arc[i] - hi, 2 * kPi)));
+          if (da < margin_rad) drop[i] = 1;
+        }
+      }
+      dropped += drop[i];
+    }
+    masked.assign(pts.begin(), pts.end());
+    for (std::size_t i = 0; i < n; ++i)
+      if (drop[i]) masked[i] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+    EllipseFit refit = fit_ellipse_robust(masked, prm, ws);
+    if (!refit.ok) {
+      fit.ok = false;
+      fit.reason = "free arc: " + refit.reason;
+      out.occluded = true;
+      out.free_fraction = 0;
+      return out;
+    }
+    out.occluded = true;
+    refitted = true;
+    out.excluded_points = dropped;
+    // The free share: sectors neither excluded nor within the junction margin.
+    // The junction margins are rim that is free but unusable; the rule
+    // (PipelineParams::min_free_rim) is about the rim the object hides.
+    out.free_fraction = 1.0 - static_cast<double>(excluded_sectors) / K;
+    current = std::move(refit);
+  }
+  if (!refitted) return ArcSelection{};
+  fit = std::move(current);
+  return out;
+}
+
+}  // namespace sphered

@@ -1,0 +1,92 @@
+#include "sphered/measure/uncertainty.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace sphered {
+
+namespace {
+
+// (u, v, x, y, z) of the solution at these ellipse parameters; false if the
+// solver rejects them.
+bool solve_at(const EllipseParams& p, CenterMethod method, const CameraModel& cam, double radius_mm,
+              Eigen::Matrix<double, 5, 1>& out) {
+  const auto e = ellipse_from_params(p);
+  if (!e) return false;
+  const Conic c = conic_from_ellipse(*e);
+  SphereSolution s;
+  switch (method) {
+    case CenterMethod::vieta: s = solve_sphere_vieta(c, cam, radius_mm); break;
+    case CenterMethod::ellipse_centre: s = solve_sphere_uncorrected(c, cam, radius_mm); break;
+    default: s = solve_sphere_cone(c, cam, radius_mm); break;
+  }
+  if (!s.ok) return false;
+  out << s.center_px.x, s.center_px.y, s.position_mm[0], s.position_mm[1], s.position_mm[2];
+  return true;
+}
+
+}  // namespace
+
+SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<double, 25>& cov, CenterMethod method,
+                                   const CameraModel& cam, double radius_mm) {
+  SphereSigma out;
+  const Eigen::Map<const Eigen::Matrix<double, 5, 5, Eigen::RowMajor>> C(cov.data());
+  if (!C.allFinite() || !(C.trace() > 0)) return out;
+  const EllipseParams p0 = ellipse_params(ellipse);
+  // Steps well inside the linear range of the solvers (the parameters are px)
+  // and far above rounding of ~1e-13 relative.
+  const double h = 1e-3;
+  Eigen::Matrix<double, 5, 5> J;
+  for (int k = 0; k < 5; ++k) {
+    EllipseParams up = p0, dn = p0;
+    up[static_cast<std::size_t>(k)] += h;
+    dn[static_cast<std::size_t>(k)] -= h;
+    Eigen::Matrix<double, 5, 1> yu, yd;
+    if (!solve_at(up, method, cam, radius_mm, yu) || !solve_at(dn, method, cam, radius_mm, yd)) return out;
+    J.col(k) = (yu - yd) / (2 * h);
+  }
+  const Eigen::Matrix<double, 5, 5> S = J * C * J.transpose();
+  if (!S.allFinite()) return out;
+  out.sigma_px = {std::sqrt(std::max(0.0, S(0, 0))), std::sqrt(std::max(0.0, S(1, 1)))};
+  out.sigma_mm = {std::sqrt(std::max(0.0, S(2, 2))), std::sqrt(std::max(0.0, S(3, 3))), std::sqrt(std::max(0.0, S(4, 4)))};
+  out.sigma_3d_mm = std::sqrt(std::max(0.0, S(2, 2) + S(3, 3) + S(4, 4)));
+  out.ok = true;
+  return out;
+}
+
+SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam,
+                                 double radius_mm, const cv::Vec3d& X_mm, double corr_points) {
+  SphereSigma out;
+  const Eigen::Vector3d X(X_mm[0], X_mm[1], X_mm[2]);
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  double ss = 0;
+  int n = 0;
+  for (const cv::Point2d& p : edge_undist_px) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+    const cv::Point2d q = cam.normalized_from_pixel(p);
+    const Eigen::Vector3d r = Eigen::Vector3d(q.x, q.y, 1.0).normalized();
+    const Eigen::Vector3d perp = X - r.dot(X) * r;
+    const double d = perp.norm();
+    if (!(d > 0)) continue;
+    const Eigen::Vector3d j = perp / d;
+    H += j * j.transpose();
+    ss += (d - radius_mm) * (d - radius_mm);
+    ++n;
+  }
+  if (n <= 3) return out;
+  const Eigen::Matrix3d C = (ss / (n - 3)) * std::max(1.0, corr_points) * H.inverse();
+  if (!C.allFinite()) return out;
+  // Projected centre u = fx x / z + cx, v = fy y / z + cy.
+  Eigen::Matrix<double, 2, 3> P;
+  P << cam.fx / X[2], 0, -cam.fx * X[0] / (X[2] * X[2]), 0, cam.fy / X[2], -cam.fy * X[1] / (X[2] * X[2]);
+  const Eigen::Matrix2d Cp = P * C * P.transpose();
+  out.sigma_px = {std::sqrt(std::max(0.0, Cp(0, 0))), std::sqrt(std::max(0.0, Cp(1, 1)))};
+  out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))), std::sqrt(std::max(0.0, C(2, 2)))};
+  out.sigma_3d_mm = std::sqrt(std::max(0.0, C.trace()));
+  out.ok = out.sigma_3d_mm > 0;
+  return out;
+}
+
+}  // namespace sphered
