@@ -1,1 +1,1 @@
-target_sources(sphered_core PRIVATE experiments.cpp)
+target_sources(sphered_core PRIVATE experiments.cpp crb.cpp envelope.cpp)

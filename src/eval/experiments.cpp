@@ -152,6 +152,13 @@ sim::SceneSpec scene_for(const CameraModel& cam, const std::vector<cv::Vec3d>& c
 
 }  // namespace
 
+std::vector<cv::Vec3d> plain_opencv_centres(const cv::Mat& gray, const CameraModel& cam, double radius_mm) {
+  std::vector<cv::Vec3d> out;
+  for (const auto& s : measure_spheres(gray, cam, radius_mm, EdgeMethod::pixel_contour, CenterMethod::cone))
+    out.push_back(s.X);
+  return out;
+}
+
 std::optional<Ellipse> measure_ellipse(const cv::Mat& gray, EdgeMethod method) {
   CameraModel identity;  // fx = fy = 1, no distortion: undistorted px == px
   if (method == EdgeMethod::pixel_contour) {

@@ -1,4 +1,5 @@
 sphered_add_test(test_accuracy SOURCES test_accuracy.cpp LABELS accuracy TIMEOUT 900)
+sphered_add_test(test_envelope SOURCES test_envelope.cpp LABELS unit TIMEOUT 300)
 # The same experiments on the baseline moment loop (CPUs without AVX2/FMA):
 # float sums in another order must not cost accuracy.
 gtest_discover_tests(test_accuracy DISCOVERY_MODE PRE_TEST TEST_SUFFIX .baseline_simd

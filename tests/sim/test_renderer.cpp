@@ -576,3 +576,27 @@ TEST(Renderer, RejectsMalformedSpecs) {
 }
 
 }  // namespace
+
+// Occluders: exact area coverage at their grey level, in front of the spheres.
+TEST(Renderer, OccluderCoversPixelsByArea) {
+  sphered::sim::SceneSpec s;
+  s.camera = sphered::sim::paper_camera();
+  s.size = *s.camera.image_size;
+  s.background = 20;
+  s.foreground = 200;
+  s.spheres.push_back({{0, 0, 300}, 14});  // image radius ~107 px at the principal point
+  const cv::Point2d c(1344.87, 1010.973);
+  // A rectangle whose left edge is at x = c.x + 0.25 (+ 0.5 px into pixel 1345's square), over the sphere's right half.
+  s.occluders.push_back({{{1345.25, c.y - 300}, {1700, c.y - 300}, {1700, c.y + 300}, {1345.25, c.y + 300}}, 100});
+  const cv::Mat img = sphered::sim::render_spheres_float(s);
+  const int y = 1011;
+  EXPECT_NEAR(img.at<float>(y, 1345), 200 * 0.75 + 100 * 0.25, 1e-3);  // pixel 1345 spans [1344.5, 1345.5]
+  EXPECT_NEAR(img.at<float>(y, 1346), 100, 1e-4);
+  EXPECT_NEAR(img.at<float>(y, 1650), 100, 1e-4) << "over the background too";
+  EXPECT_NEAR(img.at<float>(y, 1300), 200, 1e-4) << "the sphere left of it is untouched";
+  EXPECT_NEAR(img.at<float>(y, 1800), 20, 1e-4);
+  sphered::sim::SceneSpec plain = s;
+  plain.occluders.clear();
+  const cv::Mat ref = sphered::sim::render_spheres_float(plain);
+  EXPECT_EQ(cv::countNonZero(ref(cv::Rect(0, 0, 1344, s.size.height)) != img(cv::Rect(0, 0, 1344, s.size.height))), 0);
+}

@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "envelope_report.hpp"
 #include "sphered/eval/experiments.hpp"
 
 using namespace sphered;
@@ -82,12 +83,22 @@ std::vector<cv::Point2d> error_by_angle(const AxisStats& s) {
 
 int main(int argc, char** argv) {
   std::string plot_path = "accuracy-report.png";
+  std::string envelope_csv = "accuracy-envelope.csv";
+  bool envelope = true;
+  double frames_scale = 1.0;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--plot") && i + 1 < argc) plot_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--envelope-csv") && i + 1 < argc) envelope_csv = argv[++i];
+    else if (!std::strcmp(argv[i], "--no-envelope")) envelope = false;
+    else if (!std::strcmp(argv[i], "--envelope-only")) envelope = true, plot_path.clear();
+    else if (!std::strcmp(argv[i], "--quick")) frames_scale = 0.5;
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
-      std::printf("usage: accuracy-report [--plot FILE.png]\n"
+      std::printf("usage: accuracy-report [--plot FILE.png] [--envelope-csv FILE.csv] [--no-envelope | --envelope-only]\n"
+                  "                       [--quick]\n"
                   "Re-runs the paper's accuracy experiments on the simulator (fixed seeds) and prints\n"
-                  "markdown tables with the paper's published figures beside ours.\n");
+                  "markdown tables with the paper's published figures beside ours, then the envelope table\n"
+                  "(issue #11) and its per-sphere CSV (plot it with tools/accuracy-report/plot_envelope.py).\n"
+                  "--quick renders half the envelope's frames.\n");
       return 0;
     } else {
       std::fprintf(stderr, "accuracy-report: unknown argument '%s' (try --help)\n", argv[i]);
@@ -95,6 +106,10 @@ int main(int argc, char** argv) {
     }
   }
   cv::setNumThreads(1);
+  if (plot_path.empty()) {  // --envelope-only
+    std::printf("### The envelope (issue #11)\n\n");
+    return sphered::tools::envelope_report(envelope_csv, frames_scale) ? 0 : 1;
+  }
 
   // ---- 1. ellipse centre protocol
   std::printf("### Ellipse-centre error, the paper's protocol\n\n");
@@ -232,5 +247,13 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::printf("\nplot written to %s\n", plot_path.c_str());
+  if (envelope) {
+    std::printf("\n### The envelope (issue #11)\n\n");
+    if (!sphered::tools::envelope_report(envelope_csv, frames_scale)) {
+      std::fprintf(stderr, "accuracy-report: cannot write %s\n", envelope_csv.c_str());
+      return 1;
+    }
+    std::printf("\nper-sphere CSV written to %s\n", envelope_csv.c_str());
+  }
   return 0;
 }

@@ -15,6 +15,15 @@ pipeline's reach rule, and the range error it means, so the figures the tool
 measures can be put beside what the pixels hold.
 
     /usr/bin/python3 tools/accuracy-report/profile_crb.py
+
+It then checks the bound accuracy-report's envelope table prints for flat and
+backlit spheres (src/eval/crb.cpp: a 1D radial profile, nuisances free)
+against the closed form of issue #11,
+    sd(rho) ~ (s / C) sqrt(sigma_eff / (sqrt(pi) rho)),  sigma_eff^2 = sigma^2 + 1/12,
+and both against the Fisher information of the rendered 2D image itself: a
+disc of radius rho blurred by a Gaussian PSF, every pixel integrated over its
+area (8 x 8 sub-samples), optionally clipped at 255, with the centre, the
+radius, the blur, the background and the step all free.
 """
 import numpy as np
 from math import erf, pi, sqrt
@@ -78,5 +87,62 @@ def main():
               f"{crb_shift(rho, reach_in, reach_out, fixed=(3, 4)):.4f} |")
 
 
+_erfc = np.vectorize(lambda t: 1.0 - erf(t))
+
+
+def fisher_2d(rho, sig, contrast, noise, bg=20.0, clip=False, levels_free=False):
+    """sd of the radius and of one centre coordinate from the Fisher
+    information of the rendered image: pixel means of a disc of radius rho,
+    radially blurred (sd sig) and integrated over each pixel's area (8 x 8
+    sub-samples), optionally clipped to [0, 255]; centre, radius and blur free,
+    and the two grey levels too if levels_free (else known: they are measured
+    on thousands of flat pixels). Only pixels within 6 sigma + 2 px of the rim
+    carry information; the others are skipped."""
+    half = int(rho + 6 * sig + 4)
+    cx, cy = 0.3, -0.2
+    sub = (np.arange(8) + 0.5) / 8 - 0.5
+    ax = np.arange(-half, half + 1, dtype=float)
+    rr = np.sqrt((ax[None, :] - cx) ** 2 + (ax[:, None] - cy) ** 2)
+    iy, ix = np.nonzero(np.abs(rr - rho) < 6 * sig + 2)
+    x = ax[ix][:, None, None] + sub[None, None, :] - cx
+    y = ax[iy][:, None, None] + sub[None, :, None] - cy
+    r = np.sqrt(x**2 + y**2)
+    u = (r - rho) / sig
+    phi = np.exp(-0.5 * u**2) / sqrt(2 * pi)
+    step = 0.5 * _erfc(u / sqrt(2))
+    mean = (bg + contrast * step).mean(axis=(1, 2))
+    # d mean / d parameter, pixel-area means of the sub-sample derivatives.
+    jac = [(contrast * phi / sig * x / r).mean(axis=(1, 2)),   # cx
+           (contrast * phi / sig * y / r).mean(axis=(1, 2)),   # cy
+           (contrast * phi / sig).mean(axis=(1, 2)),           # rho
+           (contrast * phi * u / sig).mean(axis=(1, 2))]       # blur
+    if levels_free:
+        jac += [np.ones(mean.size), step.mean(axis=(1, 2))]
+    jac = np.array(jac)
+    if clip:
+        jac = jac[:, (mean < 255) & (mean > 0)]
+    cov = np.linalg.inv(jac @ jac.T / noise**2)
+    return sqrt(cov[2, 2]), sqrt(cov[0, 0])
+
+
+def step_formula(rho, sig, contrast, noise):
+    return noise / contrast * sqrt(sqrt(sig**2 + 1 / 12) / (sqrt(pi) * rho))
+
+
+def check_step_bound():
+    print()
+    print("| edge | image radius (px) | blur (px) | contrast | noise | closed form sd(rho) (px) | "
+          "rendered 2D Fisher sd(rho) (px) | 2D sd(centre) / sd(rho) | 2D sd(rho), levels free in the band (px) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for rho, sig, c, s, clip in ((20, 1.0, 180, 2, False), (60, 1.0, 180, 2, False), (60, 3.0, 50, 6, False),
+                                 (60, 0.5, 10, 2, False), (200, 2.0, 100, 4, False), (60, 1.0, 300, 2, True)):
+        sd_r, sd_c = fisher_2d(rho, sig, c, s, clip=clip)
+        sd_free, _ = fisher_2d(rho, sig, c, s, clip=clip, levels_free=True)
+        label = "flat, clipped at 255 (sphere 320)" if clip else "flat step"
+        print(f"| {label} | {rho} | {sig} | {c} | {s} | {step_formula(rho, sig, c, s):.5f} | {sd_r:.5f} | "
+              f"{sd_c / sd_r:.3f} | {sd_free:.5f} |")
+
+
 if __name__ == "__main__":
     main()
+    check_step_bound()

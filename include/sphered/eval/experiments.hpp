@@ -105,6 +105,10 @@ std::vector<cv::Vec3d> corner_positions(const CameraModel& cam, double z_mm);
 // Three spheres spread over the frame at about range z, paper camera.
 MultiSphereExperiment three_sphere_scene(sim::Look look, double z_mm);
 
+// The plain OpenCV pipeline (pixel_contour) on a frame of `cam`: the 3D centres
+// (cone method) of every blob it fits, ordered by u. A peer in the envelope report.
+std::vector<cv::Vec3d> plain_opencv_centres(const cv::Mat& gray, const CameraModel& cam, double radius_mm);
+
 // The pipeline parameters each method is run with (defaults otherwise).
 PipelineParams params_for(EdgeMethod method, CenterMethod center, double radius_mm);
 

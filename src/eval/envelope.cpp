@@ -1,0 +1,290 @@
+#include "sphered/eval/envelope.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "sphered/eval/crb.hpp"
+#include "sphered/eval/experiments.hpp"
+#include "sphered/measure/sphere.hpp"
+
+namespace sphered::eval {
+
+namespace {
+
+// Uniform in [lo, hi) from the raw 64-bit engine: the same numbers with every
+// standard library (std::uniform_real_distribution is not specified exactly).
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * static_cast<double>(rng() >> 11) * 0x1.0p-53;
+}
+
+// Points of the silhouette in distorted pixels (the image the renderer draws).
+std::vector<cv::Point2d> distorted_rim(const Ellipse& e, const CameraModel& cam, int n) {
+  std::vector<cv::Point2d> out;
+  const double th = e.angle_deg * std::numbers::pi / 180.0;
+  for (int i = 0; i < n; ++i) {
+    const double t = 2 * std::numbers::pi * (i + 0.5) / n;
+    const double x = e.a * std::cos(t), y = e.b * std::sin(t);
+    const cv::Point2d p(e.cx + x * std::cos(th) - y * std::sin(th), e.cy + x * std::sin(th) + y * std::cos(th));
+    out.push_back(cam.distort_normalized(cam.normalized_from_pixel(p)));
+  }
+  return out;
+}
+
+bool inside_convex(const std::vector<cv::Point2d>& poly, cv::Point2d p) {
+  int sign = 0;
+  for (std::size_t i = 0; i < poly.size(); ++i) {
+    const cv::Point2d a = poly[i], b = poly[(i + 1) % poly.size()];
+    const double c = (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x);
+    const int s = c > 0 ? 1 : (c < 0 ? -1 : 0);
+    if (s == 0) continue;
+    if (sign == 0) sign = s;
+    else if (s != sign) return false;
+  }
+  return true;
+}
+
+struct Placed {
+  cv::Vec3d X;
+  cv::Point2d centre_px;  // distorted
+  double rho = 0;         // distorted-image radius (approx.)
+  std::vector<cv::Point2d> occluder;
+};
+
+double range_for_radius(double rho_px, double f_px, double radius_mm) {
+  // On the axis the silhouette's radius is f tan(theta), sin(theta) = R / l.
+  return radius_mm * std::sqrt(1 + (f_px / rho_px) * (f_px / rho_px));
+}
+
+}  // namespace
+
+std::vector<cv::Point2d> occluder_for(cv::Point2d c, double rho, double share, double dir) {
+  const cv::Point2d n(std::cos(dir), std::sin(dir)), t(-n.y, n.x);
+  const double near = rho * std::cos(std::numbers::pi * share), far = rho + 40, half = rho + 40;
+  return {c + n * near - t * half, c + n * far - t * half, c + n * far + t * half, c + n * near + t * half};
+}
+
+EnvelopeStats summarise(const std::vector<SphereOutcome>& spheres) {
+  EnvelopeStats s;
+  double sum = 0, sq = 0, nsq = 0, nsq_px = 0, bound = 0, cv_sum = 0, peer_sum = 0;
+  int nn = 0, nn_px = 0, within = 0;
+  for (const SphereOutcome& o : spheres) {
+    ++s.spheres;
+    s.found += o.found;
+    bound += o.bound_3d_mm;
+    if (o.opencv_error_3d_mm >= 0) {
+      ++s.opencv_found;
+      cv_sum += o.opencv_error_3d_mm;
+      s.opencv_max_3d_mm = std::max(s.opencv_max_3d_mm, o.opencv_error_3d_mm);
+    }
+    if (o.peer_error_3d_mm >= 0) {
+      ++s.peer_found;
+      peer_sum += o.peer_error_3d_mm;
+      s.peer_max_3d_mm = std::max(s.peer_max_3d_mm, o.peer_error_3d_mm);
+    }
+    if (!o.valid) continue;
+    ++s.valid;
+    sum += o.error_3d_mm;
+    sq += o.error_3d_mm * o.error_3d_mm;
+    s.max_3d_mm = std::max(s.max_3d_mm, o.error_3d_mm);
+    for (int k = 0; k < 3; ++k) {
+      if (!(o.sigma_mm[k] > 0)) continue;
+      const double z = o.error_mm[k] / o.sigma_mm[k];
+      nsq += z * z;
+      within += std::abs(z) <= 3;
+      ++nn;
+    }
+    for (double z : {o.error_px.x / o.sigma_px.x, o.error_px.y / o.sigma_px.y})
+      if (std::isfinite(z)) {
+        nsq_px += z * z;
+        ++nn_px;
+      }
+  }
+  if (s.valid) {
+    s.mean_3d_mm = sum / s.valid;
+    s.rms_3d_mm = std::sqrt(sq / s.valid);
+  }
+  if (s.spheres) s.bound_3d_mm = bound / s.spheres;
+  if (nn) {
+    s.norm_rms = std::sqrt(nsq / nn);
+    s.within_3sigma = static_cast<double>(within) / nn;
+  }
+  if (nn_px) s.norm_rms_px = std::sqrt(nsq_px / nn_px);
+  if (s.opencv_found) s.opencv_mean_3d_mm = cv_sum / s.opencv_found;
+  if (s.peer_found) s.peer_mean_3d_mm = peer_sum / s.peer_found;
+  return s;
+}
+
+EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelineParams* params, const PeerMethod& peer) {
+  EnvelopeRun run;
+  run.condition = c;
+  const CameraModel cam = sim::paper_camera();
+  const cv::Size size = cam.image_size.value_or(cv::Size(2592, 1944));
+  PipelineParams prm = params ? *params : PipelineParams{};
+  prm.radius_mm = c.radius_mm;
+  std::mt19937_64 rng(c.seed * 0x9E3779B97F4A7C15ULL + 12345);
+  const double range = range_for_radius(c.image_radius_px, cam.fx, c.radius_mm);
+  const double blur_room = 4 * c.blur_sigma_px + 4;
+  for (int f = 0; f < c.frames; ++f) {
+    // Random, non-overlapping places anywhere the whole silhouette (and its
+    // blur, and the border margin) stays inside the frame.
+    std::vector<Placed> placed;
+    for (int attempt = 0; attempt < 200 && static_cast<int>(placed.size()) < c.spheres_per_frame; ++attempt) {
+      const cv::Point2d px(uniform(rng, 0, size.width), uniform(rng, 0, size.height));
+      const cv::Point2d xn = cam.undistort_to_normalized(px);
+      cv::Vec3d dir(xn.x, xn.y, 1.0);
+      dir /= cv::norm(dir);
+      const cv::Vec3d X = dir * range;
+      const auto ell = sphere_image_conic(X, c.radius_mm, cam).ellipse();
+      if (!ell) continue;
+      const auto rim = distorted_rim(*ell, cam, 64);
+      double minx = 1e9, miny = 1e9, maxx = -1e9, maxy = -1e9;
+      for (const auto& p : rim) {
+        minx = std::min(minx, p.x), maxx = std::max(maxx, p.x);
+        miny = std::min(miny, p.y), maxy = std::max(maxy, p.y);
+      }
+      const double m = 8 + blur_room;
+      if (minx < m || miny < m || maxx > size.width - 1 - m || maxy > size.height - 1 - m) continue;
+      Placed p;
+      p.X = X;
+      p.centre_px = {0.5 * (minx + maxx), 0.5 * (miny + maxy)};
+      p.rho = 0.25 * (maxx - minx + maxy - miny);
+      // Keep spheres (and their occluders, which reach rho + 40 px out) apart.
+      const double reach = c.occlusion > 0 ? 2.2 : 1.0;
+      bool clash = false;
+      for (const Placed& q : placed)
+        if (cv::norm(q.centre_px - p.centre_px) < reach * (p.rho + q.rho) + 2 * blur_room + 60) clash = true;
+      if (clash) continue;
+      if (c.occlusion > 0)
+        p.occluder = occluder_for(p.centre_px, p.rho, c.occlusion, uniform(rng, 0, 2 * std::numbers::pi));
+      placed.push_back(std::move(p));
+    }
+    sim::SceneSpec scene;
+    scene.camera = cam;
+    scene.size = size;
+    scene.look = c.look;
+    scene.background = c.background;
+    scene.foreground = c.foreground;
+    scene.lambert_ambient = c.lambert_ambient;
+    scene.blur_sigma_px = c.blur_sigma_px;
+    scene.noise.gaussian_sigma = c.noise_sigma;
+    scene.noise.seed = c.seed * 1000 + static_cast<std::uint64_t>(f) + 1;
+    for (const Placed& p : placed) {
+      scene.spheres.push_back({p.X, c.radius_mm});
+      if (!p.occluder.empty()) scene.occluders.push_back({p.occluder, c.occluder_level});
+    }
+    const sim::RenderedFrame rendered = sim::render_spheres(scene);
+    Pipeline pipe(cam, prm);
+    Frame frame;
+    frame.image = rendered.image;
+    const Measurement m = pipe.measure(frame);
+    const std::vector<cv::Vec3d> plain = plain_opencv_centres(rendered.image, cam, c.radius_mm);
+    const std::vector<cv::Vec3d> other = peer ? peer(rendered.image, cam, c.radius_mm) : std::vector<cv::Vec3d>{};
+    const auto nearest = [](const std::vector<cv::Vec3d>& found, const cv::Vec3d& X, double tol) {
+      double best = -1;
+      for (const auto& Y : found) {
+        const double d = cv::norm(Y - X);
+        if (d < tol && (best < 0 || d < best)) best = d;
+      }
+      return best;
+    };
+    for (std::size_t i = 0; i < placed.size(); ++i) {
+      const sim::SphereTruth& t = rendered.truth[i];
+      SphereOutcome o;
+      o.range_mm = cv::norm(t.center_mm);
+      o.image_radius_px = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
+      if (!placed[i].occluder.empty()) {
+        const auto rim = distorted_rim(t.ellipse_undistorted, cam, 720);
+        int hidden = 0;
+        for (const auto& p : rim) hidden += inside_convex(placed[i].occluder, p);
+        o.hidden_fraction = hidden / 720.0;
+      }
+      // The measured sphere whose corrected centre is nearest the true projection.
+      const SphereResult* best = nullptr;
+      double bd = 0.5 * o.image_radius_px;
+      for (const SphereResult& r : m.spheres) {
+        const double d = cv::norm(r.center_px - t.projected_center_px);
+        if (d < bd) bd = d, best = &r;
+      }
+      if (best) {
+        o.found = true;
+        o.valid = best->valid;
+        o.reason = best->reason;
+        o.free_rim = best->free_rim;
+        if (best->valid) {
+          o.error_mm = best->position_mm - t.center_mm;
+          o.sigma_mm = best->sigma_mm;
+          o.error_px = best->center_px - t.projected_center_px;
+          o.sigma_px = best->sigma_px;
+          o.error_3d_mm = cv::norm(o.error_mm);
+        }
+      }
+      EdgeBoundSpec b;
+      const bool backlit = c.look == sim::Look::backlit;
+      b.background = backlit ? c.foreground : c.background;
+      b.sphere_level = backlit ? c.background : c.foreground;
+      b.ambient = c.look == sim::Look::lambert ? c.lambert_ambient : 1.0;
+      b.noise = c.noise_sigma;
+      b.blur_sigma_px = c.blur_sigma_px;
+      b.rho_px = o.image_radius_px;
+      b.hidden_share = o.hidden_fraction;
+      o.bound_3d_mm = sphere_bound(b, o.range_mm, cam.fx).rms_3d_mm;
+      o.opencv_error_3d_mm = nearest(plain, t.center_mm, c.radius_mm);
+      if (peer) o.peer_error_3d_mm = nearest(other, t.center_mm, c.radius_mm);
+      run.spheres.push_back(o);
+    }
+  }
+  run.stats = summarise(run.spheres);
+  return run;
+}
+
+std::vector<EnvelopeCondition> envelope_conditions() {
+  std::vector<EnvelopeCondition> v;
+  const auto add = [&](std::string name, std::string axis, double value, auto&& edit) {
+    EnvelopeCondition c;
+    c.name = std::move(name);
+    c.axis = std::move(axis);
+    c.axis_value = value;
+    c.seed = 100 + v.size();
+    edit(c);
+    v.push_back(c);
+  };
+  add("nominal (blur 1, C 180, noise 2, rho 60)", "nominal", 0, [](EnvelopeCondition&) {});
+  for (double s : {0.5, 2.0, 3.0, 4.0})
+    add("blur " + std::to_string(s).substr(0, 3) + " px", "blur", s, [s](EnvelopeCondition& c) { c.blur_sigma_px = s; });
+  for (double k : {10.0, 25.0, 50.0, 100.0, 235.0})
+    add("contrast " + std::to_string(int(k)), "contrast", k, [k](EnvelopeCondition& c) {
+      c.background = k > 200 ? 10 : 20;
+      c.foreground = c.background + k;
+    });
+  add("backlit, contrast 50", "contrast", 50, [](EnvelopeCondition& c) {
+    c.look = sim::Look::backlit;
+    c.foreground = 70;
+  });
+  add("backlit, contrast 180", "look", 1, [](EnvelopeCondition& c) { c.look = sim::Look::backlit; });
+  add("saturated (sphere 320, clipped at 255)", "look", 2, [](EnvelopeCondition& c) { c.foreground = 320; });
+  for (double n : {1.0, 4.0, 6.0, 10.0})
+    add("noise " + std::to_string(int(n)), "noise", n, [n](EnvelopeCondition& c) { c.noise_sigma = n; });
+  for (double r : {10.0, 20.0, 40.0, 120.0, 250.0, 400.0})
+    add("image radius " + std::to_string(int(r)) + " px", "radius", r, [r](EnvelopeCondition& c) {
+      c.image_radius_px = r;
+      c.spheres_per_frame = r > 200 ? 1 : (r > 100 ? 2 : 4);
+      c.frames = r > 200 ? 8 : 6;
+    });
+  for (double a : {0.2, 0.6})
+    add("Lambert, limb at " + std::to_string(int(100 * a)) + " %", "look", 3 + a, [a](EnvelopeCondition& c) {
+      c.look = sim::Look::lambert;
+      c.lambert_ambient = a;
+    });
+  add("occluded 20 % (dark object)", "occlusion", 0.2, [](EnvelopeCondition& c) { c.occlusion = 0.2; });
+  add("occluded 40 % (dark object)", "occlusion", 0.4, [](EnvelopeCondition& c) { c.occlusion = 0.4; });
+  add("occluded 30 % (object brighter than background)", "occlusion", 0.3, [](EnvelopeCondition& c) {
+    c.occlusion = 0.3;
+    c.occluder_level = 70;
+  });
+  add("occluded 50 % (must be invalid)", "occlusion", 0.5, [](EnvelopeCondition& c) { c.occlusion = 0.5; });
+  return v;
+}
+
+}  // namespace sphered::eval
