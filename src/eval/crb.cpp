@@ -1,4 +1,4 @@
-#include "sphered/eval/crb.hpp"
+#include "eval/crb.hpp"
 
 #include <algorithm>
 #include <array>

@@ -1,13 +1,13 @@
-#include "sphered/eval/envelope.hpp"
+#include "eval/envelope.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
 
-#include "sphered/eval/crb.hpp"
-#include "sphered/eval/experiments.hpp"
-#include "sphered/measure/sphere.hpp"
+#include "eval/crb.hpp"
+#include "eval/experiments.hpp"
+#include "measure/sphere.hpp"
 
 namespace sphered::eval {
 

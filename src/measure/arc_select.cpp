@@ -1,4 +1,4 @@
-#include "sphered/measure/arc_select.hpp"
+#include "measure/arc_select.hpp"
 
 #include <algorithm>
 #include <cmath>

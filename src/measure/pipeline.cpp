@@ -1,4 +1,4 @@
-#include "sphered/measure/pipeline.hpp"
+#include "measure/pipeline.hpp"
 
 #include <algorithm>
 #include <array>
@@ -9,7 +9,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/measure/uncertainty.hpp"
+#include "measure/uncertainty.hpp"
 
 namespace sphered {
 

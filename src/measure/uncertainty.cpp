@@ -1,4 +1,4 @@
-#include "sphered/measure/uncertainty.hpp"
+#include "measure/uncertainty.hpp"
 
 #include <algorithm>
 #include <cmath>

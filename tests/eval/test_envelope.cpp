@@ -9,8 +9,8 @@
 #include <string>
 #include <tuple>
 
-#include "sphered/eval/crb.hpp"
-#include "sphered/eval/envelope.hpp"
+#include "eval/crb.hpp"
+#include "eval/envelope.hpp"
 
 using namespace sphered;
 using namespace sphered::eval;

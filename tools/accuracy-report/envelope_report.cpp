@@ -8,7 +8,7 @@
 #include <string>
 
 #include "gradmax.hpp"
-#include "sphered/eval/envelope.hpp"
+#include "eval/envelope.hpp"
 
 namespace sphered::tools {
 

@@ -7,8 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "sphered/measure/conic_fit.hpp"
-#include "sphered/measure/sphere.hpp"
+#include "measure/conic_fit.hpp"
+#include "measure/sphere.hpp"
 
 namespace sphered::tools {
 

@@ -14,7 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "envelope_report.hpp"
-#include "sphered/eval/experiments.hpp"
+#include "eval/experiments.hpp"
 
 using namespace sphered;
 using namespace sphered::eval;
