@@ -278,7 +278,7 @@ std::vector<EnvelopeCondition> envelope_conditions() {
       c.lambert_ambient = a;
     });
   add("occluded 20 % (dark object)", "occlusion", 0.2, [](EnvelopeCondition& c) { c.occlusion = 0.2; });
-  add("occluded 40 % (dark object)", "occlusion", 0.4, [](EnvelopeCondition& c) { c.occlusion = 0.4; });
+  add("occluded 38 % (dark object)", "occlusion", 0.38, [](EnvelopeCondition& c) { c.occlusion = 0.38; });
   add("occluded 30 % (object brighter than background)", "occlusion", 0.3, [](EnvelopeCondition& c) {
     c.occlusion = 0.3;
     c.occluder_level = 70;

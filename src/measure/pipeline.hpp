@@ -59,6 +59,9 @@ struct PipelineParams {
 
   // ---- Uncertainty and partial occlusion (issue #11) ----
   // sphere.max_sigma_mm: a sphere whose 3D 1 sigma exceeds this is invalid.
+  // Set it to the cell's tolerance; the default rejects images that hold too
+  // little (a 10 px image at 3 m: sigma ~1-2 mm, and there the model's own
+  // errors dominate - with a 5 mm gate they came out 8 mm off, |e|/sigma 2.9).
   double max_sigma_mm = 1.0;
   // A partially occluded sphere is measured from its free arc if at least
   // this share of its rim is free, else it is invalid.

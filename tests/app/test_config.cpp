@@ -114,3 +114,21 @@ TEST(Config, CandidateThinningAndProfileReachKeys) {
   EXPECT_NE(msg3.find("2.5"), std::string::npos) << msg3;
   EXPECT_NE(msg3.find("[4, 40]"), std::string::npos) << msg3;
 }
+
+TEST(Config, UncertaintyAndOcclusionKeys) {
+  Config d = parse_config(kMinimal);
+  EXPECT_DOUBLE_EQ(d.pipeline.max_sigma_mm, 1.0);
+  EXPECT_DOUBLE_EQ(d.pipeline.min_free_rim, 0.6);
+  std::string y = kMinimal;
+  y.replace(y.find("radius_mm: 14.0"), 15, "radius_mm: 14.0\n  max_sigma_mm: 0.02\n  min_free_rim: 0.7");
+  Config c = parse_config(y);
+  EXPECT_DOUBLE_EQ(c.pipeline.max_sigma_mm, 0.02);
+  EXPECT_DOUBLE_EQ(c.pipeline.min_free_rim, 0.7);
+  std::string bad = kMinimal;
+  bad.replace(bad.find("radius_mm: 14.0"), 15, "radius_mm: 14.0\n  max_sigma_mm: 0");
+  const std::string msg = config_error_of(bad);
+  EXPECT_NE(msg.find("sphere.max_sigma_mm"), std::string::npos) << msg;
+  bad = kMinimal;
+  bad.replace(bad.find("radius_mm: 14.0"), 15, "radius_mm: 14.0\n  min_free_rim: 0.3");
+  EXPECT_NE(config_error_of(bad).find("sphere.min_free_rim"), std::string::npos);
+}

@@ -183,7 +183,9 @@ TEST(Occlusion, TooMuchRimHiddenIsInvalid) {
   print(r);
   EXPECT_EQ(r.stats.valid, 0);
   for (const SphereOutcome& o : r.spheres)
-    if (o.found) EXPECT_FALSE(o.reason.empty());
+    if (o.found) {
+      EXPECT_FALSE(o.reason.empty());
+    }
 }
 
 namespace {
@@ -256,7 +258,9 @@ TEST(Uncertainty, EdgeNoiseCorrelationIsMeasuredNotAssumed) {
       // Below ~110 px every band pixel is a candidate and neighbouring points
       // share their windows; above, the band is thinned to one pixel in two
       // (edges.max_candidates) and the points decorrelate.
-      if (radius < 100) EXPECT_GT(tau_true, 1.5) << "the edge points' noise is correlated";
+      if (radius < 100) {
+        EXPECT_GT(tau_true, 1.5) << "the edge points' noise is correlated";
+      }
       // 24 seeds give the empirical variance to ~30 % (2 sigma).
       EXPECT_NEAR(t.mean_tau / tau_true, 1.0, 0.45) << radius << " " << blur;
     }
@@ -274,5 +278,7 @@ TEST(Uncertainty, SaturatedSpheresAreNotReportedValid) {
   ASSERT_GE(r.stats.found, 4);
   EXPECT_EQ(r.stats.valid, 0);
   for (const SphereOutcome& o : r.spheres)
-    if (o.found) EXPECT_NE(o.reason.find("saturated"), std::string::npos) << o.reason;
+    if (o.found) {
+      EXPECT_NE(o.reason.find("saturated"), std::string::npos) << o.reason;
+    }
 }

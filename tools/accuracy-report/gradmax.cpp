@@ -36,9 +36,10 @@ std::vector<cv::Vec3d> gradient_maximum_spheres(const cv::Mat& gray, const Camer
   for (const auto& c : contours) {
     if (c.size() < 30) continue;
     const cv::RotatedRect r = cv::fitEllipse(c);
-    const double a = 0.5 * r.size.width, b = 0.5 * r.size.height;
+    const double a = 0.5 * static_cast<double>(r.size.width), b = 0.5 * static_cast<double>(r.size.height);
+    const double rcx = static_cast<double>(r.center.x), rcy = static_cast<double>(r.center.y);
     if (std::min(a, b) < 6) continue;
-    const double th = r.angle * std::numbers::pi / 180.0;
+    const double th = static_cast<double>(r.angle) * std::numbers::pi / 180.0;
     const double cs = std::cos(th), sn = std::sin(th);
     const int n = std::max(64, static_cast<int>(2 * std::numbers::pi * std::max(a, b)));
     const double reach = 8.0, ds = 0.25;
@@ -48,7 +49,7 @@ std::vector<cv::Vec3d> gradient_maximum_spheres(const cv::Mat& gray, const Camer
     for (int i = 0; i < n; ++i) {
       const double t = 2 * std::numbers::pi * i / n;
       const double ex = a * std::cos(t), ey = b * std::sin(t);
-      const cv::Point2d p(r.center.x + ex * cs - ey * sn, r.center.y + ex * sn + ey * cs);
+      const cv::Point2d p(rcx + ex * cs - ey * sn, rcy + ex * sn + ey * cs);
       // Outward normal of the ellipse at p: gradient of (x/a)^2 + (y/b)^2.
       double nx = ex / (a * a), ny = ey / (b * b);
       const double nn = std::hypot(nx, ny);
