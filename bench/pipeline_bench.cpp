@@ -175,8 +175,9 @@ void BM_StageUndistort(benchmark::State& st) {
 }
 void BM_StageEllipseFit(benchmark::State& st) {
   Stages& s = stages();
+  FitScratch scratch;  // what the Pipeline keeps per measuring thread
   for (auto _ : st)
-    for (const auto& u : s.undist) benchmark::DoNotOptimize(fit_ellipse_robust(u, s.p.fit));
+    for (const auto& u : s.undist) benchmark::DoNotOptimize(fit_ellipse_robust(u, s.p.fit, scratch));
 }
 void BM_StageProfile(benchmark::State& st) {
   Stages& s = stages();
