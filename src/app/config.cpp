@@ -87,6 +87,8 @@ void parse_pipeline(ConfigSection& root, PipelineParams& p, const std::filesyste
       p.expected_zmin_mm = z[0];
       p.expected_zmax_mm = z[1];
     }
+    p.max_sigma_mm = s.number("max_sigma_mm", p.max_sigma_mm, 1e-6, 1000.0);
+    p.min_free_rim = s.number("min_free_rim", p.min_free_rim, 0.5, 1.0);
     s.finish();
   }
   {

@@ -402,6 +402,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
       rss0 = r0.squaredNorm();
       out.step_shift_px = sh;
       out.step_sigma_px = sg;
+      out.step_level_out = step_model.lin(0);
+      out.step_level_in = step_model.lin(0) + step_model.lin(1);
     }
   }
   out.step_ok = std::isfinite(rss0) && std::abs(out.step_shift_px) < 1.5 && out.step_sigma_px > 0.3 &&

@@ -72,6 +72,12 @@ struct ProfileFit {
   // mostly averaged out by pooling all round) does not count as a limb.
   // The plain blurred step's own fit (with the look test): shift and width.
   double step_shift_px = 0, step_sigma_px = 0;
+  // The plain step's levels (its background and the far side of the step):
+  // for a clipped sphere the unclipped level the step extrapolates to, which
+  // tells a step cut beyond the headroom (the Zernike edge moves toward the
+  // dark side, and the censored fit is then an extrapolation) from one that
+  // only touches 255.
+  double step_level_out = 0, step_level_in = 0;
   bool step_ok = false;
   double limb_z = 0;
   double weight = 0;

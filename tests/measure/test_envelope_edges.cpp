@@ -43,6 +43,9 @@ struct Case {
   // Measured outside the bound today (docs/measurement.md lists them): run and
   // printed, not asserted.
   bool known_outside = false;
+  // Not measurable as valid: the sphere must be found and reported invalid with
+  // a reason holding this text (a wrong number reported valid is the worst failure).
+  const char* expect_invalid = nullptr;
 };
 
 struct CaseResult {
@@ -111,6 +114,10 @@ CaseResult run_case(const Case& c) {
   p.radius_mm = 14;
   p.profile_refine = c.profile_refine;
   p.defocus = c.defocus;
+  // This checks the measurement against the bound; sphere.max_sigma_mm, the
+  // user's tolerance that turns 12 px spheres (sigma > 1 mm) invalid by
+  // default, has its own tests (tests/eval/test_envelope.cpp).
+  p.max_sigma_mm = 1e3;
   Pipeline pipe(scene.camera, p);
   Frame f;
   f.image = r.image;
@@ -150,6 +157,12 @@ void check_cases(const std::vector<Case>& cases) {
     SCOPED_TRACE(std::string(c.family) + " " + look_name(c.look) + " blur " + std::to_string(c.blur) + " contrast " +
                  std::to_string(c.contrast) + " noise " + std::to_string(c.noise) + " rho " + std::to_string(r.rho) +
                  " seed " + std::to_string(c.seed));
+    if (c.expect_invalid) {
+      EXPECT_TRUE(r.found) << r.reason;
+      EXPECT_FALSE(r.valid) << "reported valid, error cold " << r.err_cold << " mm";
+      EXPECT_NE(r.reason.find(c.expect_invalid), std::string::npos) << r.reason;
+      continue;
+    }
     if (c.known_outside) {
       std::printf("    (known outside the bound: tolerance %.4f mm)\n", r.tol_mm);
       continue;
@@ -210,11 +223,13 @@ TEST(EnvelopeEdges, ContrastAndSaturation) {
       c.noise = contrast <= 25 ? 1.5 : 3;
       c.rho = 60;
       c.seed = ++seed;
-      // Clipped beyond the headroom (steps 1.2 and 1.7 x 235): 0.08 and
-      // 0.29 mm against 0.042 / 0.044 (the bound here ignores what the
-      // clipping takes away); backlit contrast 50 at noise 3: 0.24 mm against
-      // 0.195.
-      c.known_outside = contrast > 235 || (look == sim::Look::backlit && contrast == 50.0);
+      // Clipped beyond the headroom (steps 1.2 and 1.7 x 235) were 0.08 and
+      // 0.29 mm off against 0.042 / 0.044, with clean residuals: reported
+      // invalid now (the censored step extrapolates to 298 / 430 > 262; at
+      // 232 / 235 it reads 252 / 255). Backlit contrast 50 at noise 3: 0.24 mm
+      // against 0.195.
+      if (contrast > 235) c.expect_invalid = "saturated";
+      c.known_outside = look == sim::Look::backlit && contrast == 50.0;
       cases.push_back(c);
     }
   check_cases(cases);
