@@ -46,6 +46,10 @@ struct SphereResult {
                      std::numeric_limits<double>::quiet_NaN()};
   double sigma_3d_mm = std::numeric_limits<double>::quiet_NaN();
   double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
+  // Passed the fit, the sphere solution and the shape test: a sphere even when
+  // rejected later (range, free rim, uncertainty). Not published; the cold
+  // search uses it to choose between its two reports.
+  bool sphere_shaped = false;
 };
 
 struct SphereDistance {

@@ -9,10 +9,12 @@
 #include <cstdint>
 #include <string>
 #include <utility>
+#include <limits>
 #include <vector>
 
 #include "sphered/camera_model.hpp"
 #include "sphered/frame.hpp"
+#include "measure/arc_select.hpp"
 #include "measure/conic_fit.hpp"
 #include "measure/profile_refine.hpp"
 #include "measure/segment.hpp"
@@ -75,6 +77,16 @@ struct PipelineParams {
   // targets: rigid targets; their spheres are identified by the geometry and
   // each gets a pose (targets/identify.hpp). Empty = ids by continuity only.
   std::vector<TargetSpec> targets;
+
+  // ---- Uncertainty and partial occlusion (issue #11) ----
+  // sphere.max_sigma_mm: a sphere whose 3D 1 sigma exceeds this is invalid.
+  // Set it to the cell's tolerance; the default rejects images that hold too
+  // little (a 10 px image at 3 m: sigma ~1-2 mm, and there the model's own
+  // errors dominate - with a 5 mm gate they came out 8 mm off, |e|/sigma 2.9).
+  double max_sigma_mm = 1.0;
+  // A partially occluded sphere is measured from its free arc if at least
+  // this share of its rim is free, else it is invalid.
+  double min_free_rim = 0.6;
 };
 
 // The image radius range [min, max] (px) that a sphere of radius_mm with its
@@ -94,6 +106,11 @@ struct BlobFit {
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
   double shade_weight = -1;           // the look's weight decided or carried (Blob::shade_weight)
+  ArcSelection arc;                   // the free arc the fit used (partial occlusion)
+  // A clipped sphere (or backlit background) whose step extrapolates beyond
+  // the 8-bit range: the level the unclipped step would reach (NaN when not
+  // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
+  double clipped_level = std::numeric_limits<double>::quiet_NaN();
 };
 
 // Every buffer the measurement of one blob reuses from call to call (no
@@ -108,6 +125,8 @@ struct BlobScratch {
   zernike::EdgeScratch edges;
   ProfileScratch profile;
   SegmentScratch segment;
+  FitScratch fit;
+  std::vector<cv::Point2d> arc_pts;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,

@@ -37,7 +37,11 @@ constexpr std::array kInput{
                   "trigger tag echoed from holding 1 for the trigger this result answers (0 in continuous mode)"},
     RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16, "reserved, read 0 (target poses: the target blocks from 142)"},
     RegisterEntry{ir::seq_end, 2, RegType::u32, "result sequence number again (seq end)"},
-    RegisterEntry{122, 20, RegType::u16, "reserved for the per-sphere uncertainty block (issue #11), read 0"},
+    RegisterEntry{ir::sigma_seq_begin, 2, RegType::u32,
+                  "result sequence number (seq begin of the uncertainty block 122–141, = 6–7 of the same result)"},
+    RegisterEntry{ir::sphere_sigma, kMaxSpheres * 2, RegType::f32,
+                  "8 × 3D 1σ of sphere i's centre, mm, at 124 + 2·i (valid spheres; NaN otherwise)"},
+    RegisterEntry{ir::sigma_seq_end, 2, RegType::u32, "result sequence number again (seq end of 122–141)"},
     RegisterEntry{kTargetBase, kMaxTargets * kTargetStride, RegType::u16,
                   "4 target blocks of 48 registers, target t (config order) at 142 + 48·t (table below)"},
 };

@@ -115,6 +115,15 @@ struct NuisanceSpec {
   bool light_field() const { return vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0; }
 };
 
+// A straight-edged object in front of the spheres (issue #11, partial
+// occlusion): a convex polygon in distorted pixel coordinates (e.g. a rotated
+// rectangle), drawn with exact area coverage at a flat grey level over spheres
+// and background, before the PSF (it is in the scene, so it blurs like them).
+struct Occluder {
+  std::vector<cv::Point2d> polygon;  // convex, >= 3 vertices, either orientation
+  double level = 0;                  // grey level
+};
+
 struct SceneSpec {
   CameraModel camera;              // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
@@ -131,6 +140,12 @@ struct SceneSpec {
                                    // points per line); pixels wholly in or out cost one evaluation
   SceneBackdrop backdrop;          // cluttered scenes (off by default; nuisances below apply only without it)
   NuisanceSpec nuisance;           // highlight, vignetting, light gradient, dust speck (default: none)
+
+  // ---- Occluders (partial occlusion, issue #11) --------------------------
+  // Drawn over everything in the given order. Empty (the default): the frame
+  // is bit-identical to one rendered without this block. Needs
+  // foreground != background.
+  std::vector<Occluder> occluders;
 };
 
 struct SphereTruth {

@@ -23,8 +23,14 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
     next = static_cast<std::uint16_t>(e.first + e.count);
   }
   EXPECT_EQ(next, kInputCount);
-  EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the block";
-  EXPECT_EQ(ir::seq_end + 2, kBlockSize);
+  EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the v1 block";
+  EXPECT_EQ(ir::seq_end + 2, kBlockSize) << "v1 registers never move";
+  // The appended uncertainty block: one read, bracketed by its own seq copies.
+  EXPECT_EQ(ir::sigma_seq_begin, kBlockSize);
+  EXPECT_EQ(ir::sigma_seq_begin + 2, ir::sphere_sigma);
+  EXPECT_EQ(ir::sphere_sigma + 2 * kMaxSpheres, ir::sigma_seq_end);
+  EXPECT_EQ(ir::sigma_seq_end + 2, kTargetBase);
+  EXPECT_LE(kTargetBase - kBlockSize, 125) << "the uncertainty block is one read";
   EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
   EXPECT_EQ(ir::distances + 2 * kMaxDistances, ir::trigger_tag);
 }
@@ -66,6 +72,7 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
       << path << " does not contain the generated register map; paste this:\n" << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 1000–1333 | 41001–41334 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
 }
 
 TEST(RegisterMap, TargetBlockTilesItsStrideAndFitsOneRead) {
