@@ -45,6 +45,11 @@ struct SphereResult {
   cv::Vec3d sigma_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
                      std::numeric_limits<double>::quiet_NaN()};
   double sigma_3d_mm = std::numeric_limits<double>::quiet_NaN();
+  // The full 3x3 covariance of position_mm (mm^2; sigma_mm is the root of its
+  // diagonal). The range error lies along the line of sight, so an off-axis
+  // sphere's x, y and z errors are strongly correlated: a rigid target's pose
+  // weights by this (docs/targets.md). NaN when not computed.
+  cv::Matx33d cov_mm = cv::Matx33d::all(std::numeric_limits<double>::quiet_NaN());
   double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
   // Passed the fit, the sphere solution and the shape test: a sphere even when
   // rejected later (range, free rim, uncertainty). Not published; the cold

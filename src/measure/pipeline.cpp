@@ -489,6 +489,7 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.sigma_px = sg.sigma_px;
   r.sigma_mm = sg.sigma_mm;
   r.sigma_3d_mm = sg.sigma_3d_mm;
+  r.cov_mm = sg.cov_mm;
   if (!(sg.sigma_3d_mm <= params_.max_sigma_mm))
     return reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
   r.valid = true;

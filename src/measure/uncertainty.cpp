@@ -52,6 +52,8 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
   out.sigma_px = {std::sqrt(std::max(0.0, S(0, 0))), std::sqrt(std::max(0.0, S(1, 1)))};
   out.sigma_mm = {std::sqrt(std::max(0.0, S(2, 2))), std::sqrt(std::max(0.0, S(3, 3))), std::sqrt(std::max(0.0, S(4, 4)))};
   out.sigma_3d_mm = std::sqrt(std::max(0.0, S(2, 2) + S(3, 3) + S(4, 4)));
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (S(2 + i, 2 + j) + S(2 + j, 2 + i));
   out.ok = true;
   return out;
 }
@@ -85,6 +87,8 @@ SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, co
   out.sigma_px = {std::sqrt(std::max(0.0, Cp(0, 0))), std::sqrt(std::max(0.0, Cp(1, 1)))};
   out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))), std::sqrt(std::max(0.0, C(2, 2)))};
   out.sigma_3d_mm = std::sqrt(std::max(0.0, C.trace()));
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (C(i, j) + C(j, i));
   out.ok = out.sigma_3d_mm > 0;
   return out;
 }

@@ -18,6 +18,7 @@ struct SphereSigma {
   bool ok = false;
   cv::Point2d sigma_px;   // 1 sigma of the corrected centre, undistorted px
   cv::Vec3d sigma_mm;     // 1 sigma of the 3D centre per camera axis
+  cv::Matx33d cov_mm;     // the 3D centre's full covariance, mm^2 (a target's pose weights by it)
   double sigma_3d_mm = 0; // sqrt of the covariance's trace: RMS of the 3D error
 };
 

@@ -12,6 +12,12 @@ std::optional<cv::Matx33d> sphere_covariance(const SphereResult& s) {
   // A rejected sphere, or one whose uncertainty was not computed (NaN sigma),
   // has none: it cannot be weighted, so it takes no part in a pose.
   if (!s.valid) return std::nullopt;
+  // The measurement's full covariance when it has one; else the line-of-sight
+  // model from the per-axis sigma (a SphereResult from elsewhere).
+  bool finite = true;
+  for (int i = 0; i < 9; ++i) finite = finite && std::isfinite(s.cov_mm.val[i]);
+  if (finite && s.cov_mm(0, 0) > 0 && s.cov_mm(1, 1) > 0 && s.cov_mm(2, 2) > 0 && cv::determinant(s.cov_mm) > 0)
+    return s.cov_mm;
   return covariance_from_axis_sigma(s.position_mm, s.sigma_mm);
 }
 

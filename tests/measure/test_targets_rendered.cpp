@@ -242,10 +242,16 @@ TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
   std::mt19937 rng(77);
   std::uniform_real_distribution<double> about(0, 360), tilt(-60, 60), shift(-1, 1);
   std::array<double, 6> z2{};
+  std::array<double, 3> sz2{};
+  double sa2 = 0, sc2 = 0, ns = 0, ss2 = 0;
   int n = 0, within = 0, values = 0;
   for (int f = 0; f < 30; ++f) {
     const std::size_t ti = static_cast<std::size_t>(f % 3);
-    const TargetSpec& T = targets[ti];
+    // The renderer places the spheres exactly at the nominal geometry: no
+    // geometry uncertainty to add (the default 5 um would dominate the
+    // transverse sigma of these spheres and make the pose look pessimistic).
+    TargetSpec T = targets[ti];
+    T.geometry_sigma_mm = 0;
     PipelineParams p;
     p.radius_mm = kRadius;
     p.targets = {T};
@@ -268,6 +274,17 @@ TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
     if (!tr.valid && tr.reason.find("no uncertainty") != std::string::npos)
       GTEST_SKIP() << "the measurement reports no per-sphere sigma yet: " << tr.reason;
     ASSERT_TRUE(tr.valid) << "frame " << f << ": " << tr.reason;
+    for (const auto& sp : m.spheres) {
+      if (!sp.valid || sp.target_sphere < 0) continue;
+      const cv::Vec3d e = sp.position_mm - r.truth[static_cast<std::size_t>(sp.target_sphere)].center_mm;
+      const cv::Vec3d n = sp.position_mm / cv::norm(sp.position_mm);
+      // along the ray and across it
+      const double along = e.dot(n);
+      const cv::Vec3d across = e - along * n;
+      for (int i = 0; i < 3; ++i) sz2[static_cast<std::size_t>(i)] += std::pow(e[i] / sp.sigma_mm[i], 2);
+      sa2 += along * along, sc2 += across.dot(across) / 2, ns += 1;
+      ss2 += sp.sigma_mm.dot(sp.sigma_mm);
+    }
     if (tr.spheres_used < static_cast<int>(T.spheres_mm.size())) continue;  // an outlier call is its own test
     cv::Vec3d w;
     cv::Rodrigues(cv::Mat(tr.pose.rotation * R.t()), w);
@@ -280,6 +297,9 @@ TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
     }
     ++n;
   }
+  std::printf("  spheres: |error|/sigma_mm RMS x %.2f y %.2f z %.2f; RMS error along the ray %.4f, across %.4f mm; RMS sigma_3d %.4f\n",
+              std::sqrt(sz2[0] / ns), std::sqrt(sz2[1] / ns), std::sqrt(sz2[2] / ns), std::sqrt(sa2 / ns), std::sqrt(sc2 / ns),
+              std::sqrt(ss2 / ns));
   ASSERT_GE(n, 25);
   const char* names[6] = {"rot x", "rot y", "rot z", "x", "y", "z"};
   for (int i = 0; i < 6; ++i) {
