@@ -428,10 +428,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.edge_width_px = bf.edges.edge_width_px;
   r.edge_points = bf.edges.accepted;
   if (!bf.ok) return reject(bf.reason);
-  if (bf.clipped_level > kClipHeadroom)
+  if (bf.clipped_level > kClipHeadroom) {
+    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped
     return reject("saturated: the edge is clipped (its step would reach grey level " +
                   std::to_string(static_cast<int>(std::lround(bf.clipped_level))) +
                   " > 255), the size from the unclipped part is an extrapolation");
+  }
   const EllipseFit& fit = bf.fit;
   r.ellipse = fit.ellipse;
   r.conic = fit.conic;
@@ -472,9 +474,13 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
       (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm))
     return reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
   r.sphere_shaped = true;
-  r.free_rim = bf.arc.free_fraction;
-  if (r.free_rim < params_.min_free_rim)
-    return reject("partially occluded: only " + std::to_string(static_cast<int>(std::lround(100 * r.free_rim))) +
+  // The rim share measured (published): the free arc's, and for an
+  // edge-search blob at most the share of the circumference that had a sphere
+  // edge. The gates differ: an object hiding the rim here, a rim without
+  // contrast in the segmentation (segmentation.min_rim_fraction).
+  r.free_rim = std::min(bf.arc.free_fraction, blob.from_edges ? blob.rim_fraction : 1.0);
+  if (bf.arc.free_fraction < params_.min_free_rim)
+    return reject("partially occluded: only " + std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
                   " % of the rim is free (< " +
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
   // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).

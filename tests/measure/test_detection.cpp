@@ -126,16 +126,23 @@ TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
     const Measurement m = pipe.measure(frame_of(r.image));
     int valid = 0;
     for (const SphereResult& sp : m.spheres) {
-      std::printf("  seed %d: valid %d (%.2f, %.2f) a %.3f  z %.3f  rms %.3f  pts %d  %s\n", static_cast<int>(seed),
-                  sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a, sp.position_mm[2], sp.fit_rms_px,
-                  sp.edge_points, sp.reason.c_str());
+      const cv::Vec3d e = sp.position_mm - r.truth[0].center_mm;
+      std::printf("  seed %d: valid %d (%.2f, %.2f) a %.3f  z %.3f  rms %.3f  pts %d  free rim %.2f  error %.3f mm  "
+                  "sigma %.3f mm  |e|/sigma x %.2f y %.2f z %.2f  %s\n",
+                  static_cast<int>(seed), sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a, sp.position_mm[2],
+                  sp.fit_rms_px, sp.edge_points, sp.free_rim, cv::norm(e), sp.sigma_3d_mm, e[0] / sp.sigma_mm[0],
+                  e[1] / sp.sigma_mm[1], e[2] / sp.sigma_mm[2], sp.reason.c_str());
       if (!sp.valid) continue;
       ++valid;
       // On a uniform background this sphere is good to ~0.01 mm. Here 62 % of
       // its rim is usable and the backdrop is textured right behind it: the
-      // three seeds come out 0.11-0.62 mm (0.02-0.12 px) off. Asserted: 1 mm,
-      // 0.25 px (a per-sphere uncertainty would be the right yardstick).
-      EXPECT_LT(cv::norm(sp.position_mm - r.truth[0].center_mm), 1.0) << sp.position_mm << " vs " << r.truth[0].center_mm;
+      // three seeds come out 0.02-0.62 mm off, and the reported sigma grows
+      // with it (0.22-0.26 mm): every axis within 3 sigma, the rim share used
+      // reported.
+      for (int k = 0; k < 3; ++k) EXPECT_LT(std::abs(e[k]), 3 * sp.sigma_mm[k]) << "axis " << k;
+      EXPECT_GT(sp.sigma_3d_mm, 0.05) << "a partial rim on a textured backdrop is not a 0.01 mm measurement";
+      EXPECT_LT(sp.free_rim, 0.8);
+      EXPECT_GE(sp.free_rim, 0.5);
       EXPECT_LT(cv::norm(sp.center_px - r.truth[0].projected_center_px), 0.25);
     }
     EXPECT_EQ(valid, 1) << "seed " << seed;
