@@ -48,6 +48,31 @@ const sim::RenderedFrame& defocused_frame() {
   return f;
 }
 
+// The nominal scene with a dark straight-edged object over ~30 % of each
+// sphere's rim: the free-arc selection and refit run on every frame.
+const sim::RenderedFrame& occluded_frame() {
+  static const sim::RenderedFrame f = [] {
+    sim::SceneSpec s;
+    s.camera = sim::paper_camera();
+    s.size = {2592, 1944};
+    s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
+    s.blur_sigma_px = 1.2;
+    s.noise.gaussian_sigma = 2;
+    s.noise.seed = 5;
+    const sim::RenderedFrame plain = sim::render_spheres(s);
+    for (const sim::SphereTruth& t : plain.truth) {
+      // A band right of the centre: its left edge a chord at 0.6 rho (a 30 %
+      // share of the rim hidden), wide enough to reach past the sphere.
+      const double rho = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
+      const cv::Point2d c = t.projected_center_distorted_px;
+      const double x0 = c.x + 0.6 * rho, x1 = c.x + 1.6 * rho, y0 = c.y - 1.3 * rho, y1 = c.y + 1.3 * rho;
+      s.occluders.push_back({{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}, 15});
+    }
+    return sim::render_spheres(s);
+  }();
+  return f;
+}
+
 // Times pipe.measure on `image` after `warm_up` untimed frames (ROIs, widths).
 void run_pipeline(benchmark::State& st, const PipelineParams& p, const cv::Mat& image, int warm_up) {
   Pipeline pipe(sim::paper_camera(), p);
@@ -90,6 +115,10 @@ void BM_PipelineColdDefocused(benchmark::State& st) {
 }
 void BM_PipelineSteadyStateDefocused(benchmark::State& st) {
   run_pipeline(st, PipelineParams{}, defocused_frame().image, 1);
+}
+
+void BM_PipelineSteadyStateOccluded(benchmark::State& st) {
+  run_pipeline(st, PipelineParams{}, occluded_frame().image, 1);
 }
 
 // The periodic full search while tracking (segmentation.redetect_every): the
@@ -288,6 +317,7 @@ BENCHMARK(BM_StageSegmentEdges)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdShaded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateDefocused)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateOccluded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -341,6 +371,9 @@ int main(int argc, char** argv) {
       std::printf("  cold, defocused 3 px   %8.3f ms  (window levels searched)\n", get("BM_PipelineColdDefocused"));
     if (get("BM_PipelineSteadyStateDefocused") > 0)
       std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n", get("BM_PipelineSteadyStateDefocused"));
+    if (get("BM_PipelineSteadyStateOccluded") > 0)
+      std::printf("  steady, 30 %% occluded  %8.3f ms  (free arc selected and refitted)\n",
+                  get("BM_PipelineSteadyStateOccluded"));
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);
