@@ -13,16 +13,13 @@
 
 #include "app/config.hpp"
 #include "measure/pipeline.hpp"
+#include "support/frames.hpp"
 
 using namespace sphered;
 
 namespace {
 
-Frame frame_of(const cv::Mat& img) {
-  Frame f;
-  f.image = img;
-  return f;
-}
+using test_support::frame_of;
 
 const std::string kReal = std::string(SPHERED_SOURCE_DIR) + "/tests/data/real/spherecalib/";
 const int kScenes[] = {1, 2, 3, 5, 7};

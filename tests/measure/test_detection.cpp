@@ -14,16 +14,13 @@
 
 #include "measure/pipeline.hpp"
 #include "sim/renderer.hpp"
+#include "support/frames.hpp"
 
 using namespace sphered;
 
 namespace {
 
-Frame frame_of(const cv::Mat& img) {
-  Frame f;
-  f.image = img;
-  return f;
-}
+using test_support::frame_of;
 
 }  // namespace
 

@@ -4,6 +4,7 @@
 
 #include "measure/pipeline.hpp"
 #include "sim/renderer.hpp"
+#include "support/frames.hpp"
 
 using namespace sphered;
 
@@ -20,12 +21,7 @@ sim::SceneSpec three_spheres(std::uint64_t seed) {
   return s;
 }
 
-Frame frame_of(const cv::Mat& img, std::uint64_t seq = 0) {
-  Frame f;
-  f.image = img;
-  f.meta.sequence = seq;
-  return f;
-}
+using test_support::frame_of;
 
 PipelineParams params() {
   PipelineParams p;
