@@ -18,9 +18,11 @@
 #include "measure/pipeline.hpp"
 #include "sim/renderer.hpp"
 #include "sim/target_scene.hpp"
+#include "support/frames.hpp"
 #include "targets/target_spec.hpp"
 
 using namespace sphered;
+using sphered::test_support::frame_of;
 
 namespace {
 
@@ -59,13 +61,6 @@ sim::SceneSpec base_scene(std::uint64_t seed) {
   s.noise.gaussian_sigma = 2;
   s.noise.seed = seed;
   return s;
-}
-
-Frame frame_of(const cv::Mat& img, std::uint64_t seq) {
-  Frame f;
-  f.image = img;
-  f.meta.sequence = seq;
-  return f;
 }
 
 struct Placed {
