@@ -159,7 +159,7 @@ modbus:
             p.kill()
     check(p.returncode == 0, f"exit {p.returncode}: {err}")
     check(blk[0:2] == blk[46:48] and (blk[0] << 16 | blk[1]) > 0, f"target block seq {blk[0:2]} / {blk[46:48]}")
-    check(blk[2] & (1 << 4) and blk[2] & (1 << 1), f"target flags {blk[2]:#06x}: want configured and in view")
+    check(blk[2] & (1 << 4) and blk[2] & (1 << 1) and blk[2] & 1, f"target flags {blk[2]:#06x}: want configured, in view, valid")
     check(blk[3] == 4, f"target block: {blk[3]} spheres matched")
     check(not status & (1 << 14), f"status {status:#06x}: scale alarm set on a correct camera")
     check(unused[2] == 0, f"an unconfigured target block has flags {unused[2]:#06x}")
@@ -170,6 +170,12 @@ modbus:
         check(len(r["targets"]) == 1 and r["targets"][0]["name"] == "plate", f"frame {r['seq']}: {r.get('targets')}")
         t = r["targets"][0]
         check(t["spheres_matched"] == 4, f"frame {r['seq']}: {t['spheres_matched']} matched: {t.get('reason')}")
+        # The pose (the target origin is where sphere 0 was drawn) and its sigma.
+        check(t["valid"], f"frame {r['seq']}: target not valid: {t.get('reason')}")
+        o = [t["position_mm"][ax] for ax in "xyz"]
+        check(math.dist(o, centres[0]) < 1.0, f"frame {r['seq']}: target origin {o}, drawn at {centres[0]}")
+        check(abs(t["euler_zyx_deg"]["rz"] - 150) < 1.0, f"frame {r['seq']}: rz {t['euler_zyx_deg']['rz']} (drawn at 150)")
+        check(all(0 < t["sigma"]["position_mm"][ax] < 1 for ax in "xyz"), f"frame {r['seq']}: sigma {t['sigma']}")
         got = {}
         for sp in r["spheres"]:
             check(sp.get("target") == "plate", f"frame {r['seq']}: sphere {sp['id']} not on the target")
