@@ -272,10 +272,10 @@ TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
     for (const auto& sp : m.spheres) {
       if (!sp.valid || sp.target_sphere < 0) continue;
       const cv::Vec3d e = sp.position_mm - r.truth[static_cast<std::size_t>(sp.target_sphere)].center_mm;
-      const cv::Vec3d n = sp.position_mm / cv::norm(sp.position_mm);
+      const cv::Vec3d ray = sp.position_mm / cv::norm(sp.position_mm);
       // along the ray and across it
-      const double along = e.dot(n);
-      const cv::Vec3d across = e - along * n;
+      const double along = e.dot(ray);
+      const cv::Vec3d across = e - along * ray;
       for (int i = 0; i < 3; ++i) sz2[static_cast<std::size_t>(i)] += std::pow(e[i] / sp.sigma_mm[i], 2);
       sa2 += along * along, sc2 += across.dot(across) / 2, ns += 1;
       ss2 += sp.sigma_mm.dot(sp.sigma_mm);
