@@ -7,6 +7,7 @@ add_subdirectory(common)    # Frame, geometry, CameraModel, Measurement, ConfigS
 add_subdirectory(io)        # image folders, JSON Lines
 add_subdirectory(measure)   # segment -> zernike -> conic fit -> sphere geometry
 add_subdirectory(sim)       # the renderer with exact ground truth
+add_subdirectory(registration)  # camera -> robot base registration (solver, pose conventions, config)
 add_subdirectory(capture)   # FrameSource backends: aravis | v4l2 | sim | folder
 add_subdirectory(state)     # ResultStore, StatusBoard, MeasurementControl, ErrorCode
 add_subdirectory(modbus)    # Modbus TCP server and register map

@@ -2,6 +2,7 @@
 // The result of measuring one frame. A value type: produced by Pipeline on the
 // measurement thread, then published (immutable) through ResultStore.
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,14 @@ struct SphereResult {
   double fit_rms_px = 0;
   double edge_width_px = 0;   // estimated blur width used for the ramp correction
   cv::Rect roi;               // distorted-image region searched
+  // Robot base frame (issue #12): set only with `registration:` configured and
+  // for valid spheres, NaN otherwise. sigma_base_mm: per-axis 1 sigma of
+  // position_base_mm, the measurement's and the registration's together.
+  cv::Vec3d position_base_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::quiet_NaN()};
+  cv::Vec3d sigma_base_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                          std::numeric_limits<double>::quiet_NaN()};
+  double sigma_base_3d_mm = std::numeric_limits<double>::quiet_NaN();  // sqrt of the base-frame covariance's trace
 };
 
 struct SphereDistance {
