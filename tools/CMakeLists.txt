@@ -1,5 +1,5 @@
 # Each tool lives in its own folder with its own CMakeLists.txt.
-foreach(tool sphered-calibrate sphered-fake-camera accuracy-report)
+foreach(tool sphered-calibrate sphered-register sphered-fake-camera accuracy-report)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${tool}/CMakeLists.txt)
     add_subdirectory(${tool})
   endif()

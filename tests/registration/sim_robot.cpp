@@ -30,13 +30,15 @@ Cell default_cell() {
 }
 
 std::vector<sphered::registration::Observation> observe(const Cell& cell, int n, const Noise& noise,
-                                                        const PoseSpread& spread, std::mt19937& rng) {
+                                                        const PoseSpread& spread, std::mt19937& rng,
+                                                        std::vector<Eigen::Vector3d>* true_cam) {
   std::uniform_real_distribution<double> u(-1, 1), uz(spread.zmin_mm, spread.zmax_mm);
   // Nominal flange orientation: the stem (flange z) points at the camera.
   const Eigen::Matrix3d nominal = cell.R * Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
   std::vector<sphered::registration::Observation> obs;
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d c(spread.x_mm * u(rng), spread.y_mm * u(rng), uz(rng));
+    if (true_cam) true_cam->push_back(c);
     Eigen::Vector3d axis;
     if (spread.single_axis) {
       axis = Eigen::Vector3d::UnitZ() * u(rng);

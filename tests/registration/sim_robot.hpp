@@ -32,8 +32,10 @@ struct PoseSpread {
 Cell default_cell();
 
 // n observations; the reported covariance is the true one of the camera noise.
+// true_cam (optional): the noise-free sphere centres, camera frame (to render them).
 std::vector<sphered::registration::Observation> observe(const Cell& cell, int n, const Noise& noise,
-                                                        const PoseSpread& spread, std::mt19937& rng);
+                                                        const PoseSpread& spread, std::mt19937& rng,
+                                                        std::vector<Eigen::Vector3d>* true_cam = nullptr);
 
 // The rotation error w with R_true = exp([w]x) R_est, radians.
 Eigen::Vector3d rotation_error(const Eigen::Matrix3d& R_true, const Eigen::Matrix3d& R_est);
