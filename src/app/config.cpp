@@ -201,6 +201,10 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
     s.finish();
   }
+  {
+    ConfigSection s = root.section("registration");
+    cfg.registration = registration::parse_registration_config(s);
+  }
   cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
   root.finish();
   return cfg;

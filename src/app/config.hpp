@@ -9,6 +9,7 @@
 #include "capture/camera_config.hpp"
 #include "measure/pipeline.hpp"
 #include "modbus/modbus_config.hpp"
+#include "registration/registration_config.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered {
@@ -26,6 +27,7 @@ struct Config {
   CameraConfig camera;              // camera.*
   ModbusConfig modbus;              // modbus.*
   OutputConfig output;              // output.*
+  registration::RegistrationConfig registration;  // registration.*: camera -> robot base (sphered-register)
   std::string log_level = "info";   // log_level: trace | debug | info | warn | error
 };
 

@@ -13,6 +13,7 @@
 #include "measure/pipeline.hpp"
 #include "measure/zernike.hpp"
 #include "modbus/server.hpp"
+#include "registration/registration_config.hpp"
 #include "runtime/notify.hpp"
 #include "runtime/runtime.hpp"
 
@@ -94,7 +95,11 @@ int run_daemon(const Config& config) {
   MeasurementControl control;
   auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
-                  [pipeline](const Frame& f) { return pipeline->measure(f); });
+                  [pipeline, reg = cfg.registration](const Frame& f) {
+                    Measurement m = pipeline->measure(f);
+                    registration::to_base_frame(reg, m);  // no-op without registration:
+                    return m;
+                  });
   std::unique_ptr<ModbusServer> modbus;
   if (cfg.modbus.enabled) {
     modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);

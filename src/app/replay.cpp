@@ -13,6 +13,7 @@
 #include "io/image_files.hpp"
 #include "io/jsonl.hpp"
 #include "measure/pipeline.hpp"
+#include "registration/registration_config.hpp"
 
 namespace sphered {
 
@@ -48,7 +49,8 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
       f.meta.status = FrameStatus::corrupt;
       f.meta.error = "unreadable or corrupt image file";
     }
-    const Measurement m = pipeline.measure(f);
+    Measurement m = pipeline.measure(f);
+    registration::to_base_frame(cfg.registration, m);
     *out << to_json_line(m) << '\n';
     if (m.status == MeasureStatus::ok) ++ok;
     else if (m.status == MeasureStatus::no_sphere) ++empty;

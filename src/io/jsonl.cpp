@@ -116,6 +116,21 @@ std::string to_json_line(const Measurement& m) {
       p.num("z", s.position_mm[2]);
       p.close();
     }
+    if (s.valid && std::isfinite(s.position_base_mm[0])) {
+      // Robot base frame, with registration: configured (docs/registration.md).
+      so.key("position_base_mm");
+      Obj pb(out);
+      pb.num("x", s.position_base_mm[0]);
+      pb.num("y", s.position_base_mm[1]);
+      pb.num("z", s.position_base_mm[2]);
+      pb.close();
+      so.key("sigma_base_mm");
+      Obj sb(out);
+      sb.num("x", s.sigma_base_mm[0]);
+      sb.num("y", s.sigma_base_mm[1]);
+      sb.num("z", s.sigma_base_mm[2]);
+      sb.close();
+    }
     so.integer("edge_points", s.edge_points);
     so.num("fit_rms_px", s.fit_rms_px);
     so.num("edge_width_px", s.edge_width_px, 4);

@@ -178,3 +178,17 @@ TEST(Config, BadSearchRoiAndRangeNameKeyValueAndRule) {
   msg = err("sphere: {radius_mm: 14}\nsegmentation: {min_rim_fraction: 0.05}\n");
   EXPECT_NE(msg.find("segmentation.min_rim_fraction"), std::string::npos) << msg;
 }
+
+// registration: (issue #12; the rules themselves: tests/registration/test_registration_config.cpp).
+TEST(Config, RegistrationBlockIsParsedAndChecked) {
+  EXPECT_FALSE(parse_config(kMinimal).registration.enabled);
+  const std::string block =
+      "registration:\n  rotation: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]\n  translation_mm: [1000, 200, 50]\n"
+      "  sigma_rotation_deg: [0.01, 0.01, 0.02]\n  sigma_translation_mm: [0.05, 0.05, 0.1]\n";
+  const Config c = parse_config(std::string(kMinimal) + block);
+  ASSERT_TRUE(c.registration.enabled);
+  EXPECT_DOUBLE_EQ(c.registration.R(1, 0), 1.0);
+  EXPECT_DOUBLE_EQ(c.registration.t_mm.x(), 1000.0);
+  const std::string msg = config_error_of(std::string(kMinimal) + "registration:\n  translation_mm: [1, 2]\n");
+  EXPECT_NE(msg.find("registration.rotation"), std::string::npos) << msg;
+}

@@ -80,3 +80,33 @@ TEST(Replay, MissingDirectoryAndUnwritableOutputAreStartupErrors) {
   TempDir d;
   EXPECT_THROW(run_replay(config(), {d.path.string(), "/nonexistent/dir/out.jsonl"}), StartupError);
 }
+
+// With registration: the replay publishes each valid sphere in the robot base
+// frame too (R x + t of the camera-frame position; issue #12).
+TEST(Replay, RegistrationAddsBaseFramePositions) {
+  TempDir d;
+  sim::SceneSpec s;
+  s.camera = sim::paper_camera();
+  s.spheres = {{{-40, 10, 300}, 14}};
+  s.blur_sigma_px = 1.0;
+  s.noise.gaussian_sigma = 1;
+  ASSERT_TRUE(cv::imwrite((d.path / "f.png").string(), sim::render_spheres(s).image));
+  Config c = config();
+  c.registration.enabled = true;
+  c.registration.R << 0, -1, 0, 1, 0, 0, 0, 0, 1;  // Rz(90): camera x -> base y
+  c.registration.t_mm = Eigen::Vector3d(1000, 200, 50);
+  c.registration.covariance.diagonal() << 1e-8, 1e-8, 1e-8, 0.01, 0.01, 0.01;
+  const fs::path out = d.path / "out.jsonl";
+  ASSERT_EQ(run_replay(c, {d.path.string(), out.string()}), 0);
+  const auto lines = lines_of(out);
+  ASSERT_EQ(lines.size(), 1u);
+  const auto at = lines[0].find("\"position_base_mm\": {\"x\": ");
+  ASSERT_NE(at, std::string::npos) << lines[0];
+  double x = 0, y = 0, z = 0;
+  ASSERT_EQ(std::sscanf(lines[0].c_str() + at, "\"position_base_mm\": {\"x\": %lf, \"y\": %lf, \"z\": %lf", &x, &y, &z), 3);
+  // Camera (-40, 10, 300) -> base (1000 - 10, 200 - 40, 50 + 300).
+  EXPECT_NEAR(x, 990, 0.05);
+  EXPECT_NEAR(y, 160, 0.05);
+  EXPECT_NEAR(z, 350, 0.05);
+  EXPECT_NE(lines[0].find("\"sigma_base_mm\""), std::string::npos);
+}

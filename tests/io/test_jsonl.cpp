@@ -91,3 +91,19 @@ TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {
   EXPECT_EQ(j.at("frame"), "bad\x01.png");  // control character escaped, read back exactly
   EXPECT_TRUE(j.at("spheres").at(0).at("fit_rms_px").is_null()) << line;
 }
+
+// With registration: configured the app fills the base-frame fields; without,
+// they are NaN and the keys are absent (issue #12, docs/registration.md).
+TEST(Jsonl, BaseFramePositionOnlyWhenRegistered) {
+  Measurement m = sample();
+  EXPECT_FALSE(parse(to_json_line(m))["spheres"][0].contains("position_base_mm"));
+  m.spheres[0].position_base_mm = {1200.5, -30.25, 845.125};
+  m.spheres[0].sigma_base_mm = {0.031, 0.042, 0.053};
+  m.spheres[1].position_base_mm = {1, 2, 3};  // invalid sphere: never published
+  const json j = parse(to_json_line(m));
+  const json& a = j["spheres"][0];
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("x").get<double>(), 1200.5);
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("z").get<double>(), 845.125);
+  EXPECT_DOUBLE_EQ(a.at("sigma_base_mm").at("y").get<double>(), 0.042);
+  EXPECT_FALSE(j["spheres"][1].contains("position_base_mm"));
+}
