@@ -232,3 +232,46 @@ TEST(RegisterTool, BadInputIsExitTwoWithTheProblemNamed) {
   expect_2("--poses " + d / "poses.csv" + meas + " --robot-sigma-mm -1", "--robot-sigma-mm '-1': must be a number");
   expect_2("--bogus", "unknown argument '--bogus'");
 }
+
+// End to end: the sphere rendered at each pose (the simulator's exact
+// silhouette, blur 1 px, noise 2 grey levels), measured by the tool itself
+// through the pipeline of a sphered config (--frames), solved.
+TEST(RegisterTool, RenderedFramesEndToEnd) {
+  TempDir d;
+  const auto cell = sim_robot::default_cell();
+  sim_robot::Noise noise;
+  noise.cam_xy_mm = noise.cam_z_mm = 0;  // the camera's noise is the renderer's, measured by the pipeline
+  sim_robot::PoseSpread spread;
+  spread.x_mm = 80;
+  spread.y_mm = 60;
+  spread.zmin_mm = 300;
+  spread.zmax_mm = 450;
+  std::mt19937 rng(31);
+  std::vector<Eigen::Vector3d> truth;
+  const auto obs = sim_robot::observe(cell, 16, noise, spread, rng, &truth);
+  fs::create_directories(d.path / "frames");
+  for (std::size_t i = 0; i < obs.size(); ++i) {
+    sim::SceneSpec s;
+    s.camera = sim::paper_camera();
+    s.spheres = {{cv::Vec3d(truth[i].x(), truth[i].y(), truth[i].z()), 14}};
+    s.blur_sigma_px = 1.0;
+    s.noise.gaussian_sigma = 2;
+    s.noise.seed = static_cast<std::uint64_t>(100 + i);
+    ASSERT_TRUE(cv::imwrite((d.path / "frames" / frame_name(i)).string(), sim::render_spheres(s).image));
+  }
+  write_poses(d / "poses.csv", PoseConvention::fanuc, obs, true);
+  {
+    std::ofstream cfg(d / "sphered.yaml");
+    cfg << "calibration:\n  camera_matrix: [[2303.012, 0, 1344.870], [0, 2303.633, 1010.973], [0, 0, 1]]\n"
+           "  dist_coeffs: [-0.123, 0.132, -0.000382, -0.000755, 0.027]\n  image_size: [2592, 1944]\n"
+           "sphere:\n  radius_mm: 14\n";
+  }
+  const ToolRun r = run_tool(d, "--poses " + d / "poses.csv" + " --frames " + (d.path / "frames").string() +
+                                    " --config " + d / "sphered.yaml" + " --camera-sigma-mm 0.02" + kRobotSigma + " --output " + d / "reg.yaml");
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  std::cout << r.out;
+  EXPECT_THAT(r.out, HasSubstr("poses: 16 in the file, 16 with a sphere, 16 used (convention fanuc)"));
+  const RegistrationConfig reg = read_block(d / "reg.yaml");
+  EXPECT_LT(worst_z(cell, reg), 3.0);
+  EXPECT_LT((reg.flange_offset_mm - cell.offset_mm).norm(), 0.2);
+}
