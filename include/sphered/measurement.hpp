@@ -31,6 +31,14 @@ struct SphereResult {
   double fit_rms_px = 0;
   double edge_width_px = 0;   // estimated blur width used for the ramp correction
   cv::Rect roi;               // distorted-image region searched
+  // Uncertainty (issue #11; docs/accuracy.md): 1 sigma of center_px and of
+  // position_mm per axis, and the 3D 1 sigma (sqrt of the covariance's
+  // trace); NaN when not computed (the sphere was rejected before).
+  cv::Point2d sigma_px{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+  cv::Vec3d sigma_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                     std::numeric_limits<double>::quiet_NaN()};
+  double sigma_3d_mm = std::numeric_limits<double>::quiet_NaN();
+  double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
   // Robot base frame (issue #12): set only with `registration:` configured and
   // for valid spheres, NaN otherwise. sigma_base_mm: per-axis 1 sigma of
   // position_base_mm, the measurement's and the registration's together.

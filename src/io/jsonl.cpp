@@ -115,7 +115,20 @@ std::string to_json_line(const Measurement& m) {
       p.num("y", s.position_mm[1]);
       p.num("z", s.position_mm[2]);
       p.close();
+      // 1 sigma of center_px and position_mm (docs/accuracy.md).
+      so.key("sigma_px");
+      Obj sp(out);
+      sp.num("u", s.sigma_px.x);
+      sp.num("v", s.sigma_px.y);
+      sp.close();
+      so.key("sigma_mm");
+      Obj sm(out);
+      sm.num("x", s.sigma_mm[0]);
+      sm.num("y", s.sigma_mm[1]);
+      sm.num("z", s.sigma_mm[2]);
+      sm.close();
     }
+    if (s.free_rim < 1) so.num("free_rim", s.free_rim, 3);
     if (s.valid && std::isfinite(s.position_base_mm[0])) {
       // Robot base frame, with registration: configured (docs/registration.md).
       so.key("position_base_mm");

@@ -122,7 +122,7 @@ const RegisterBlock& PlcStateMachine::image() {
 }
 
 std::uint8_t PlcStateMachine::read_input(std::uint16_t addr, std::uint16_t count, std::uint16_t* out) {
-  if (count == 0 || addr >= kBlockSize || count > kBlockSize - addr) return ex::illegal_address;
+  if (count == 0 || addr >= kInputCount || count > kInputCount - addr) return ex::illegal_address;
   refresh_status();
   std::copy_n(image_.begin() + addr, count, out);
   return ex::none;
@@ -134,7 +134,7 @@ std::uint8_t PlcStateMachine::read_holding(std::uint16_t addr, std::uint16_t cou
     std::copy_n(holding_.begin() + addr, count, out);
     return ex::none;
   }
-  if (addr >= kMirrorBase && addr - kMirrorBase < kBlockSize && count <= kBlockSize - (addr - kMirrorBase))
+  if (addr >= kMirrorBase && addr - kMirrorBase < kInputCount && count <= kInputCount - (addr - kMirrorBase))
     return read_input(static_cast<std::uint16_t>(addr - kMirrorBase), count, out);
   return ex::illegal_address;
 }

@@ -14,7 +14,7 @@
 
 namespace sphered::modbus {
 
-using RegisterBlock = std::array<std::uint16_t, kBlockSize>;
+using RegisterBlock = std::array<std::uint16_t, kInputCount>;
 
 // u32/u64: high word first, always. float32: in the configured word order.
 void put_u32(std::uint16_t* r, std::uint32_t v);

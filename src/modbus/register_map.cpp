@@ -37,6 +37,11 @@ constexpr std::array kInput{
                   "trigger tag echoed from holding 1 for the trigger this result answers (0 in continuous mode)"},
     RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16, "reserved (target pose, later), read 0"},
     RegisterEntry{ir::seq_end, 2, RegType::u32, "result sequence number again (seq end)"},
+    RegisterEntry{ir::sigma_seq_begin, 2, RegType::u32,
+                  "result sequence number (seq begin of the uncertainty block 122–141, = 6–7 of the same result)"},
+    RegisterEntry{ir::sphere_sigma, kMaxSpheres * 2, RegType::f32,
+                  "8 × 3D 1σ of sphere i's centre, mm, at 124 + 2·i (valid spheres; NaN otherwise)"},
+    RegisterEntry{ir::sigma_seq_end, 2, RegType::u32, "result sequence number again (seq end of 122–141)"},
 };
 
 constexpr std::array kHolding{
@@ -44,7 +49,7 @@ constexpr std::array kHolding{
     RegisterEntry{hr::trigger_tag, 1, RegType::u16, "trigger tag, latched on the trigger's rising edge, read/write"},
     RegisterEntry{hr::plc_heartbeat, 1, RegType::u16, "PLC heartbeat: change it more often than modbus.plc_watchdog_ms"},
     RegisterEntry{3, 7, RegType::u16, "reserved: written values are kept and read back, no effect"},
-    RegisterEntry{kMirrorBase, kBlockSize, RegType::u16, "read-only mirror of input registers 0–121 (FC03 only)"},
+    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–141 (FC03 only)"},
 };
 
 constexpr std::array kStatus{
@@ -114,7 +119,7 @@ std::span<const ErrorEntry> error_code_table() { return kErrors; }
 
 std::string register_map_markdown() {
   std::ostringstream o;
-  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1121 for FC03)\n\n"
+  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1141 for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kInput) o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Holding registers (FC03; 0–9 also FC06/FC16)\n\n"

@@ -18,9 +18,13 @@ inline constexpr std::uint16_t kMapVersion = 1;
 inline constexpr int kMaxSpheres = 8;
 inline constexpr int kMaxDistances = 8;
 
-// Input registers (FC04) 0..kBlockSize-1; mirrored read-only as holding
-// registers kMirrorBase.. (FC03).
+// Input registers (FC04) 0..kInputCount-1; mirrored read-only as holding
+// registers kMirrorBase.. (FC03). The v1 block 0..kBlockSize-1 is one read
+// (<= 125 registers) bracketed by seq begin / seq end; registers appended
+// after it (never moved) form further blocks, each bracketed by its own copy
+// of the sequence number.
 inline constexpr std::uint16_t kBlockSize = 122;
+inline constexpr std::uint16_t kInputCount = 142;
 inline constexpr std::uint16_t kMirrorBase = 1000;
 // Holding registers 0..kWritableCount-1 are the only writable ones.
 inline constexpr std::uint16_t kWritableCount = 10;
@@ -46,6 +50,10 @@ inline constexpr std::uint16_t trigger_tag = 100;   // tag of the trigger this r
 inline constexpr std::uint16_t reserved = 101;      // 101..119 read 0 (target pose, later)
 inline constexpr std::uint16_t reserved_end = 119;
 inline constexpr std::uint16_t seq_end = 120;       // u32
+// Appended after v1 (issue #11): per-sphere uncertainty.
+inline constexpr std::uint16_t sigma_seq_begin = 122;  // u32, = seq of the v1 block this belongs to
+inline constexpr std::uint16_t sphere_sigma = 124;     // + 2 * i: 3D 1 sigma of sphere i, mm (float32)
+inline constexpr std::uint16_t sigma_seq_end = 140;    // u32
 }  // namespace ir
 
 namespace hr {  // writable holding register addresses

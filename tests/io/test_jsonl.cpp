@@ -23,6 +23,8 @@ Measurement sample() {
   a.position_mm = {3.01, 15.5, 300.0};
   a.edge_points = 812;
   a.fit_rms_px = 0.021;
+  a.sigma_px = {0.0012, 0.0015};
+  a.sigma_mm = {0.0011, 0.0012, 0.0043};
   SphereResult b = a;
   b.id = 1;
   b.valid = false;
@@ -60,6 +62,12 @@ TEST(Jsonl, ContractKeysArePresent) {
   EXPECT_DOUBLE_EQ(a.at("position_mm").at("z").get<double>(), 300.0);
   EXPECT_EQ(a.at("edge_points"), 812);
   EXPECT_DOUBLE_EQ(a.at("fit_rms_px").get<double>(), 0.021);
+  EXPECT_DOUBLE_EQ(a.at("sigma_px").at("u").get<double>(), 0.0012);
+  EXPECT_DOUBLE_EQ(a.at("sigma_px").at("v").get<double>(), 0.0015);
+  EXPECT_DOUBLE_EQ(a.at("sigma_mm").at("x").get<double>(), 0.0011);
+  EXPECT_DOUBLE_EQ(a.at("sigma_mm").at("y").get<double>(), 0.0012);
+  EXPECT_DOUBLE_EQ(a.at("sigma_mm").at("z").get<double>(), 0.0043);
+  EXPECT_FALSE(a.contains("free_rim")) << "only when part of the rim was excluded";
   ASSERT_EQ(j.at("distances_mm").size(), 1u);
   EXPECT_EQ(j["distances_mm"][0].at("a"), 0);
   EXPECT_EQ(j["distances_mm"][0].at("b"), 1);
@@ -74,6 +82,8 @@ TEST(Jsonl, InvalidSphereHasReasonAndNoPosition) {
   EXPECT_EQ(b.at("valid"), false);
   EXPECT_EQ(b.at("reason"), "cut by the image \"border\"");
   EXPECT_FALSE(b.contains("position_mm")) << b.dump();
+  EXPECT_FALSE(b.contains("sigma_mm")) << b.dump();
+  EXPECT_FALSE(b.contains("sigma_px")) << b.dump();
 }
 
 TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {

@@ -280,15 +280,16 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   make();
   std::array<std::uint16_t, 125> out{};
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
-  EXPECT_EQ(sm->read_input(0, 123, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_input(122, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);  // the appended uncertainty block
+  EXPECT_EQ(sm->read_input(122, 21, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(142, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(1121, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(1121, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(1141, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(1141, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
 
   ASSERT_TRUE(frame());
@@ -334,3 +335,25 @@ TEST_F(PlcStateTest, CdabWordOrderAndConfiguredPairs) {
 }
 
 }  // namespace
+
+TEST_F(PlcStateTest, UncertaintyBlockFollowsV1WithItsOwnSequence) {
+  make();
+  k = 2;
+  Measurement m = synthetic_measurement(++k);  // k = 3: three spheres
+  ASSERT_GE(m.spheres.size(), 2u);
+  m.spheres[0].valid = true;
+  m.spheres[0].sigma_3d_mm = 0.0123;
+  m.spheres[1].valid = false;
+  m.spheres[1].sigma_3d_mm = 0.5;  // a rejected sphere's sigma is not served
+  auto r = store.publish(std::move(m));
+  sm->on_result({r, gate.observe()});
+  const auto& b = sm->image();
+  EXPECT_EQ(get_u32(&b[ir::sigma_seq_begin]), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(get_u32(&b[ir::sigma_seq_end]), get_u32(&b[ir::seq_end]));
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::sphere_sigma], FloatWordOrder::abcd), 0.0123f);
+  EXPECT_TRUE(std::isnan(get_f32(&b[ir::sphere_sigma + 2], FloatWordOrder::abcd)));
+  for (int i = 2; i < kMaxSpheres; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::sphere_sigma + 2 * i], FloatWordOrder::abcd)));
+  std::array<std::uint16_t, 20> ext{};
+  ASSERT_EQ(sm->read_input(ir::sigma_seq_begin, 20, ext.data()), ex::none);
+  EXPECT_EQ(ext[2], b[ir::sphere_sigma]);
+}

@@ -22,9 +22,15 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
     EXPECT_EQ(e.count % words, 0) << e.content;
     next = static_cast<std::uint16_t>(e.first + e.count);
   }
-  EXPECT_EQ(next, kBlockSize);
-  EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the block";
-  EXPECT_EQ(ir::seq_end + 2, kBlockSize);
+  EXPECT_EQ(next, kInputCount);
+  EXPECT_LE(kBlockSize, 125) << "one FC04 read must cover the v1 block";
+  EXPECT_EQ(ir::seq_end + 2, kBlockSize) << "v1 registers never move";
+  // The appended uncertainty block: one read, bracketed by its own seq copies.
+  EXPECT_EQ(ir::sigma_seq_begin, kBlockSize);
+  EXPECT_EQ(ir::sigma_seq_begin + 2, ir::sphere_sigma);
+  EXPECT_EQ(ir::sphere_sigma + 2 * kMaxSpheres, ir::sigma_seq_end);
+  EXPECT_EQ(ir::sigma_seq_end + 2, kInputCount);
+  EXPECT_LE(kInputCount - kBlockSize, 125);
   EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
   EXPECT_EQ(ir::distances + 2 * kMaxDistances, ir::trigger_tag);
 }
@@ -55,7 +61,8 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(ss.str().find(md), std::string::npos)
       << path << " does not contain the generated register map; paste this:\n" << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 1000–1121 | 41001–41122 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1141 | 41001–41142 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
 }
 
 }  // namespace

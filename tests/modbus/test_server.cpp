@@ -153,7 +153,8 @@ TEST_F(ServerTest, LibmodbusClientReadsTheBlockAndTheMirror) {
 
   // Exceptions as libmodbus reports them.
   std::uint16_t r[4];
-  EXPECT_EQ(modbus_read_input_registers(c.ctx(), 120, 4, r), -1);
+  EXPECT_EQ(modbus_read_input_registers(c.ctx(), 120, 4, r), 4) << "v1 end and the appended uncertainty block";
+  EXPECT_EQ(modbus_read_input_registers(c.ctx(), kInputCount - 2, 4, r), -1);
   EXPECT_EQ(errno, EMBXILADD);
   EXPECT_EQ(modbus_write_register(c.ctx(), 10, 1), -1);
   EXPECT_EQ(errno, EMBXILADD);
