@@ -62,6 +62,7 @@ struct Measurement {
   std::vector<SphereDistance> distances;  // every pair of valid spheres, a < b
   double total_ms = 0;        // processing time of Pipeline::measure
   std::uint16_t trigger_tag = 0;  // echoed from the PLC trigger (0 in continuous mode)
+  bool base_frame = false;    // registration: applied, spheres carry position_base_mm (issue #12)
 };
 
 }  // namespace sphered

@@ -65,6 +65,7 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
     for (int k = 0; k < 4; ++k) put_f32(&b[ir::spheres + ir::kSphereStride * i + 2 * k], nan, order);
   for (int j = 0; j < kMaxDistances; ++j) put_f32(&b[ir::distances + 2 * j], nan, order);
   for (int i = 0; i < kMaxSpheres; ++i) put_f32(&b[ir::sphere_sigma + 2 * i], nan, order);
+  for (int i = 0; i < kMaxSpheres * ir::kBaseStride / 2; ++i) put_f32(&b[ir::base_spheres + 2 * i], nan, order);
   if (!r) return;
 
   const Measurement& m = r->measurement;
@@ -73,6 +74,9 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
   put_u32(&b[ir::seq_end], seq);
   put_u32(&b[ir::sigma_seq_begin], seq);
   put_u32(&b[ir::sigma_seq_end], seq);
+  put_u32(&b[ir::base_seq_begin], seq);
+  put_u32(&b[ir::base_seq_end], seq);
+  b[ir::base_flags] = m.base_frame ? 1 : 0;
   put_u32(&b[ir::frame_counter], static_cast<std::uint32_t>(m.frame.source_frame_id));
   put_u64(&b[ir::timestamp_us], static_cast<std::uint64_t>(std::max<std::int64_t>(0, m.frame.t_realtime_ns / 1000)));
   put_u32(&b[ir::latency_us], clamp_to<std::uint32_t>(r->latency_us));
@@ -88,6 +92,11 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
       valid = static_cast<std::uint16_t>(valid | (1u << i));
       for (int k = 0; k < 3; ++k) put_f32(base + 2 * k, static_cast<float>(s->position_mm[k]), order);
       if (std::isfinite(s->sigma_3d_mm)) put_f32(&b[ir::sphere_sigma + 2 * i], static_cast<float>(s->sigma_3d_mm), order);
+      if (m.base_frame && std::isfinite(s->position_base_mm[0])) {
+        std::uint16_t* bb = &b[ir::base_spheres + ir::kBaseStride * i];
+        for (int k = 0; k < 3; ++k) put_f32(bb + 2 * k, static_cast<float>(s->position_base_mm[k]), order);
+        if (std::isfinite(s->sigma_base_3d_mm)) put_f32(bb + 6, static_cast<float>(s->sigma_base_3d_mm), order);
+      }
     }
     // The fit residual is served for rejected spheres too: it often says why.
     if (std::isfinite(s->fit_rms_px) && (s->valid || s->edge_points > 0))

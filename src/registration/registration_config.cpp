@@ -132,21 +132,13 @@ void to_base(const RegistrationConfig& reg, const Eigen::Vector3d& c, const Eige
   cov_x = reg.R * cov_c * reg.R.transpose() + J * reg.covariance * J.transpose();
 }
 
-namespace {
-// The sphere's camera-frame 1 sigma per axis (SphereResult::sigma_mm, issue #11).
-template <class S>
-Eigen::Vector3d camera_sigma(const S& s) {
-  if constexpr (requires { s.sigma_mm; }) return {s.sigma_mm[0], s.sigma_mm[1], s.sigma_mm[2]};
-  else return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-}
-}  // namespace
-
 void to_base_frame(const RegistrationConfig& reg, Measurement& m) {
   if (!reg.enabled) return;
+  m.base_frame = true;
   for (SphereResult& s : m.spheres) {
     if (!s.valid) continue;
     const Eigen::Vector3d c(s.position_mm[0], s.position_mm[1], s.position_mm[2]);
-    const Eigen::Vector3d sc = camera_sigma(s);
+    const Eigen::Vector3d sc(s.sigma_mm[0], s.sigma_mm[1], s.sigma_mm[2]);
     Eigen::Vector3d x;
     Eigen::Matrix3d S;
     to_base(reg, c, sc.allFinite() ? Eigen::Matrix3d(sc.cwiseAbs2().asDiagonal()) : Eigen::Matrix3d::Zero(), x, S);

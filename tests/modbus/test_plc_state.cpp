@@ -282,14 +282,16 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);  // the appended uncertainty block
-  EXPECT_EQ(sm->read_input(122, 21, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_input(142, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(122, 91, out.data()), ex::illegal_address);  // past 211
+  EXPECT_EQ(sm->read_input(142, 70, out.data()), ex::none);  // the appended base-frame block
+  EXPECT_EQ(sm->read_input(142, 71, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(212, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(1141, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(1141, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(1211, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(1211, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
 
   ASSERT_TRUE(frame());
@@ -356,4 +358,37 @@ TEST_F(PlcStateTest, UncertaintyBlockFollowsV1WithItsOwnSequence) {
   std::array<std::uint16_t, 20> ext{};
   ASSERT_EQ(sm->read_input(ir::sigma_seq_begin, 20, ext.data()), ex::none);
   EXPECT_EQ(ext[2], b[ir::sphere_sigma]);
+}
+
+// The base-frame block (issue #12): NaN and flag 0 without registration, the
+// base positions and their 3D sigma with it, bracketed by its own sequence.
+TEST_F(PlcStateTest, BaseFrameBlockServesRegisteredPositions) {
+  make();
+  k = 2;
+  Measurement m = synthetic_measurement(++k);
+  ASSERT_GE(m.spheres.size(), 2u);
+  {
+    auto r = store.publish(Measurement(m));
+    sm->on_result({r, gate.observe()});
+    const auto& b = sm->image();
+    EXPECT_EQ(b[ir::base_flags], 0);
+    for (int i = 0; i < kMaxSpheres * 4; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + 2 * i], FloatWordOrder::abcd))) << i;
+  }
+  m.base_frame = true;
+  m.spheres[0].valid = true;
+  m.spheres[0].position_base_mm = {1200.5, -30.25, 845.0};
+  m.spheres[0].sigma_base_3d_mm = 0.071;
+  m.spheres[1].valid = false;
+  m.spheres[1].position_base_mm = {1, 2, 3};  // a rejected sphere is not served
+  auto r = store.publish(std::move(m));
+  sm->on_result({r, gate.observe()});
+  const auto& b = sm->image();
+  EXPECT_EQ(b[ir::base_flags], 1);
+  EXPECT_EQ(get_u32(&b[ir::base_seq_begin]), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(get_u32(&b[ir::base_seq_end]), get_u32(&b[ir::seq_end]));
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres], FloatWordOrder::abcd), 1200.5f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 2], FloatWordOrder::abcd), -30.25f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 4], FloatWordOrder::abcd), 845.0f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 6], FloatWordOrder::abcd), 0.071f);
+  EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + ir::kBaseStride], FloatWordOrder::abcd)));
 }

@@ -29,8 +29,14 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
   EXPECT_EQ(ir::sigma_seq_begin, kBlockSize);
   EXPECT_EQ(ir::sigma_seq_begin + 2, ir::sphere_sigma);
   EXPECT_EQ(ir::sphere_sigma + 2 * kMaxSpheres, ir::sigma_seq_end);
-  EXPECT_EQ(ir::sigma_seq_end + 2, kInputCount);
-  EXPECT_LE(kInputCount - kBlockSize, 125);
+  EXPECT_LE(ir::sigma_seq_end + 2 - kBlockSize, 125);
+  // The appended base-frame block (issue #12): the same rules.
+  EXPECT_EQ(ir::base_seq_begin, ir::sigma_seq_end + 2);
+  EXPECT_EQ(ir::base_seq_begin + 2, ir::base_flags);
+  EXPECT_EQ(ir::base_flags + 2, ir::base_spheres);
+  EXPECT_EQ(ir::base_spheres + kMaxSpheres * ir::kBaseStride, ir::base_seq_end);
+  EXPECT_EQ(ir::base_seq_end + 2, kInputCount);
+  EXPECT_LE(kInputCount - ir::base_seq_begin, 125);
   EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
   EXPECT_EQ(ir::distances + 2 * kMaxDistances, ir::trigger_tag);
 }
@@ -61,7 +67,8 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(ss.str().find(md), std::string::npos)
       << path << " does not contain the generated register map; paste this:\n" << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 1000–1141 | 41001–41142 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1211 | 41001–41212 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 146–209 | 30147–30210 | float32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
 }
 

@@ -198,6 +198,7 @@ std::vector<Measured> measure_frames(const std::string& dir, const std::string& 
     std::pair<int, bool> id_valid(const sphered::SphereResult& s) const { return {s.id, s.valid}; }
     void fill(const sphered::SphereResult& s, Measured& m) const {
       m.position_mm = Eigen::Vector3d(s.position_mm[0], s.position_mm[1], s.position_mm[2]);
+      m.sigma_mm = Eigen::Vector3d(s.sigma_mm[0], s.sigma_mm[1], s.sigma_mm[2]);
     }
   };
   for (std::size_t i = 0; i < files->size(); ++i) {
