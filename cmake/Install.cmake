@@ -69,7 +69,7 @@ install(FILES systemd/70-sphered-u3v.rules DESTINATION ${SPHERED_UDEV_RULES_DIR}
 
 # Man pages, written in man(7) roff (man/); gzip -9n at build time so the
 # installed pages are what Debian expects (compressed, no time stamp).
-set(_man_pages sphered.1 sphered-calibrate.1 sphered.yaml.5)
+set(_man_pages sphered.1 sphered-calibrate.1 sphered-register.1 sphered.yaml.5)
 set(_man_gz)
 foreach(page IN LISTS _man_pages)
   set(_gz ${PROJECT_BINARY_DIR}/man/${page}.gz)

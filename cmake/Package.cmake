@@ -16,7 +16,7 @@ endif()
 # The shipped programs are linked with full RELRO (-z now: every symbol bound at
 # start, the GOT read-only afterwards), as Debian's hardening flags would; the
 # daemon faces the network. Link-time only: the code is the same.
-foreach(_t sphered sphered-calibrate)
+foreach(_t sphered sphered-calibrate sphered-register)
   if(TARGET ${_t})
     target_link_options(${_t} PRIVATE LINKER:-z,relro,-z,now)
   endif()

@@ -23,6 +23,7 @@ foreach(case warnings options keys)
   add_test(NAME manpages.${case}
     COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_manpages.py
             --sphered $<TARGET_FILE:sphered> --calibrate $<TARGET_FILE:sphered-calibrate>
+            --register $<TARGET_FILE:sphered-register>
             --source-dir ${PROJECT_SOURCE_DIR} ${case})
   set_tests_properties(manpages.${case} PROPERTIES LABELS "package" TIMEOUT 60 SKIP_RETURN_CODE 77)
 endforeach()

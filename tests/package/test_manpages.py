@@ -18,7 +18,7 @@ import shutil
 import subprocess
 import sys
 
-PAGES = ("sphered.1", "sphered-calibrate.1", "sphered.yaml.5")
+PAGES = ("sphered.1", "sphered-calibrate.1", "sphered-register.1", "sphered.yaml.5")
 
 
 class Failure(Exception):
@@ -59,7 +59,8 @@ def help_options(prog):
 
 
 def case_options(a):
-    for prog, page in ((a.sphered, "sphered.1"), (a.calibrate, "sphered-calibrate.1")):
+    for prog, page in ((a.sphered, "sphered.1"), (a.calibrate, "sphered-calibrate.1"),
+                       (a.register, "sphered-register.1")):
         out, opts = help_options(prog)
         check(len(opts) >= 5, f"{prog} --help names only {sorted(opts)}")
         text, _ = render(a, page)
@@ -108,6 +109,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sphered", required=True)
     ap.add_argument("--calibrate", required=True)
+    ap.add_argument("--register", required=True)
     ap.add_argument("--source-dir", required=True)
     ap.add_argument("case", choices=sorted(CASES))
     a = ap.parse_args()

@@ -152,6 +152,7 @@ def case_lintian(a, tmp):
 EXPECTED = [
     "./usr/bin/sphered",
     "./usr/bin/sphered-calibrate",
+    "./usr/bin/sphered-register",
     "./etc/sphered/sphered.yaml",
     "./usr/share/sphered/sphered-sim.yaml",
     "./usr/lib/systemd/system/sphered.service",
@@ -161,6 +162,7 @@ EXPECTED = [
     "./usr/lib/udev/rules.d/70-sphered-u3v.rules",
     "./usr/share/man/man1/sphered.1.gz",
     "./usr/share/man/man1/sphered-calibrate.1.gz",
+    "./usr/share/man/man1/sphered-register.1.gz",
     "./usr/share/man/man5/sphered.yaml.5.gz",
     "./usr/share/doc/sphered/copyright",
     "./usr/share/doc/sphered/changelog.Debian.gz",
