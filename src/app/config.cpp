@@ -199,12 +199,16 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     ConfigSection s = root.section("output");
     cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
     cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
+    cfg.output.registration_capture = s.string("registration_capture", cfg.output.registration_capture);
     s.finish();
   }
   {
     ConfigSection s = root.section("registration");
     cfg.registration = registration::parse_registration_config(s);
   }
+  if (!cfg.output.registration_capture.empty() && !cfg.modbus.enabled)
+    throw ConfigError("output.registration_capture", "'" + cfg.output.registration_capture + "'",
+                      "needs modbus.enabled: true (the robot writes its pose and triggers over Modbus)");
   cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
   root.finish();
   return cfg;

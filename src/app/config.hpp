@@ -18,6 +18,7 @@ class ConfigSection;
 struct OutputConfig {
   std::string jsonl;                // output.jsonl: live daemon writes JSON Lines here ("" = off, "-" = stdout)
   int stats_interval_s = 10;        // output.stats_interval_s: periodic counters at info level
+  std::string registration_capture; // output.registration_capture: folder for live robot pose + result pairs ("" = off)
 };
 
 struct Config {

@@ -14,6 +14,7 @@
 #include "measure/zernike.hpp"
 #include "modbus/server.hpp"
 #include "registration/registration_config.hpp"
+#include "app/registration_capture.hpp"
 #include "runtime/notify.hpp"
 #include "runtime/runtime.hpp"
 
@@ -100,9 +101,17 @@ int run_daemon(const Config& config) {
                     registration::to_base_frame(reg, m);  // no-op without registration:
                     return m;
                   });
+  // Live registration capture: the Modbus poll thread records robot pose + result pairs.
+  std::shared_ptr<RegistrationCapture> capture;
+  if (!cfg.output.registration_capture.empty())
+    capture = std::make_shared<RegistrationCapture>(cfg.output.registration_capture);
   std::unique_ptr<ModbusServer> modbus;
   if (cfg.modbus.enabled) {
     modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);
+    if (capture)
+      modbus->set_pose_recorder([capture](const modbus::RobotPoseSample& p, const PublishedResult& r) {
+        return capture->record(p, r);
+      });
     modbus->start();
     spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
   }

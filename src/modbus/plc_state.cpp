@@ -47,6 +47,7 @@ void PlcStateMachine::show(const std::shared_ptr<const PublishedResult>& r) {
   if (r == shown_) return;
   shown_ = r;
   encode_result(r.get(), pairs_, cfg_.float_word_order, image_);
+  image_[ir::base_recorded_pose] = have_recorded_ && r && r->result_seq == recorded_seq_ ? recorded_index_ : 0;
   completed_toggle_ = !completed_toggle_;
 }
 
@@ -54,7 +55,24 @@ void PlcStateMachine::on_result(const ResultEvent& ev) {
   if (!ev.result) return;
   ++counters_.results_seen;
   latest_ = ev.result;
-  if (busy_ && ev.trigger.issued >= awaited_trigger_ && !ev.trigger.pending) busy_ = false;
+  if (busy_ && ev.trigger.issued >= awaited_trigger_ && !ev.trigger.pending) {
+    busy_ = false;
+    // This result answers the trigger: record it with the pose latched then.
+    if (recorder_ && latched_pose_.index != 0) {
+      bool ok = false;
+      try {
+        ok = recorder_(latched_pose_, *ev.result);
+      } catch (const std::exception& e) {
+        spdlog::warn("modbus: recording robot pose {} failed: {}", latched_pose_.index, e.what());
+      }
+      if (ok) {
+        have_recorded_ = true;
+        recorded_seq_ = ev.result->result_seq;
+        recorded_index_ = latched_pose_.index;
+      }
+    }
+    latched_pose_ = {};
+  }
   if (!buffered()) {
     show(ev.result);
     return;
@@ -192,6 +210,10 @@ void PlcStateMachine::apply_control(std::uint16_t v) {
   if (rose(control_bit::trigger)) {
     if (trigger_ready()) {
       awaited_trigger_ = gate_.issue(holding_[hr::trigger_tag]);
+      latched_pose_.index = holding_[hr::pose_index];
+      latched_pose_.convention = holding_[hr::pose_convention];
+      for (int k = 0; k < hr::kPoseValues; ++k)
+        latched_pose_.values[static_cast<std::size_t>(k)] = get_f32(&holding_[hr::pose_values + 2 * k], cfg_.float_word_order);
       busy_ = ack_ = true;
       ++counters_.triggers_accepted;
     } else {

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <span>
@@ -47,6 +48,18 @@ class TriggerGate {
   std::uint64_t issued_ = 0;
 };
 
+// A robot flange pose from holding 10..25 (live registration capture,
+// docs/registration.md), latched at an accepted trigger's rising edge.
+struct RobotPoseSample {
+  std::uint16_t index = 0;        // holding 10: the robot's pose number (0 = do not record)
+  std::uint16_t convention = 0;   // holding 11: 1 kuka, 2 abb, 3 fanuc, 4 ur
+  std::array<double, hr::kPoseValues> values{};  // holding 12..25, decoded float32
+};
+// Called on the poll thread with the pose and the result that answers its
+// trigger; returns whether the pair was recorded (input 145 then shows the
+// index). Must not block for long and must not throw.
+using PoseRecorder = std::function<bool(const RobotPoseSample&, const PublishedResult&)>;
+
 struct ResultEvent {
   std::shared_ptr<const PublishedResult> result;
   TriggerGate::Observation trigger;
@@ -79,6 +92,8 @@ class PlcStateMachine final : public RegisterBackend {
   // The block as a read of input registers 0..121 would return it now.
   const RegisterBlock& image();
   const PlcCounters& counters() const { return counters_; }
+  // Live registration capture: set before results arrive (poll thread).
+  void set_pose_recorder(PoseRecorder r) { recorder_ = std::move(r); }
   std::size_t queued() const { return queue_.size(); }
 
  private:
@@ -110,6 +125,11 @@ class PlcStateMachine final : public RegisterBackend {
   SteadyTime wd_last_change_{};
   std::uint32_t heartbeat_ = 0;
   PlcCounters counters_;
+  PoseRecorder recorder_;
+  RobotPoseSample latched_pose_;                  // of the trigger being answered
+  std::uint64_t recorded_seq_ = 0;                // result that carries the recorded pose
+  std::uint16_t recorded_index_ = 0;
+  bool have_recorded_ = false;
 };
 
 }  // namespace sphered::modbus

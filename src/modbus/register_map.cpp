@@ -46,7 +46,8 @@ constexpr std::array kInput{
                   "result sequence number (seq begin of the robot base frame block 142–211, = 6–7 of the same result)"},
     RegisterEntry{ir::base_flags, 1, RegType::bits,
                   "bit 0: `registration:` configured, the base-frame values below are served (else all NaN)"},
-    RegisterEntry{ir::base_reserved, 1, RegType::u16, "reserved, read 0"},
+    RegisterEntry{ir::base_recorded_pose, 1, RegType::u16,
+                  "robot pose index (holding 10) recorded with this result for the registration, 0 = not recorded"},
     RegisterEntry{ir::base_spheres, kMaxSpheres * ir::kBaseStride, RegType::f32,
                   "8 spheres × {x mm, y mm, z mm, 3D 1σ mm} in the robot base frame: sphere i at 146 + 8·i "
                   "(valid spheres; NaN otherwise; docs/registration.md)"},
@@ -58,6 +59,12 @@ constexpr std::array kHolding{
     RegisterEntry{hr::trigger_tag, 1, RegType::u16, "trigger tag, latched on the trigger's rising edge, read/write"},
     RegisterEntry{hr::plc_heartbeat, 1, RegType::u16, "PLC heartbeat: change it more often than modbus.plc_watchdog_ms"},
     RegisterEntry{3, 7, RegType::u16, "reserved: written values are kept and read back, no effect"},
+    RegisterEntry{hr::pose_index, 1, RegType::u16,
+                  "robot pose index for live registration capture, latched at the trigger (0 = do not record)"},
+    RegisterEntry{hr::pose_convention, 1, RegType::u16, "pose convention: 1 kuka, 2 abb, 3 fanuc, 4 ur"},
+    RegisterEntry{hr::pose_values, 2 * hr::kPoseValues, RegType::f32,
+                  "7 flange pose values in the convention's column order and units (docs/registration.md); "
+                  "6 used except abb"},
     RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–211 (FC03 only)"},
 };
 
@@ -131,7 +138,7 @@ std::string register_map_markdown() {
   o << "### Input registers (FC04, read-only; mirrored at holding 1000–1211 for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kInput) o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
-  o << "\n### Holding registers (FC03; 0–9 also FC06/FC16)\n\n"
+  o << "\n### Holding registers (FC03; 0–25 also FC06/FC16)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kHolding) o << "| " << range(e.first, e.count, 40000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Status bits (input register 2)\n\n";

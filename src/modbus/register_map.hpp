@@ -27,7 +27,7 @@ inline constexpr std::uint16_t kBlockSize = 122;
 inline constexpr std::uint16_t kInputCount = 212;
 inline constexpr std::uint16_t kMirrorBase = 1000;
 // Holding registers 0..kWritableCount-1 are the only writable ones.
-inline constexpr std::uint16_t kWritableCount = 10;
+inline constexpr std::uint16_t kWritableCount = 26;
 
 namespace ir {  // input register addresses
 inline constexpr std::uint16_t magic = 0;
@@ -57,7 +57,7 @@ inline constexpr std::uint16_t sigma_seq_end = 140;    // u32
 // Appended (issue #12): the spheres in the robot base frame (registration:).
 inline constexpr std::uint16_t base_seq_begin = 142;   // u32, = seq of the v1 block this belongs to
 inline constexpr std::uint16_t base_flags = 144;       // bit 0: registration configured (values below are served)
-inline constexpr std::uint16_t base_reserved = 145;    // reads 0
+inline constexpr std::uint16_t base_recorded_pose = 145;  // robot pose index recorded with this result (0 = none)
 inline constexpr std::uint16_t base_spheres = 146;     // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
 inline constexpr std::uint16_t kBaseStride = 8;
 inline constexpr std::uint16_t base_seq_end = 210;     // u32
@@ -68,6 +68,12 @@ inline constexpr std::uint16_t control = 0;
 inline constexpr std::uint16_t trigger_tag = 1;
 inline constexpr std::uint16_t plc_heartbeat = 2;
 // 3..9: reserved; writes are stored and read back, and have no effect.
+// 10..25: the robot's flange pose for live registration capture (issue #12,
+// docs/registration.md), latched at the trigger's rising edge.
+inline constexpr std::uint16_t pose_index = 10;       // the robot's pose number 1.. (0 = do not record)
+inline constexpr std::uint16_t pose_convention = 11;  // 1 kuka, 2 abb, 3 fanuc, 4 ur
+inline constexpr std::uint16_t pose_values = 12;      // 7 x float32: the convention's columns and units
+inline constexpr int kPoseValues = 7;
 }  // namespace hr
 
 namespace status_bit {  // bits of input register 2

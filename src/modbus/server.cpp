@@ -112,6 +112,7 @@ struct ModbusServer::Impl {
   std::shared_ptr<modbus::TriggerGate> gate;
   std::shared_ptr<ResultInbox> inbox;
   std::unique_ptr<modbus::PlcStateMachine> sm;
+  modbus::PoseRecorder recorder;
   int listen_fd = -1;
   std::thread thread;
   std::atomic<bool> stop{false};
@@ -194,6 +195,7 @@ void ModbusServer::start() {
   d.bucket_size = std::max(1.0, d.cfg.max_requests_per_s / 10.0);
   const SteadyTime now = Clock::now();
   d.sm = std::make_unique<modbus::PlcStateMachine>(d.cfg, d.status, d.control, *d.gate, now);
+  if (d.recorder) d.sm->set_pose_recorder(d.recorder);
   if (auto r = d.results.latest()) d.sm->on_result({r, d.gate->observe()});
 
   // Runs on the measurement thread: queue and wake, nothing else.
@@ -232,6 +234,8 @@ void ModbusServer::stop() {
   d.listen_fd = -1;
   spdlog::info("modbus: server stopped");
 }
+
+void ModbusServer::set_pose_recorder(modbus::PoseRecorder r) { impl_->recorder = std::move(r); }
 
 ModbusServerStats ModbusServer::stats() const {
   std::lock_guard lk(impl_->stats_mu);

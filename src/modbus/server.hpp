@@ -21,6 +21,7 @@
 //  * stats() may be called from any thread.
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -29,6 +30,9 @@
 #include "sphered/state/status.hpp"
 
 namespace sphered {
+namespace modbus {
+struct RobotPoseSample;
+}
 
 struct ModbusServerStats {
   std::uint64_t connections_accepted = 0;
@@ -54,6 +58,10 @@ class ModbusServer {
   // StartupError if the address is invalid or cannot be bound. Idempotent
   // calls are not allowed: start() once per server.
   void start();
+  // Live registration capture (plc_state.hpp): called on the poll thread with
+  // each triggered result and the robot pose latched with its trigger. Set
+  // before start().
+  void set_pose_recorder(std::function<bool(const modbus::RobotPoseSample&, const PublishedResult&)> r);
   // Closes every connection and joins the poll thread. Safe to call twice.
   void stop();
 

@@ -192,3 +192,10 @@ TEST(Config, RegistrationBlockIsParsedAndChecked) {
   const std::string msg = config_error_of(std::string(kMinimal) + "registration:\n  translation_mm: [1, 2]\n");
   EXPECT_NE(msg.find("registration.rotation"), std::string::npos) << msg;
 }
+
+TEST(Config, RegistrationCaptureNeedsModbus) {
+  const std::string msg = config_error_of(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\n");
+  EXPECT_NE(msg.find("key 'output.registration_capture' = '/tmp/cap': needs modbus.enabled: true"), std::string::npos) << msg;
+  const Config c = parse_config(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\nmodbus:\n  enabled: true\n");
+  EXPECT_EQ(c.output.registration_capture, "/tmp/cap");
+}

@@ -287,8 +287,8 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_EQ(sm->read_input(142, 71, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_input(212, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(25, 2, out.data()), ex::illegal_address);  // 10..25: the robot pose (issue #12)
+  EXPECT_EQ(sm->read_holding(26, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(1211, 1, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(1211, 2, out.data()), ex::illegal_address);
@@ -301,10 +301,10 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_TRUE(std::equal(mirror.begin(), mirror.end(), out.begin()));
 
   const std::uint16_t v[3] = {7, 8, 9};
-  EXPECT_EQ(sm->write_holding(8, std::span(v, 3)), ex::illegal_address);
+  EXPECT_EQ(sm->write_holding(24, std::span(v, 3)), ex::illegal_address);
   EXPECT_EQ(sm->write_holding(1000, std::span(v, 1)), ex::illegal_address);
-  EXPECT_EQ(sm->write_holding(10, std::span(v, 1)), ex::illegal_address);
-  ASSERT_EQ(sm->read_holding(8, 2, out.data()), ex::none);
+  EXPECT_EQ(sm->write_holding(26, std::span(v, 1)), ex::illegal_address);
+  ASSERT_EQ(sm->read_holding(24, 2, out.data()), ex::none);
   EXPECT_EQ(out[0], 0) << "a refused multi-write applies nothing";
   const std::uint16_t bad = 0x0040;
   EXPECT_EQ(sm->write_holding(hr::control, std::span(&bad, 1)), ex::illegal_value);
@@ -391,4 +391,39 @@ TEST_F(PlcStateTest, BaseFrameBlockServesRegisteredPositions) {
   EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 4], FloatWordOrder::abcd), 845.0f);
   EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 6], FloatWordOrder::abcd), 0.071f);
   EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + ir::kBaseStride], FloatWordOrder::abcd)));
+}
+
+// Live registration capture: the pose in holding 10..25 is latched at the
+// trigger, handed to the recorder with the result that answers the trigger,
+// and input 145 shows the recorded index with that result.
+TEST_F(PlcStateTest, RobotPoseIsRecordedWithTheResultThatAnswersItsTrigger) {
+  make();
+  std::vector<std::pair<RobotPoseSample, std::uint64_t>> got;
+  sm->set_pose_recorder([&](const RobotPoseSample& p, const PublishedResult& r) {
+    got.emplace_back(p, r.result_seq);
+    return true;
+  });
+  control_word(bit(control_bit::trigger_enable));
+  // Pose 7, KUKA: X Y Z A B C as float32 (ABCD), written in one FC16 with the index and convention.
+  std::array<std::uint16_t, 16> w{};
+  w[0] = 7;
+  w[1] = 1;
+  const float vals[6] = {1250.5f, -120.25f, 880.0f, 175.0f, -12.5f, 178.0f};
+  for (int k = 0; k < 6; ++k) put_f32(&w[2 + 2 * k], vals[k], FloatWordOrder::abcd);
+  ASSERT_EQ(sm->write_holding(hr::pose_index, w), ex::none);
+  EXPECT_FALSE(frame()) << "trigger mode: nothing measured, nothing recorded";
+  EXPECT_TRUE(got.empty());
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  ASSERT_TRUE(frame());  // the measurement thread consumes the trigger and publishes its answer
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].first.index, 7);
+  EXPECT_EQ(got[0].first.convention, 1);
+  for (int k = 0; k < 6; ++k) EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(k)]), vals[k]);
+  EXPECT_EQ(reg(ir::base_recorded_pose), 7);
+  EXPECT_EQ(get_u32(&sm->image()[ir::seq_begin]), static_cast<std::uint32_t>(got[0].second));
+  // Back to continuous mode: results without a trigger record nothing and show 0.
+  control_word(0);
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(got.size(), 1u);
+  EXPECT_EQ(reg(ir::base_recorded_pose), 0);
 }

@@ -156,7 +156,7 @@ TEST_F(ServerTest, LibmodbusClientReadsTheBlockAndTheMirror) {
   EXPECT_EQ(modbus_read_input_registers(c.ctx(), 120, 4, r), 4) << "v1 end and the appended uncertainty block";
   EXPECT_EQ(modbus_read_input_registers(c.ctx(), kInputCount - 2, 4, r), -1);
   EXPECT_EQ(errno, EMBXILADD);
-  EXPECT_EQ(modbus_write_register(c.ctx(), 10, 1), -1);
+  EXPECT_EQ(modbus_write_register(c.ctx(), 26, 1), -1);
   EXPECT_EQ(errno, EMBXILADD);
   EXPECT_EQ(modbus_write_register(c.ctx(), 1001, 1), -1);
   EXPECT_EQ(errno, EMBXILADD);

@@ -12,3 +12,11 @@ if(TARGET sphered)
       LABELS "integration;modbus" TIMEOUT 180 SKIP_RETURN_CODE 77 RUN_SERIAL ON)
   endforeach()
 endif()
+
+# Live registration capture (issue #12): pymodbus plays the robot.
+if(TARGET sphered AND TARGET sphered-register)
+  add_test(NAME modbus.robot_capture
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_robot_capture.py
+            --sphered $<TARGET_FILE:sphered> --register $<TARGET_FILE:sphered-register>)
+  set_tests_properties(modbus.robot_capture PROPERTIES LABELS "integration;modbus" TIMEOUT 180 RUN_SERIAL ON)
+endif()
