@@ -292,6 +292,9 @@ int run(const Args& a) {
                 r.outlier ? "  OUTLIER (left out)" : "");
   std::printf("\nRMS residual %.4f mm over %d poses; chi2 %.1f for %d degrees of freedom (factor %.2f)\n", s.rms_mm,
               s.poses_used, s.chi2, s.dof, s.variance_factor);
+  if (s.robust_scale > 1)
+    std::printf("the residuals are %.2fx the stated noise (median-based): outliers are judged above %.1f\n",
+                s.robust_scale, a.outlier_sigma * s.robust_scale);
   for (const auto& w : s.warnings) std::cout << "warning: " << w << "\n";
   std::cout << "\ncamera -> base (a camera-frame point x is at R x + t in the base frame):\n";
   for (int r = 0; r < 3; ++r) std::printf("  R  [%12.9f %12.9f %12.9f]\n", s.R(r, 0), s.R(r, 1), s.R(r, 2));
