@@ -246,8 +246,9 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
         J.block<3, 3>(0, 0) = -skew(R * obs[ui].sphere_cam_mm);
         J.block<3, 3>(0, 3).setIdentity();
         J.block<3, 3>(0, 6) = -obs[ui].flange.R;
-        H += w[ui] * J.transpose() * info[ui] * J;
-        g += w[ui] * J.transpose() * info[ui] * r;
+        const Eigen::Matrix<double, 9, 3> JtW = w[ui] * J.transpose() * info[ui];
+        H.noalias() += JtW * J;
+        g.noalias() += JtW * r;
       }
       const Vec9 d = -H.ldlt().solve(g);
       R = exp_so3(d.head<3>()) * R;
@@ -290,7 +291,8 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
     J.block<3, 3>(0, 0) = -skew(R * obs[ui].sphere_cam_mm);
     J.block<3, 3>(0, 3).setIdentity();
     J.block<3, 3>(0, 6) = -obs[ui].flange.R;
-    H += J.transpose() * info[ui] * J;
+    const Eigen::Matrix<double, 9, 3> JtW = J.transpose() * info[ui];
+    H.noalias() += JtW * J;
     s.chi2 += pr.normalised * pr.normalised;
     sum_sq += pr.norm_mm * pr.norm_mm;
     ++s.poses_used;

@@ -119,9 +119,9 @@ TEST(RegistrationConfig, ToBasePropagatesBothUncertainties) {
   for (int i = 0; i < n; ++i) {
     Eigen::Matrix<double, 6, 1> z;
     for (int k = 0; k < 6; ++k) z(k) = g(rng);
-    const Eigen::Matrix<double, 6, 1> d = L.matrixL() * z;
+    const Eigen::Matrix<double, 6, 1> dt = L.matrixL() * z;
     const Eigen::Vector3d dc(g(rng) * 0.01, g(rng) * 0.01, g(rng) * 0.03);
-    const Eigen::Vector3d xi = exp_so3(d.head<3>()) * reg.R * (c + dc) + reg.t_mm + d.tail<3>();
+    const Eigen::Vector3d xi = exp_so3(dt.head<3>()) * reg.R * (c + dc) + reg.t_mm + dt.tail<3>();
     mc += (xi - x) * (xi - x).transpose();
   }
   mc /= n;
