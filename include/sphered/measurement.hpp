@@ -39,6 +39,10 @@ struct SphereResult {
                      std::numeric_limits<double>::quiet_NaN()};
   double sigma_3d_mm = std::numeric_limits<double>::quiet_NaN();
   double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
+  // Passed the fit, the sphere solution and the shape test: a sphere even when
+  // rejected later (range, free rim, uncertainty). Not published; the cold
+  // search uses it to choose between its two reports.
+  bool sphere_shaped = false;
   // Robot base frame (issue #12): set only with `registration:` configured and
   // for valid spheres, NaN otherwise. sigma_base_mm: per-axis 1 sigma of
   // position_base_mm, the measurement's and the registration's together.

@@ -4,10 +4,14 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <numbers>
+#include <span>
 #include <tuple>
 #include <utility>
 
 #include <opencv2/imgproc.hpp>
+
+#include "measure/uncertainty.hpp"
 
 namespace sphered {
 
@@ -53,6 +57,26 @@ double shape_error_px(const Ellipse& fitted, const cv::Vec3d& X, double radius_m
   const auto predicted = sphere_image_conic(X, radius_mm, cam).ellipse();
   if (!predicted) return std::numeric_limits<double>::infinity();
   return std::max(std::abs(predicted->a - fitted.a), std::abs(predicted->b - fitted.b));
+}
+
+// On a free arc (partial occlusion) the ellipse's two shape parameters are
+// poorly held, so its axes say little about the shape: there the test is the
+// RMS distance (first order, value over gradient) of the free arc's edge
+// points from the silhouette a sphere at the solved position has.
+double arc_shape_error_px(std::span<const cv::Point2d> pts, const cv::Vec3d& X, double radius_mm,
+                          const CameraModel& cam) {
+  const auto predicted = sphere_image_conic(X, radius_mm, cam).ellipse();
+  if (!predicted || pts.empty()) return std::numeric_limits<double>::infinity();
+  const Conic q = conic_from_ellipse(*predicted);
+  double ss = 0;
+  for (const cv::Point2d& p : pts) {
+    const double v = q.A * p.x * p.x + q.B * p.x * p.y + q.C * p.y * p.y + q.D * p.x + q.E * p.y + q.F;
+    const double gx = 2 * q.A * p.x + q.B * p.y + q.D, gy = q.B * p.x + 2 * q.C * p.y + q.E;
+    const double g = std::hypot(gx, gy);
+    const double d = g > 0 ? v / g : std::numeric_limits<double>::infinity();
+    ss += d * d;
+  }
+  return std::sqrt(ss / static_cast<double>(pts.size()));
 }
 
 }  // namespace
@@ -222,6 +246,13 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
 // A blob level at or beyond this (or 255 minus it) is a clipped level: its
 // noise, and with a step beyond the headroom the edge itself, is cut at 255.
 constexpr double kSaturatedLevel = 250;
+// A clipped step whose unclipped level (fitted to the censored profile)
+// reaches beyond this is cut beyond the headroom: the size is then an
+// extrapolation (0.08 mm off at 298, 0.29 mm at 430, residuals clean) and the
+// sphere is invalid. A sphere that only touches 255 reads 252-255 (ten frames of
+// tests/measure/test_envelope_edges.cpp); 7 levels over 255 are about 3 % of
+// the step, where the size error is within the scene's bound.
+constexpr double kClipHeadroom = 262;
 
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
@@ -242,6 +273,10 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
                                        decide, saturated);
   const double weight = decide ? out.profile.weight : blob.shade_weight;
   out.shade_weight = weight;
+  if (saturated && out.profile.step_ok)
+    out.clipped_level = std::max(out.profile.step_level_in, out.profile.step_level_out) >= kSaturatedLevel
+                            ? std::max(out.profile.step_level_in, out.profile.step_level_out)
+                            : 255 - std::min(out.profile.step_level_in, out.profile.step_level_out);
   if (saturated && !(weight > 0)) {
     out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
     out.fit.conic = conic_from_ellipse(out.fit.ellipse);
@@ -269,18 +304,56 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   s.dist_pts.resize(s.edge_pts.size());
   for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
   camera.undistort_pixels(s.dist_pts, s.undist_pts);
-  out.fit = fit_ellipse_robust(s.undist_pts, params.fit);
+  out.fit = fit_ellipse_robust(s.undist_pts, params.fit, s.fit);
+  if (!out.fit.ok) {
+    out.reason = "ellipse fit failed: " + out.fit.reason;
+    return out;
+  }
+  // Partial occlusion: measure from the free arc (measure/arc_select.hpp).
+  out.arc = select_free_arc(s.undist_pts, out.fit, params.fit, s.fit, out.edges.edge_width_px, s.arc_pts);
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
   if (params.profile_refine) {
-    if (blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
-        std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel)
-      refine_profile(cleaned ? s.roi_clean : gray, cleaned ? blob.roi.tl() : cv::Point(0, 0), blob, table, params, s,
-                     out);
-    else
+    const cv::Mat& src = cleaned ? s.roi_clean : gray;
+    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
+    if (out.arc.occluded) {
+      // The profile stage pools the whole rim, the occluder's edge with it: it
+      // cannot size a shaded sphere here, and a shaded sphere sized by the
+      // Zernike step model alone is a few tenths of a pixel small. The look is
+      // decided on the band of the free arc only: directions (about the
+      // centre) that hold an excluded edge point, and their neighbours, are
+      // left out, so the occluder's own edge cannot read as a limb.
+      if (blob.shade_weight != 0) {
+        const Ellipse& e = out.fit.ellipse;
+        constexpr int kDirs = 72;
+        std::array<std::uint8_t, kDirs> hidden{};
+        const auto dir = [&](cv::Point2d q) {
+          const double t = std::atan2(q.y - e.cy, q.x - e.cx);
+          return std::clamp(static_cast<int>((t + std::numbers::pi) / (2 * std::numbers::pi) * kDirs), 0, kDirs - 1);
+        };
+        for (std::size_t i = 0; i < s.undist_pts.size(); ++i)
+          if (!out.fit.inlier_mask[i] && std::isfinite(s.undist_pts[i].x)) {
+            const int k = dir(s.undist_pts[i]);
+            for (int dk = -1; dk <= 1; ++dk) hidden[static_cast<std::size_t>((k + dk + kDirs) % kDirs)] = 1;
+          }
+        std::vector<cv::Point> free_band;
+        for (const cv::Point& p : s.band_full.empty() ? s.band : s.band_full)
+          if (!hidden[static_cast<std::size_t>(dir(table(p.x, p.y)))]) free_band.push_back(p);
+        if (blob.shade_weight > 0 || fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0) {
+          out.reason = "partially occluded shaded sphere: its size needs the whole rim's profile";
+          return out;
+        }
+      }
+      // Flat on its free arc; the look is decided again once the rim is whole.
+      out.shade_weight = blob.shade_weight;
+    } else if (blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+               std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel) {
+      refine_profile(src, origin, blob, table, params, s, out);
+    } else {
       out.shade_weight = 0;
+    }
     out.shaded = out.shade_weight >= 0.5 ? 1 : 0;
   }
   out.ok = true;
@@ -355,6 +428,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.edge_width_px = bf.edges.edge_width_px;
   r.edge_points = bf.edges.accepted;
   if (!bf.ok) return reject(bf.reason);
+  if (bf.clipped_level > kClipHeadroom) {
+    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped
+    return reject("saturated: the edge is clipped (its step would reach grey level " +
+                  std::to_string(static_cast<int>(std::lround(bf.clipped_level))) +
+                  " > 255), the size from the unclipped part is an extrapolation");
+  }
   const EllipseFit& fit = bf.fit;
   r.ellipse = fit.ellipse;
   r.conic = fit.conic;
@@ -363,22 +442,58 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.fit_rms_px = fit.rms_px;
   if (fit.rms_px > params_.max_fit_rms_px)
     return reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
-  // The tangent-ray method uses the inlier edge points only.
+  // The tangent-ray method uses the inlier edge points only. A partially
+  // occluded sphere is solved from its free arc with the sphere model itself
+  // (three parameters): on a partial arc the ellipse's two further shape
+  // parameters are poorly held.
   auto& inliers = scratch_.inlier_pts;
   inliers.clear();
-  if (params_.center_method == CenterMethod::tangent)
+  CenterMethod method = bf.arc.occluded ? CenterMethod::tangent : params_.center_method;
+  if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
       if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-  const SphereSolution sol = solve_sphere(params_.center_method, fit.conic, inliers, camera_, params_.radius_mm);
+  SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
+  if (!sol.ok && bf.arc.occluded) {  // the free arc's ellipse and the cone, with their own sigma
+    method = CenterMethod::cone;
+    sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
+  }
   if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
   r.center_px = sol.center_px;
   r.position_mm = sol.position_mm;
-  const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
-  if (!(shape <= params_.max_shape_error_px))
-    return reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+  if (bf.arc.occluded && method == CenterMethod::tangent) {
+    const double shape = arc_shape_error_px(inliers, sol.position_mm, params_.radius_mm, camera_);
+    if (!(shape <= params_.max_shape_error_px))
+      return reject("not sphere-shaped: the free arc lies " + std::to_string(shape) +
+                    " px RMS from the silhouette of a sphere at that position");
+  } else {
+    const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
+    if (!(shape <= params_.max_shape_error_px))
+      return reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+  }
   if (params_.expected_zmax_mm > 0 &&
       (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm))
     return reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
+  r.sphere_shaped = true;
+  // The rim share measured (published): the free arc's, and for an
+  // edge-search blob at most the share of the circumference that had a sphere
+  // edge. The gates differ: an object hiding the rim here, a rim without
+  // contrast in the segmentation (segmentation.min_rim_fraction).
+  r.free_rim = std::min(bf.arc.free_fraction, blob.from_edges ? blob.rim_fraction : 1.0);
+  if (bf.arc.free_fraction < params_.min_free_rim)
+    return reject("partially occluded: only " + std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
+                  " % of the rim is free (< " +
+                  std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
+  // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
+  const SphereSigma sg =
+      bf.arc.occluded && method == CenterMethod::tangent
+          ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
+          : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
+  if (!sg.ok) return reject("no uncertainty: the fit's covariance is degenerate");
+  r.sigma_px = sg.sigma_px;
+  r.sigma_mm = sg.sigma_mm;
+  r.sigma_3d_mm = sg.sigma_3d_mm;
+  if (!(sg.sigma_3d_mm <= params_.max_sigma_mm))
+    return reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
   r.valid = true;
   m.spheres.push_back(r);
 
@@ -408,11 +523,15 @@ void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement&
     return static_cast<int>(
         std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& s) { return s.valid; }));
   };
+  const auto shaped_count = [&] {
+    return static_cast<int>(
+        std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& s) { return s.sphere_shaped; }));
+  };
   const int want = std::max(1, params_.expected_spheres);
   if (params_.segment.edge_search != EdgeSearch::automatic || valid_count() >= want) return;
   std::vector<Blob> more = found.used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
   carry_widths(more);
-  const int first_valid = valid_count();
+  const int first_valid = valid_count(), first_shaped = shaped_count();
   std::vector<SphereResult> first = std::move(m.spheres);
   std::vector<Blob> first_tracked = std::move(tracked);
   m.spheres.clear();
@@ -427,11 +546,13 @@ void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement&
     edges_first_ = second_is_edges;
     found.blobs = std::move(more);
     found.used_edges = second_is_edges;
-  } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty())) {
+  } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty() && shaped_count() >= first_shaped)) {
     // Otherwise the first search's report stands, unless neither found a
-    // sphere and the edge search has candidates: its reasons (a rim too
+    // valid sphere and the edge search has candidates: its reasons (a rim too
     // short, a radius outside the range) are about the real thing, the fast
-    // path's about pieces of floor and wall.
+    // path's about pieces of floor and wall - except where the fast path's
+    // rejected more spheres that were sphere-shaped (too uncertain, occluded:
+    // reasons about real spheres too).
     m.spheres = std::move(first);
     tracked = std::move(first_tracked);
   }
