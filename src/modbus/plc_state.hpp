@@ -56,7 +56,7 @@ struct RobotPoseSample {
   std::array<double, hr::kPoseValues> values{};  // holding 12..25, decoded float32
 };
 // Called on the poll thread with the pose and the result that answers its
-// trigger; returns whether the pair was recorded (input 145 then shows the
+// trigger; returns whether the pair was recorded (input 337 then shows the
 // index). Must not block for long and must not throw.
 using PoseRecorder = std::function<bool(const RobotPoseSample&, const PublishedResult&)>;
 

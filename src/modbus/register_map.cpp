@@ -42,16 +42,18 @@ constexpr std::array kInput{
     RegisterEntry{ir::sphere_sigma, kMaxSpheres * 2, RegType::f32,
                   "8 × 3D 1σ of sphere i's centre, mm, at 124 + 2·i (valid spheres; NaN otherwise)"},
     RegisterEntry{ir::sigma_seq_end, 2, RegType::u32, "result sequence number again (seq end of 122–141)"},
+    RegisterEntry{ir::targets_reserved, ir::targets_reserved_count, RegType::u16,
+                  "reserved for the target pose blocks (issue #12), read 0"},
     RegisterEntry{ir::base_seq_begin, 2, RegType::u32,
-                  "result sequence number (seq begin of the robot base frame block 142–211, = 6–7 of the same result)"},
+                  "result sequence number (seq begin of the robot base frame block 334–403, = 6–7 of the same result)"},
     RegisterEntry{ir::base_flags, 1, RegType::bits,
                   "bit 0: `registration:` configured, the base-frame values below are served (else all NaN)"},
     RegisterEntry{ir::base_recorded_pose, 1, RegType::u16,
                   "robot pose index (holding 10) recorded with this result for the registration, 0 = not recorded"},
     RegisterEntry{ir::base_spheres, kMaxSpheres * ir::kBaseStride, RegType::f32,
-                  "8 spheres × {x mm, y mm, z mm, 3D 1σ mm} in the robot base frame: sphere i at 146 + 8·i "
+                  "8 spheres × {x mm, y mm, z mm, 3D 1σ mm} in the robot base frame: sphere i at 338 + 8·i "
                   "(valid spheres; NaN otherwise; docs/registration.md)"},
-    RegisterEntry{ir::base_seq_end, 2, RegType::u32, "result sequence number again (seq end of 142–211)"},
+    RegisterEntry{ir::base_seq_end, 2, RegType::u32, "result sequence number again (seq end of 334–403)"},
 };
 
 constexpr std::array kHolding{
@@ -65,7 +67,7 @@ constexpr std::array kHolding{
     RegisterEntry{hr::pose_values, 2 * hr::kPoseValues, RegType::f32,
                   "7 flange pose values in the convention's column order and units (docs/registration.md); "
                   "6 used except abb"},
-    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–211 (FC03 only)"},
+    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–403 (FC03 only)"},
 };
 
 constexpr std::array kStatus{
@@ -135,7 +137,7 @@ std::span<const ErrorEntry> error_code_table() { return kErrors; }
 
 std::string register_map_markdown() {
   std::ostringstream o;
-  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1211 for FC03)\n\n"
+  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1403 for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kInput) o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Holding registers (FC03; 0–25 also FC06/FC16)\n\n"

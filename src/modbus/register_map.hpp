@@ -24,7 +24,7 @@ inline constexpr int kMaxDistances = 8;
 // after it (never moved) form further blocks, each bracketed by its own copy
 // of the sequence number.
 inline constexpr std::uint16_t kBlockSize = 122;
-inline constexpr std::uint16_t kInputCount = 212;
+inline constexpr std::uint16_t kInputCount = 404;
 inline constexpr std::uint16_t kMirrorBase = 1000;
 // Holding registers 0..kWritableCount-1 are the only writable ones.
 inline constexpr std::uint16_t kWritableCount = 26;
@@ -54,13 +54,16 @@ inline constexpr std::uint16_t seq_end = 120;       // u32
 inline constexpr std::uint16_t sigma_seq_begin = 122;  // u32, = seq of the v1 block this belongs to
 inline constexpr std::uint16_t sphere_sigma = 124;     // + 2 * i: 3D 1 sigma of sphere i, mm (float32)
 inline constexpr std::uint16_t sigma_seq_end = 140;    // u32
+// 142..333: reserved for the target blocks (issue #12, branch targets: 4 x 48), read 0.
+inline constexpr std::uint16_t targets_reserved = 142;
+inline constexpr std::uint16_t targets_reserved_count = 192;
 // Appended (issue #12): the spheres in the robot base frame (registration:).
-inline constexpr std::uint16_t base_seq_begin = 142;   // u32, = seq of the v1 block this belongs to
-inline constexpr std::uint16_t base_flags = 144;       // bit 0: registration configured (values below are served)
-inline constexpr std::uint16_t base_recorded_pose = 145;  // robot pose index recorded with this result (0 = none)
-inline constexpr std::uint16_t base_spheres = 146;     // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
+inline constexpr std::uint16_t base_seq_begin = 334;   // u32, = seq of the v1 block this belongs to
+inline constexpr std::uint16_t base_flags = 336;       // bit 0: registration configured (values below are served)
+inline constexpr std::uint16_t base_recorded_pose = 337;  // robot pose index recorded with this result (0 = none)
+inline constexpr std::uint16_t base_spheres = 338;     // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
 inline constexpr std::uint16_t kBaseStride = 8;
-inline constexpr std::uint16_t base_seq_end = 210;     // u32
+inline constexpr std::uint16_t base_seq_end = 402;     // u32
 }  // namespace ir
 
 namespace hr {  // writable holding register addresses

@@ -282,16 +282,16 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);  // the appended uncertainty block
-  EXPECT_EQ(sm->read_input(122, 91, out.data()), ex::illegal_address);  // past 211
-  EXPECT_EQ(sm->read_input(142, 70, out.data()), ex::none);  // the appended base-frame block
-  EXPECT_EQ(sm->read_input(142, 71, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_input(212, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(122, 125, out.data()), ex::none);
+  EXPECT_EQ(sm->read_input(334, 70, out.data()), ex::none);  // the appended base-frame block
+  EXPECT_EQ(sm->read_input(334, 71, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(404, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(25, 2, out.data()), ex::illegal_address);  // 10..25: the robot pose (issue #12)
   EXPECT_EQ(sm->read_holding(26, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(1211, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(1211, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(1403, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(1403, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
 
   ASSERT_TRUE(frame());
@@ -409,7 +409,7 @@ TEST_F(PlcStateTest, RobotPoseIsRecordedWithTheResultThatAnswersItsTrigger) {
   w[0] = 7;
   w[1] = 1;
   const float vals[6] = {1250.5f, -120.25f, 880.0f, 175.0f, -12.5f, 178.0f};
-  for (int k = 0; k < 6; ++k) put_f32(&w[2 + 2 * k], vals[k], FloatWordOrder::abcd);
+  for (int j = 0; j < 6; ++j) put_f32(&w[2 + 2 * j], vals[j], FloatWordOrder::abcd);
   ASSERT_EQ(sm->write_holding(hr::pose_index, w), ex::none);
   EXPECT_FALSE(frame()) << "trigger mode: nothing measured, nothing recorded";
   EXPECT_TRUE(got.empty());
@@ -418,7 +418,7 @@ TEST_F(PlcStateTest, RobotPoseIsRecordedWithTheResultThatAnswersItsTrigger) {
   ASSERT_EQ(got.size(), 1u);
   EXPECT_EQ(got[0].first.index, 7);
   EXPECT_EQ(got[0].first.convention, 1);
-  for (int k = 0; k < 6; ++k) EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(k)]), vals[k]);
+  for (int j = 0; j < 6; ++j) EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(j)]), vals[j]);
   EXPECT_EQ(reg(ir::base_recorded_pose), 7);
   EXPECT_EQ(get_u32(&sm->image()[ir::seq_begin]), static_cast<std::uint32_t>(got[0].second));
   // Back to continuous mode: results without a trigger record nothing and show 0.

@@ -31,7 +31,8 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
   EXPECT_EQ(ir::sphere_sigma + 2 * kMaxSpheres, ir::sigma_seq_end);
   EXPECT_LE(ir::sigma_seq_end + 2 - kBlockSize, 125);
   // The appended base-frame block (issue #12): the same rules.
-  EXPECT_EQ(ir::base_seq_begin, ir::sigma_seq_end + 2);
+  EXPECT_EQ(ir::targets_reserved, ir::sigma_seq_end + 2);
+  EXPECT_EQ(ir::base_seq_begin, ir::targets_reserved + ir::targets_reserved_count);
   EXPECT_EQ(ir::base_seq_begin + 2, ir::base_flags);
   EXPECT_EQ(ir::base_flags + 2, ir::base_spheres);
   EXPECT_EQ(ir::base_spheres + kMaxSpheres * ir::kBaseStride, ir::base_seq_end);
@@ -67,8 +68,8 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(ss.str().find(md), std::string::npos)
       << path << " does not contain the generated register map; paste this:\n" << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 1000–1211 | 41001–41212 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 146–209 | 30147–30210 | float32 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1403 | 41001–41404 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 338–401 | 30339–30402 | float32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
 }
 

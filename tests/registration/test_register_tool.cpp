@@ -267,7 +267,7 @@ TEST(RegisterTool, RenderedFramesEndToEnd) {
            "sphere:\n  radius_mm: 14\n";
   }
   const ToolRun r = run_tool(d, "--poses " + d / "poses.csv" + " --frames " + (d.path / "frames").string() +
-                                    " --config " + d / "sphered.yaml" + " --camera-sigma-mm 0.02" + kRobotSigma + " --output " + d / "reg.yaml");
+                                    " --config " + d / "sphered.yaml" + kRobotSigma + " --output " + d / "reg.yaml");
   ASSERT_EQ(r.code, 0) << r.err << r.out;
   std::cout << r.out;
   EXPECT_THAT(r.out, HasSubstr("poses: 16 in the file, 16 with a sphere, 16 used (convention fanuc)"));

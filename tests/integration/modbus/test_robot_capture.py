@@ -1,10 +1,10 @@
 #!/usr/bin/python3
 """Live registration capture against the real daemon (issue #12): pymodbus
 plays the robot. For each pose it writes its flange pose into holding 10..25,
-pulses the trigger, waits for the answer and checks input 145 (the recorded
+pulses the trigger, waits for the answer and checks input 337 (the recorded
 pose index); the daemon, configured with output.registration_capture and a
 registration: block, appends the pairs to poses.csv / measurements.jsonl and
-serves the sphere in the base frame (input 142..211). Then sphered-register
+serves the sphere in the base frame (input 334..403). Then sphered-register
 reads the captured files.
 
     test_robot_capture.py --sphered PATH --register PATH
@@ -104,9 +104,9 @@ def main():
                 check(not robot.c.write_registers(10, regs, slave=1).isError(), f"write pose {i}")
                 robot.set_control(CB_TRIGGER_ENABLE, CB_TRIGGER)
                 robot.wait(lambda s: bit(s, ST_ACK) and not bit(s, ST_BUSY), f"answer to pose {i}")
-                r = robot.c.read_input_registers(142, 70, slave=1).registers
-                check(r[3] == i, f"pose {i}: input 145 reads {r[3]}, not the recorded index")
-                check(r[2] == 1, "input 144: registration configured bit")
+                r = robot.c.read_input_registers(334, 70, slave=1).registers
+                check(r[3] == i, f"pose {i}: input 337 reads {r[3]}, not the recorded index")
+                check(r[2] == 1, "input 336: registration configured bit")
                 base = [regs_f32(r, 4 + 2 * k) for k in range(4)]
                 want = [sum(ROT[row][k] * SPHERE[k] for k in range(3)) + T[row] for row in range(3)]
                 check(all(abs(base[k] - want[k]) < 1.0 for k in range(3)), f"base-frame sphere {base[:3]} != {want}")
@@ -149,7 +149,7 @@ def main():
                 check(math.isnan(sb), f"{m['frame']}: base sigma {sb} without a sphere sigma")
         # sphered-register reads them; a sphere that never moved is a degenerate set, refused with the reason.
         out = subprocess.run([a.register, "--poses", os.path.join(capture, "poses.csv"), "--measurements",
-                              os.path.join(capture, "measurements.jsonl"), "--camera-sigma-mm", "0.02"], capture_output=True, text=True, timeout=60)
+                              os.path.join(capture, "measurements.jsonl")], capture_output=True, text=True, timeout=60)
         check(out.returncode == 2 and "degenerate poses: the sphere positions lie (nearly) on one line" in out.stderr,
               f"sphered-register on the capture: exit {out.returncode}: {out.stderr}{out.stdout}")
     print("PASS robot capture")
