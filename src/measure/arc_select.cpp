@@ -44,7 +44,7 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
   // of the junction).
   std::vector<std::vector<double>> res(static_cast<std::size_t>(K));
   std::vector<int> sector(n, -1);
-  std::vector<double> arc(n, 0);
+  std::vector<double> arc(n, 0), resid(n, 0);
   std::vector<std::uint8_t> bad(static_cast<std::size_t>(K)), drop(n, 0);
   // Junction margin along the rim: the 9x9 window's half width, a pixel of
   // the band's reach, and the blur's tail.
@@ -74,6 +74,7 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
       const int k = std::min(K - 1, static_cast<int>((a + kPi) / (2 * kPi) * K));
       sector[i] = k;
       arc[i] = a;
+      resid[i] = d;
       res[static_cast<std::size_t>(k)].push_back(d);
     }
     // The scale of disagreement is the typical sector's, not the fit's RMS:
@@ -96,10 +97,7 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
     std::vector<double> dev;
     for (std::size_t i = 0; i < n; ++i) {
       if (sector[i] < 0 || res[static_cast<std::size_t>(sector[i])].size() < 3) continue;
-      double d = 0, a = 0;
-      if (reuse) d = ws.info[i].d;
-      else residual_and_angle(current.ellipse, pts[i], d, a);
-      dev.push_back(std::abs(d - med[static_cast<std::size_t>(sector[i])]));
+      dev.push_back(std::abs(resid[i] - med[static_cast<std::size_t>(sector[i])]));
     }
     const double scatter = dev.size() >= 12 ? 1.4826 * median(dev) : 0.0;
     const bool bent = typical > std::max(0.1, 2.0 * scatter);
@@ -172,6 +170,9 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
     // chord's half-angle (pi x the hidden share), slowly for small occluders.
     const double half_angle = std::max(0.2, kPi * excluded_sectors / K);
     const double margin_rad = margin_px / std::sin(std::min(half_angle, kPi / 2)) / std::max(rho, 1.0);
+    // Only excluded sectors within the margin (plus one) of a point's own
+    // sector can hold a junction it is near.
+    const int reach = std::min(K / 2, static_cast<int>(std::ceil(margin_rad / sector_w)) + 1);
     int dropped = 0;
     for (std::size_t i = 0; i < n; ++i) {
       drop[i] = 0;
@@ -179,7 +180,8 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
       if (run[static_cast<std::size_t>(sector[i])]) {
         drop[i] = 1;
       } else {
-        for (int k = 0; k < K && !drop[i]; ++k) {
+        for (int dk = -reach; dk <= reach && !drop[i]; ++dk) {
+          const int k = ((sector[i] + dk) % K + K) % K;
           if (!run[static_cast<std::size_t>(k)]) continue;
           const double lo = -kPi + k * sector_w, hi = lo + sector_w;
           double da = std::min(std::abs(std::remainder(arc[i] - lo, 2 * kPi)),
