@@ -43,6 +43,14 @@ struct SphereResult {
   // rejected later (range, free rim, uncertainty). Not published; the cold
   // search uses it to choose between its two reports.
   bool sphere_shaped = false;
+  // Robot base frame (issue #12): set only with `registration:` configured and
+  // for valid spheres, NaN otherwise. sigma_base_mm: per-axis 1 sigma of
+  // position_base_mm, the measurement's and the registration's together.
+  cv::Vec3d position_base_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::quiet_NaN()};
+  cv::Vec3d sigma_base_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
+                          std::numeric_limits<double>::quiet_NaN()};
+  double sigma_base_3d_mm = std::numeric_limits<double>::quiet_NaN();  // sqrt of the base-frame covariance's trace
 };
 
 struct SphereDistance {
@@ -58,6 +66,7 @@ struct Measurement {
   std::vector<SphereDistance> distances;  // every pair of valid spheres, a < b
   double total_ms = 0;        // processing time of Pipeline::measure
   std::uint16_t trigger_tag = 0;  // echoed from the PLC trigger (0 in continuous mode)
+  bool base_frame = false;    // registration: applied, spheres carry position_base_mm (issue #12)
 };
 
 }  // namespace sphered

@@ -13,6 +13,8 @@
 #include "measure/pipeline.hpp"
 #include "measure/zernike.hpp"
 #include "modbus/server.hpp"
+#include "registration/registration_config.hpp"
+#include "app/registration_capture.hpp"
 #include "runtime/notify.hpp"
 #include "runtime/runtime.hpp"
 
@@ -94,10 +96,22 @@ int run_daemon(const Config& config) {
   MeasurementControl control;
   auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
-                  [pipeline](const Frame& f) { return pipeline->measure(f); });
+                  [pipeline, reg = cfg.registration](const Frame& f) {
+                    Measurement m = pipeline->measure(f);
+                    registration::to_base_frame(reg, m);  // no-op without registration:
+                    return m;
+                  });
+  // Live registration capture: the Modbus poll thread records robot pose + result pairs.
+  std::shared_ptr<RegistrationCapture> capture;
+  if (!cfg.output.registration_capture.empty())
+    capture = std::make_shared<RegistrationCapture>(cfg.output.registration_capture);
   std::unique_ptr<ModbusServer> modbus;
   if (cfg.modbus.enabled) {
     modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);
+    if (capture)
+      modbus->set_pose_recorder([capture](const modbus::RobotPoseSample& p, const PublishedResult& r) {
+        return capture->record(p, r);
+      });
     modbus->start();
     spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
   }

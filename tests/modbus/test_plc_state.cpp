@@ -282,14 +282,16 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);  // the appended uncertainty block
-  EXPECT_EQ(sm->read_input(122, 21, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_input(142, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(122, 125, out.data()), ex::none);
+  EXPECT_EQ(sm->read_input(334, 70, out.data()), ex::none);  // the appended base-frame block
+  EXPECT_EQ(sm->read_input(334, 71, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(404, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(9, 2, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(10, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(25, 2, out.data()), ex::illegal_address);  // 10..25: the robot pose (issue #12)
+  EXPECT_EQ(sm->read_holding(26, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(999, 1, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_holding(1141, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_holding(1141, 2, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_holding(1403, 1, out.data()), ex::none);
+  EXPECT_EQ(sm->read_holding(1403, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(65535, 1, out.data()), ex::illegal_address);
 
   ASSERT_TRUE(frame());
@@ -299,10 +301,10 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_TRUE(std::equal(mirror.begin(), mirror.end(), out.begin()));
 
   const std::uint16_t v[3] = {7, 8, 9};
-  EXPECT_EQ(sm->write_holding(8, std::span(v, 3)), ex::illegal_address);
+  EXPECT_EQ(sm->write_holding(24, std::span(v, 3)), ex::illegal_address);
   EXPECT_EQ(sm->write_holding(1000, std::span(v, 1)), ex::illegal_address);
-  EXPECT_EQ(sm->write_holding(10, std::span(v, 1)), ex::illegal_address);
-  ASSERT_EQ(sm->read_holding(8, 2, out.data()), ex::none);
+  EXPECT_EQ(sm->write_holding(26, std::span(v, 1)), ex::illegal_address);
+  ASSERT_EQ(sm->read_holding(24, 2, out.data()), ex::none);
   EXPECT_EQ(out[0], 0) << "a refused multi-write applies nothing";
   const std::uint16_t bad = 0x0040;
   EXPECT_EQ(sm->write_holding(hr::control, std::span(&bad, 1)), ex::illegal_value);
@@ -356,4 +358,72 @@ TEST_F(PlcStateTest, UncertaintyBlockFollowsV1WithItsOwnSequence) {
   std::array<std::uint16_t, 20> ext{};
   ASSERT_EQ(sm->read_input(ir::sigma_seq_begin, 20, ext.data()), ex::none);
   EXPECT_EQ(ext[2], b[ir::sphere_sigma]);
+}
+
+// The base-frame block (issue #12): NaN and flag 0 without registration, the
+// base positions and their 3D sigma with it, bracketed by its own sequence.
+TEST_F(PlcStateTest, BaseFrameBlockServesRegisteredPositions) {
+  make();
+  k = 2;
+  Measurement m = synthetic_measurement(++k);
+  ASSERT_GE(m.spheres.size(), 2u);
+  {
+    auto r = store.publish(Measurement(m));
+    sm->on_result({r, gate.observe()});
+    const auto& b = sm->image();
+    EXPECT_EQ(b[ir::base_flags], 0);
+    for (int i = 0; i < kMaxSpheres * 4; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + 2 * i], FloatWordOrder::abcd))) << i;
+  }
+  m.base_frame = true;
+  m.spheres[0].valid = true;
+  m.spheres[0].position_base_mm = {1200.5, -30.25, 845.0};
+  m.spheres[0].sigma_base_3d_mm = 0.071;
+  m.spheres[1].valid = false;
+  m.spheres[1].position_base_mm = {1, 2, 3};  // a rejected sphere is not served
+  auto r = store.publish(std::move(m));
+  sm->on_result({r, gate.observe()});
+  const auto& b = sm->image();
+  EXPECT_EQ(b[ir::base_flags], 1);
+  EXPECT_EQ(get_u32(&b[ir::base_seq_begin]), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(get_u32(&b[ir::base_seq_end]), get_u32(&b[ir::seq_end]));
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres], FloatWordOrder::abcd), 1200.5f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 2], FloatWordOrder::abcd), -30.25f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 4], FloatWordOrder::abcd), 845.0f);
+  EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 6], FloatWordOrder::abcd), 0.071f);
+  EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + ir::kBaseStride], FloatWordOrder::abcd)));
+}
+
+// Live registration capture: the pose in holding 10..25 is latched at the
+// trigger, handed to the recorder with the result that answers the trigger,
+// and input 145 shows the recorded index with that result.
+TEST_F(PlcStateTest, RobotPoseIsRecordedWithTheResultThatAnswersItsTrigger) {
+  make();
+  std::vector<std::pair<RobotPoseSample, std::uint64_t>> got;
+  sm->set_pose_recorder([&](const RobotPoseSample& p, const PublishedResult& r) {
+    got.emplace_back(p, r.result_seq);
+    return true;
+  });
+  control_word(bit(control_bit::trigger_enable));
+  // Pose 7, KUKA: X Y Z A B C as float32 (ABCD), written in one FC16 with the index and convention.
+  std::array<std::uint16_t, 16> w{};
+  w[0] = 7;
+  w[1] = 1;
+  const float vals[6] = {1250.5f, -120.25f, 880.0f, 175.0f, -12.5f, 178.0f};
+  for (int j = 0; j < 6; ++j) put_f32(&w[2 + 2 * j], vals[j], FloatWordOrder::abcd);
+  ASSERT_EQ(sm->write_holding(hr::pose_index, w), ex::none);
+  EXPECT_FALSE(frame()) << "trigger mode: nothing measured, nothing recorded";
+  EXPECT_TRUE(got.empty());
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  ASSERT_TRUE(frame());  // the measurement thread consumes the trigger and publishes its answer
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].first.index, 7);
+  EXPECT_EQ(got[0].first.convention, 1);
+  for (int j = 0; j < 6; ++j) EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(j)]), vals[j]);
+  EXPECT_EQ(reg(ir::base_recorded_pose), 7);
+  EXPECT_EQ(get_u32(&sm->image()[ir::seq_begin]), static_cast<std::uint32_t>(got[0].second));
+  // Back to continuous mode: results without a trigger record nothing and show 0.
+  control_word(0);
+  ASSERT_TRUE(frame());
+  EXPECT_EQ(got.size(), 1u);
+  EXPECT_EQ(reg(ir::base_recorded_pose), 0);
 }
