@@ -8,6 +8,7 @@ add_subdirectory(io)        # image folders, JSON Lines
 add_subdirectory(targets)   # rigid targets: matching, pose, stable sphere ids
 add_subdirectory(measure)   # segment -> zernike -> conic fit -> sphere geometry
 add_subdirectory(sim)       # the renderer with exact ground truth
+add_subdirectory(registration)  # camera -> robot base registration (solver, pose conventions, config)
 add_subdirectory(capture)   # FrameSource backends: aravis | v4l2 | sim | folder
 add_subdirectory(state)     # ResultStore, StatusBoard, MeasurementControl, ErrorCode
 add_subdirectory(modbus)    # Modbus TCP server and register map

@@ -9,6 +9,7 @@
 #include "capture/camera_config.hpp"
 #include "measure/pipeline.hpp"
 #include "modbus/modbus_config.hpp"
+#include "registration/registration_config.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered {
@@ -17,6 +18,7 @@ class ConfigSection;
 struct OutputConfig {
   std::string jsonl;                // output.jsonl: live daemon writes JSON Lines here ("" = off, "-" = stdout)
   int stats_interval_s = 10;        // output.stats_interval_s: periodic counters at info level
+  std::string registration_capture; // output.registration_capture: folder for live robot pose + result pairs ("" = off)
 };
 
 struct Config {
@@ -26,6 +28,7 @@ struct Config {
   CameraConfig camera;              // camera.*
   ModbusConfig modbus;              // modbus.*
   OutputConfig output;              // output.*
+  registration::RegistrationConfig registration;  // registration.*: camera -> robot base (sphered-register)
   std::string log_level = "info";   // log_level: trace | debug | info | warn | error
 };
 

@@ -196,3 +196,24 @@ TEST(Config, UncertaintyAndOcclusionKeys) {
   bad.replace(bad.find("radius_mm: 14.0"), 15, "radius_mm: 14.0\n  min_free_rim: 0.3");
   EXPECT_NE(config_error_of(bad).find("sphere.min_free_rim"), std::string::npos);
 }
+
+// registration: (issue #12; the rules themselves: tests/registration/test_registration_config.cpp).
+TEST(Config, RegistrationBlockIsParsedAndChecked) {
+  EXPECT_FALSE(parse_config(kMinimal).registration.enabled);
+  const std::string block =
+      "registration:\n  rotation: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]\n  translation_mm: [1000, 200, 50]\n"
+      "  sigma_rotation_deg: [0.01, 0.01, 0.02]\n  sigma_translation_mm: [0.05, 0.05, 0.1]\n";
+  const Config c = parse_config(std::string(kMinimal) + block);
+  ASSERT_TRUE(c.registration.enabled);
+  EXPECT_DOUBLE_EQ(c.registration.R(1, 0), 1.0);
+  EXPECT_DOUBLE_EQ(c.registration.t_mm.x(), 1000.0);
+  const std::string msg = config_error_of(std::string(kMinimal) + "registration:\n  translation_mm: [1, 2]\n");
+  EXPECT_NE(msg.find("registration.rotation"), std::string::npos) << msg;
+}
+
+TEST(Config, RegistrationCaptureNeedsModbus) {
+  const std::string msg = config_error_of(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\n");
+  EXPECT_NE(msg.find("key 'output.registration_capture' = '/tmp/cap': needs modbus.enabled: true"), std::string::npos) << msg;
+  const Config c = parse_config(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\nmodbus:\n  enabled: true\n");
+  EXPECT_EQ(c.output.registration_capture, "/tmp/cap");
+}

@@ -149,3 +149,19 @@ TEST(Jsonl, TargetsBlockWithPoseSigmaAndConventions) {
   // Without targets configured the key is absent (lines unchanged).
   EXPECT_FALSE(parse(to_json_line(sample())).contains("targets"));
 }
+
+// With registration: configured the app fills the base-frame fields; without,
+// they are NaN and the keys are absent (issue #12, docs/registration.md).
+TEST(Jsonl, BaseFramePositionOnlyWhenRegistered) {
+  Measurement m = sample();
+  EXPECT_FALSE(parse(to_json_line(m))["spheres"][0].contains("position_base_mm"));
+  m.spheres[0].position_base_mm = {1200.5, -30.25, 845.125};
+  m.spheres[0].sigma_base_mm = {0.031, 0.042, 0.053};
+  m.spheres[1].position_base_mm = {1, 2, 3};  // invalid sphere: never published
+  const json j = parse(to_json_line(m));
+  const json& a = j["spheres"][0];
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("x").get<double>(), 1200.5);
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("z").get<double>(), 845.125);
+  EXPECT_DOUBLE_EQ(a.at("sigma_base_mm").at("y").get<double>(), 0.042);
+  EXPECT_FALSE(j["spheres"][1].contains("position_base_mm"));
+}
