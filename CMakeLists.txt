@@ -21,12 +21,18 @@ option(SPHERED_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 
 find_package(PkgConfig REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(PNG REQUIRED)   # the daemon's frame decoder (src/io/image_decode.cpp)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
-set_package_properties(OpenCV PROPERTIES TYPE REQUIRED PURPOSE "image I/O, undistortion, calibration")
+set_package_properties(OpenCV PROPERTIES TYPE REQUIRED PURPOSE "image processing, undistortion, calibration")
+# The daemon links only these OpenCV modules. opencv_imgcodecs (with GDAL,
+# poppler, MariaDB, curl, X11 behind it) is for the tools and tests only:
+# SPHERED_IMGCODECS below.
+set(SPHERED_OPENCV_CORE_LIBS opencv_core opencv_imgproc opencv_calib3d)
+set(SPHERED_IMGCODECS opencv_imgcodecs)
 set_package_properties(Eigen3 PROPERTIES TYPE REQUIRED PURPOSE "conic fit and sphere geometry solvers")
 
 if(SPHERED_WITH_ARAVIS)

@@ -7,9 +7,9 @@ target_include_directories(sphered_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
 target_link_libraries(sphered_core
-  PUBLIC  ${OpenCV_LIBS} Eigen3::Eigen spdlog::spdlog Threads::Threads
+  PUBLIC  ${SPHERED_OPENCV_CORE_LIBS} Eigen3::Eigen spdlog::spdlog Threads::Threads
   PUBLIC  yaml-cpp
-  PRIVATE PkgConfig::MODBUS sphered_warnings)
+  PRIVATE PkgConfig::MODBUS PNG::PNG sphered_warnings)
 
 configure_file(${PROJECT_SOURCE_DIR}/include/sphered/version.hpp.in
                ${PROJECT_BINARY_DIR}/include/sphered/version.hpp @ONLY)

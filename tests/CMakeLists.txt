@@ -9,7 +9,10 @@ function(sphered_add_test name)
     set(T_TIMEOUT 300)
   endif()
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE sphered::core GTest::gtest GTest::gmock GTest::gtest_main sphered_warnings ${T_LIBS})
+  # Tests write and read images with OpenCV's imgcodecs (the daemon does not
+  # link it) and the calibration tests use sphered::calib.
+  target_link_libraries(${name} PRIVATE sphered::calib ${SPHERED_IMGCODECS} sphered::core GTest::gtest GTest::gmock
+                        GTest::gtest_main sphered_warnings ${T_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})  # support/ helpers
   target_compile_definitions(${name} PRIVATE
     SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")

@@ -5,12 +5,18 @@
 
 #include "sphered/config.hpp"
 #include "sphered/config_reader.hpp"
+#include "sphered/io/image_decode.hpp"
 
 namespace sphered {
 
 namespace {
 
 int to_int(std::int64_t v) { return static_cast<int>(v); }
+
+// The simulator renders every frame in memory (with supersampling): beyond
+// 8192 px a side a frame costs seconds and gigabytes, far past any sensor it
+// stands in for.
+constexpr int kSimMaxSide = 8192;
 
 cv::Vec3d vec3(ConfigSection& s, const std::string& key, const cv::Vec3d& def) {
   if (!s.has(key)) {
@@ -101,9 +107,10 @@ void parse_sim(ConfigSection& s, const CameraModel& calibration, double sphere_r
   if (s.has("image_size")) {
     const auto sz = s.numbers("image_size", 2, 2);
     const std::string shown = ConfigSection::render(s.raw("image_size"));
-    if (sz[0] < 16 || sz[1] < 16 || sz[0] > 65535 || sz[1] > 65535 || sz[0] != std::floor(sz[0]) ||
+    if (sz[0] < 16 || sz[1] < 16 || sz[0] > kSimMaxSide || sz[1] > kSimMaxSide || sz[0] != std::floor(sz[0]) ||
         sz[1] != std::floor(sz[1]))
-      s.fail("image_size", shown, "must be [width, height], integers in [16, 65535]");
+      s.fail("image_size", shown,
+             "must be [width, height], integers in [16, " + std::to_string(kSimMaxSide) + "] (the simulator's limit)");
     const cv::Size size(static_cast<int>(sz[0]), static_cast<int>(sz[1]));
     if (sc_scene.camera.image_size && *sc_scene.camera.image_size != size)
       s.fail("image_size", shown,
@@ -127,7 +134,7 @@ void parse_sim(ConfigSection& s, const CameraModel& calibration, double sphere_r
   sc_scene.noise.seed = static_cast<std::uint64_t>(s.integer("seed", 1, 0, std::numeric_limits<std::int64_t>::max()));
   sc_scene.supersample = to_int(s.integer("supersample", sc_scene.supersample, 1, 64));
   const double default_radius = s.number("radius_mm", sphere_radius_mm > 0 ? sphere_radius_mm : 0, 0.1, 1000);
-  for (ConfigSection& sp : s.sections("spheres")) {
+  for (ConfigSection& sp : s.sections("spheres", 64)) {
     sim::SphereSpec spec;
     if (!sp.has("center_mm")) sp.fail("center_mm", "<missing>", "required: [x, y, z] in mm, camera frame");
     spec.center_mm = vec3(sp, "center_mm", {});
@@ -136,7 +143,6 @@ void parse_sim(ConfigSection& s, const CameraModel& calibration, double sphere_r
     sp.finish();
     sc_scene.spheres.push_back(spec);
   }
-  if (sc_scene.spheres.size() > 64) s.fail("spheres", std::to_string(sc_scene.spheres.size()) + " spheres", "at most 64");
   {
     ConfigSection m = s.section("motion");
     parse_motion(m, sc.motion);
@@ -159,10 +165,22 @@ CameraConfig parse_camera_config(ConfigSection& s, const CameraModel& calibratio
     ConfigSection ss = s.section("sim");
     parse_sim(ss, calibration, sphere_radius_mm, c.sim);
   }
+  // calibration.image_size is held to kMaxFrameSide (the largest sensor the
+  // camera backends deliver) by parse_calibration(); the simulator, which
+  // renders what the calibration says, has a lower limit.
+  if (c.backend == "sim") {
+    const cv::Size sz = c.sim.scene.size;
+    if (sz.width > kSimMaxSide || sz.height > kSimMaxSide)
+      throw ConfigError(c.sim.use_own_calibration ? "camera.sim.calibration.image_size" : "calibration.image_size",
+                        "'" + std::to_string(sz.width) + "x" + std::to_string(sz.height) + "'",
+                        "must be at most " + std::to_string(kSimMaxSide) +
+                            " px a side with camera.backend sim (the simulator renders every frame in memory)");
+  }
   {
     ConfigSection f = s.section("folder");
     c.folder.path = f.string("path", c.folder.path);
     c.folder.loop = f.boolean("loop", c.folder.loop);
+    c.folder.image_size = calibration.image_size;
     if (c.backend == "folder" && c.folder.path.empty())
       f.fail("path", "<missing>", "required when camera.backend is folder");
     f.finish();

@@ -1,1 +1,1 @@
-target_sources(sphered_core PRIVATE image_files.cpp jsonl.cpp replay.cpp)
+target_sources(sphered_core PRIVATE image_decode.cpp image_files.cpp jsonl.cpp replay.cpp)

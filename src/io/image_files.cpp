@@ -15,13 +15,15 @@ bool has_image_extension(const fs::path& p, std::span<const std::string_view> ex
 }
 
 std::optional<std::vector<fs::path>> list_image_files(const fs::path& dir, std::span<const std::string_view> extensions,
-                                                      std::string* error) {
+                                                      std::string* error, bool include_special) {
   std::error_code ec;
   std::vector<fs::path> out;
   fs::directory_iterator it(dir, ec);
   for (const fs::directory_iterator end; !ec && it != end; it.increment(ec)) {
     std::error_code fec;
-    if (it->is_regular_file(fec) && has_image_extension(it->path(), extensions)) out.push_back(it->path());
+    if (!has_image_extension(it->path(), extensions)) continue;
+    if (it->is_regular_file(fec)) out.push_back(it->path());
+    else if (include_special && !it->is_directory(fec)) out.push_back(it->path());
   }
   if (ec) {
     if (error) *error = "cannot read folder '" + dir.string() + "': " + ec.message();

@@ -1,15 +1,19 @@
 #include "sphered/io/replay.hpp"
 
+#include <signal.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "sphered/io/image_decode.hpp"
 #include "sphered/io/image_files.hpp"
 #include "sphered/io/jsonl.hpp"
 #include "sphered/measure/pipeline.hpp"
@@ -18,10 +22,15 @@ namespace sphered {
 
 int run_replay(const Config& cfg, const ReplayOptions& opts) {
   namespace fs = std::filesystem;
+  // A closed output pipe is a write error (EPIPE) with a message, not death by SIGPIPE.
+  struct sigaction ign {};
+  ign.sa_handler = SIG_IGN;
+  sigemptyset(&ign.sa_mask);
+  sigaction(SIGPIPE, &ign, nullptr);
   std::error_code ec;
   if (!fs::is_directory(opts.dir, ec)) throw StartupError("--replay: '" + opts.dir + "' is not a readable directory");
   std::string list_error;
-  const auto listed = list_image_files(opts.dir, kFrameImageExtensions, &list_error);
+  const auto listed = list_image_files(opts.dir, kFrameImageExtensions, &list_error, /*include_special=*/true);
   if (!listed) throw StartupError("--replay: " + list_error);
   const std::vector<fs::path>& files = *listed;
 
@@ -35,6 +44,8 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
   if (files.empty()) spdlog::warn("replay: no image files (png, tif, bmp, pgm, jpg) in '{}'", opts.dir);
 
   Pipeline pipeline(cfg.calibration, cfg.pipeline);
+  ImageLimits limits;
+  limits.exact = cfg.calibration.image_size;
   std::size_t ok = 0, empty = 0, errors = 0;
   for (std::size_t i = 0; i < files.size(); ++i) {
     Frame f;
@@ -43,13 +54,30 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
     f.meta.name = files[i].filename().string();
     f.meta.t_realtime_ns = now_realtime_ns();
     f.meta.t_monotonic_ns = now_monotonic_ns();
-    f.image = cv::imread(files[i].string(), cv::IMREAD_GRAYSCALE);
-    if (f.image.empty()) {
+    DecodedImage d = decode_image_file(files[i], limits);
+    if (d.ok()) {
+      f.image = std::move(d.image);
+    } else {
       f.meta.status = FrameStatus::corrupt;
-      f.meta.error = "unreadable or corrupt image file";
+      f.meta.error = d.error;
     }
     const Measurement m = pipeline.measure(f);
+    // Flushed per line and checked: a full disk or a reader that went away
+    // ends the run at the first line that did not get out, named, rc 1.
+    errno = 0;
     *out << to_json_line(m) << '\n';
+    out->flush();
+    if (!*out) {
+      const int e = errno;
+      const std::string where = opts.output.empty() || opts.output == "-" ? "stdout" : "'" + opts.output + "'";
+      if (e == EPIPE)
+        spdlog::error("replay: output {} closed by its reader (broken pipe) at line {} ({}): stopping", where, i + 1,
+                      f.meta.name);
+      else
+        spdlog::error("replay: writing line {} ({}) to {} failed ({}): stopping", i + 1, f.meta.name, where,
+                      e ? std::strerror(e) : "write error");
+      return 1;
+    }
     if (m.status == MeasureStatus::ok) ++ok;
     else if (m.status == MeasureStatus::no_sphere) ++empty;
     else {
@@ -57,8 +85,6 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
       spdlog::warn("replay: {}: {}", f.meta.name, m.error);
     }
   }
-  out->flush();
-  if (!*out) throw StartupError("--output: write failed");
   spdlog::info("replay: {} frames: {} ok, {} without sphere, {} errors", files.size(), ok, empty, errors);
   return 0;
 }

@@ -172,6 +172,16 @@ Measurement Pipeline::measure(const Frame& frame) {
     prior_.clear();
     return finish();
   }
+  // The cold search decimates by segmentation.decimation (cv::resize throws
+  // below one decimated pixel); a frame this small holds no measurable sphere.
+  const int min_side = std::max(16, 4 * std::max(1, params_.segment.decimation));
+  if (img.cols < min_side || img.rows < min_side) {
+    m.status = MeasureStatus::error;
+    m.error = "frame " + size_text(img.size()) + " too small: both sides must be at least " + std::to_string(min_side) +
+              " px (16, and 4 x segmentation.decimation " + std::to_string(params_.segment.decimation) + ")";
+    prior_.clear();
+    return finish();
+  }
   if (camera_.image_size && img.size() != *camera_.image_size) {
     m.status = MeasureStatus::error;
     m.error = "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);

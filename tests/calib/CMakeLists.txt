@@ -2,7 +2,7 @@
 # process, and the end-to-end check through the measurement pipeline.
 # calib_views.cpp renders the shared 30-view set once into the build tree.
 add_library(calib_test_views STATIC calib_views.cpp)
-target_link_libraries(calib_test_views PUBLIC sphered::core GTest::gtest PRIVATE sphered_warnings)
+target_link_libraries(calib_test_views PUBLIC sphered::calib ${SPHERED_IMGCODECS} GTest::gtest PRIVATE sphered_warnings)
 target_compile_definitions(calib_test_views PRIVATE SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
 sphered_add_test(test_checkerboard SOURCES test_checkerboard.cpp LIBS calib_test_views LABELS unit TIMEOUT 120)

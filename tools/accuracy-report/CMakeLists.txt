@@ -1,2 +1,2 @@
 add_executable(accuracy-report main.cpp)
-target_link_libraries(accuracy-report PRIVATE sphered::core sphered_warnings)
+target_link_libraries(accuracy-report PRIVATE sphered::core ${SPHERED_IMGCODECS} sphered_warnings)

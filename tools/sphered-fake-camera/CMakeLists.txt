@@ -11,5 +11,5 @@ target_link_libraries(sphered_fake_gige
   PRIVATE PkgConfig::ARAVIS sphered_warnings)
 
 add_executable(sphered-fake-camera main.cpp)
-target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::core PkgConfig::ARAVIS sphered_warnings)
+target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::core ${SPHERED_IMGCODECS} PkgConfig::ARAVIS sphered_warnings)
 install(TARGETS sphered-fake-camera RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -8,6 +8,7 @@
 // camera.sim.* and camera.folder.* only matter for their backends but are
 // always validated.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -66,6 +67,7 @@ struct SimConfig {
 struct FolderConfig {
   std::string path;                 // camera.folder.path (required for backend folder)
   bool loop = true;                 // camera.folder.loop: start over after the last image
+  std::optional<cv::Size> image_size;  // calibration.image_size: frames of another size are refused from the header
 };
 
 struct CameraConfig {

@@ -11,7 +11,8 @@ struct ReplayOptions {
   std::string output;    // --output FILE ("" or "-" = stdout)
 };
 
-// Returns the process exit code (0 = run completed). Throws StartupError when
+// Returns the process exit code (0 = run completed, 1 = a line could not be
+// written: full disk, closed pipe; the log names the line). Throws StartupError when
 // DIR or the output cannot be opened.
 int run_replay(const Config& cfg, const ReplayOptions& opts);
 

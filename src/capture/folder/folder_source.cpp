@@ -4,10 +4,10 @@
 #include <system_error>
 #include <thread>
 
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "sphered/io/image_decode.hpp"
 #include "sphered/io/image_files.hpp"
 
 namespace sphered::capture {
@@ -28,7 +28,7 @@ void FolderSource::camera_error(const std::string& kind, const std::string& text
 
 bool FolderSource::relist() {
   std::string err;
-  auto files = list_image_files(cfg_.path, kFrameImageExtensions, &err);
+  auto files = list_image_files(cfg_.path, kFrameImageExtensions, &err, /*include_special=*/true);
   if (!files) {
     camera_error("folder_unreadable", err);
     std::lock_guard lk(mu_);
@@ -94,13 +94,16 @@ std::optional<Frame> FolderSource::next(std::chrono::milliseconds timeout) {
   f.meta.source_frame_id = index_;
   f.meta.name = file.filename().string();
   ++index_;
-  f.image = cv::imread(file.string(), cv::IMREAD_GRAYSCALE);
+  ImageLimits limits;
+  limits.exact = cfg_.image_size;
+  DecodedImage d = decode_image_file(file, limits);
   f.meta.t_realtime_ns = now_realtime_ns();
   f.meta.t_monotonic_ns = now_monotonic_ns();
-  if (f.image.empty() || f.image.type() != CV_8UC1) {
+  if (d.ok()) {
+    f.image = std::move(d.image);
+  } else {
     f.meta.status = FrameStatus::corrupt;
-    f.meta.error = "cannot decode '" + file.string() + "' as an 8-bit grey image";
-    f.image.release();
+    f.meta.error = "'" + file.string() + "': " + d.error;
   }
   const bool overrun = pacer_.advance();
   std::lock_guard lk(mu_);
