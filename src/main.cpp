@@ -129,6 +129,11 @@ int main(int argc, char** argv) {
   } catch (const sphered::StartupError& e) {
     spdlog::error("{}: {}", args.config, e.what());
     return 2;
+  } catch (const std::exception& e) {
+    // Every rule is meant to throw ConfigError; anything else is a reader
+    // bug, but still a bad configuration and never an abort.
+    spdlog::error("{}: config: cannot be read ({}; a bug: please report the file)", args.config, e.what());
+    return 2;
   }
   if (args.log_level.empty()) spdlog::set_level(spdlog::level::from_str(cfg.log_level));
 

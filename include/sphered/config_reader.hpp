@@ -39,8 +39,9 @@ class ConfigSection {
   std::vector<std::string> strings(const std::string& key, const std::vector<std::string>& def);
   // A nested mapping (missing -> empty section; wrong type -> error).
   ConfigSection section(const std::string& key);
-  // A sequence of mappings, each as its own section ("key[3].field").
-  std::vector<ConfigSection> sections(const std::string& key);
+  // A sequence of at most max_size mappings, each as its own section
+  // ("key[3].field"); the size is checked before any entry is read.
+  std::vector<ConfigSection> sections(const std::string& key, std::size_t max_size = 1024);
   // Raw access for unusual shapes; marks the key consumed.
   YAML::Node raw(const std::string& key);
   // Throws ConfigError naming the first key nobody read. Every parser calls
@@ -48,7 +49,23 @@ class ConfigSection {
   void finish() const;
 
   [[noreturn]] void fail(const std::string& key, const std::string& value, const std::string& rule) const;
-  static std::string render(const YAML::Node& n);  // value as text for messages
+  // Value as text for messages, bounded: long scalars are cut, large lists
+  // and mappings summarised.
+  static std::string render(const YAML::Node& n);
+
+  // Limits every YAML document sphered reads (config, calibration_file) is
+  // held to before any key is read.
+  // 256 KiB: a config is a few KB, a sphered-calibrate file ~100 bytes a view;
+  // yaml-cpp parses the densest 256 KiB (flow lists of empty mappings) in
+  // ~0.4 s, so a bad file is refused within a second.
+  static constexpr std::size_t kMaxFileBytes = 256 << 10;
+  static constexpr std::size_t kMaxNodes = 100000;        // values, aliases counted where they are used
+  static constexpr int kMaxDepth = 32;
+  // Throws ConfigError (keys prefixed with `origin`, "" for the main config) on what the key readers could
+  // not tell apart: a key that is not a plain scalar, a key given twice in one
+  // mapping (naming both lines), nesting deeper than kMaxDepth, more than
+  // kMaxNodes values (alias bombs).
+  static void check_document(const YAML::Node& doc, const std::string& origin);
 
  private:
   YAML::Node get(const std::string& key);

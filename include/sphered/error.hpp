@@ -10,17 +10,27 @@
 //    are bugs; the runtime catches them at the thread boundary, logs and counts.
 //  * Capture backends report camera trouble through FrameSource status and
 //    counters and reconnect themselves; they throw only from open() at start-up.
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 
 namespace sphered {
 
-// A configuration value broke a rule. what() names key, value and rule.
+// A configuration value broke a rule. what() names key, value and rule; key
+// and value are cut to kMaxShown characters (a 50 MB value must not become a
+// 50 MB log line).
 class ConfigError : public std::runtime_error {
  public:
+  static constexpr std::size_t kMaxShown = 160;
+  static std::string clip(std::string s) {
+    if (s.size() <= kMaxShown) return s;
+    const std::size_t n = s.size();
+    s.resize(kMaxShown);
+    return s + "... (" + std::to_string(n) + " characters)";
+  }
   ConfigError(std::string key, std::string value, std::string rule)
-      : std::runtime_error("config: key '" + key + "' = " + value + ": " + rule),
-        key_(std::move(key)), value_(std::move(value)), rule_(std::move(rule)) {}
+      : std::runtime_error("config: key '" + clip(key) + "' = " + clip(value) + ": " + rule),
+        key_(clip(std::move(key))), value_(clip(std::move(value))), rule_(std::move(rule)) {}
   explicit ConfigError(const std::string& message) : std::runtime_error("config: " + message) {}
   const std::string& key() const noexcept { return key_; }
   const std::string& value() const noexcept { return value_; }

@@ -1,12 +1,79 @@
 #include "sphered/config.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "sphered/config_reader.hpp"
+#include "sphered/io/image_decode.hpp"
 
 namespace sphered {
+
+namespace {
+
+// A calibration is only usable if its distortion model is a one-to-one map
+// onto the image: points must be undistorted by inverting it. Checked on the
+// model itself, not on the numbers: along 72 rays from the principal point the
+// undistorted radius is walked outward until the distorted point leaves the
+// image (its size, else [0, 2cx] x [0, 2cy]); on the way the Jacobian of the
+// map must stay positive (no fold) and the distortion may change a point's
+// distance from the principal point by at most a factor of 2 (k1 = 1e10 is
+// one-to-one but maps a 0.03 degree cone onto the whole sensor; real lenses
+// within the 5-term model stay well inside 0.5 to 2). "" when plausible.
+std::string distortion_problem(const CameraModel& cam) {
+  if (!cam.has_distortion()) return {};
+  const double w = cam.image_size ? cam.image_size->width : 2 * cam.cx;
+  const double h = cam.image_size ? cam.image_size->height : 2 * cam.cy;
+  if (!(w > 0 && h > 0)) return {};
+  const auto inside = [&](cv::Point2d p) { return p.x >= -0.5 && p.y >= -0.5 && p.x <= w - 0.5 && p.y <= h - 0.5; };
+  // The farthest image corner in normalised units bounds how far a ray must go.
+  double r_corner = 0;
+  for (double u : {-0.5, w - 0.5})
+    for (double v : {-0.5, h - 0.5}) r_corner = std::max(r_corner, std::hypot((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy));
+  const int kRays = 72, kSteps = 600;
+  const double r_end = 2.0 * r_corner + 1e-9, dr = r_end / kSteps;
+  for (int k = 0; k < kRays; ++k) {
+    const double th = 2 * M_PI * (k + 0.5) / kRays, c = std::cos(th), sn = std::sin(th);
+    bool left = false;
+    for (int i = 1; i <= kSteps && !left; ++i) {
+      const double r = i * dr;
+      const cv::Point2d x{r * c, r * sn};
+      const cv::Point2d p = cam.distort_normalized(x);
+      // Jacobian of normalised -> distorted pixel by central differences.
+      const double e = 1e-6 * std::max(r, 1e-3);
+      const cv::Point2d px1 = cam.distort_normalized({x.x + e, x.y}), px0 = cam.distort_normalized({x.x - e, x.y});
+      const cv::Point2d py1 = cam.distort_normalized({x.x, x.y + e}), py0 = cam.distort_normalized({x.x, x.y - e});
+      const double det = ((px1.x - px0.x) * (py1.y - py0.y) - (px1.y - px0.y) * (py1.x - py0.x)) / (4 * e * e);
+      const double rd = std::hypot((p.x - cam.cx) / cam.fx, (p.y - cam.cy) / cam.fy);
+      char buf[200];
+      if (!std::isfinite(det) || !(det > 0)) {
+        std::snprintf(buf, sizeof buf,
+                      "the distortion model folds inside the image (not invertible) at pixel (%.0f, %.0f)", p.x, p.y);
+        return buf;
+      }
+      if (!(rd >= 0.5 * r && rd <= 2.0 * r)) {
+        std::snprintf(buf, sizeof buf,
+                      "the distortion model scales distances from the principal point by %.3g at pixel (%.0f, %.0f) "
+                      "inside the image (physically plausible: 0.5 to 2)",
+                      rd / r, p.x, p.y);
+        return buf;
+      }
+      left = !inside(p);
+    }
+    if (!left) return "the distortion model never reaches the image border along some direction (not invertible)";
+  }
+  return {};
+}
+
+}  // namespace
 
 CameraModel parse_calibration(ConfigSection& s) {
   CameraModel cam;
@@ -38,33 +105,90 @@ CameraModel parse_calibration(ConfigSection& s) {
   }
   if (s.has("image_size")) {
     auto sz = s.numbers("image_size", 2, 2);
-    if (sz[0] < 16 || sz[1] < 16 || sz[0] > 65535 || sz[1] > 65535 || sz[0] != std::floor(sz[0]) ||
+    if (sz[0] < 16 || sz[1] < 16 || sz[0] > kMaxFrameSide || sz[1] > kMaxFrameSide || sz[0] != std::floor(sz[0]) ||
         sz[1] != std::floor(sz[1]))
-      s.fail("image_size", ConfigSection::render(s.raw("image_size")), "must be [width, height], integers in [16, 65535]");
+      s.fail("image_size", ConfigSection::render(s.raw("image_size")),
+             "must be [width, height], integers in [16, " + std::to_string(kMaxFrameSide) +
+                 "] (no camera backend delivers a larger frame)");
     cam.image_size = cv::Size(static_cast<int>(sz[0]), static_cast<int>(sz[1]));
   } else {
     s.raw("image_size");
   }
+  if (const std::string why = distortion_problem(cam); !why.empty())
+    s.fail("dist_coeffs", ConfigSection::render(s.raw("dist_coeffs")), "physically implausible calibration: " + why);
   return cam;
 }
 
 namespace {
 
+// Config and calibration files: a regular file of at most kMaxFileBytes,
+// checked with stat() before it is opened, so a FIFO cannot hang start-up and
+// /dev/zero cannot fill the memory.
 std::string read_file(const std::filesystem::path& p, const std::string& key) {
-  std::ifstream in(p);
-  if (!in) throw ConfigError(key, "'" + p.string() + "'", "file must exist and be readable");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::string shown = "'" + p.string() + "'";
+  struct stat st{};
+  if (::stat(p.c_str(), &st) != 0)
+    throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
+  if (!S_ISREG(st.st_mode))
+    throw ConfigError(key, shown,
+                      std::string("not a regular file (") +
+                          (S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO"
+                                                               : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
+                                                                                                         : "a special file") +
+                          ")");
+  constexpr std::size_t kMax = ConfigSection::kMaxFileBytes;
+  if (static_cast<std::uintmax_t>(st.st_size) > kMax)
+    throw ConfigError(key, shown, "file is " + std::to_string(st.st_size) + " bytes, at most " + std::to_string(kMax) +
+                                      " (256 KiB) are read");
+  // O_NONBLOCK: if the path was swapped for a FIFO since stat(), open() must
+  // not wait for a writer; fstat() then refuses it.
+  const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
+  struct stat fst{};
+  if (::fstat(fd, &fst) != 0 || !S_ISREG(fst.st_mode)) {
+    ::close(fd);
+    throw ConfigError(key, shown, "not a regular file");
+  }
+  std::string text;
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int e = errno;
+      ::close(fd);
+      throw ConfigError(key, shown, std::string("cannot be read (") + std::strerror(e) + ")");
+    }
+    if (n == 0) break;
+    text.append(buf, static_cast<std::size_t>(n));
+    if (text.size() > kMax) {  // it grew since stat()
+      ::close(fd);
+      throw ConfigError(key, shown, "file is larger than " + std::to_string(kMax) + " bytes (256 KiB)");
+    }
+  }
+  ::close(fd);
+  return text;
 }
 
-YAML::Node parse_yaml(const std::string& text, const std::string& origin) {
+// One YAML document, checked by ConfigSection::check_document(). `key_prefix`
+// is "" for the main config and names the file for a calibration file.
+YAML::Node parse_yaml(const std::string& text, const std::string& origin, const std::string& key_prefix) {
+  if (text.size() > ConfigSection::kMaxFileBytes)
+    throw ConfigError(origin + ": " + std::to_string(text.size()) + " bytes, at most " +
+                      std::to_string(ConfigSection::kMaxFileBytes) + " (256 KiB) are read");
+  std::vector<YAML::Node> docs;
   try {
-    return YAML::Load(text);
+    docs = YAML::LoadAll(text);
   } catch (const YAML::Exception& e) {
     throw ConfigError(origin + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                      std::to_string(e.mark.column + 1) + ": " + e.msg);
+                      std::to_string(e.mark.column + 1) + ": " + ConfigError::clip(e.msg));
   }
+  if (docs.size() > 1)
+    throw ConfigError(origin + ": a second YAML document starts at line " + std::to_string(docs[1].Mark().line + 1) +
+                      " ('---'): sphered reads exactly one document per file; merge them or remove the separator");
+  YAML::Node doc = docs.empty() ? YAML::Node() : docs.front();
+  ConfigSection::check_document(doc, key_prefix);
+  return doc;
 }
 
 void parse_pipeline(ConfigSection& root, PipelineParams& p) {
@@ -154,7 +278,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
   } else {
     std::filesystem::path p = root.string("calibration_file", "");
     if (p.is_relative()) p = base_dir / p;
-    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string());
+    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string(), "calibration_file " + p.string() + ": ");
     // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
     // a bare file has them at the top level.
     ConfigSection file_root(cal, "");
@@ -176,6 +300,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
   {
     ConfigSection s = root.section("modbus");
     cfg.modbus = parse_modbus_config(s);
+    if (cfg.modbus.result_max_age_ms < 0) cfg.modbus.result_max_age_ms = cfg.camera.frame_timeout_ms;
   }
   {
     ConfigSection s = root.section("output");
@@ -191,13 +316,13 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
 }  // namespace
 
 Config parse_config(const std::string& yaml_text, const std::string& base_dir) {
-  return parse_root(parse_yaml(yaml_text, "<config>"), base_dir, "<config>");
+  return parse_root(parse_yaml(yaml_text, "<config>", ""), base_dir, "<config>");
 }
 
 Config load_config(const std::string& path) {
   const std::filesystem::path p(path);
   const std::string text = read_file(p, "--config");
-  return parse_root(parse_yaml(text, path), p.has_parent_path() ? p.parent_path() : ".", path);
+  return parse_root(parse_yaml(text, path, ""), p.has_parent_path() ? p.parent_path() : ".", path);
 }
 
 }  // namespace sphered

@@ -2,6 +2,9 @@
 
 #include <cmath>
 #include <sstream>
+#include <unordered_map>
+#include <utility>
+#include <vector>
 
 namespace sphered {
 
@@ -17,9 +20,84 @@ bool ConfigSection::has(const std::string& key) const {
   return cn && cn.IsMap() && cn[key] && !cn[key].IsNull();
 }
 
+namespace {
+
+// Counts the nodes under n, stopping at `budget` (aliases make a small file a
+// large tree; a cycle never ends).
+std::size_t count_nodes(const YAML::Node& n, std::size_t budget, int depth = 0) {
+  if (budget == 0 || depth > ConfigSection::kMaxDepth) return budget + 1;
+  std::size_t used = 1;
+  if (n.IsSequence()) {
+    for (const auto& e : n) {
+      if (used > budget) break;
+      used += count_nodes(e, budget - used, depth + 1);
+    }
+  } else if (n.IsMap()) {
+    for (const auto& kv : n) {
+      if (used > budget) break;
+      used += count_nodes(kv.first, budget - used, depth + 1);
+      if (used > budget) break;
+      used += count_nodes(kv.second, budget - used, depth + 1);
+    }
+  }
+  return used;
+}
+
+std::string line_of(const YAML::Node& n) {
+  const YAML::Mark m = n.Mark();
+  return m.line >= 0 ? std::to_string(m.line + 1) : std::string("?");
+}
+
+struct DocChecker {
+  std::string origin;
+  std::size_t nodes = 0;
+
+  [[noreturn]] void fail(const std::string& key, const std::string& value, const std::string& rule) const {
+    throw ConfigError(origin + key, value, rule);
+  }
+
+  void walk(const YAML::Node& n, const std::string& path, int depth) {
+    if (++nodes > ConfigSection::kMaxNodes)
+      fail(path.empty() ? "<document>" : path, "<more than " + std::to_string(ConfigSection::kMaxNodes) + " values>",
+           "a configuration is far smaller (aliases count once per use)");
+    if (depth > ConfigSection::kMaxDepth)
+      fail(path, "<nested deeper than " + std::to_string(ConfigSection::kMaxDepth) + " levels>",
+           "no sphered key nests that deep");
+    if (n.IsSequence()) {
+      std::size_t i = 0;
+      for (const auto& e : n) walk(e, path + "[" + std::to_string(i++) + "]", depth + 1);
+    } else if (n.IsMap()) {
+      std::unordered_map<std::string, std::string> seen;  // key -> line
+      for (const auto& kv : n) {
+        if (!kv.first.IsScalar())
+          fail(path.empty() ? "<key at line " + line_of(kv.first) + ">" : path + ".<key at line " + line_of(kv.first) + ">",
+               ConfigSection::render(kv.first), "keys must be plain scalars (names), not lists or mappings");
+        const std::string k = kv.first.Scalar();
+        const std::string kp = path.empty() ? k : path + "." + k;
+        const auto [it, fresh] = seen.emplace(k, line_of(kv.first));
+        if (!fresh)
+          fail(kp, ConfigSection::render(kv.second),
+               "given twice in one mapping: line " + it->second + " and line " + line_of(kv.first) + " (remove one)");
+        walk(kv.second, kp, depth + 1);
+      }
+    }
+  }
+};
+
+}  // namespace
+
+void ConfigSection::check_document(const YAML::Node& doc, const std::string& origin) {
+  DocChecker c{origin};
+  c.walk(doc, "", 0);
+}
+
 std::string ConfigSection::render(const YAML::Node& n) {
   if (!n) return "<missing>";
-  if (n.IsScalar()) return "'" + n.Scalar() + "'";
+  if (n.IsScalar()) return "'" + n.Scalar() + "'";  // ConfigError cuts it
+  // Big or cyclic structures are described, not printed.
+  if (count_nodes(n, 64) > 64)
+    return n.IsSequence() ? "<a list of " + std::to_string(n.size()) + " entries>"
+                          : "<a mapping of " + std::to_string(n.size()) + " keys>";
   YAML::Emitter e;
   e << YAML::Flow << n;
   return e.c_str();
@@ -130,6 +208,7 @@ std::vector<std::string> ConfigSection::strings(const std::string& key, const st
   if (!n) return def;
   if (n.IsScalar()) return {n.Scalar()};
   if (!n.IsSequence()) fail(key, render(n), "must be a string or a list of strings");
+  if (n.size() > 1024) fail(key, render(n), "at most 1024 entries");
   std::vector<std::string> out;
   for (const auto& e : n) {
     if (!e.IsScalar()) fail(key, render(n), "must be a string or a list of strings");
@@ -144,11 +223,13 @@ ConfigSection ConfigSection::section(const std::string& key) {
   return ConfigSection(n, key_path(key));
 }
 
-std::vector<ConfigSection> ConfigSection::sections(const std::string& key) {
+std::vector<ConfigSection> ConfigSection::sections(const std::string& key, std::size_t max_size) {
   YAML::Node n = get(key);
   std::vector<ConfigSection> out;
   if (!n) return out;
   if (!n.IsSequence()) fail(key, render(n), "must be a list of mappings");
+  if (n.size() > max_size)
+    fail(key, "<a list of " + std::to_string(n.size()) + " entries>", "at most " + std::to_string(max_size) + " entries");
   for (std::size_t i = 0; i < n.size(); ++i) {
     if (!n[i].IsMap()) fail(key + "[" + std::to_string(i) + "]", render(n[i]), "must be a mapping of key: value");
     out.emplace_back(n[i], key_path(key) + "[" + std::to_string(i) + "]");
@@ -161,7 +242,12 @@ YAML::Node ConfigSection::raw(const std::string& key) { return get(key); }
 void ConfigSection::finish() const {
   if (node_ && node_.IsMap()) {
     for (const auto& kv : node_) {
-      const std::string k = kv.first.as<std::string>();
+      // check_document() refuses such keys first; a section built on an
+      // unchecked node must still not throw anything but ConfigError.
+      if (!kv.first.IsScalar())
+        throw ConfigError(key_path("<key at line " + line_of(kv.first) + ">"), render(kv.first),
+                          "keys must be plain scalars (names), not lists or mappings");
+      const std::string k = kv.first.Scalar();
       if (!used_.count(k)) throw ConfigError(key_path(k), render(kv.second), "unknown key");
     }
   }
