@@ -90,6 +90,16 @@ std::optional<IpNetwork> parse_ip_network(const std::string& text) {
   } else {
     return std::nullopt;
   }
+  // An IPv4-mapped entry (::ffff:127.0.0.1/128) means that IPv4 network:
+  // peers are compared in IPv4 form (peer_bytes), so keep the entry as IPv4.
+  static constexpr std::uint8_t kMappedPrefix[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff};
+  if (n.v6 && prefix >= 96 && std::memcmp(n.addr.data(), kMappedPrefix, 12) == 0) {
+    std::array<std::uint8_t, 16> v4{};
+    std::memcpy(v4.data(), n.addr.data() + 12, 4);
+    n.addr = v4;
+    n.v6 = false;
+    prefix -= 96;
+  }
   n.prefix = prefix;
   // Zero the host bits so that equality tests only compare the network part.
   for (int bit = prefix; bit < 128; ++bit)
@@ -111,8 +121,15 @@ std::vector<std::pair<int, int>> ModbusConfig::effective_distance_pairs() const 
   return d;
 }
 
+const std::vector<IpNetwork>& loopback_networks() {
+  static const std::vector<IpNetwork> kLoopback = {*parse_ip_network("127.0.0.0/8"), *parse_ip_network("::1/128")};
+  return kLoopback;
+}
+
 bool ModbusConfig::may_write(const sockaddr* peer) const {
-  if (!write_allow) return network_list_allows(allow, peer);
+  // Unset: loopback only. Writes switch the camera offline or into trigger
+  // mode, so a host on the cell network must be named to get them.
+  if (!write_allow) return network_list_allows(loopback_networks(), peer);
   // An explicit empty write_allow means nobody may write.
   if (write_allow->empty()) return false;
   return network_list_allows(*write_allow, peer);
@@ -139,6 +156,11 @@ ModbusConfig parse_modbus_config(ConfigSection& s) {
   m.idle_timeout_ms = static_cast<int>(s.integer("idle_timeout_ms", m.idle_timeout_ms, 0, 86400000));
   m.request_timeout_ms = static_cast<int>(s.integer("request_timeout_ms", m.request_timeout_ms, 10, 60000));
   m.max_requests_per_s = static_cast<int>(s.integer("max_requests_per_s", m.max_requests_per_s, 1, 1000000));
+  // 0 = follow camera.frame_timeout_ms (load_config fills it in).
+  m.result_max_age_ms = static_cast<int>(s.integer("result_max_age_ms", 0, 0, 3600000));
+  if (m.result_max_age_ms > 0 && m.result_max_age_ms < 10)
+    s.fail("result_max_age_ms", std::to_string(m.result_max_age_ms), "must be 0 (camera.frame_timeout_ms) or in [10, 3600000]");
+  if (m.result_max_age_ms == 0) m.result_max_age_ms = -1;
 
   if (YAML::Node n = s.raw("distance_pairs")) {
     const std::string rule = "must be a list of at most 8 pairs [a, b] of sphere indices 0..7 with a != b";

@@ -46,6 +46,8 @@ bool PlcStateMachine::trigger_ready() const {
 void PlcStateMachine::show(const std::shared_ptr<const PublishedResult>& r) {
   if (r == shown_) return;
   shown_ = r;
+  shown_at_ = now_;
+  shown_answers_trigger_ = false;
   encode_result(r.get(), pairs_, cfg_.float_word_order, image_);
   completed_toggle_ = !completed_toggle_;
 }
@@ -54,9 +56,11 @@ void PlcStateMachine::on_result(const ResultEvent& ev) {
   if (!ev.result) return;
   ++counters_.results_seen;
   latest_ = ev.result;
-  if (busy_ && ev.trigger.issued >= awaited_trigger_ && !ev.trigger.pending) busy_ = false;
+  const bool answers = busy_ && ev.trigger.issued >= awaited_trigger_ && !ev.trigger.pending;
+  if (answers) busy_ = false;
   if (!buffered()) {
     show(ev.result);
+    if (answers) shown_answers_trigger_ = true;
     return;
   }
   if (queue_.size() >= static_cast<std::size_t>(cfg_.result_queue_depth)) {
@@ -90,6 +94,20 @@ SteadyTime PlcStateMachine::next_deadline() const {
   return t;
 }
 
+std::chrono::milliseconds PlcStateMachine::max_age() const {
+  return std::chrono::milliseconds(cfg_.result_max_age_ms > 0 ? cfg_.result_max_age_ms : 2000);
+}
+
+// A shown result that is no longer what the camera sees now. Buffered mode
+// is exempt: its queue is a history the PLC asked for, each entry with its own
+// frame timestamp, and stays until acknowledged.
+bool PlcStateMachine::result_stale() const {
+  if (!shown_ || buffered()) return false;
+  if (control_.offline() || !board_.running.load()) return true;
+  if (trigger_mode()) return !shown_answers_trigger_;
+  return !board_.camera_ok.load() || now_ - shown_at_ > max_age();
+}
+
 void PlcStateMachine::refresh_status() {
   std::uint16_t s = 0;
   const auto set = [&](int b, bool on) {
@@ -97,7 +115,8 @@ void PlcStateMachine::refresh_status() {
   };
   ErrorCode err = board_.snapshot().error;
   if (err == ErrorCode::none && wd_expired_) err = ErrorCode::plc_watchdog;
-  const bool result_valid = shown_ && shown_->measurement.status == MeasureStatus::ok &&
+  const bool stale = result_stale();
+  const bool result_valid = shown_ && shown_->measurement.status == MeasureStatus::ok && !stale &&
                             !(busy_ && !buffered()) && (!buffered() || !queue_.empty());
   set(status_bit::running, board_.running.load());
   set(status_bit::camera_ok, board_.camera_ok.load());
@@ -111,6 +130,8 @@ void PlcStateMachine::refresh_status() {
   set(status_bit::heartbeat, heartbeat_ & 1u);
   set(status_bit::results_overrun, overrun_);
   set(status_bit::offline, control_.offline());
+  set(status_bit::result_stale, stale);
+  set(status_bit::output_failing, board_.output_failing.load());
   image_[ir::status] = s;
   image_[ir::error_code] = static_cast<std::uint16_t>(err);
   put_u32(&image_[ir::heartbeat], heartbeat_);

@@ -62,7 +62,8 @@ constexpr std::array kStatus{
     BitEntry{status_bit::calibration_valid, "calibration valid", "a camera calibration is loaded"},
     BitEntry{status_bit::result_valid, "result valid",
              "the registers hold a measured result (status ok) that is current: cleared while a trigger is being "
-             "answered and, in buffered mode, once the shown result is acknowledged and the queue is empty"},
+             "answered, whenever result stale (bit 12) is set and, in buffered mode, once the shown result is "
+             "acknowledged and the queue is empty"},
     BitEntry{status_bit::busy, "busy", "a trigger was accepted and its result is not published yet"},
     BitEntry{status_bit::trigger_ready, "trigger ready",
              "trigger mode on, not busy, trigger ack low, online, camera ok and (buffered mode) queue not full"},
@@ -72,7 +73,15 @@ constexpr std::array kStatus{
     BitEntry{status_bit::heartbeat, "heartbeat", "toggles every second (bit 0 of the heartbeat counter)"},
     BitEntry{status_bit::results_overrun, "results overrun",
              "buffered mode: a result was dropped because the queue was full (latched until clear error)"},
-    BitEntry{status_bit::offline, "offline", "the PLC set offline: frames are not measured"},
+    BitEntry{status_bit::offline, "offline",
+             "the PLC set offline: frames are not measured (latched until the PLC clears control bit 4)"},
+    BitEntry{status_bit::result_stale, "result stale",
+             "the registers hold an old result: offline, pipeline not running, or (continuous mode) camera not ok or "
+             "no new result for modbus.result_max_age_ms, or (trigger mode) the result does not answer the last "
+             "accepted trigger; not in buffered mode, where queued results stay until acknowledged"},
+    BitEntry{status_bit::output_failing, "output failing",
+             "the last JSON Lines write (output.jsonl) failed: full disk or closed pipe; lines are lost and counted "
+             "(output_write_errors in the log)"},
 };
 
 constexpr std::array kControl{
@@ -81,7 +90,9 @@ constexpr std::array kControl{
     BitEntry{control_bit::result_ack, "result ack", "rising edge: buffered mode shows the next queued result"},
     BitEntry{control_bit::clear_error, "clear error",
              "rising edge: clears the error code, the PLC watchdog error and results overrun"},
-    BitEntry{control_bit::set_offline, "set offline", "set: stop measuring (status bit offline)"},
+    BitEntry{control_bit::set_offline, "set offline",
+             "set: stop measuring (status bits offline and result stale); latched: stays set after the writing client "
+             "disconnects, until a client clears it or sphered restarts"},
     BitEntry{control_bit::buffer_results, "buffer results enable",
              "set: results queue (modbus.result_queue_depth) and each stays until acknowledged"},
 };

@@ -36,6 +36,9 @@ constexpr std::size_t kInputCapacity = 4 * modbus::kMaxFrameSize;
 // thread drains it every loop, so this bound only matters if it is stuck.
 constexpr std::size_t kMaxInbox = 4096;
 constexpr milliseconds kMaxPollWait{250};
+// A connection idle this long may be evicted for a new client when every
+// slot is taken (README, "Robustness and security").
+constexpr milliseconds kEvictIdle{1000};
 
 std::string peer_to_string(const sockaddr_storage& ss) {
   char host[INET6_ADDRSTRLEN] = "?";
@@ -98,6 +101,7 @@ struct Connection {
   double tokens = 1;
   SteadyTime tokens_at{};
   bool dead = false;
+  bool eof = false;  // the peer half-closed: answer what it sent, then close
 };
 
 struct ModbusServer::Impl {
@@ -134,6 +138,13 @@ struct ModbusServer::Impl {
   void process(Connection& c, SteadyTime now);
   void flush(Connection& c);
   void close_conn(Connection& c, const char* why);
+  void reap_closed_peers();
+  static bool has_complete_frame(const Connection& c);
+  // Connections still open (closed ones stay in `conns`, marked dead, until
+  // run() drops them: the poll loop may hold pointers to them).
+  std::size_t live_connections() const {
+    return static_cast<std::size_t>(std::count_if(conns.begin(), conns.end(), [](const Connection& c) { return !c.dead; }));
+  }
   void drain_inbox();
 };
 
@@ -260,6 +271,33 @@ void ModbusServer::Impl::drain_inbox() {
   }
 }
 
+bool ModbusServer::Impl::has_complete_frame(const Connection& c) {
+  return c.in_len > 0 &&
+         modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status != modbus::ScanStatus::need_more;
+}
+
+// Before refusing a client for want of a slot: connections whose peer has
+// closed or reset (not yet read by the poll loop) must not hold slots.
+void ModbusServer::Impl::reap_closed_peers() {
+  std::vector<pollfd> fds;
+  std::vector<Connection*> cs;
+  for (auto& c : conns)
+    if (!c.dead) {
+      fds.push_back({c.fd, POLLIN, 0});
+      cs.push_back(&c);
+    }
+  if (fds.empty() || ::poll(fds.data(), fds.size(), 0) <= 0) return;
+  for (std::size_t i = 0; i < fds.size(); ++i) {
+    Connection& c = *cs[i];
+    if (fds[i].revents & (POLLERR | POLLHUP)) {
+      close_conn(c, "peer gone");
+    } else if (fds[i].revents & POLLIN) {
+      read_from(c);
+      if (!c.dead && c.eof && c.out.empty() && !has_complete_frame(c)) close_conn(c, "peer closed");
+    }
+  }
+}
+
 void ModbusServer::Impl::close_conn(Connection& c, const char* why) {
   if (c.dead) return;
   spdlog::info("modbus: closing {}: {}", c.peer, why);
@@ -288,7 +326,23 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: not in modbus.allow", peer);
       continue;
     }
-    if (conns.size() >= static_cast<std::size_t>(cfg.max_clients)) {
+    if (live_connections() >= static_cast<std::size_t>(cfg.max_clients)) reap_closed_peers();
+    if (live_connections() >= static_cast<std::size_t>(cfg.max_clients)) {
+      // Full: the new client takes the slot of the connection idle longest,
+      // if that one has been idle for kEvictIdle. A client polling faster
+      // than that is never evicted; idle or slow holders cannot lock out a
+      // PLC that reconnects.
+      auto victim = conns.end();
+      for (auto it = conns.begin(); it != conns.end(); ++it)
+        if (!it->dead && (victim == conns.end() || it->last_request < victim->last_request)) victim = it;
+      if (victim != conns.end() && now - victim->last_request >= kEvictIdle) {
+        bump(&ModbusServerStats::connections_evicted);
+        spdlog::warn("modbus: all {} slots taken: closing {} (idle {} ms) for {}", cfg.max_clients, victim->peer,
+                     std::chrono::duration_cast<milliseconds>(now - victim->last_request).count(), peer);
+        close_conn(*victim, "evicted: idle longest while all slots were taken");  // run() drops it
+      }
+    }
+    if (live_connections() >= static_cast<std::size_t>(cfg.max_clients)) {
       bump(&ModbusServerStats::connections_refused);
       ::close(fd);
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
@@ -296,6 +350,17 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     }
     int one = 1;
     ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    // Dead peers (cable pulled, host crashed: no FIN, no RST) are found by
+    // TCP keepalive (idle 10 s, then 3 probes 5 s apart: gone within 25 s)
+    // and by TCP_USER_TIMEOUT for unacknowledged replies (10 s); either way
+    // the socket errors out and its slot is freed.
+    int idle = 10, intvl = 5, cnt = 3;
+    unsigned user_timeout_ms = 10000;
+    ::setsockopt(fd, SOL_SOCKET, SO_KEEPALIVE, &one, sizeof one);
+    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPIDLE, &idle, sizeof idle);
+    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPINTVL, &intvl, sizeof intvl);
+    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPCNT, &cnt, sizeof cnt);
+    ::setsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &user_timeout_ms, sizeof user_timeout_ms);
     Connection& c = conns.emplace_back();
     c.fd = fd;
     c.peer = peer;
@@ -315,7 +380,12 @@ void ModbusServer::Impl::read_from(Connection& c) {
       c.in_len += static_cast<std::size_t>(n);
       continue;
     }
-    if (n == 0) return close_conn(c, "peer closed");
+    if (n == 0) {
+      // A half-close (shutdown(SHUT_WR) after the last request) still wants
+      // its replies: run() closes once they have left.
+      c.eof = true;
+      return;
+    }
     if (errno == EINTR) continue;
     if (errno != EAGAIN && errno != EWOULDBLOCK) close_conn(c, std::strerror(errno));
     return;
@@ -396,14 +466,18 @@ void ModbusServer::Impl::run() {
   std::vector<Connection*> polled;
   while (!stop.load()) {
     SteadyTime now = Clock::now();
+    sm->tick(now);  // first: results drained now are stamped with this time (result age)
     drain_inbox();
-    sm->tick(now);
 
     SteadyTime wake = std::min(sm->next_deadline(), now + kMaxPollWait);
     for (auto& c : conns) {
       if (c.dead) continue;
       process(c, now);
       if (c.dead) continue;
+      if (c.eof && c.out.empty() && !has_complete_frame(c)) {
+        close_conn(c, "peer closed");
+        continue;
+      }
       if (c.partial && now - c.partial_since >= milliseconds(cfg.request_timeout_ms)) {
         bump(&ModbusServerStats::connections_closed_timeout);
         close_conn(c, "incomplete request timed out (modbus.request_timeout_ms)");
@@ -436,7 +510,7 @@ void ModbusServer::Impl::run() {
     }
     for (auto& c : conns) {
       short ev = 0;
-      if (c.in_len < c.in.size()) ev |= POLLIN;
+      if (c.in_len < c.in.size() && !c.eof) ev |= POLLIN;
       if (!c.out.empty()) ev |= POLLOUT;
       fds.push_back({c.fd, ev, 0});
       polled.push_back(&c);
@@ -455,7 +529,8 @@ void ModbusServer::Impl::run() {
       Connection& c = *polled[i];
       const short re = fds[i + 2].revents;
       if (re & POLLOUT) flush(c);
-      if (!c.dead && (re & (POLLIN | POLLHUP | POLLERR))) read_from(c);
+      if (!c.dead && c.eof && (re & (POLLHUP | POLLERR))) close_conn(c, "peer gone");
+      else if (!c.dead && (re & (POLLIN | POLLHUP | POLLERR))) read_from(c);
     }
   }
 }

@@ -29,6 +29,8 @@ struct IpNetwork {
 std::optional<IpNetwork> parse_ip_network(const std::string& text);
 // true if `list` is empty (= allow every client) or a network contains `peer`.
 bool network_list_allows(const std::vector<IpNetwork>& list, const sockaddr* peer);
+// 127.0.0.0/8 and ::1/128: who may write when modbus.write_allow is not set.
+const std::vector<IpNetwork>& loopback_networks();
 
 enum class FloatWordOrder : std::uint8_t {
   abcd = 0,  // high word first (big-endian float, the Modbus convention)
@@ -41,7 +43,7 @@ struct ModbusConfig {
   int port = 1502;                      // modbus.port: 1..65535 (0 = ephemeral, only for in-process tests)
   int max_clients = 8;                  // modbus.max_clients: concurrent connections; further ones are closed at accept
   std::vector<IpNetwork> allow;         // modbus.allow: client networks; empty = everyone
-  std::optional<std::vector<IpNetwork>> write_allow;  // modbus.write_allow: clients that may write; unset = same as allow
+  std::optional<std::vector<IpNetwork>> write_allow;  // modbus.write_allow: clients that may write; unset = loopback only
   FloatWordOrder float_word_order = FloatWordOrder::abcd;  // modbus.float_word_order: ABCD | CDAB
   int plc_watchdog_ms = 0;              // modbus.plc_watchdog_ms: PLC heartbeat (holding 2) timeout; 0 = off
   int result_queue_depth = 16;          // modbus.result_queue_depth: buffered-results queue, >= 8
@@ -50,6 +52,9 @@ struct ModbusConfig {
   int max_requests_per_s = 2000;        // modbus.max_requests_per_s: per connection; excess requests wait (backpressure)
   std::vector<std::pair<int, int>> distance_pairs;  // modbus.distance_pairs: [[a,b],...] <= 8; empty = 0-1, 1-2, ..., 6-7
   int unit_id = -1;                     // modbus.unit_id: "any" (-1, default) or 0..255; other ids get exception 0x0B
+  // modbus.result_max_age_ms: continuous mode, a shown result older than this
+  // is stale (status bit 12, result valid 0); 0 in the file = camera.frame_timeout_ms.
+  int result_max_age_ms = 2000;
 
   // The pairs actually served in distance slots 0..7 (configured or default).
   std::vector<std::pair<int, int>> effective_distance_pairs() const;

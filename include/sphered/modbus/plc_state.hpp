@@ -88,6 +88,8 @@ class PlcStateMachine final : public RegisterBackend {
   bool trigger_ready() const;
   bool buffered() const;
   bool trigger_mode() const;
+  bool result_stale() const;
+  std::chrono::milliseconds max_age() const;
 
   ModbusConfig cfg_;
   std::vector<std::pair<int, int>> pairs_;
@@ -102,6 +104,8 @@ class PlcStateMachine final : public RegisterBackend {
   std::shared_ptr<const PublishedResult> shown_;   // the result in the registers
   std::shared_ptr<const PublishedResult> latest_;  // newest seen, shown when leaving buffered mode
   std::deque<std::shared_ptr<const PublishedResult>> queue_;  // buffered: unacknowledged, front is shown
+  SteadyTime shown_at_{};                // when shown_ was put in the registers (poll-thread clock)
+  bool shown_answers_trigger_ = false;    // trigger mode: shown_ is the answer to the last accepted trigger
   bool completed_toggle_ = false;
   bool busy_ = false, ack_ = false;
   std::uint64_t awaited_trigger_ = 0;

@@ -66,6 +66,9 @@ inline constexpr int inspection_completed = 8;
 inline constexpr int heartbeat = 9;
 inline constexpr int results_overrun = 10;
 inline constexpr int offline = 11;
+// Appended (map v1 stays compatible: bits 0-11 keep their meaning).
+inline constexpr int result_stale = 12;
+inline constexpr int output_failing = 13;
 }  // namespace status_bit
 
 namespace control_bit {  // bits of holding register 0
