@@ -62,11 +62,11 @@ std::string format_stats(const RuntimeReport& r) {
       "fps={:.2f} received={} measured={} dropped={} incomplete={} corrupt={} camera_errors={} reconnects={} "
       "skipped={} proc_ms_last={:.3f} proc_ms_mean={:.3f} proc_ms_max={:.3f} latency_ms_p50={:.3f} "
       "latency_ms_p99={:.3f} latency_ms_max={:.3f} cpu_pct={:.1f} rss_mb={:.1f} max_rss_mb={:.1f} interval_s={:.1f} "
-      "error={} camera_error_kinds={}",
+      "error={} camera_error_kinds={} output_write_errors={}",
       r.fps, s.frames_received, s.frames_measured, s.frames_dropped, s.frames_incomplete, s.frames_corrupt,
       s.camera_errors, s.reconnects, r.skipped, s.processing_ms_last, s.processing_ms_mean,
       s.processing_ms_max, r.latency_ms_p50, r.latency_ms_p99, r.latency_ms_max, r.cpu_pct, r.rss_mb, r.max_rss_mb,
-      r.interval_s, to_string(s.error), kinds.empty() ? "none" : kinds);
+      r.interval_s, to_string(s.error), kinds.empty() ? "none" : kinds, s.output_write_errors);
 }
 
 int run_daemon(const Config& config) {

@@ -188,10 +188,25 @@ void Runtime::publish(Measurement m, double proc_ms, bool measured, bool interna
     lat_total_.record(r->latency_us);
   }
   if (jsonl_) {
-    const std::string line = to_json_line(r->measurement);
-    std::fputs(line.c_str(), jsonl_);
-    std::fputc('\n', jsonl_);
-    std::fflush(jsonl_);  // a reader tailing the file sees each result at once
+    std::string line = to_json_line(r->measurement);
+    line += '\n';
+    // fflush at once: a reader tailing the file sees each result, and a full
+    // disk or a closed pipe (SIGPIPE is ignored: EPIPE) shows up on this line.
+    errno = 0;
+    const bool ok = std::fwrite(line.data(), 1, line.size(), jsonl_) == line.size() && std::fflush(jsonl_) == 0;
+    if (!ok) {
+      const int e = errno;
+      std::clearerr(jsonl_);
+      const std::uint64_t n = status_.output_write_errors.fetch_add(1) + 1;
+      if (!status_.output_failing.exchange(true))
+        spdlog::error("output.jsonl '{}': write failed ({}) at result {}: lines are lost until writes succeed again "
+                      "(counted: output_write_errors in the stats, Modbus status bit 13; logged once)",
+                      cfg_.output.jsonl, e ? std::strerror(e) : "short write", r->result_seq);
+      (void)n;
+    } else if (status_.output_failing.exchange(false)) {
+      spdlog::warn("output.jsonl '{}': writing again ({} lines lost so far)", cfg_.output.jsonl,
+                   status_.output_write_errors.load());
+    }
   }
 }
 

@@ -37,6 +37,8 @@ struct StatusSnapshot {
   double processing_ms_last = 0, processing_ms_mean = 0, processing_ms_max = 0;
   double latency_ms_last = 0, latency_ms_max = 0;
   double fps = 0;
+  std::uint64_t output_write_errors = 0;
+  bool output_failing = false;
 };
 
 class StatusBoard {
@@ -46,6 +48,10 @@ class StatusBoard {
   std::atomic<bool> calibration_valid{false};
   std::atomic<std::uint64_t> frames_received{0}, frames_measured{0}, frames_dropped{0};
   std::atomic<std::uint64_t> frames_incomplete{0}, frames_corrupt{0}, camera_errors{0}, reconnects{0};
+  // output.jsonl: lines that could not be written (full disk, closed pipe),
+  // and whether the last write failed (Modbus status bit 13).
+  std::atomic<std::uint64_t> output_write_errors{0};
+  std::atomic<bool> output_failing{false};
 
   void set_error(ErrorCode c, std::string text) {
     std::lock_guard lk(mu_);
@@ -78,6 +84,8 @@ class StatusBoard {
     s.frames_corrupt = frames_corrupt;
     s.camera_errors = camera_errors;
     s.reconnects = reconnects;
+    s.output_write_errors = output_write_errors;
+    s.output_failing = output_failing;
     std::lock_guard lk(mu_);
     s.error = error_;
     s.last_error_text = error_text_;
