@@ -43,10 +43,14 @@ camera:
 # --- Modbus TCP (the PLC's view; register map in docs/modbus.md) --------------
 modbus:
   enabled: true
-  listen: 0.0.0.0            # address to bind; 127.0.0.1 = this PC only
+  # Bring-up (README, "Modbus TCP: bring-up"): loopback only until the cell
+  # network is known, so a fresh install is not a switch any host can flip.
+  # For the PLC: bind the cell-network NIC's own address (not 0.0.0.0) and
+  # name the PLC in allow and write_allow.
+  listen: 127.0.0.1          # e.g. 192.168.10.5 (this PC on the cell network)
   port: 1502                 # below 1024 needs CAP_NET_BIND_SERVICE (see sphered.service)
-  # allow: [10.0.0.0/8]      # client networks allowed to connect (default: everyone)
-  # write_allow: [10.1.2.3]  # clients allowed to write (default: as allow)
+  # allow: [192.168.10.20]   # clients allowed to connect (default: everyone who reaches listen)
+  # write_allow: [192.168.10.20]  # clients allowed to write: trigger, offline (default: loopback only)
   # plc_watchdog_ms: 0       # PLC heartbeat timeout (0 = off)
 
 # --- Output ----------------------------------------------------------------------

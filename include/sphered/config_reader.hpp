@@ -55,10 +55,11 @@ class ConfigSection {
 
   // Limits every YAML document sphered reads (config, calibration_file) is
   // held to before any key is read.
-  // 256 KiB: a config is a few KB, a sphered-calibrate file ~100 bytes a view;
-  // yaml-cpp parses the densest 256 KiB (flow lists of empty mappings) in
-  // ~0.4 s, so a bad file is refused within a second.
-  static constexpr std::size_t kMaxFileBytes = 256 << 10;
+  // 64 KiB: a config is a few KB, a sphered-calibrate file ~100 bytes a view
+  // (600 views fit). yaml-cpp needs ~0.5 s for 256 KiB of the densest YAML
+  // (flow lists of empty mappings) on an idle core; at 64 KiB a bad file is
+  // refused well within a second even on a loaded machine.
+  static constexpr std::size_t kMaxFileBytes = 64 << 10;
   static constexpr std::size_t kMaxNodes = 100000;        // values, aliases counted where they are used
   static constexpr int kMaxDepth = 32;
   // Throws ConfigError (keys prefixed with `origin`, "" for the main config) on what the key readers could

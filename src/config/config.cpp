@@ -139,7 +139,7 @@ std::string read_file(const std::filesystem::path& p, const std::string& key) {
   constexpr std::size_t kMax = ConfigSection::kMaxFileBytes;
   if (static_cast<std::uintmax_t>(st.st_size) > kMax)
     throw ConfigError(key, shown, "file is " + std::to_string(st.st_size) + " bytes, at most " + std::to_string(kMax) +
-                                      " (256 KiB) are read");
+                                      " (64 KiB) are read");
   // O_NONBLOCK: if the path was swapped for a FIFO since stat(), open() must
   // not wait for a writer; fstat() then refuses it.
   const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
@@ -163,7 +163,7 @@ std::string read_file(const std::filesystem::path& p, const std::string& key) {
     text.append(buf, static_cast<std::size_t>(n));
     if (text.size() > kMax) {  // it grew since stat()
       ::close(fd);
-      throw ConfigError(key, shown, "file is larger than " + std::to_string(kMax) + " bytes (256 KiB)");
+      throw ConfigError(key, shown, "file is larger than " + std::to_string(kMax) + " bytes (64 KiB)");
     }
   }
   ::close(fd);
@@ -175,7 +175,7 @@ std::string read_file(const std::filesystem::path& p, const std::string& key) {
 YAML::Node parse_yaml(const std::string& text, const std::string& origin, const std::string& key_prefix) {
   if (text.size() > ConfigSection::kMaxFileBytes)
     throw ConfigError(origin + ": " + std::to_string(text.size()) + " bytes, at most " +
-                      std::to_string(ConfigSection::kMaxFileBytes) + " (256 KiB) are read");
+                      std::to_string(ConfigSection::kMaxFileBytes) + " (64 KiB) are read");
   std::vector<YAML::Node> docs;
   try {
     docs = YAML::LoadAll(text);

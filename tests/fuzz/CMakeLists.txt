@@ -1,5 +1,6 @@
 # The corpus replay runs in the normal suite with any compiler.
-sphered_add_test(test_fuzz_corpus SOURCES test_fuzz_corpus.cpp modbus_frame_harness.cpp LABELS fuzz modbus TIMEOUT 120)
+sphered_add_test(test_fuzz_corpus SOURCES test_fuzz_corpus.cpp modbus_frame_harness.cpp config_harness.cpp
+  LABELS fuzz modbus config TIMEOUT 120)
 
 # The libFuzzer target needs clang. With clang as the project compiler it is a
 # normal target; otherwise, if clang++ is installed, it is built by invoking
@@ -59,4 +60,49 @@ if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_exe)
     COMMAND ${_fuzz_exe} -runs=20000 -max_len=1100 -timeout=10
             ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
   set_tests_properties(fuzz_modbus_frames_smoke PROPERTIES LABELS "fuzz;modbus" TIMEOUT 300)
+endif()
+
+# fuzz_config: the config loader (parse_config) under arbitrary text. Built
+# like fuzz_modbus_frames above, with clang++ on the loader's sources (so they
+# carry the coverage instrumentation).
+set(_fuzz_cfg_src
+  ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_config.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/config_harness.cpp
+  ${PROJECT_SOURCE_DIR}/src/config/config.cpp
+  ${PROJECT_SOURCE_DIR}/src/config/config_reader.cpp
+  ${PROJECT_SOURCE_DIR}/src/capture/camera_config.cpp
+  ${PROJECT_SOURCE_DIR}/src/modbus/modbus_config.cpp
+  ${PROJECT_SOURCE_DIR}/src/common/camera_model.cpp
+  ${PROJECT_SOURCE_DIR}/src/sim/renderer.cpp)
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_executable(fuzz_config ${_fuzz_cfg_src})
+  if(NOT SPHERED_BUILD_FUZZERS)
+    set_target_properties(fuzz_config PROPERTIES EXCLUDE_FROM_ALL ON)
+  endif()
+  target_compile_options(fuzz_config PRIVATE ${_fuzz_flags})
+  target_link_options(fuzz_config PRIVATE ${_fuzz_flags})
+  target_include_directories(fuzz_config PRIVATE ${PROJECT_SOURCE_DIR}/include ${PROJECT_BINARY_DIR}/include
+                             ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(fuzz_config PRIVATE ${SPHERED_OPENCV_CORE_LIBS} Eigen3::Eigen spdlog::spdlog yaml-cpp
+                        Threads::Threads)
+  set(_fuzz_cfg_exe $<TARGET_FILE:fuzz_config>)
+elseif(SPHERED_CLANGXX)
+  pkg_check_modules(_FUZZ_CFG_DEPS QUIET spdlog opencv4 yaml-cpp eigen3)
+  set(_fuzz_cfg_exe ${CMAKE_CURRENT_BINARY_DIR}/libfuzzer/fuzz_config)
+  add_custom_command(OUTPUT ${_fuzz_cfg_exe}
+    COMMAND ${SPHERED_CLANGXX} -std=c++20 ${_fuzz_flags} ${_FUZZ_CFG_DEPS_CFLAGS}
+            -I${PROJECT_SOURCE_DIR}/include -I${PROJECT_BINARY_DIR}/include -I${PROJECT_SOURCE_DIR}/src
+            ${_fuzz_cfg_src} -o ${_fuzz_cfg_exe}
+            -lspdlog -lfmt -lopencv_calib3d -lopencv_imgproc -lopencv_core -lyaml-cpp -lpthread
+    DEPENDS ${_fuzz_cfg_src} ${PROJECT_BINARY_DIR}/include/sphered/version.hpp
+    COMMENT "Building libFuzzer target fuzz_config with ${SPHERED_CLANGXX}"
+    VERBATIM)
+  add_custom_target(fuzz_config ${_fuzz_all} DEPENDS ${_fuzz_cfg_exe})
+endif()
+if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_cfg_exe)
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_config_new_inputs)
+  add_test(NAME fuzz_config_smoke
+    COMMAND ${_fuzz_cfg_exe} -runs=20000 -max_len=4096 -timeout=10 -rss_limit_mb=1024
+            ${CMAKE_CURRENT_BINARY_DIR}/fuzz_config_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/config)
+  set_tests_properties(fuzz_config_smoke PROPERTIES LABELS "fuzz;config" TIMEOUT 300)
 endif()

@@ -50,8 +50,10 @@ TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
   s.noise.gaussian_sigma = 1;
   const cv::Mat img = sim::render_spheres(s).image;
   ASSERT_TRUE(cv::imwrite((d.path / "b_frame.png").string(), img));
-  ASSERT_TRUE(cv::imwrite((d.path / "a_frame.tiff").string(), img));
-  ASSERT_TRUE(cv::imwrite((d.path / "d_small.bmp").string(), cv::Mat(100, 100, CV_8UC1, cv::Scalar(0))));
+  ASSERT_TRUE(cv::imwrite((d.path / "a_frame.pgm").string(), img));
+  ASSERT_TRUE(cv::imwrite((d.path / "d_small.png").string(), cv::Mat(100, 100, CV_8UC1, cv::Scalar(0))));
+  // The daemon decodes PNG and PGM/PPM only (io/image_decode.hpp): a TIFF is an error line, not a skip.
+  ASSERT_TRUE(cv::imwrite((d.path / "f_frame.tiff").string(), img));
   ASSERT_TRUE(cv::imwrite((d.path / "e_empty.pgm").string(), cv::Mat(1944, 2592, CV_8UC1, cv::Scalar(30))));
   { std::ofstream((d.path / "c_corrupt.png").string()) << "not a png at all"; }
   { std::ofstream((d.path / "notes.txt").string()) << "ignored"; }
@@ -59,14 +61,18 @@ TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
   const fs::path out = d.path / "out.jsonl";
   EXPECT_EQ(run_replay(config(), {d.path.string(), out.string()}), 0);
   const auto lines = lines_of(out);
-  ASSERT_EQ(lines.size(), 5u);
-  EXPECT_NE(lines[0].find("\"frame\": \"a_frame.tiff\", \"seq\": 0, \"status\": \"ok\""), std::string::npos) << lines[0];
+  ASSERT_EQ(lines.size(), 6u);
+  EXPECT_NE(lines[0].find("\"frame\": \"a_frame.pgm\", \"seq\": 0, \"status\": \"ok\""), std::string::npos) << lines[0];
   EXPECT_NE(lines[1].find("\"frame\": \"b_frame.png\", \"seq\": 1, \"status\": \"ok\""), std::string::npos) << lines[1];
-  EXPECT_NE(lines[2].find("\"frame\": \"c_corrupt.png\", \"seq\": 2, \"status\": \"error\", \"error\": \"unreadable"),
+  EXPECT_NE(lines[2].find("\"frame\": \"c_corrupt.png\", \"seq\": 2, \"status\": \"error\", \"error\": \"not a PNG"),
             std::string::npos)
       << lines[2];
-  EXPECT_NE(lines[3].find("\"status\": \"error\", \"error\": \"wrong frame size 100x100"), std::string::npos) << lines[3];
+  // The calibration's size is checked from the file header, before decoding.
+  EXPECT_NE(lines[3].find("\"status\": \"error\", \"error\": \"wrong frame size 100x100 (from the file header)"),
+            std::string::npos)
+      << lines[3];
   EXPECT_NE(lines[4].find("\"status\": \"no_sphere\""), std::string::npos) << lines[4];
+  EXPECT_NE(lines[5].find("\"error\": \"unsupported image format TIFF"), std::string::npos) << lines[5];
   for (std::size_t i : {0u, 1u}) {
     const auto at = lines[i].find("\"distances_mm\": [{\"a\": 0, \"b\": 1, \"d\": ");
     ASSERT_NE(at, std::string::npos) << lines[i];

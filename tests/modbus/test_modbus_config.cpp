@@ -50,7 +50,10 @@ TEST(ModbusConfig, Defaults) {
   ASSERT_EQ(pairs.size(), 7u);
   EXPECT_EQ(pairs[0], std::make_pair(0, 1));
   EXPECT_EQ(pairs[6], std::make_pair(6, 7));
-  EXPECT_TRUE(m.may_write(sa(v4("192.0.2.1"))));
+  // write_allow unset: loopback only (a host on the cell network must be named).
+  EXPECT_FALSE(m.may_write(sa(v4("192.0.2.1"))));
+  EXPECT_TRUE(m.may_write(sa(v4("127.0.0.1"))));
+  EXPECT_TRUE(m.may_write(sa(v4("127.1.2.3"))));
 }
 
 TEST(ModbusConfig, EveryKey) {
@@ -161,6 +164,26 @@ TEST(ModbusConfig, BadValuesNameKeyValueAndRule) {
       EXPECT_FALSE(e.value().empty()) << c.yaml;
     }
   }
+}
+
+}  // namespace
+
+namespace {
+
+// An allow entry written as an IPv4-mapped IPv6 address means that IPv4
+// network: it matches the IPv4 peer and the same peer seen on a dual-stack
+// socket (::ffff:127.0.0.1), and nothing else.
+TEST(ModbusConfig, Ipv4MappedAllowEntriesMatchIpv4Peers) {
+  const auto n = parse_ip_network("::ffff:127.0.0.1/128");
+  ASSERT_TRUE(n);
+  EXPECT_TRUE(n->contains(sa(v4("127.0.0.1"))));
+  EXPECT_TRUE(n->contains(sa(v6("::ffff:127.0.0.1"))));
+  EXPECT_FALSE(n->contains(sa(v4("127.0.0.2"))));
+  EXPECT_FALSE(n->contains(sa(v6("::1"))));
+  const auto net = parse_ip_network("::ffff:10.1.0.0/112");
+  ASSERT_TRUE(net);
+  EXPECT_TRUE(net->contains(sa(v4("10.1.200.3"))));
+  EXPECT_FALSE(net->contains(sa(v4("10.2.0.1"))));
 }
 
 }  // namespace

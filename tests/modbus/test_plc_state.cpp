@@ -333,4 +333,82 @@ TEST_F(PlcStateTest, CdabWordOrderAndConfiguredPairs) {
   EXPECT_EQ(b[ir::seq_begin + 1], 1);
 }
 
+
+// Issue #15: a stale result never looks fresh. Every state that stops new
+// results clears result valid and sets result stale (bit 12).
+TEST_F(PlcStateTest, OfflineIsLatchedAndMarksTheResultStale) {
+  make();
+  ASSERT_TRUE(frame());
+  EXPECT_TRUE(st(status_bit::result_valid));
+  EXPECT_FALSE(st(status_bit::result_stale));
+  control_word(bit(control_bit::set_offline));
+  EXPECT_FALSE(frame()) << "offline: frames are not measured";
+  EXPECT_TRUE(st(status_bit::offline));
+  EXPECT_TRUE(st(status_bit::result_stale));
+  EXPECT_FALSE(st(status_bit::result_valid));
+  // Latched: nothing but a write clears it, however long it lasts.
+  sm->tick(t0 + std::chrono::hours(5));
+  EXPECT_TRUE(control.offline());
+  EXPECT_TRUE(st(status_bit::offline));
+  EXPECT_FALSE(st(status_bit::result_valid));
+  control_word(0);
+  ASSERT_TRUE(frame());
+  EXPECT_TRUE(st(status_bit::result_valid));
+  EXPECT_FALSE(st(status_bit::result_stale));
+}
+
+TEST_F(PlcStateTest, ContinuousResultGoesStaleWhenNoNewOneComes) {
+  ModbusConfig c;
+  c.result_max_age_ms = 500;
+  make(c);
+  ASSERT_TRUE(frame());
+  sm->tick(t0 + 400ms);
+  EXPECT_TRUE(st(status_bit::result_valid));
+  sm->tick(t0 + 600ms);  // the pipeline stalled: no result for longer than result_max_age_ms
+  EXPECT_FALSE(st(status_bit::result_valid));
+  EXPECT_TRUE(st(status_bit::result_stale));
+  ASSERT_TRUE(frame());  // shown at t0 + 600 ms
+  EXPECT_TRUE(st(status_bit::result_valid));
+  status.camera_ok = false;  // the camera stopped (frame timeout): stale at once
+  EXPECT_TRUE(st(status_bit::result_stale));
+  EXPECT_FALSE(st(status_bit::result_valid));
+  status.camera_ok = true;
+  status.running = false;
+  EXPECT_TRUE(st(status_bit::result_stale));
+  EXPECT_FALSE(st(status_bit::result_valid));
+}
+
+TEST_F(PlcStateTest, TriggerModeShowsAnOldResultAsStaleUntilATriggerIsAnswered) {
+  make();
+  ASSERT_TRUE(frame());  // continuous result
+  control_word(bit(control_bit::trigger_enable));
+  EXPECT_TRUE(st(status_bit::result_stale)) << "it answers no trigger";
+  EXPECT_FALSE(st(status_bit::result_valid));
+  control_word(bit(control_bit::trigger_enable) | bit(control_bit::trigger));
+  ASSERT_TRUE(frame());
+  EXPECT_FALSE(st(status_bit::result_stale));
+  EXPECT_TRUE(st(status_bit::result_valid));
+  // The answer stays valid however long the PLC takes to read it.
+  sm->tick(t0 + std::chrono::minutes(10));
+  EXPECT_TRUE(st(status_bit::result_valid));
+}
+
+TEST_F(PlcStateTest, BufferedResultsAreNotStaleWhileQueued) {
+  ModbusConfig c;
+  c.result_max_age_ms = 100;
+  make(c);
+  control_word(bit(control_bit::buffer_results));
+  ASSERT_TRUE(frame());
+  sm->tick(t0 + std::chrono::seconds(30));
+  EXPECT_TRUE(st(status_bit::result_valid)) << "a queued result waits for its acknowledgement";
+  EXPECT_FALSE(st(status_bit::result_stale));
+}
+
+TEST_F(PlcStateTest, OutputFailingBitFollowsTheStatusBoard) {
+  make();
+  EXPECT_FALSE(st(status_bit::output_failing));
+  status.output_failing = true;
+  EXPECT_TRUE(st(status_bit::output_failing));
+}
+
 }  // namespace

@@ -146,12 +146,12 @@ sphere:
         f.write(line * 1_500_000)
     with open(os.path.join(d, "string_50MB.yaml"), "w") as f:
         f.write(base + "unknown_key: '" + "x" * (50 << 20) + "'\n")
-    # Below the 256 KiB file limit: the value must still be cut in the message,
+    # Below the 64 KiB file limit: the value must still be cut in the message,
     # and a long flow list must be refused by its size, not read whole.
-    with open(os.path.join(d, "string_200KB.yaml"), "w") as f:
-        f.write(base + "unknown_key: '" + "x" * 200_000 + "'\n")
-    with open(os.path.join(d, "spheres_flow_80000.yaml"), "w") as f:
-        f.write(base + "camera:\n  sim:\n    spheres: [" + ",".join(["{}"] * 80_000) + "]\n")
+    with open(os.path.join(d, "string_50KB.yaml"), "w") as f:
+        f.write(base + "unknown_key: '" + "x" * 50_000 + "'\n")
+    with open(os.path.join(d, "spheres_flow_20000.yaml"), "w") as f:
+        f.write(base + "camera:\n  sim:\n    spheres: [" + ",".join(["{}"] * 20_000) + "]\n")
 
 
 def special(d):
