@@ -1,1 +1,6 @@
-target_sources(sphered_core PRIVATE image_decode.cpp image_files.cpp jsonl.cpp replay.cpp)
+# Files in and out: image folder listings, JSON Lines.
+sphered_add_layer(io
+  SOURCES image_files.cpp jsonl.cpp
+          image_decode.cpp   # PNG / PGM-PPM frames, size checked from the header first
+  DEPENDS common
+  PRIVATE_LIBS PNG::PNG)

@@ -1,4 +1,4 @@
-#include "sphered/io/image_decode.hpp"
+#include "io/image_decode.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>

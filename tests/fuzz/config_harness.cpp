@@ -2,7 +2,7 @@
 
 #include <exception>
 
-#include "sphered/config.hpp"
+#include "app/config.hpp"
 #include "sphered/error.hpp"
 
 namespace sphered::fuzz {

@@ -1,4 +1,5 @@
 #include "capture/folder/folder_source.hpp"
+#include "capture/frame_source_factory.hpp"
 
 #include <algorithm>
 #include <system_error>
@@ -7,8 +8,8 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
-#include "sphered/io/image_decode.hpp"
-#include "sphered/io/image_files.hpp"
+#include "io/image_decode.hpp"
+#include "io/image_files.hpp"
 
 namespace sphered::capture {
 
