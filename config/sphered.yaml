@@ -45,7 +45,7 @@ camera:
 # --- Modbus TCP (the PLC's view; register map in docs/modbus.md) --------------
 modbus:
   enabled: true
-  # Bring-up (README, "Modbus TCP: bring-up"): loopback only until the cell
+  # Bring-up (docs/bring-up.md, step 9): loopback only until the cell
   # network is known, so a fresh install is not a switch any host can flip.
   # For the PLC: bind the cell-network NIC's own address (not 0.0.0.0) and
   # name the PLC in allow and write_allow.
