@@ -29,6 +29,7 @@
 #include <opencv2/core.hpp>
 
 #include "sphered/camera_model.hpp"
+#include "sphered/enum_names.hpp"
 #include "sphered/geometry.hpp"
 
 namespace sphered::sim {
@@ -38,8 +39,10 @@ enum class Look {
   backlit,  // dark sphere on a bright background
   lambert,  // Lambert-shaded sphere lit from the camera: contrast drops toward the limb
 };
+// camera.sim.look
+inline constexpr EnumTable<Look, 3> kLookNames{{{Look::bright, "bright"}, {Look::backlit, "backlit"}, {Look::lambert, "lambert"}}};
 const char* to_string(Look l);
-std::optional<Look> look_from_string(std::string_view s);  // "bright" | "backlit" | "lambert"
+std::optional<Look> look_from_string(std::string_view s);  // inverse of to_string
 
 // The paper's calibration (2592 x 1944, 5 mm lens, 2.2 um pixels): fx 2303.012,
 // fy 2303.633, cx 1344.870, cy 1010.973, k1 -0.123, k2 0.132, p1 -0.000382,
@@ -61,6 +64,24 @@ struct NoiseSpec {
   std::uint64_t seed = 1;
 };
 
+// Cluttered scenes: a textured backdrop, something in front of the sphere (its
+// support, a fixture) and light from above. All off by default; off, the frame
+// is bit-identical to the plain scene's. The sphere silhouettes and their truth
+// are unchanged; the backdrop mixes with them by pixel coverage after the PSF
+// (exact where the backdrop is smooth across the blur width).
+struct SceneBackdrop {
+  // Grey levels behind the spheres (CV_8UC1 or CV_32FC1, scene.size); empty =
+  // the flat `background` level.
+  cv::Mat image;
+  // In front of everything: alpha (CV_32FC1 in [0, 1], scene.size; blur it for
+  // a soft edge) of occluder_image (CV_8UC1 or CV_32FC1, scene.size). Empty = none.
+  cv::Mat occluder_alpha, occluder_image;
+  // Light from above: a sphere's level falls linearly from `foreground` at the
+  // top of its disc to (1 - top_light) x that at the bottom. 0 = off.
+  double top_light = 0;
+  bool active() const { return !image.empty() || !occluder_alpha.empty() || top_light != 0; }
+};
+
 struct SceneSpec {
   CameraModel camera;              // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
@@ -75,6 +96,7 @@ struct SceneSpec {
   int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
                                    // the edge, each integrated exactly (lambert: shaded at this many
                                    // points per line); pixels wholly in or out cost one evaluation
+  SceneBackdrop backdrop;          // cluttered scenes (off by default)
 };
 
 struct SphereTruth {

@@ -15,7 +15,7 @@ struct FolderConfig {
   std::optional<cv::Size> image_size;  // calibration.image_size (not a key here): other sizes refused from the header
 };
 
-// Reads camera.folder (path is required when camera.backend is folder).
-void parse_folder_config(ConfigSection& folder, const std::string& backend, FolderConfig& out);
+// Reads camera.folder; `selected`: camera.backend is folder (then path is required).
+void parse_folder_config(ConfigSection& folder, bool selected, FolderConfig& out);
 
 }  // namespace sphered
