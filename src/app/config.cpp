@@ -12,8 +12,8 @@
 #include <fstream>
 #include <sstream>
 
-#include <opencv2/imgcodecs.hpp>
 
+#include "io/image_decode.hpp"
 #include "sphered/calibration_config.hpp"
 #include "sphered/config_section.hpp"
 
@@ -104,8 +104,14 @@ void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, c
   if (n.IsScalar()) {
     std::filesystem::path mp = n.as<std::string>();
     if (mp.is_relative()) mp = base_dir / mp;
-    cv::Mat mask = cv::imread(mp.string(), cv::IMREAD_GRAYSCALE);
-    if (mask.empty()) throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable");
+    // The daemon's own decoder (PNG, PGM/PPM; size checked from the header; a
+    // FIFO or device refused without blocking): no imgcodecs in the daemon.
+    ImageLimits limits;
+    limits.exact = cal.image_size;
+    DecodedImage d = decode_image_file(mp, limits);
+    if (!d.ok())
+      throw ConfigError(key, "'" + mp.string() + "'", "mask image must be a readable PNG or PGM: " + d.error);
+    cv::Mat mask = std::move(d.image);
     if (cal.image_size && mask.size() != *cal.image_size)
       throw ConfigError(key, "'" + mp.string() + "'", "mask image must have calibration.image_size");
     if (cv::countNonZero(mask) == 0) throw ConfigError(key, "'" + mp.string() + "'", "mask image must not be all 0");
