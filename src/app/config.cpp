@@ -110,7 +110,7 @@ void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, c
     limits.exact = cal.image_size;
     DecodedImage d = decode_image_file(mp, limits);
     if (!d.ok())
-      throw ConfigError(key, "'" + mp.string() + "'", "mask image must be a readable PNG or PGM: " + d.error);
+      throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable (PNG or PGM/PPM): " + d.error);
     cv::Mat mask = std::move(d.image);
     if (cal.image_size && mask.size() != *cal.image_size)
       throw ConfigError(key, "'" + mp.string() + "'", "mask image must have calibration.image_size");
