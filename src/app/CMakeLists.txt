@@ -1,5 +1,4 @@
 # The applications: the aggregate Config, the live daemon, the offline replay.
 sphered_add_layer(app
   SOURCES config.cpp daemon.cpp replay.cpp
-  DEPENDS runtime modbus capture measure io state common
-  PRIVATE_LIBS opencv_imgcodecs)
+  DEPENDS runtime modbus capture measure io state common)

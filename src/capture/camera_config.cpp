@@ -20,9 +20,21 @@ CameraConfig parse_camera_config(ConfigSection& s, const CameraModel& calibratio
     ConfigSection ss = s.section("sim");
     parse_sim_config(ss, calibration, sphere_radius_mm, c.sim);
   }
+  // calibration.image_size is held to 16384 a side (the largest frame a camera
+  // backend delivers) by parse_calibration(); the simulator, which renders what
+  // the calibration says in memory, has a lower limit.
+  if (c.backend == Backend::sim) {
+    const cv::Size sz = c.sim.scene.size;
+    if (sz.width > 8192 || sz.height > 8192)
+      throw ConfigError(c.sim.use_own_calibration ? "camera.sim.calibration.image_size" : "calibration.image_size",
+                        "'" + std::to_string(sz.width) + "x" + std::to_string(sz.height) + "'",
+                        "must be at most 8192 px a side with camera.backend sim (the simulator renders every frame "
+                        "in memory)");
+  }
   {
     ConfigSection f = s.section("folder");
     parse_folder_config(f, c.backend == Backend::folder, c.folder);
+    c.folder.image_size = calibration.image_size;  // checked from each file's header
   }
   s.finish();
   return c;

@@ -292,6 +292,12 @@ std::string Pipeline::frame_error(const Frame& frame) const {
     return frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
   const cv::Mat& img = frame.image;
   if (img.empty() || img.type() != CV_8UC1) return "frame is empty or not 8-bit mono";
+  // The cold search decimates by segmentation.decimation (cv::resize throws
+  // below one decimated pixel); a frame this small holds no measurable sphere.
+  const int min_side = std::max(16, 4 * std::max(1, params_.segment.decimation));
+  if (img.cols < min_side || img.rows < min_side)
+    return "frame " + size_text(img.size()) + " too small: both sides must be at least " + std::to_string(min_side) +
+           " px (16, and 4 x segmentation.decimation " + std::to_string(params_.segment.decimation) + ")";
   if (camera_.image_size && img.size() != *camera_.image_size)
     return "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
   return {};

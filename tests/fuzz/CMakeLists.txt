@@ -1,5 +1,6 @@
 # The corpus replay runs in the normal suite with any compiler.
-sphered_add_test(test_fuzz_corpus SOURCES test_fuzz_corpus.cpp modbus_frame_harness.cpp LAYERS modbus LABELS fuzz modbus TIMEOUT 120)
+sphered_add_test(test_fuzz_corpus SOURCES test_fuzz_corpus.cpp modbus_frame_harness.cpp config_harness.cpp
+  LAYERS modbus app LABELS fuzz modbus config TIMEOUT 120)
 
 # The libFuzzer target needs clang. With clang as the project compiler it is a
 # normal target; otherwise, if clang++ is installed, it is built by invoking
@@ -62,3 +63,4 @@ if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_exe)
             ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
   set_tests_properties(fuzz_modbus_frames_smoke PROPERTIES LABELS "fuzz;modbus" TIMEOUT 300)
 endif()
+
