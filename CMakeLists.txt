@@ -23,6 +23,10 @@ option(SPHERED_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF
 
 find_package(PkgConfig REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+# The daemon links no opencv_imgcodecs (GDAL, poppler, MariaDB, curl, ... behind it):
+# frames are decoded with libpng and a PNM parser (src/io/image_decode.cpp).
+# Only calib (sphered-calibrate), the tools and the tests use imgcodecs.
+find_package(PNG REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)

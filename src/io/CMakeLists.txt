@@ -1,4 +1,6 @@
 # Files in and out: image folder listings, JSON Lines.
 sphered_add_layer(io
   SOURCES image_files.cpp jsonl.cpp
-  DEPENDS common)
+          image_decode.cpp   # PNG / PGM-PPM frames, size checked from the header first
+  DEPENDS common
+  PRIVATE_LIBS PNG::PNG)
