@@ -1,4 +1,4 @@
 # Files in and out: image folder listings, JSON Lines.
 sphered_add_layer(io
-  SOURCES image_files.cpp jsonl.cpp
+  SOURCES image_files.cpp jsonl.cpp jsonl_writer.cpp
   DEPENDS common)

@@ -2,14 +2,61 @@
 
 #include <cmath>
 #include <cstdio>
+#include <ctime>
+#include <random>
+
+#include "sphered/version.hpp"
 
 namespace sphered {
 
 namespace {
 
+// Length of the well-formed UTF-8 sequence at s[i] (RFC 3629: no overlong
+// forms, no surrogates, nothing above U+10FFFF), 0 if it is not one.
+std::size_t utf8_sequence_length(const std::string& s, std::size_t i) {
+  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = b(i);
+  std::size_t n;
+  unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the second byte
+  if (c < 0x80) return 1;
+  if (c >= 0xC2 && c <= 0xDF) n = 2;
+  else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;  // U+D800..DFFF are surrogates
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
+  for (std::size_t k = 2; k < n; ++k)
+    if ((b(i + k) & 0xC0) != 0x80) return 0;
+  return n;
+}
+
+// Strings are written as valid UTF-8 JSON whatever the bytes: a byte that does
+// not start a well-formed UTF-8 sequence (e.g. a Latin-1 file name) becomes
+// U+FFFD, so one bad name can never make a line unparsable.
 void append_escaped(std::string& out, const std::string& s) {
   out += '"';
-  for (unsigned char c : s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c >= 0x80) {
+      const std::size_t n = utf8_sequence_length(s, i);
+      if (n == 0) {
+        out += "\\ufffd";
+        ++i;
+      } else {
+        out.append(s, i, n);
+        i += n;
+      }
+      continue;
+    }
+    ++i;
     switch (c) {
       case '"': out += "\\\""; break;
       case '\\': out += "\\\\"; break;
@@ -17,7 +64,7 @@ void append_escaped(std::string& out, const std::string& s) {
       case '\r': out += "\\r"; break;
       case '\t': out += "\\t"; break;
       default:
-        if (c < 0x20) {
+        if (c < 0x20 || c == 0x7f) {
           char buf[8];
           std::snprintf(buf, sizeof buf, "\\u%04x", c);
           out += buf;
@@ -74,12 +121,52 @@ struct Obj {
 
 }  // namespace
 
-std::string to_json_line(const Measurement& m) {
+std::string utc_timestamp(std::int64_t realtime_ns) {
+  std::int64_t sec = realtime_ns / 1'000'000'000;
+  std::int64_t us = (realtime_ns % 1'000'000'000) / 1000;
+  if (us < 0) us += 1'000'000, --sec;
+  const std::time_t t = static_cast<std::time_t>(sec);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%06lldZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<long long>(us));
+  return buf;
+}
+
+const std::string& process_run_id() {
+  // A random (version 4) UUID, drawn once per process: lines of one run share
+  // it, a restart gets a new one. Not secret, only unique.
+  static const std::string id = [] {
+    std::random_device rd;
+    unsigned char b[16];
+    for (int i = 0; i < 16; i += 4) {
+      const unsigned v = rd();
+      for (int k = 0; k < 4; ++k) b[i + k] = static_cast<unsigned char>(v >> (8 * k));
+    }
+    b[6] = static_cast<unsigned char>((b[6] & 0x0F) | 0x40);
+    b[8] = static_cast<unsigned char>((b[8] & 0x3F) | 0x80);
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x", b[0], b[1],
+                  b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12], b[13], b[14], b[15]);
+    return std::string(buf);
+  }();
+  return id;
+}
+
+std::string to_json_line(const Measurement& m) { return to_json_line(m, m.frame.sequence); }
+
+std::string to_json_line(const Measurement& m, std::uint64_t seq) {
   std::string out;
-  out.reserve(512 + 400 * m.spheres.size());
+  out.reserve(640 + 400 * m.spheres.size());
   Obj o(out);
-  o.str("frame", m.frame.name);
-  o.integer("seq", static_cast<long long>(m.frame.sequence));
+  o.integer("seq", static_cast<long long>(seq));
+  o.str("time", utc_timestamp(m.frame.t_realtime_ns));
+  if (!m.frame.name.empty()) o.str("frame", m.frame.name);
+  o.integer("frame_id", static_cast<long long>(m.frame.source_frame_id));
+  o.integer("frame_seq", static_cast<long long>(m.frame.sequence));
+  o.str("run_id", process_run_id());
+  o.str("version", kVersion);
   o.str("status", to_string(m.status));
   if (m.status == MeasureStatus::error) o.str("error", m.error);
   o.key("spheres");

@@ -1,10 +1,17 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "io/jsonl.hpp"
+#include "io/jsonl_writer.hpp"
+#include "sphered/log_limit.hpp"
 
 using namespace sphered;
 using json = nlohmann::json;
@@ -90,4 +97,110 @@ TEST(Jsonl, ErrorStatusCarriesMessageAndNonFiniteIsNull) {
   EXPECT_EQ(j.at("error"), "unreadable or corrupt image file");
   EXPECT_EQ(j.at("frame"), "bad\x01.png");  // control character escaped, read back exactly
   EXPECT_TRUE(j.at("spheres").at(0).at("fit_rms_px").is_null()) << line;
+}
+
+TEST(Jsonl, TraceabilityKeys) {
+  Measurement m = sample();
+  m.frame.source_frame_id = 70000;  // beyond 16 bits: the unwrapped id
+  m.frame.t_realtime_ns = 1'797'325'901'123'456'789;  // 2026-12-15T09:11:41.123456Z
+  const json j = parse(to_json_line(m, 41));
+  EXPECT_EQ(j.at("seq"), 41);
+  EXPECT_EQ(j.at("frame_seq"), 3);
+  EXPECT_EQ(j.at("frame_id"), 70000);
+  EXPECT_EQ(j.at("time"), "2026-12-15T09:11:41.123456Z");
+  EXPECT_EQ(j.at("run_id"), process_run_id());
+  EXPECT_EQ(j.at("run_id").get<std::string>().size(), 36u);
+  EXPECT_FALSE(j.at("version").get<std::string>().empty());
+  m.frame.name.clear();  // a camera frame: no "frame" key rather than ""
+  EXPECT_FALSE(parse(to_json_line(m)).contains("frame"));
+  EXPECT_EQ(utc_timestamp(0), "1970-01-01T00:00:00.000000Z");
+}
+
+TEST(Jsonl, InvalidUtf8BecomesReplacementCharacter) {
+  Measurement m = sample();
+  // Latin-1 e-acute, a lone continuation byte, an overlong '/', a surrogate, a
+  // truncated 3-byte sequence; valid 2-, 3- and 4-byte sequences kept.
+  m.frame.name = "sph\xe9re_\x80_\xc0\xaf_\xed\xa0\x80_\xe2\x82 \xc3\xa9\xe2\x82\xac\xf0\x9f\x99\x82";
+  const std::string line = to_json_line(m);
+  const json j = parse(line);  // nlohmann rejects invalid UTF-8: parsing is the check
+  EXPECT_EQ(j.at("frame"), "sph\xef\xbf\xbdre_\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd\xef\xbf\xbd_"
+                           "\xef\xbf\xbd\xef\xbf\xbd \xc3\xa9\xe2\x82\xac\xf0\x9f\x99\x82");
+}
+
+namespace {
+std::vector<json> read_jsonl(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<json> out;
+  for (std::string l; std::getline(in, l);) out.push_back(json::parse(l));
+  return out;
+}
+}  // namespace
+
+TEST(JsonlWriter, SeqContinuesAfterReopenAndAPartialLineIsEnded) {
+  const std::string dir = ::testing::TempDir() + "jsonl_writer_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/out.jsonl";
+  std::filesystem::remove(path);
+  {
+    JsonlWriter w(path, {});
+    EXPECT_EQ(w.next_seq(), 0u);
+    for (int i = 0; i < 3; ++i) EXPECT_TRUE(w.write(to_json_line(sample(), w.next_seq())));
+  }
+  { std::ofstream(path, std::ios::app) << "{\"seq\": 99, \"cut"; }  // a crash mid-line
+  {
+    JsonlWriter w(path, {});
+    EXPECT_EQ(w.next_seq(), 3u) << "continues after the last complete line";
+    EXPECT_TRUE(w.write(to_json_line(sample(), w.next_seq())));
+  }
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 5u);
+  EXPECT_EQ(lines[3], "{\"seq\": 99, \"cut");
+  EXPECT_EQ(json::parse(lines[4]).at("seq"), 3);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(JsonlWriter, RotatesBySizeAndKeepsN) {
+  const std::string dir = ::testing::TempDir() + "jsonl_rot_" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/out.jsonl";
+  const std::size_t line_size = to_json_line(sample(), 100).size() + 1;
+  const JsonlRotation rot{3 * line_size + line_size / 2, 2};  // 3 lines a file
+  {
+    JsonlWriter w(path, rot);
+    for (int i = 0; i < 20; ++i) ASSERT_TRUE(w.write(to_json_line(sample(), w.next_seq())));
+    EXPECT_GE(w.rotations(), 5u);
+  }
+  EXPECT_FALSE(std::filesystem::exists(path + ".3"));
+  std::vector<json> all;
+  for (const char* suffix : {".2", ".1", ""}) {
+    const std::string p = path + suffix;
+    ASSERT_TRUE(std::filesystem::exists(p)) << p;
+    EXPECT_LE(std::filesystem::file_size(p), rot.max_bytes) << p;
+    for (auto& j : read_jsonl(p)) all.push_back(j);
+  }
+  ASSERT_FALSE(all.empty());
+  for (std::size_t i = 1; i < all.size(); ++i) EXPECT_EQ(all[i].at("seq"), all[i - 1].at("seq").get<int>() + 1);
+  EXPECT_EQ(all.back().at("seq"), 19);
+  // A restart after a rotation left the file empty continues from FILE.1.
+  std::filesystem::remove(path);
+  std::ofstream(path).close();
+  JsonlWriter w(path, rot);
+  EXPECT_EQ(w.next_seq(), read_jsonl(path + ".1").back().at("seq").get<std::uint64_t>() + 1);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LogLimiter, BurstThenSuppressedCountedInTheNextLine) {
+  LogLimiter lim(std::chrono::seconds(10), 2);
+  const auto t0 = LogLimiter::Clock::now();
+  EXPECT_EQ(lim.admit("a", t0), 0u);
+  EXPECT_EQ(lim.admit("a", t0), 0u);
+  EXPECT_FALSE(lim.admit("a", t0 + std::chrono::seconds(1)));
+  EXPECT_FALSE(lim.admit("a", t0 + std::chrono::seconds(2)));
+  EXPECT_EQ(lim.admit("b", t0), 0u) << "keys are independent";
+  EXPECT_EQ(lim.admit("a", t0 + std::chrono::seconds(11)), 2u);
+  EXPECT_EQ(LogLimiter::suffix(2), " (2 similar lines suppressed)");
+  EXPECT_EQ(LogLimiter::suffix(0), "");
 }
