@@ -149,6 +149,10 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     ConfigSection s = root.section("output");
     cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
     cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
+    cfg.output.jsonl_max_mb = s.number("jsonl_max_mb", cfg.output.jsonl_max_mb, 0, 1e6);
+    if (cfg.output.jsonl_max_mb > 0 && cfg.output.jsonl_max_mb < 0.01)
+      s.fail("jsonl_max_mb", ConfigSection::render(s.raw("jsonl_max_mb")), "must be 0 (never rotate) or >= 0.01");
+    cfg.output.jsonl_keep = static_cast<int>(s.integer("jsonl_keep", cfg.output.jsonl_keep, 0, 1000));
     s.finish();
   }
   cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
@@ -165,7 +169,9 @@ Config parse_config(const std::string& yaml_text, const std::string& base_dir) {
 Config load_config(const std::string& path) {
   const std::filesystem::path p(path);
   const std::string text = read_file(p, "--config");
-  return parse_root(parse_yaml(text, path), p.has_parent_path() ? p.parent_path() : ".", path);
+  Config cfg = parse_root(parse_yaml(text, path), p.has_parent_path() ? p.parent_path() : ".", path);
+  cfg.source_text = text;
+  return cfg;
 }
 
 }  // namespace sphered

@@ -5,11 +5,16 @@
 #include <signal.h>
 #include <time.h>
 
+#include <algorithm>
 #include <csignal>
+#include <map>
 #include <memory>
+#include <vector>
 
 #include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
 
+#include "io/jsonl_writer.hpp"
 #include "measure/pipeline.hpp"
 #include "measure/zernike.hpp"
 #include "modbus/server.hpp"
@@ -21,14 +26,20 @@ namespace sphered {
 namespace {
 
 volatile std::sig_atomic_t g_signal = 0;
+volatile std::sig_atomic_t g_reload = 0;  // SIGHUP: reload the configuration
+volatile std::sig_atomic_t g_report = 0;  // SIGUSR1: log a stats line now
 
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
+extern "C" void on_reload_signal(int) { g_reload = 1; }
+extern "C" void on_report_signal(int) { g_report = 1; }
 
 void set_stop_signals_blocked(bool blocked) {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGHUP);
+  sigaddset(&set, SIGUSR1);
   pthread_sigmask(blocked ? SIG_BLOCK : SIG_UNBLOCK, &set, nullptr);
 }
 
@@ -38,6 +49,16 @@ void install_handlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
+  // The handlers only set flags; the main loop does the work (nothing in a
+  // reload is async-signal-safe).
+  struct sigaction hup {};
+  hup.sa_handler = on_reload_signal;
+  sigemptyset(&hup.sa_mask);
+  sigaction(SIGHUP, &hup, nullptr);
+  struct sigaction usr1 {};
+  usr1.sa_handler = on_report_signal;
+  sigemptyset(&usr1.sa_mask);
+  sigaction(SIGUSR1, &usr1, nullptr);
   struct sigaction ign {};
   ign.sa_handler = SIG_IGN;
   sigemptyset(&ign.sa_mask);
@@ -52,6 +73,48 @@ void sleep_ms(int ms) {
 std::string status_line(const StatusSnapshot& s, double fps) {
   return fmt::format("{:.1f} fps, {} measured, {} dropped; last error: {}{}", fps, s.frames_measured,
                      s.frames_dropped, to_string(s.error), s.last_error_text.empty() ? "" : " (" + s.last_error_text + ")");
+}
+
+// Each top-level section of a config text as YAML, to tell which sections a
+// reload changes. modbus.allow / modbus.write_allow and the output.* keys are
+// split out because they change live while the rest of their section does not.
+std::map<std::string, std::string> section_texts(const std::string& text) {
+  std::map<std::string, std::string> out;
+  const YAML::Node doc = YAML::Load(text);
+  if (!doc.IsMap()) return out;
+  for (const auto& kv : doc) {
+    const std::string key = kv.first.as<std::string>();
+    if ((key == "modbus" || key == "output") && kv.second.IsMap()) {
+      YAML::Node rest = YAML::Clone(kv.second);
+      for (const auto& sub : kv.second) {
+        const std::string k = sub.first.as<std::string>();
+        if (key == "output" || k == "allow" || k == "write_allow") {
+          out[key + "." + k] = YAML::Dump(sub.second);
+          rest.remove(k);
+        }
+      }
+      out[key] = YAML::Dump(rest);
+    } else {
+      out[key] = YAML::Dump(kv.second);
+    }
+  }
+  return out;
+}
+
+bool same_calibration(const CameraModel& a, const CameraModel& b) {
+  return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.dist == b.dist &&
+         a.image_size == b.image_size;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
+
+// What can change while running, and what only at the next start.
+bool needs_restart(const std::string& section) {
+  return section == "camera" || section == "modbus";
 }
 
 }  // namespace
@@ -77,13 +140,127 @@ RuntimeOptions runtime_options(const Config& cfg) {
   o.reopen_after_ms = cfg.camera.reopen_after_ms;
   o.expected_spheres = cfg.pipeline.expected_spheres;
   o.jsonl = cfg.output.jsonl;
+  o.jsonl_rotation = jsonl_rotation(cfg.output);
   return o;
 }
 
-int run_daemon(const Config& config) {
+JsonlRotation jsonl_rotation(const OutputConfig& out) {
+  JsonlRotation r;
+  r.max_bytes = static_cast<std::uint64_t>(out.jsonl_max_mb * 1024.0 * 1024.0);
+  r.keep = out.jsonl_keep;
+  return r;
+}
+
+namespace {
+
+// SIGHUP. `running` is the configuration in effect; on success its live parts
+// are replaced, the parts that need a restart keep their running values (and
+// running.source_text keeps their old text, so the next reload names them
+// again). A bad file changes nothing.
+void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool log_level_from_args) {
+  const std::string& path = running.source_path;
+  spdlog::info("reload: reading {}", path);
+  Config next;
+  std::map<std::string, std::string> old_s, new_s;
+  try {
+    next = load_config(path);
+    resolve_sim_radius(next.camera, next.pipeline.radius_mm);
+    old_s = section_texts(running.source_text);
+    new_s = section_texts(next.source_text);
+  } catch (const std::exception& e) {
+    spdlog::error("reload: {}: {}; keeping the running configuration", path, e.what());
+    return;
+  }
+  std::vector<std::string> changed, restart;
+  for (const auto& [k, v] : new_s)
+    if (!old_s.count(k) || old_s[k] != v) changed.push_back(k);
+  for (const auto& [k, v] : old_s)
+    if (!new_s.count(k)) changed.push_back(k);
+  const bool cal_changed = !same_calibration(running.calibration, next.calibration);
+  if (cal_changed && std::find(changed.begin(), changed.end(), "calibration") == changed.end())
+    changed.push_back("calibration (file contents)");
+  if (changed.empty()) {
+    spdlog::info("reload: {} unchanged", path);
+    return;
+  }
+  std::vector<std::string> applied;
+  for (const auto& k : changed) (needs_restart(k) ? restart : applied).push_back(k);
+
+  // The text the next reload compares against: new for what was applied, old
+  // for what still waits for a restart.
+  YAML::Node merged = YAML::Load(next.source_text);
+  const YAML::Node old_doc = YAML::Load(running.source_text);
+  for (const auto& k : restart) {
+    YAML::Node keep_live;  // modbus: the allow lists were applied, keep their new text
+    const bool has_live = k == "modbus" && merged[k] && merged[k].IsMap();
+    if (has_live) keep_live = YAML::Clone(merged[k]);
+    if (old_doc[k]) merged[k] = YAML::Clone(old_doc[k]);
+    else merged.remove(k);
+    if (has_live) {
+      for (const char* live : {"allow", "write_allow"}) {
+        if (keep_live[live]) merged[k][live] = keep_live[live];
+        else if (merged[k] && merged[k].IsMap()) merged[k].remove(live);
+      }
+    }
+  }
+
+  // Measurement: a new Pipeline (thresholds, geometry, calibration) is built
+  // here and handed to the measurement thread, which switches between frames;
+  // tracking starts again from a full search.
+  RuntimeUpdate u;
+  u.expected_spheres = next.pipeline.expected_spheres;
+  u.measure = [p = std::make_shared<Pipeline>(next.calibration, next.pipeline)](const Frame& f) {
+    return p->measure(f);
+  };
+  running.calibration = next.calibration;
+  running.pipeline = next.pipeline;
+  // Outputs: a new output.jsonl path is opened here first, so a path that
+  // cannot be opened rejects only that change.
+  if (next.output.jsonl != running.output.jsonl) {
+    try {
+      u.replace_jsonl = true;
+      if (!next.output.jsonl.empty())
+        u.jsonl = std::make_unique<JsonlWriter>(next.output.jsonl, jsonl_rotation(next.output));
+      spdlog::info("reload: output.jsonl now '{}'", next.output.jsonl);
+      running.output.jsonl = next.output.jsonl;
+    } catch (const std::exception& e) {
+      u.replace_jsonl = false;
+      u.jsonl.reset();
+      spdlog::error("reload: {}; keeping output.jsonl '{}'", e.what(), running.output.jsonl);
+      merged["output"]["jsonl"] = running.output.jsonl;
+    }
+  }
+  running.output.jsonl_max_mb = next.output.jsonl_max_mb;
+  running.output.jsonl_keep = next.output.jsonl_keep;
+  running.output.stats_interval_s = next.output.stats_interval_s;
+  u.jsonl_rotation = jsonl_rotation(running.output);
+  runtime.update(std::move(u));
+
+  if (modbus) modbus->set_access(next.modbus.allow, next.modbus.write_allow);
+  running.modbus.allow = next.modbus.allow;
+  running.modbus.write_allow = next.modbus.write_allow;
+  if (!log_level_from_args && next.log_level != running.log_level) {
+    spdlog::set_level(spdlog::level::from_str(next.log_level));
+    running.log_level = next.log_level;
+  }
+  running.source_text = YAML::Dump(merged);
+  spdlog::info("reload: applied {}", applied.empty() ? std::string("nothing") : join(applied));
+  if (cal_changed && running.camera.backend == "sim")
+    spdlog::warn("reload: the simulator keeps rendering with the calibration it started with");
+  if (!restart.empty())
+    spdlog::warn("reload: {} changed: needs a restart (systemctl restart sphered); running with the old values",
+                 join(restart));
+}
+
+}  // namespace
+
+int run_daemon(const Config& config, const DaemonOptions& dopts) {
   Config cfg = config;
+  if (cfg.source_text.empty()) cfg.source_text = "{}";
   resolve_sim_radius(cfg.camera, cfg.pipeline.radius_mm);
   g_signal = 0;
+  g_reload = 0;
+  g_report = 0;
   install_handlers();
   // Worker threads inherit this mask, so only the main loop ever takes
   // SIGTERM/SIGINT (and no worker's system call sees a stray EINTR from it).
@@ -106,7 +283,7 @@ int run_daemon(const Config& config) {
   set_stop_signals_blocked(false);
 
   const std::int64_t wd_ns = notifier.watchdog_interval().count() * 1000;
-  const std::int64_t stats_ns = std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000;
+  std::int64_t stats_ns = std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000;
   const std::int64_t t_start = now_monotonic_ns();
   std::int64_t last_ping = 0, last_stats = t_start, last_fps = t_start, last_status = 0;
   std::uint64_t fps_published = 0;
@@ -121,6 +298,22 @@ int run_daemon(const Config& config) {
     if (g_signal != 0) break;
     const std::int64_t now = now_monotonic_ns();
 
+    if (g_reload) {
+      g_reload = 0;
+      if (cfg.source_path.empty() || cfg.source_path == "<config>") {
+        spdlog::warn("reload: no configuration file to re-read");
+      } else {
+        notifier.reloading();
+        reload_config(cfg, runtime, modbus.get(), dopts.log_level_from_args);
+        stats_ns = std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000;
+        notifier.ready("reloaded; " + status_line(status.snapshot(), fps));
+      }
+    }
+    if (g_report) {
+      g_report = 0;
+      spdlog::info("stats (SIGUSR1): {}", format_stats(runtime.report(false)));
+      spdlog::info("stats (SIGUSR1, since start): {}", format_stats(runtime.report_total()));
+    }
     if (now - last_fps >= 1'000'000'000) {
       const std::uint64_t p = runtime.results_published();
       fps = static_cast<double>(p - fps_published) * 1e9 / static_cast<double>(now - last_fps);

@@ -25,10 +25,24 @@
 
 namespace sphered {
 
+struct DaemonOptions {
+  bool log_level_from_args = false;  // --log-level given: a reload keeps it
+};
+
+// SIGHUP re-reads cfg.source_path (see reload in daemon.cpp and
+// docs/operation.md): the measurement (thresholds, geometry, calibration,
+// sphere.expected_count), output.*, modbus.allow / write_allow and log_level
+// change live; camera.* and the other modbus.* keys need a restart and are
+// named in the log; a file that does not validate changes nothing. SIGUSR1
+// logs a stats line (interval so far and since start) and changes nothing.
+//
 // Runs until SIGTERM/SIGINT. Returns the exit code (0 = clean stop). Throws
 // StartupError when something needed cannot be had (camera configuration,
 // Modbus port, output file).
-int run_daemon(const Config& cfg);
+int run_daemon(const Config& cfg, const DaemonOptions& opts = {});
+
+// output.jsonl_max_mb / output.jsonl_keep as the writer takes them.
+JsonlRotation jsonl_rotation(const OutputConfig& out);
 
 // The runtime's settings out of the configuration.
 RuntimeOptions runtime_options(const Config& cfg);

@@ -1,4 +1,5 @@
 #include "modbus/server.hpp"
+#include "sphered/log_limit.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -87,6 +88,7 @@ struct ResultInbox {
 struct Connection {
   int fd = -1;
   std::string peer;
+  sockaddr_storage addr{};  // for re-checking the allow lists after a reload
   modbus::RequestPolicy policy;
   std::array<std::uint8_t, kInputCapacity> in{};
   std::size_t in_len = 0;
@@ -118,10 +120,17 @@ struct ModbusServer::Impl {
   bool started = false;
   std::list<Connection> conns;
   LogThrottle refuse_log;
+  // A PLC that reconnects for every poll must not flood the journal: at most
+  // 5 connect and 5 close lines per 10 s, the rest counted.
+  LogLimiter conn_log;
   double bucket_size = 1;
 
   mutable std::mutex stats_mu;
   ModbusServerStats st;
+
+  std::mutex access_mu;  // guards pending_access (set_access() from another thread)
+  std::optional<std::pair<std::vector<IpNetwork>, std::optional<std::vector<IpNetwork>>>> pending_access;
+  void apply_access();
 
   void bump(std::uint64_t ModbusServerStats::* f, std::uint64_t n = 1) {
     std::lock_guard lk(stats_mu);
@@ -233,6 +242,38 @@ void ModbusServer::stop() {
   spdlog::info("modbus: server stopped");
 }
 
+void ModbusServer::set_access(std::vector<IpNetwork> allow, std::optional<std::vector<IpNetwork>> write_allow) {
+  std::lock_guard lk(impl_->access_mu);
+  impl_->pending_access.emplace(std::move(allow), std::move(write_allow));
+}
+
+void ModbusServer::Impl::apply_access() {
+  {
+    std::lock_guard lk(access_mu);
+    if (!pending_access) return;
+    cfg.allow = std::move(pending_access->first);
+    cfg.write_allow = std::move(pending_access->second);
+    pending_access.reset();
+  }
+  int closed = 0, changed = 0;
+  for (auto& c : conns) {
+    if (c.dead) continue;
+    const auto* sa = reinterpret_cast<const sockaddr*>(&c.addr);
+    if (!network_list_allows(cfg.allow, sa)) {
+      close_conn(c, "no longer in modbus.allow (configuration reloaded)");
+      ++closed;
+      continue;
+    }
+    const bool w = cfg.may_write(sa);
+    if (w != c.policy.may_write) ++changed;
+    c.policy.may_write = w;
+  }
+  spdlog::info("modbus: access lists reloaded ({} allow, {} write_allow entries); {} connections closed, {} changed "
+               "write permission",
+               cfg.allow.size(), cfg.write_allow ? std::to_string(cfg.write_allow->size()) : std::string("= allow"),
+               closed, changed);
+}
+
 ModbusServerStats ModbusServer::stats() const {
   std::lock_guard lk(impl_->stats_mu);
   return impl_->st;
@@ -262,7 +303,7 @@ void ModbusServer::Impl::drain_inbox() {
 
 void ModbusServer::Impl::close_conn(Connection& c, const char* why) {
   if (c.dead) return;
-  spdlog::info("modbus: closing {}: {}", c.peer, why);
+  if (auto n = conn_log.admit("close")) spdlog::info("modbus: closing {}: {}{}", c.peer, why, LogLimiter::suffix(*n));
   ::close(c.fd);
   c.fd = -1;
   c.dead = true;
@@ -299,12 +340,15 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     Connection& c = conns.emplace_back();
     c.fd = fd;
     c.peer = peer;
+    c.addr = ss;
     c.policy.may_write = cfg.may_write(sa);
     c.policy.unit_id = cfg.unit_id;
     c.last_request = c.tokens_at = now;
     c.tokens = bucket_size;
     bump(&ModbusServerStats::connections_accepted);
-    spdlog::info("modbus: client {} connected{}", peer, c.policy.may_write ? "" : " (read-only)");
+    if (auto n = conn_log.admit("connect"))
+      spdlog::info("modbus: client {} connected{}{}", peer, c.policy.may_write ? "" : " (read-only)",
+                   LogLimiter::suffix(*n));
   }
 }
 
@@ -395,6 +439,7 @@ void ModbusServer::Impl::run() {
   std::vector<pollfd> fds;
   std::vector<Connection*> polled;
   while (!stop.load()) {
+    apply_access();
     SteadyTime now = Clock::now();
     drain_inbox();
     sm->tick(now);

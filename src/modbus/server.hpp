@@ -61,6 +61,13 @@ class ModbusServer {
   std::uint16_t port() const { return bound_port_.load(); }
   ModbusServerStats stats() const;
 
+  // Configuration reload: replaces modbus.allow and modbus.write_allow. The
+  // poll thread applies them within its poll period (250 ms): new connections
+  // are checked against the new lists, open connections from clients the new
+  // allow list refuses are closed, and every open connection's write
+  // permission is decided again. Any thread.
+  void set_access(std::vector<IpNetwork> allow, std::optional<std::vector<IpNetwork>> write_allow);
+
   struct Impl;  // public only so the implementation's helpers can name it
 
  private:

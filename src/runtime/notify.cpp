@@ -40,5 +40,6 @@ void ServiceNotifier::ready(const std::string& s) { send("READY=1\nSTATUS=" + s)
 void ServiceNotifier::watchdog() { send("WATCHDOG=1"); }
 void ServiceNotifier::status(const std::string& s) { send("STATUS=" + s); }
 void ServiceNotifier::stopping() { send("STOPPING=1\nSTATUS=stopping"); }
+void ServiceNotifier::reloading() { send("RELOADING=1\nSTATUS=reloading the configuration"); }
 
 }  // namespace sphered

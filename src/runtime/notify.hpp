@@ -20,6 +20,7 @@ class ServiceNotifier {
   void watchdog();
   void status(const std::string& status);
   void stopping();
+  void reloading();  // RELOADING=1: a configuration reload starts; ready() ends it
 
  private:
   void send(const std::string& state);

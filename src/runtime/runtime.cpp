@@ -51,14 +51,9 @@ std::string describe_error(const Measurement& m, ErrorCode c, int expected) {
 
 }  // namespace
 
-void Runtime::FileCloser::operator()(std::FILE* f) const {
-  if (f == stdout) std::fflush(f);
-  else if (f) std::fclose(f);
-}
-
 Runtime::Runtime(const RuntimeOptions& options, std::unique_ptr<FrameSource> source, ResultStore& results,
                  StatusBoard& status, MeasurementControl& control, MeasureFn measure)
-    : opts_(options), source_(std::move(source)), results_(results), status_(status), control_(control),
+    : opts_(options), expected_spheres_(options.expected_spheres), source_(std::move(source)), results_(results), status_(status), control_(control),
       measure_(std::move(measure)) {
   if (!measure_) throw StartupError("runtime: no measurement function");
 }
@@ -67,10 +62,7 @@ Runtime::~Runtime() { stop(); }
 
 void Runtime::start() {
   if (running_) return;
-  if (!opts_.jsonl.empty()) {
-    jsonl_.reset(opts_.jsonl == "-" ? stdout : std::fopen(opts_.jsonl.c_str(), "a"));
-    if (!jsonl_) throw StartupError("output.jsonl: cannot open '" + opts_.jsonl + "': " + std::strerror(errno));
-  }
+  if (!opts_.jsonl.empty()) jsonl_ = std::make_unique<JsonlWriter>(opts_.jsonl, opts_.jsonl_rotation);
   spdlog::info("camera: starting {}", source_->describe());
   try {
     source_->start();  // StartupError propagates: nothing else is running yet
@@ -123,7 +115,8 @@ void Runtime::capture_loop() {
       f = source_->next(poll);
     } catch (const std::exception& e) {
       // A backend must not throw here; if one does, say so loudly and keep going.
-      spdlog::error("camera: {} threw from next(): {}", source_->describe(), e.what());
+      if (auto n = log_limit_.admit("capture-threw"))
+        spdlog::error("camera: {} threw from next(): {}{}", source_->describe(), e.what(), LogLimiter::suffix(*n));
       status_.set_error(ErrorCode::internal, std::string("capture: ") + e.what());
       std::this_thread::sleep_for(poll);
       continue;
@@ -134,7 +127,9 @@ void Runtime::capture_loop() {
       if (f->meta.status == FrameStatus::incomplete) status_.frames_incomplete.fetch_add(1);
       if (f->meta.status == FrameStatus::corrupt) status_.frames_corrupt.fetch_add(1);
       if (stalled) {
-        spdlog::info("camera: frames flowing again after {:.1f} s", static_cast<double>(now - last_frame) / 1e9);
+        if (auto n = log_limit_.admit("camera-back"))
+          spdlog::info("camera: frames flowing again after {:.1f} s{}", static_cast<double>(now - last_frame) / 1e9,
+                       LogLimiter::suffix(*n));
         stalled = false;
       }
       status_.camera_ok = true;
@@ -154,11 +149,12 @@ void Runtime::capture_loop() {
           (lost ? std::string("camera lost") : "no frame for " + std::to_string((now - last_frame) / 1'000'000) + " ms") +
           (s.last_error.empty() ? "" : " (" + s.last_error + ")");
       status_.set_error(lost ? ErrorCode::camera_lost : ErrorCode::frame_timeout, text);
-      spdlog::warn("camera: {}", text);
+      if (auto n = log_limit_.admit("camera-stalled")) spdlog::warn("camera: {}{}", text, LogLimiter::suffix(*n));
     }
     if (now - std::max(last_frame, last_reopen) >= reopen_ns) {
-      spdlog::warn("camera: stalled for {:.1f} s, reopening {}", static_cast<double>(now - last_frame) / 1e9,
-                   source_->describe());
+      if (auto n = log_limit_.admit("camera-reopen"))
+        spdlog::warn("camera: stalled for {:.1f} s, reopening {}{}", static_cast<double>(now - last_frame) / 1e9,
+                     source_->describe(), LogLimiter::suffix(*n));
       source_->reopen();
       stall_reopens_.fetch_add(1);
       last_reopen = now_monotonic_ns();
@@ -167,8 +163,9 @@ void Runtime::capture_loop() {
 }
 
 void Runtime::publish(Measurement m, double proc_ms, bool measured, bool internal) {
-  const ErrorCode code = internal ? ErrorCode::internal : classify(m, opts_.expected_spheres);
-  const std::string text = describe_error(m, code, opts_.expected_spheres);
+  const int expected = expected_spheres_.load();
+  const ErrorCode code = internal ? ErrorCode::internal : classify(m, expected);
+  const std::string text = describe_error(m, code, expected);
   auto r = results_.publish(std::move(m));
   published_.fetch_add(1);
   if (measured) status_.frames_measured.fetch_add(1);
@@ -180,16 +177,32 @@ void Runtime::publish(Measurement m, double proc_ms, bool measured, bool interna
     lat_interval_.record(r->latency_us);
     lat_total_.record(r->latency_us);
   }
-  if (jsonl_) {
-    const std::string line = to_json_line(r->measurement);
-    std::fputs(line.c_str(), jsonl_.get());
-    std::fputc('\n', jsonl_.get());
-    std::fflush(jsonl_.get());  // a reader tailing the file sees each result at once
+  if (jsonl_) (void)jsonl_->write(to_json_line(r->measurement, jsonl_->next_seq()));
+}
+
+void Runtime::update(RuntimeUpdate u) {
+  std::lock_guard lk(update_mu_);
+  pending_ = std::move(u);
+  has_pending_ = true;
+}
+
+void Runtime::apply_pending_update() {
+  std::optional<RuntimeUpdate> u;
+  {
+    std::lock_guard lk(update_mu_);
+    u.swap(pending_);
+    has_pending_ = false;
   }
+  if (!u) return;
+  if (u->measure) measure_ = std::move(u->measure);  // the old pipeline dies here, on its own thread
+  expected_spheres_ = u->expected_spheres;
+  if (u->replace_jsonl) jsonl_ = std::move(u->jsonl);
+  else if (jsonl_) jsonl_->set_rotation(u->jsonl_rotation);
 }
 
 void Runtime::measure_loop() {
   for (;;) {
+    if (has_pending_.load()) apply_pending_update();
     std::optional<Frame> f = slot_.take(kPoll);
     if (!f) {
       if (!running_) break;
@@ -217,7 +230,8 @@ void Runtime::measure_loop() {
       m = measure_(*f);
     } catch (const std::exception& e) {
       internal = true;
-      spdlog::error("measure: frame {} threw (a bug): {}", f->meta.sequence, e.what());
+      if (auto n = log_limit_.admit("measure-threw"))
+        spdlog::error("measure: frame {} threw (a bug): {}{}", f->meta.sequence, e.what(), LogLimiter::suffix(*n));
       m = Measurement{};
       m.frame = f->meta;
       m.status = MeasureStatus::error;

@@ -23,6 +23,10 @@
 //    visible), sets the StatusBoard error code, and appends the JSON line when
 //    output.jsonl is set. Exceptions escaping the measure function are caught
 //    there, logged, and published as an `internal` error result.
+//  * update() (any thread, the daemon's main loop on SIGHUP): hands a new
+//    measure function / expected count / JSON Lines writer to the measurement
+//    thread, which applies it between two frames; the frame in progress
+//    finishes with the old one. The camera is not touched.
 #include <atomic>
 #include <cstdio>
 #include <cstdint>
@@ -33,8 +37,10 @@
 #include <string>
 #include <thread>
 
+#include "io/jsonl_writer.hpp"
 #include "sphered/capture/frame_source.hpp"
 #include "runtime/frame_slot.hpp"
+#include "sphered/log_limit.hpp"
 #include "sphered/state/result_store.hpp"
 #include "runtime/stats.hpp"
 #include "sphered/state/status.hpp"
@@ -52,6 +58,16 @@ struct RuntimeOptions {
   int reopen_after_ms = 5000;       // camera.reopen_after_ms: stalled this long = FrameSource::reopen()
   int expected_spheres = 0;         // sphere.expected_count: fewer valid spheres = error fewer_spheres
   std::string jsonl;                // output.jsonl: "" = off, "-" = stdout, else appended to this file
+  JsonlRotation jsonl_rotation;     // output.jsonl_max_mb, output.jsonl_keep
+};
+
+// What a configuration reload changes in a running Runtime (see update()).
+struct RuntimeUpdate {
+  MeasureFn measure;                      // empty = keep the current one
+  int expected_spheres = 0;               // sphere.expected_count
+  bool replace_jsonl = false;             // true: jsonl replaces the writer (nullptr = stop writing)
+  std::unique_ptr<JsonlWriter> jsonl;
+  JsonlRotation jsonl_rotation;           // applied to the kept writer when !replace_jsonl
 };
 
 // Figures for one stats line.
@@ -96,13 +112,20 @@ class Runtime {
   RuntimeReport report_total();
   const FrameSource& source() const { return *source_; }
 
+  // Queues `u` for the measurement thread, which applies it before the next
+  // frame it takes (a later update() before that replaces an earlier one).
+  // Any thread.
+  void update(RuntimeUpdate u);
+
  private:
   void capture_loop();
   void measure_loop();
   void publish(Measurement m, double proc_ms, bool measured, bool internal);
   void refresh_source_counters();
+  void apply_pending_update();
 
   const RuntimeOptions opts_;
+  std::atomic<int> expected_spheres_;
   std::unique_ptr<FrameSource> source_;
   ResultStore& results_;
   StatusBoard& status_;
@@ -114,11 +137,14 @@ class Runtime {
   std::atomic<std::int64_t> last_processed_ns_{0};
   std::atomic<std::uint64_t> published_{0}, skipped_{0}, stall_reopens_{0};
   std::thread capture_, measure_thread_;
-  // output.jsonl: a file we own (closed by fclose) or stdout (flushed, never closed).
-  struct FileCloser {
-    void operator()(std::FILE* f) const;
-  };
-  std::unique_ptr<std::FILE, FileCloser> jsonl_;
+  // output.jsonl (or stdout); used by the measurement thread only once running.
+  std::unique_ptr<JsonlWriter> jsonl_;
+  std::mutex update_mu_;            // guards pending_
+  std::optional<RuntimeUpdate> pending_;
+  std::atomic<bool> has_pending_{false};
+  // Camera lost / back / reopening and per-frame errors: at most 5 lines of a
+  // kind per 10 s, the rest counted in the next line.
+  LogLimiter log_limit_;
 
   mutable std::mutex stats_mu_;     // guards the histograms and interval marks
   LatencyHistogram lat_interval_, lat_total_;
