@@ -7,6 +7,9 @@
 #include <exception>
 #include <string>
 
+#include <sys/stat.h>
+
+#include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
@@ -16,6 +19,7 @@
 #include "sphered/error.hpp"
 #include "app/replay.hpp"
 #include "app/daemon.hpp"
+#include "modbus/register_map.hpp"
 #include "sphered/version.hpp"
 
 namespace {
@@ -28,6 +32,7 @@ void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
                "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
+               "       sphered --register-map csv|json\n"
                "       sphered --version | --help\n"
                "\n"
                "Measures reference spheres with a calibrated camera and serves the results over\n"
@@ -39,6 +44,7 @@ void usage(std::FILE* out) {
                "      --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
                "      --replay DIR       measure the images in DIR offline, JSON Lines out\n"
                "  -o, --output FILE      replay output (default: stdout)\n"
+               "      --register-map FMT print the Modbus register map as csv or json (PLC tag import)\n"
                "  -V, --version          print the version and exit\n"
                "  -h, --help             print this text and exit\n"
                "  a value may also follow '=', e.g. --config=FILE\n"
@@ -50,6 +56,9 @@ void usage(std::FILE* out) {
                "\n"
                "signals:\n"
                "  SIGTERM, SIGINT  stop within a second, final stats logged, exit 0\n"
+               "  SIGHUP           reload the configuration (systemctl reload): thresholds, outputs,\n"
+               "                   Modbus allow lists apply live; a bad file is refused and logged\n"
+               "  SIGUSR1          log a stats line now\n"
                "  SIGPIPE          ignored (a closed output is counted as an error)\n"
                "\n"
                "files:\n"
@@ -72,7 +81,7 @@ struct Args {
   std::string config = kDefaultConfig;
   std::string log_level;
   bool check = false, version = false, help = false;
-  std::string replay, output;
+  std::string replay, output, register_map;
   bool has_output = false;
 };
 
@@ -103,6 +112,11 @@ Args parse_args(int argc, char** argv) {
     else if (arg == "--help" || arg == "-h") flag(), a.help = true;
     else if (arg == "--replay") a.replay = take();
     else if (arg == "--output" || arg == "-o") a.output = take(), a.has_output = true;
+    else if (arg == "--register-map") {
+      a.register_map = take();
+      if (a.register_map != "csv" && a.register_map != "json")
+        throw std::invalid_argument("--register-map '" + a.register_map + "': must be csv or json");
+    }
     else throw std::invalid_argument("unknown argument '" + arg + "'");
   }
   if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
@@ -112,14 +126,53 @@ Args parse_args(int argc, char** argv) {
   return a;
 }
 
+// "<N>" in front of a line on a journal stream is read by journald as the
+// line's syslog priority (sd-daemon(3)), so `journalctl -p warning` works.
+class SyslogPriorityFlag : public spdlog::custom_flag_formatter {
+ public:
+  void format(const spdlog::details::log_msg& msg, const std::tm&, spdlog::memory_buf_t& dest) override {
+    int p = 6;
+    switch (msg.level) {
+      case spdlog::level::trace:
+      case spdlog::level::debug: p = 7; break;
+      case spdlog::level::info: p = 6; break;
+      case spdlog::level::warn: p = 4; break;
+      case spdlog::level::err: p = 3; break;
+      case spdlog::level::critical: p = 2; break;
+      default: break;
+    }
+    const char text[4] = {'<', static_cast<char>('0' + p), '>', '\0'};
+    dest.append(text, text + 3);
+  }
+  std::unique_ptr<custom_flag_formatter> clone() const override { return std::make_unique<SyslogPriorityFlag>(); }
+};
+
+// True when stderr is the journal: JOURNAL_STREAM ("device:inode") names the
+// stream systemd connected, and stderr is that very stream (not a pipe or
+// file a child was given later).
+bool stderr_is_journal() {
+  const char* js = std::getenv("JOURNAL_STREAM");
+  if (!js) return false;
+  unsigned long long dev = 0, ino = 0;
+  if (std::sscanf(js, "%llu:%llu", &dev, &ino) != 2) return false;
+  struct stat st {};
+  if (fstat(2, &st) != 0) return false;
+  return static_cast<unsigned long long>(st.st_dev) == dev && static_cast<unsigned long long>(st.st_ino) == ino;
+}
+
 void setup_logging(const std::string& level) {
   // stderr only: under systemd it goes to the journal, and stdout stays free
   // for JSON Lines. Colour only on a terminal.
   auto logger = spdlog::stderr_color_mt("sphered");
   spdlog::set_default_logger(logger);
-  // journald stamps every line itself; a terminal or a file wants the time.
-  if (std::getenv("JOURNAL_STREAM")) spdlog::set_pattern("[%l] %v");
-  else spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e [%^%l%$] %v");
+  if (stderr_is_journal()) {
+    // journald stamps every line itself and takes the priority from "<N>".
+    auto f = std::make_unique<spdlog::pattern_formatter>();
+    f->add_flag<SyslogPriorityFlag>('*').set_pattern("%*[%l] %v");
+    spdlog::set_formatter(std::move(f));
+  } else {
+    spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e [%^%l%$] %v");
+  }
   spdlog::set_level(spdlog::level::from_str(level));
   spdlog::flush_on(spdlog::level::info);
 }
@@ -142,6 +195,12 @@ int main(int argc, char** argv) {
   if (args.version) {
     std::printf("sphered %s\n", sphered::kVersion);
     return 0;
+  }
+  if (!args.register_map.empty()) {
+    const std::string text = args.register_map == "csv" ? sphered::modbus::register_map_csv()
+                                                         : sphered::modbus::register_map_json();
+    std::fputs(text.c_str(), stdout);
+    return std::fflush(stdout) == 0 && !std::ferror(stdout) ? 0 : 1;
   }
   setup_logging(args.log_level.empty() ? "info" : args.log_level);
 
@@ -171,7 +230,9 @@ int main(int argc, char** argv) {
       opts.output = args.output;
       return sphered::run_replay(cfg, opts);
     }
-    return sphered::run_daemon(cfg);
+    sphered::DaemonOptions dopts;
+    dopts.log_level_from_args = !args.log_level.empty();
+    return sphered::run_daemon(cfg, dopts);
   } catch (const sphered::ConfigError& e) {
     spdlog::error("{}", e.what());
     return 2;

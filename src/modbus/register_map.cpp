@@ -1,7 +1,9 @@
 #include "modbus/register_map.hpp"
 
 #include <array>
+#include <cstdio>
 #include <sstream>
+#include <vector>
 
 
 namespace sphered {
@@ -135,6 +137,184 @@ std::string register_map_markdown() {
   bit_table(o, kControl);
   o << "\n### Error codes (input register 3)\n\n| code | name | meaning |\n|---|---|---|\n";
   for (const auto& e : kErrors) o << "| " << e.code << " | " << e.name << " | " << e.meaning << " |\n";
+  return o.str();
+}
+
+namespace {
+
+struct Tag {
+  const char* area;
+  std::uint16_t address;
+  std::uint16_t count;
+  unsigned modicon;
+  std::string type;
+  int bit = -1;
+  int value = -1;
+  std::string tag, description;
+};
+
+std::string snake(const char* name) {
+  std::string s;
+  for (const char* p = name; *p; ++p) s += *p == ' ' ? '_' : *p;
+  return s;
+}
+
+// Tag names of the scalar rows (the table's content column is prose).
+const char* input_tag(std::uint16_t first) {
+  switch (first) {
+    case ir::magic: return "magic";
+    case ir::map_version: return "map_version";
+    case ir::status: return "status_bits";
+    case ir::error_code: return "error_code";
+    case ir::heartbeat: return "heartbeat";
+    case ir::seq_begin: return "seq_begin";
+    case ir::frame_counter: return "frame_counter";
+    case ir::timestamp_us: return "timestamp_us";
+    case ir::latency_us: return "latency_us";
+    case ir::n_spheres: return "n_spheres";
+    case ir::n_distances: return "n_distances";
+    case ir::valid_bits: return "sphere_valid_bits";
+    case ir::word_order: return "float_word_order";
+    case ir::trigger_tag: return "trigger_tag_echo";
+    case ir::reserved: return "reserved_target_pose";
+    case ir::seq_end: return "seq_end";
+    default: return nullptr;
+  }
+}
+
+const char* holding_tag(std::uint16_t first) {
+  switch (first) {
+    case hr::control: return "control_bits";
+    case hr::trigger_tag: return "trigger_tag";
+    case hr::plc_heartbeat: return "plc_heartbeat";
+    case 3: return "reserved_holding";
+    case kMirrorBase: return "input_mirror";
+    default: return nullptr;
+  }
+}
+
+std::vector<Tag> tags() {
+  std::vector<Tag> out;
+  for (const auto& e : kInput) {
+    if (e.first == ir::spheres) {
+      static const char* const kField[] = {"x_mm", "y_mm", "z_mm", "fit_rms_px"};
+      for (int i = 0; i < kMaxSpheres; ++i)
+        for (int k = 0; k < 4; ++k) {
+          const auto a = static_cast<std::uint16_t>(ir::spheres + ir::kSphereStride * i + 2 * k);
+          out.push_back({"input", a, 2, 30001u + a, "float32", -1, -1,
+                         "sphere" + std::to_string(i) + "_" + kField[k],
+                         "sphere slot " + std::to_string(i) + ": " + kField[k] + " (NaN = none)"});
+        }
+    } else if (e.first == ir::distances) {
+      for (int j = 0; j < kMaxDistances; ++j) {
+        const auto a = static_cast<std::uint16_t>(ir::distances + 2 * j);
+        out.push_back({"input", a, 2, 30001u + a, "float32", -1, -1, "distance" + std::to_string(j) + "_mm",
+                       "distance slot " + std::to_string(j) + " in mm (modbus.distance_pairs; NaN = none)"});
+      }
+    } else {
+      out.push_back({"input", e.first, e.count, 30001u + e.first, to_string(e.type), -1, -1, input_tag(e.first),
+                     e.content});
+    }
+  }
+  for (const auto& e : kHolding)
+    out.push_back({"holding", e.first, e.count, 40001u + e.first, to_string(e.type), -1, -1, holding_tag(e.first),
+                   e.content});
+  for (const auto& b : kStatus)
+    out.push_back({"status_bit", ir::status, 1, 30001u + ir::status, "bit", b.bit, -1, "status_" + snake(b.name),
+                   b.meaning});
+  for (const auto& b : kControl)
+    out.push_back({"control_bit", hr::control, 1, 40001u + hr::control, "bit", b.bit, -1, "control_" + snake(b.name),
+                   b.meaning});
+  for (const auto& c : kErrors)
+    out.push_back({"error_code", ir::error_code, 1, 30001u + ir::error_code, "u16", -1, c.code,
+                   std::string("error_") + c.name, c.meaning});
+  return out;
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string json_string(const std::string& s) {
+  std::string q = "\"";
+  for (unsigned char c : s) {
+    if (c == '"' || c == '\\') q += '\\', q += static_cast<char>(c);
+    else if (c < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      q += buf;
+    } else q += static_cast<char>(c);
+  }
+  return q + "\"";
+}
+
+void json_rows(std::ostringstream& o, std::span<const RegisterEntry> t, unsigned base) {
+  o << "[";
+  bool first = true;
+  for (const auto& e : t) {
+    o << (first ? "\n    " : ",\n    ") << "{\"first\": " << e.first << ", \"count\": " << e.count
+      << ", \"modicon\": " << base + e.first + 1u << ", \"type\": " << json_string(to_string(e.type))
+      << ", \"content\": " << json_string(e.content) << "}";
+    first = false;
+  }
+  o << "\n  ]";
+}
+
+void json_bits(std::ostringstream& o, std::span<const BitEntry> t) {
+  o << "[";
+  bool first = true;
+  for (const auto& b : t) {
+    o << (first ? "\n    " : ",\n    ") << "{\"bit\": " << b.bit << ", \"name\": " << json_string(b.name)
+      << ", \"meaning\": " << json_string(b.meaning) << "}";
+    first = false;
+  }
+  o << "\n  ]";
+}
+
+}  // namespace
+
+std::string register_map_csv() {
+  std::ostringstream o;
+  o << "area,address,count,modicon,type,bit,value,tag,description\n";
+  for (const auto& t : tags())
+    o << t.area << ',' << t.address << ',' << t.count << ',' << t.modicon << ',' << t.type << ','
+      << (t.bit >= 0 ? std::to_string(t.bit) : "") << ',' << (t.value >= 0 ? std::to_string(t.value) : "") << ','
+      << csv_field(t.tag) << ',' << csv_field(t.description) << '\n';
+  return o.str();
+}
+
+std::string register_map_json() {
+  std::ostringstream o;
+  o << "{\n  \"map_version\": " << kMapVersion << ",\n  \"magic\": " << kMagic
+    << ",\n  \"float_word_order_register\": " << ir::word_order << ",\n  \"input_registers\": ";
+  json_rows(o, kInput, 30000);
+  o << ",\n  \"holding_registers\": ";
+  json_rows(o, kHolding, 40000);
+  o << ",\n  \"status_bits\": ";
+  json_bits(o, kStatus);
+  o << ",\n  \"control_bits\": ";
+  json_bits(o, kControl);
+  o << ",\n  \"error_codes\": [";
+  bool first = true;
+  for (const auto& c : kErrors) {
+    o << (first ? "\n    " : ",\n    ") << "{\"code\": " << c.code << ", \"name\": " << json_string(c.name)
+      << ", \"meaning\": " << json_string(c.meaning) << "}";
+    first = false;
+  }
+  o << "\n  ],\n  \"tags\": [";
+  first = true;
+  for (const auto& t : tags()) {
+    o << (first ? "\n    " : ",\n    ") << "{\"area\": \"" << t.area << "\", \"address\": " << t.address
+      << ", \"count\": " << t.count << ", \"modicon\": " << t.modicon << ", \"type\": " << json_string(t.type);
+    if (t.bit >= 0) o << ", \"bit\": " << t.bit;
+    if (t.value >= 0) o << ", \"value\": " << t.value;
+    o << ", \"tag\": " << json_string(t.tag) << ", \"description\": " << json_string(t.description) << "}";
+    first = false;
+  }
+  o << "\n  ]\n}\n";
   return o.str();
 }
 

@@ -110,4 +110,19 @@ std::span<const ErrorEntry> error_code_table();
 // generated from the tables above.
 std::string register_map_markdown();
 
+// The same tables for PLC tag import (`sphered --register-map csv|json`).
+// CSV: one header line, then one row per tag: the registers of the input and
+// holding tables (the sphere and distance blocks expanded to one float tag per
+// value), then the status bits, control bits and error codes. Columns:
+//   area,address,count,modicon,type,bit,value,tag,description
+// area: input | holding | status_bit | control_bit | error_code; address:
+// 0-based PDU address (bits: their register; error codes: register 3);
+// modicon: the 1-based 3xxxx/4xxxx name; bit: bit number (bits only); value:
+// the error code (error codes only). JSON: {"map_version", "float_word_order_register",
+// "input_registers", "holding_registers" (the table rows as in docs/modbus.md:
+// first, count, modicon, type, content), "tags" (the CSV rows), "status_bits",
+// "control_bits", "error_codes"}.
+std::string register_map_csv();
+std::string register_map_json();
+
 }  // namespace sphered::modbus
