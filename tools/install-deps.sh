@@ -15,6 +15,6 @@ $SUDO apt-get install -y -q --no-install-recommends \
   libaravis-dev aravis-tools libusb-1.0-0-dev libglib2.0-dev \
   libmodbus-dev libsystemd-dev systemd \
   libgtest-dev libgmock-dev googletest libbenchmark-dev nlohmann-json3-dev ccache \
-  python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib \
+  python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib python3-jsonschema \
   python3-serial-asyncio mbpoll clang libclang-rt-14-dev \
   dpkg-dev file lintian man-db aravis-tools-cli

@@ -20,3 +20,13 @@ foreach(case verify security install)
             --build-dir ${PROJECT_BINARY_DIR} ${case})
   set_tests_properties(systemd.${case} PROPERTIES LABELS "integration;systemd" TIMEOUT 120 SKIP_RETURN_CODE 77)
 endforeach()
+
+# Operating it: reload (SIGHUP), SIGUSR1, journald priorities, the JSON Lines
+# contract (docs/jsonl.schema.json, seq, rotation, UTF-8), --register-map.
+foreach(case reload reload_modbus_allow jsonl_schema_seq_rotation restart_appends_seq replay_schema_non_utf8 journald_priorities
+             register_map_export)
+  add_test(NAME operate.${case}
+    COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_operate.py
+            --sphered $<TARGET_FILE:sphered> --source-dir ${PROJECT_SOURCE_DIR} ${case})
+  set_tests_properties(operate.${case} PROPERTIES LABELS "integration;daemon" TIMEOUT 90 SKIP_RETURN_CODE 77)
+endforeach()
