@@ -56,5 +56,7 @@ output:
   jsonl: ""                  # JSON Lines per result: "" = off, "-" = stdout, or a path
                              # (the service may write under /var/log/sphered/)
   stats_interval_s: 60       # counters, fps, CPU, RSS and latency at info level (0 = only at exit)
+  jsonl_max_mb: 100          # rotate output.jsonl to .1, .2, ... beyond this size (0 = never)
+  jsonl_keep: 5              # rotated files kept
 
 log_level: info              # trace | debug | info | warn | error (--log-level overrides)
