@@ -198,7 +198,7 @@ BENCHMARK(BM_StageUndistort)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StageEllipseFit)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StageProfile)->Unit(benchmark::kMicrosecond);
 
-// Console output as usual, plus the ratios the README quotes.
+// Console output as usual, plus the ratios docs/accuracy-and-speed.md quotes.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   std::map<std::string, double> ms;

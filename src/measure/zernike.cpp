@@ -131,7 +131,7 @@ std::vector<float> pack(const MaskSet& m) {
 // Blurred, curved step model in unit-disk units (edge at distance u from the
 // window centre along the normal, bright side beyond it, step height 1).
 //   A_m(u): step moments  A11 = 2/3 h^3, A20 = 2/3 u h^3, A31 = 2/15 h^3 (6u^2-1),
-//           A40 = 2/15 u h^3 (8u^2-3), h = sqrt(1-u^2)  (NOTES.md §5).
+//           A40 = 2/15 u h^3 (8u^2-3), h = sqrt(1-u^2)  (docs/method.md section 5).
 //   C_m(u): first-order curvature term. The bright region {x > u + c y^2/2}
 //           loses the strip between the tangent line and the parabola, so
 //           dZ_m = -c C_m(u), C_m(u) = 1/2 ∫ y^2 V_m(u, y) dy over the chord.

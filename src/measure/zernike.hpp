@@ -56,7 +56,7 @@ enum class Operator { classic, improved };
 const char* to_string(Operator op);
 
 // Area-integrated masks of the conjugate Zernike polynomials over an N x N
-// window with the unit disk inscribed (see NOTES.md section 5). Correlation
+// window with the unit disk inscribed (see docs/method.md section 5). Correlation
 // convention (like cv::filter2D). No (n+1)/pi normalisation.
 // N must be odd and in [3, 31]; throws std::invalid_argument otherwise (a
 // start-up error: masks are built when the detector is configured).

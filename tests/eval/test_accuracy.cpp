@@ -106,7 +106,7 @@ MultiSphereStats three_spheres(sim::Look look, double z) {
 
 // The scenes' seeds are the ones these tests were written with (the Lambert
 // 600 mm frame failed at 0.030 mm before the four-term limb model), not picked
-// to pass. At 600 mm other seeds' single frames can reach ~0.03 mm (README
+// to pass. At 600 mm other seeds' single frames can reach ~0.03 mm (docs/accuracy-and-speed.md,
 // "Accuracy"): the next test holds the average over 12 of them.
 TEST(Accuracy, BacklitAndShadedSpheresAtSeveralRanges) {
   for (sim::Look look : {sim::Look::backlit, sim::Look::lambert})
@@ -119,7 +119,7 @@ TEST(Accuracy, BacklitAndShadedSpheresAtSeveralRanges) {
 }
 
 // One frame is three pairs; at 600 mm the range noise per sphere (~0.04 mm,
-// near the Cramer-Rao bound of the scene, README "Accuracy") lets single
+// near the Cramer-Rao bound of the scene, docs/accuracy-and-speed.md) lets single
 // frames scatter past 0.02 mm. On average over fresh noise seeds (the same
 // ones accuracy-report prints) the distances must stay within the target.
 TEST(Accuracy, FarSpheresWithinTargetOnAverageOverNoiseSeeds) {

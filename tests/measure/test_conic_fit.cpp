@@ -415,7 +415,7 @@ TEST(FitEllipseRobust, RejectsDustSpeckOnTheEdge) {
 }
 
 // ---------------------------------------------------------------------------
-// Cross-check with OpenCV (only below 200 points: see NOTES.md section 5).
+// Cross-check with OpenCV (only below 200 points: see docs/method.md section 5).
 
 TEST(FitConic, AgreesWithOpenCvOnFewPoints) {
   std::mt19937_64 rng(5);

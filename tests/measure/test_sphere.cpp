@@ -166,7 +166,7 @@ TEST(SphereGeometry, DispatchAndScaleInvariance) {
   EXPECT_NEAR(sphere_distance_mm({0, 0, 300}, {30, 40, 300}), 50.0, 1e-12);
 }
 
-// |o_e o_B| = f r0^2 sqrt(X^2 + Y^2) / (Z (Z^2 - r0^2))  (NOTES.md section 1).
+// |o_e o_B| = f r0^2 sqrt(X^2 + Y^2) / (Z (Z^2 - r0^2))  (docs/method.md section 1).
 TEST(SphereGeometry, UncorrectedCentreIsOffByTheClosedForm) {
   CameraModel cam;
   cam.fx = cam.fy = 2303.0;

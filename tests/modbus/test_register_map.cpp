@@ -58,4 +58,15 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(md.find("| 1000–1121 | 41001–41122 |"), std::string::npos) << md;
 }
 
+// The map is written once: the README links to docs/modbus.md instead of
+// carrying a second copy that nothing would keep in step.
+TEST(RegisterMap, ReadmeDoesNotCopyTheTables) {
+  std::ifstream f(std::string(SPHERED_SOURCE_DIR) + "/README.md");
+  ASSERT_TRUE(f);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  EXPECT_EQ(ss.str().find("| 120–121 | 30121–30122 | u32 |"), std::string::npos);
+  EXPECT_NE(ss.str().find("docs/modbus.md"), std::string::npos);
+}
+
 }  // namespace

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Cramer-Rao bound on the silhouette size of a shaded sphere (README "Accuracy").
+"""Cramer-Rao bound on the silhouette size of a shaded sphere (docs/accuracy-and-speed.md).
 
 The profile refinement (src/measure/profile_refine.cpp) fits, over every pixel
 from `reach_in` inside to `reach_out` outside the silhouette, the pooled radial
