@@ -69,7 +69,7 @@ void usage(std::FILE* out) {
                "\n"
                "environment:\n"
                "  NOTIFY_SOCKET, WATCHDOG_USEC  set by systemd: READY=1, STATUS=, WATCHDOG=1\n"
-               "  JOURNAL_STREAM                set by systemd: log lines without their own time stamp\n"
+               "  JOURNAL_STREAM                set by systemd: lines carry their priority (<N>), no time stamp\n"
                "  SPHERED_DISABLE_AVX2=1        use the portable SSE/NEON edge loop\n"
                "\n"
                "Logs go to stderr, measurements to stdout or --output. See sphered(1),\n"

@@ -60,11 +60,18 @@ TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
   EXPECT_EQ(run_replay(config(), {d.path.string(), out.string()}), 0);
   const auto lines = lines_of(out);
   ASSERT_EQ(lines.size(), 5u);
-  EXPECT_NE(lines[0].find("\"frame\": \"a_frame.tiff\", \"seq\": 0, \"status\": \"ok\""), std::string::npos) << lines[0];
-  EXPECT_NE(lines[1].find("\"frame\": \"b_frame.png\", \"seq\": 1, \"status\": \"ok\""), std::string::npos) << lines[1];
-  EXPECT_NE(lines[2].find("\"frame\": \"c_corrupt.png\", \"seq\": 2, \"status\": \"error\", \"error\": \"unreadable"),
-            std::string::npos)
-      << lines[2];
+  // Key order: seq, time, frame, frame_id, frame_seq, run_id, version, status (docs/output.md).
+  const auto head = [](const std::string& line) { return line.substr(0, line.find(", \"time\"")); };
+  const auto after_version = [](const std::string& line) { return line.substr(line.find("\"status\"")); };
+  EXPECT_EQ(head(lines[0]), "{\"seq\": 0") << lines[0];
+  EXPECT_NE(lines[0].find("\"frame\": \"a_frame.tiff\", \"frame_id\": 0,"), std::string::npos) << lines[0];
+  EXPECT_EQ(after_version(lines[0]).rfind("\"status\": \"ok\"", 0), 0u) << lines[0];
+  EXPECT_EQ(head(lines[1]), "{\"seq\": 1") << lines[1];
+  EXPECT_NE(lines[1].find("\"frame\": \"b_frame.png\", \"frame_id\": 1,"), std::string::npos) << lines[1];
+  EXPECT_EQ(after_version(lines[1]).rfind("\"status\": \"ok\"", 0), 0u) << lines[1];
+  EXPECT_EQ(head(lines[2]), "{\"seq\": 2") << lines[2];
+  EXPECT_NE(lines[2].find("\"frame\": \"c_corrupt.png\", \"frame_id\": 2,"), std::string::npos) << lines[2];
+  EXPECT_EQ(after_version(lines[2]).rfind("\"status\": \"error\", \"error\": \"unreadable", 0), 0u) << lines[2];
   EXPECT_NE(lines[3].find("\"status\": \"error\", \"error\": \"wrong frame size 100x100"), std::string::npos) << lines[3];
   EXPECT_NE(lines[4].find("\"status\": \"no_sphere\""), std::string::npos) << lines[4];
   for (std::size_t i : {0u, 1u}) {
