@@ -23,7 +23,7 @@ endforeach()
 
 # Operating it: reload (SIGHUP), SIGUSR1, journald priorities, the JSON Lines
 # contract (docs/jsonl.schema.json, seq, rotation, UTF-8), --register-map.
-foreach(case reload reload_modbus_allow jsonl_schema_seq_rotation restart_appends_seq replay_schema_non_utf8 journald_priorities
+foreach(case reload reload_modbus_allow modbus_connect_log_limited jsonl_schema_seq_rotation restart_appends_seq replay_schema_non_utf8 journald_priorities
              register_map_export)
   add_test(NAME operate.${case}
     COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_operate.py

@@ -350,6 +350,31 @@ def case_reload_modbus_allow(a, tmp):
         notify.close()
 
 
+def case_modbus_connect_log_limited(a, tmp):
+    """A PLC that connects for every poll: 30 connections in a few seconds are
+    all served, but the journal gets at most 5 'connected' lines per 10 s."""
+    port = free_port()
+    cfg = sim_config() + f"modbus:\n  enabled: true\n  listen: 127.0.0.1\n  port: {port}\n"
+    notify = NotifySocket(os.path.join(tmp, "notify.sock"))
+    d = Daemon(a.sphered, cfg, tmp, notify=notify)
+    try:
+        check(notify.wait_for("READY", 15), "no READY=1; stderr:\n" + d.stderr())
+        t0 = time.monotonic()
+        for _ in range(30):
+            check(read_input_registers(port, 0, 2)[0] == 0x5350, "magic")
+        took = time.monotonic() - t0
+        time.sleep(0.3)
+        err = d.stderr()
+        connected = [l for l in err.splitlines() if "modbus: client" in l and "connected" in l]
+        check(took < 9, f"30 reads took {took:.1f} s: the window assumption does not hold")
+        check(1 <= len(connected) <= 5, f"{len(connected)} 'connected' lines for 30 connections in {took:.1f} s")
+        rc, _ = d.stop()
+        check(rc == 0, f"rc {rc}")
+    finally:
+        d.kill()
+        notify.close()
+
+
 def parse_md_tables(md):
     """Rows of the input and holding register tables of docs/modbus.md."""
     tables, cur = {}, None
