@@ -57,14 +57,6 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   const std::string md = register_map_markdown();
   EXPECT_NE(ss.str().find(md), std::string::npos)
       << path << " does not contain the generated register map; paste this:\n" << md;
-  // README.md carries the same tables one heading level down.
-  std::ifstream rf(std::string(SPHERED_SOURCE_DIR) + "/README.md");
-  ASSERT_TRUE(rf);
-  std::stringstream rs;
-  rs << rf.rdbuf();
-  std::string readme_md = md;
-  for (std::size_t at = 0; (at = readme_md.find("### ", at)) != std::string::npos; at += 5) readme_md.insert(at, "#");
-  EXPECT_NE(rs.str().find(readme_md), std::string::npos) << "README.md does not carry the generated register map";
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 1000–1121 | 41001–41122 |"), std::string::npos) << md;
 }

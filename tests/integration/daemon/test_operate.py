@@ -383,9 +383,14 @@ def parse_md_tables(md):
             cur = "input"
         elif line.startswith("### Holding registers"):
             cur = "holding"
-        elif line.startswith("### "):
+        elif line.startswith("### Status bits"):
+            cur = "status_bits"
+        elif line.startswith("### Error codes"):
+            cur = "error_codes"
+        elif line.startswith("### ") or line.startswith("## "):
             cur = None
-        elif cur and line.startswith("| ") and not line.startswith("| PDU") and not line.startswith("|---"):
+        elif (cur and line.startswith("| ") and not line.startswith("| PDU") and not line.startswith("| bit |")
+              and not line.startswith("| code |") and not line.startswith("|---")):
             cells = [c.strip() for c in line.strip("|").split(" | ")]
             tables.setdefault(cur, []).append(cells)
     return tables
@@ -419,11 +424,15 @@ def case_register_map_export(a, tmp):
         check(t["address"] == nxt, f"input tags leave a gap or overlap at {nxt}: {t}")
         check(t["modicon"] == 30001 + t["address"], f"modicon name {t}")
         nxt = t["address"] + t["count"]
-    check(nxt == 122, f"input tags end at {nxt}, block is 122")
+    last = md["input"][-1][0].split("–")[-1]  # the docs' last input row, e.g. "120–121"
+    check(nxt == int(last) + 1, f"input tags end at {nxt}, the docs' input block at {int(last) + 1}")
     names = [t["tag"] for t in j["tags"]]
     check(len(names) == len(set(names)), "duplicate tag names")
     check("sphere7_z_mm" in names and "distance0_mm" in names and "error_plc_watchdog" in names, "expected tags missing")
-    check(len(j["status_bits"]) == 12 and len(j["error_codes"]) == 9, "bit / error tables incomplete")
+    # As many status bits and error codes as docs/modbus.md lists (bits get appended: 12, 13 by issue #15).
+    check(len(j["status_bits"]) == len(md["status_bits"]) and len(j["error_codes"]) == len(md["error_codes"]),
+          f"bit / error tables: json {len(j['status_bits'])} / {len(j['error_codes'])}, "
+          f"docs {len(md['status_bits'])} / {len(md['error_codes'])}")
     bad = subprocess.run([a.sphered, "--register-map", "xml"], capture_output=True, text=True, timeout=10)
     check(bad.returncode == 2 and "csv or json" in bad.stderr, f"bad format: rc {bad.returncode} {bad.stderr}")
 
