@@ -27,6 +27,10 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+# The status page (src/http/): Debian builds cpp-httplib as a shared library;
+# nlohmann's JSON writes /status.json.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(nlohmann_json 3 REQUIRED)
 # libmodbus is an independent client for the tests and benchmarks; the daemon
 # does not link it (its server speaks the protocol itself).
 if(BUILD_TESTING OR SPHERED_BUILD_BENCHMARKS)

@@ -47,6 +47,11 @@ camera:
 modbus:
   enabled: false             # true to serve the PLC register map on 127.0.0.1:1502
 
+http:                        # the read-only status page: open http://127.0.0.1:8080/
+  enabled: true
+  listen: 127.0.0.1          # loopback only (README "Status page"): use an ssh tunnel from another machine
+  port: 8080
+
 output:
   jsonl: "-"                 # one JSON line per result on stdout
   stats_interval_s: 10

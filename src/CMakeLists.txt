@@ -8,8 +8,10 @@ add_subdirectory(io)        # image folders, JSON Lines
 add_subdirectory(measure)   # segment -> zernike -> conic fit -> sphere geometry
 add_subdirectory(sim)       # the renderer with exact ground truth
 add_subdirectory(capture)   # FrameSource backends: aravis | v4l2 | sim | folder
+add_subdirectory(annotate)  # drawing a Measurement over its frame (replay, status page)
 add_subdirectory(state)     # ResultStore, StatusBoard, MeasurementControl, ErrorCode
 add_subdirectory(modbus)    # Modbus TCP server and register map
+add_subdirectory(http)      # read-only status page, /status.json, /metrics
 add_subdirectory(runtime)   # capture thread -> FrameSlot -> measurement thread -> publish
 add_subdirectory(app)       # run_daemon, run_replay, Config and load_config
 add_subdirectory(eval)      # the paper's experiments (tools and tests only)

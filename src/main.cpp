@@ -27,7 +27,7 @@ constexpr const char* kDefaultConfig = "/etc/sphered/sphered.yaml";
 void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
-               "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
+               "       sphered --replay DIR [--output FILE] [--annotate OUTDIR] [--config FILE] [--log-level LEVEL]\n"
                "       sphered --version | --help\n"
                "\n"
                "Measures reference spheres with a calibrated camera and serves the results over\n"
@@ -39,6 +39,7 @@ void usage(std::FILE* out) {
                "      --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
                "      --replay DIR       measure the images in DIR offline, JSON Lines out\n"
                "  -o, --output FILE      replay output (default: stdout)\n"
+               "      --annotate OUTDIR  replay: also write one annotated PNG per frame to OUTDIR\n"
                "  -V, --version          print the version and exit\n"
                "  -h, --help             print this text and exit\n"
                "  a value may also follow '=', e.g. --config=FILE\n"
@@ -72,7 +73,7 @@ struct Args {
   std::string config = kDefaultConfig;
   std::string log_level;
   bool check = false, version = false, help = false;
-  std::string replay, output;
+  std::string replay, output, annotate;
   bool has_output = false;
 };
 
@@ -103,9 +104,11 @@ Args parse_args(int argc, char** argv) {
     else if (arg == "--help" || arg == "-h") flag(), a.help = true;
     else if (arg == "--replay") a.replay = take();
     else if (arg == "--output" || arg == "-o") a.output = take(), a.has_output = true;
+    else if (arg == "--annotate") a.annotate = take();
     else throw std::invalid_argument("unknown argument '" + arg + "'");
   }
   if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
+  if (!a.annotate.empty() && a.replay.empty()) throw std::invalid_argument("--annotate is only used with --replay");
   if (a.check && !a.replay.empty()) throw std::invalid_argument("--check-config and --replay exclude each other");
   if (!a.log_level.empty() && spdlog::level::from_str(a.log_level) == spdlog::level::off && a.log_level != "off")
     throw std::invalid_argument("--log-level '" + a.log_level + "': must be trace | debug | info | warn | error");
@@ -169,6 +172,7 @@ int main(int argc, char** argv) {
       sphered::ReplayOptions opts;
       opts.dir = args.replay;
       opts.output = args.output;
+      opts.annotate = args.annotate;
       return sphered::run_replay(cfg, opts);
     }
     return sphered::run_daemon(cfg);

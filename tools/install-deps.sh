@@ -3,7 +3,9 @@
 # Idempotent; run as root (or with sudo). Safe to run on a fresh machine.
 # Packaging (tests/package/): dpkg-dev (dpkg-shlibdeps for CPack), file (CPack
 # finds the ELF files with it), lintian, man-db (man --warnings); the bring-up
-# guide's arv-tool-0.8 is in aravis-tools-cli.
+# guide's arv-tool-0.8 is in aravis-tools-cli. The status page (src/http/):
+# libcpp-httplib-dev (Debian builds it as a library whose header needs the
+# OpenSSL, zlib and brotli headers); its tests: curl, chromium (headless), python3-pil.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -17,4 +19,5 @@ $SUDO apt-get install -y -q --no-install-recommends \
   libgtest-dev libgmock-dev googletest libbenchmark-dev nlohmann-json3-dev ccache \
   python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib \
   python3-serial-asyncio mbpoll clang libclang-rt-14-dev \
-  dpkg-dev file lintian man-db aravis-tools-cli
+  dpkg-dev file lintian man-db aravis-tools-cli \
+  libcpp-httplib-dev libssl-dev zlib1g-dev libbrotli-dev curl chromium python3-pil

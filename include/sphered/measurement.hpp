@@ -28,6 +28,11 @@ struct SphereResult {
   double fit_rms_px = 0;
   double edge_width_px = 0;   // estimated blur width used for the ramp correction
   cv::Rect roi;               // distorted-image region searched
+  // The edge points the fit accepted (its inliers), in distorted image pixels,
+  // so they can be drawn on the raw frame. Filled only when the Pipeline was
+  // asked to (Pipeline::set_collect_edges: annotation, the status page); empty
+  // otherwise, and never written to JSON.
+  std::vector<cv::Point2f> edge_px;
 };
 
 struct SphereDistance {

@@ -149,7 +149,24 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     ConfigSection s = root.section("output");
     cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
     cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
+    {
+      ConfigSection f = s.section("save_frames");
+      SaveFramesConfig& sf = cfg.output.save_frames;
+      sf.enabled = f.boolean("enabled", sf.enabled);
+      sf.dir = f.string("dir", sf.dir);
+      if (sf.enabled && sf.dir.empty()) f.fail("dir", "''", "must name a folder when save_frames.enabled is true");
+      sf.ring = static_cast<int>(f.integer("ring", sf.ring, 1, 200));
+      sf.max_sets = static_cast<int>(f.integer("max_sets", sf.max_sets, 1, 10000));
+      sf.min_interval_s = f.number("min_interval_s", sf.min_interval_s, 0, 86400);
+      sf.on_error = f.boolean("on_error", sf.on_error);
+      sf.on_invalid = f.boolean("on_invalid", sf.on_invalid);
+      f.finish();
+    }
     s.finish();
+  }
+  {
+    ConfigSection s = root.section("http");
+    cfg.http = parse_http_config(s);
   }
   cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
   root.finish();

@@ -10,6 +10,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "app/frame_saver.hpp"
+#include "app/status_page.hpp"
 #include "measure/pipeline.hpp"
 #include "measure/zernike.hpp"
 #include "modbus/server.hpp"
@@ -21,14 +23,17 @@ namespace sphered {
 namespace {
 
 volatile std::sig_atomic_t g_signal = 0;
+volatile std::sig_atomic_t g_save_request = 0;  // SIGUSR1: output.save_frames writes its ring
 
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
+extern "C" void on_save_signal(int) { g_save_request = 1; }
 
 void set_stop_signals_blocked(bool blocked) {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGUSR1);
   pthread_sigmask(blocked ? SIG_BLOCK : SIG_UNBLOCK, &set, nullptr);
 }
 
@@ -38,6 +43,10 @@ void install_handlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
+  struct sigaction save {};
+  save.sa_handler = on_save_signal;
+  sigemptyset(&save.sa_mask);
+  sigaction(SIGUSR1, &save, nullptr);
   struct sigaction ign {};
   ign.sa_handler = SIG_IGN;
   sigemptyset(&ign.sa_mask);
@@ -77,6 +86,7 @@ RuntimeOptions runtime_options(const Config& cfg) {
   o.reopen_after_ms = cfg.camera.reopen_after_ms;
   o.expected_spheres = cfg.pipeline.expected_spheres;
   o.jsonl = cfg.output.jsonl;
+  o.publish_frames = cfg.http.enabled || cfg.output.save_frames.enabled;
   return o;
 }
 
@@ -93,6 +103,7 @@ int run_daemon(const Config& config) {
   StatusBoard status;
   MeasurementControl control;
   auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
+  pipeline->set_collect_edges(cfg.http.enabled);  // the status page draws the edge points
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
                   [pipeline](const Frame& f) { return pipeline->measure(f); });
   std::unique_ptr<ModbusServer> modbus;
@@ -101,6 +112,13 @@ int run_daemon(const Config& config) {
     modbus->start();
     spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
   }
+  std::unique_ptr<FrameSaver> saver;
+  if (cfg.output.save_frames.enabled) {
+    saver = std::make_unique<FrameSaver>(cfg.output.save_frames, results);
+    saver->start();
+  }
+  std::unique_ptr<HttpServer> http;
+  if (cfg.http.enabled) http = start_status_page(cfg, results, status, runtime, modbus.get());
   runtime.start();
   ServiceNotifier notifier;
   set_stop_signals_blocked(false);
@@ -120,6 +138,11 @@ int run_daemon(const Config& config) {
     sleep_ms(50);
     if (g_signal != 0) break;
     const std::int64_t now = now_monotonic_ns();
+    if (g_save_request != 0) {
+      g_save_request = 0;
+      if (saver) saver->request_save("SIGUSR1");
+      else spdlog::warn("SIGUSR1: output.save_frames is not enabled, nothing to save");
+    }
 
     if (now - last_fps >= 1'000'000'000) {
       const std::uint64_t p = runtime.results_published();
@@ -163,7 +186,9 @@ int run_daemon(const Config& config) {
   }
   spdlog::info("stopping ({})", g_signal == SIGINT ? "SIGINT" : "SIGTERM");
   notifier.stopping();
+  if (http) http->stop();
   runtime.stop();
+  if (saver) saver->stop();
   if (modbus) modbus->stop();
   spdlog::info("final stats: {}", format_stats(runtime.report_total()));
   return 0;

@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "annotate/annotate.hpp"
 #include "io/image_files.hpp"
 #include "io/jsonl.hpp"
 #include "measure/pipeline.hpp"
@@ -34,7 +35,14 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
   }
   if (files.empty()) spdlog::warn("replay: no image files (png, tif, bmp, pgm, jpg) in '{}'", opts.dir);
 
+  if (!opts.annotate.empty()) {
+    fs::create_directories(opts.annotate, ec);
+    if (!fs::is_directory(opts.annotate, ec))
+      throw StartupError("--annotate: cannot create the directory '" + opts.annotate + "'");
+  }
+
   Pipeline pipeline(cfg.calibration, cfg.pipeline);
+  pipeline.set_collect_edges(!opts.annotate.empty());
   std::size_t ok = 0, empty = 0, errors = 0;
   for (std::size_t i = 0; i < files.size(); ++i) {
     Frame f;
@@ -50,6 +58,12 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
     }
     const Measurement m = pipeline.measure(f);
     *out << to_json_line(m) << '\n';
+    if (!opts.annotate.empty()) {
+      // <frame stem>.png: the annotated image sorts and pairs with its source.
+      const fs::path png = fs::path(opts.annotate) / (files[i].stem().string() + ".png");
+      if (!cv::imwrite(png.string(), annotate_frame(f.image, m, &cfg.calibration)))
+        throw StartupError("--annotate: cannot write '" + png.string() + "'");
+    }
     if (m.status == MeasureStatus::ok) ++ok;
     else if (m.status == MeasureStatus::no_sphere) ++empty;
     else {

@@ -9,6 +9,7 @@ namespace sphered {
 struct ReplayOptions {
   std::string dir;       // --replay DIR
   std::string output;    // --output FILE ("" or "-" = stdout)
+  std::string annotate;  // --annotate OUTDIR: one annotated PNG per frame ("" = off)
 };
 
 // Returns the process exit code (0 = run completed). Throws StartupError when

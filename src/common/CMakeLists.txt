@@ -6,4 +6,5 @@ sphered_add_layer(common
           camera_model.cpp        # CameraModel, point undistortion
           config_section.cpp      # strict YAML reading (ConfigSection)
           calibration_config.cpp  # the calibration keys
+          ip_network.cpp          # CIDR allow-lists (modbus.allow, http.allow)
   PUBLIC_LIBS opencv_core opencv_imgproc opencv_calib3d Eigen3::Eigen yaml-cpp spdlog::spdlog Threads::Threads)

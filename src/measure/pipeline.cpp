@@ -234,6 +234,12 @@ Measurement Pipeline::measure(const Frame& frame) {
     r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
     r.edge_points = fit.inliers;
     r.fit_rms_px = fit.rms_px;
+    if (collect_edges_) {
+      r.edge_px.reserve(static_cast<std::size_t>(fit.inliers));
+      for (std::size_t i = 0; i < scratch_.dist_pts.size() && i < fit.inlier_mask.size(); ++i)
+        if (fit.inlier_mask[i])
+          r.edge_px.emplace_back(static_cast<float>(scratch_.dist_pts[i].x), static_cast<float>(scratch_.dist_pts[i].y));
+    }
     if (fit.rms_px > params_.max_fit_rms_px) {
       reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
       continue;

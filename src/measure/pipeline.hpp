@@ -84,6 +84,10 @@ class Pipeline {
   Pipeline(CameraModel camera, PipelineParams params);
   Measurement measure(const Frame& frame);      // never throws on bad data
   void reset_tracking() { prior_.clear(); }
+  // Also return each fit's accepted edge points (SphereResult::edge_px). Off by
+  // default: it costs a copy of a few thousand points per frame, which only a
+  // reader that draws them (annotate/) wants.
+  void set_collect_edges(bool on) { collect_edges_ = on; }
   const CameraModel& camera() const { return camera_; }
   const PipelineParams& params() const { return params_; }
 
@@ -96,6 +100,7 @@ class Pipeline {
   std::vector<Blob> prior_;
   std::uint64_t frames_since_cold_ = 0;
   BlobScratch scratch_;
+  bool collect_edges_ = false;
 };
 
 }  // namespace sphered

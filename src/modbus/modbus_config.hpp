@@ -9,26 +9,10 @@
 #include <utility>
 #include <vector>
 
-struct sockaddr;
+#include "sphered/ip_network.hpp"
 
 namespace sphered {
 class ConfigSection;
-
-// An IPv4 or IPv6 network in CIDR notation ("10.1.2.0/24", "::1/128"; a bare
-// address means a single host). IPv4-mapped IPv6 peers ("::ffff:10.1.2.3")
-// match IPv4 networks.
-struct IpNetwork {
-  bool v6 = false;
-  std::array<std::uint8_t, 16> addr{};  // network bytes (4 used for IPv4), host bits zeroed
-  int prefix = 0;                       // 0..32 (IPv4) or 0..128 (IPv6)
-  std::string text;                     // as configured, for logs
-
-  bool contains(const sockaddr* peer) const;
-};
-// nullopt if `text` is not an address or address/prefix.
-std::optional<IpNetwork> parse_ip_network(const std::string& text);
-// true if `list` is empty (= allow every client) or a network contains `peer`.
-bool network_list_allows(const std::vector<IpNetwork>& list, const sockaddr* peer);
 
 enum class FloatWordOrder : std::uint8_t {
   abcd = 0,  // high word first (big-endian float, the Modbus convention)

@@ -166,10 +166,10 @@ void Runtime::capture_loop() {
   }
 }
 
-void Runtime::publish(Measurement m, double proc_ms, bool measured, bool internal) {
+void Runtime::publish(Measurement m, double proc_ms, bool measured, bool internal, std::shared_ptr<const Frame> frame) {
   const ErrorCode code = internal ? ErrorCode::internal : classify(m, opts_.expected_spheres);
   const std::string text = describe_error(m, code, opts_.expected_spheres);
-  auto r = results_.publish(std::move(m));
+  auto r = results_.publish(std::move(m), std::move(frame));
   published_.fetch_add(1);
   if (measured) status_.frames_measured.fetch_add(1);
   status_.record_processing(proc_ms, static_cast<double>(r->latency_us) / 1000.0);
@@ -201,8 +201,9 @@ void Runtime::measure_loop() {
       m.frame = f->meta;
       m.status = MeasureStatus::error;
       m.error = std::string("frame ") + to_string(f->meta.status) + (f->meta.error.empty() ? "" : ": " + f->meta.error);
+      std::shared_ptr<const Frame> keep = opts_.publish_frames ? std::make_shared<const Frame>(std::move(*f)) : nullptr;
       f.reset();
-      publish(std::move(m), 0, false, false);
+      publish(std::move(m), 0, false, false, std::move(keep));
       continue;
     }
     const MeasurementControl::Decision d = control_.on_frame();
@@ -224,9 +225,13 @@ void Runtime::measure_loop() {
       m.error = std::string("internal error: ") + e.what();
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    f.reset();  // hand the buffer back before publishing
+    // Either hand the buffer back before publishing, or (publish_frames) move
+    // the Frame - its Mat header and keepalive, not its pixels - into the
+    // snapshot; the backend gets the buffer back when the last reader drops it.
+    std::shared_ptr<const Frame> keep = opts_.publish_frames ? std::make_shared<const Frame>(std::move(*f)) : nullptr;
+    f.reset();
     if (d.triggered) m.trigger_tag = d.tag;
-    publish(std::move(m), ms, true, internal);
+    publish(std::move(m), ms, true, internal, std::move(keep));
   }
 }
 

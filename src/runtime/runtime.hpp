@@ -52,6 +52,12 @@ struct RuntimeOptions {
   int reopen_after_ms = 5000;       // camera.reopen_after_ms: stalled this long = FrameSource::reopen()
   int expected_spheres = 0;         // sphere.expected_count: fewer valid spheres = error fewer_spheres
   std::string jsonl;                // output.jsonl: "" = off, "-" = stdout, else appended to this file
+  // Publish each frame with its result (PublishedResult::frame) for readers
+  // that show or save it (http.enabled, output.save_frames). A move of the
+  // Frame's handle, never a copy of its pixels; the backend buffer returns to
+  // its pool when the last snapshot holding it is dropped (at most the latest
+  // result's and whatever a reader holds briefly).
+  bool publish_frames = false;
 };
 
 // Figures for one stats line.
@@ -99,7 +105,7 @@ class Runtime {
  private:
   void capture_loop();
   void measure_loop();
-  void publish(Measurement m, double proc_ms, bool measured, bool internal);
+  void publish(Measurement m, double proc_ms, bool measured, bool internal, std::shared_ptr<const Frame> frame);
   void refresh_source_counters();
 
   const RuntimeOptions opts_;

@@ -25,15 +25,22 @@ struct PublishedResult {
   std::int64_t published_realtime_ns = 0;
   std::int64_t published_monotonic_ns = 0;
   std::int64_t latency_us = 0;            // frame arrival (t_monotonic) -> published
+  // The frame this result was measured on, when the runtime publishes frames
+  // (RuntimeOptions::publish_frames: the status page, output.save_frames).
+  // The same pixels the measurement read, shared, never copied; readers must
+  // treat them as read-only. Holding it keeps the backend's buffer out of its
+  // pool, so a reader that keeps a frame for long copies the pixels itself.
+  std::shared_ptr<const Frame> frame;
 };
 
 class ResultStore {
  public:
   using Listener = std::function<void(const std::shared_ptr<const PublishedResult>&)>;
 
-  std::shared_ptr<const PublishedResult> publish(Measurement m) {
+  std::shared_ptr<const PublishedResult> publish(Measurement m, std::shared_ptr<const Frame> frame = nullptr) {
     auto r = std::make_shared<PublishedResult>();
     r->measurement = std::move(m);
+    r->frame = std::move(frame);
     r->published_realtime_ns = now_realtime_ns();
     r->published_monotonic_ns = now_monotonic_ns();
     if (r->measurement.frame.t_monotonic_ns > 0)
