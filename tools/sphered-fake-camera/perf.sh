@@ -2,6 +2,12 @@
 # Performance benchmark (not a test): sphered against the fake GigE camera.
 #
 #   tools/sphered-fake-camera/perf.sh [BUILD_DIR] [SECONDS]
+#   PERF_HTTP_CLIENTS=4 tools/sphered-fake-camera/perf.sh ...
+#
+# With PERF_HTTP_CLIENTS=N the status page is on (http.enabled, port
+# PERF_HTTP_PORT, default 18080) and N curl clients poll what the page loads
+# (/status.json, /frame.jpg?annotated=1) and /metrics four times a second each
+# while the daemon is measured: the targets below must hold all the same.
 #
 # Starts sphered-fake-camera on 127.0.0.1 (2592x1944 Mono8, 25 fps, the
 # built-in four-sphere scene), runs the daemon against it for SECONDS
@@ -31,6 +37,11 @@ cleanup() {
 }
 trap cleanup EXIT INT TERM
 
+HTTP_CLIENTS=${PERF_HTTP_CLIENTS:-0}
+HTTP_PORT=${PERF_HTTP_PORT:-18080}
+HTTP_ENABLED=false
+[ "$HTTP_CLIENTS" -gt 0 ] && HTTP_ENABLED=true
+
 # The fake camera's default scene is rendered with the paper's calibration.
 cat > "$WORK/perf.yaml" <<YAML
 calibration:
@@ -51,6 +62,9 @@ camera:
     packet_size: 8972
 modbus:
   enabled: false
+http:
+  enabled: ${HTTP_ENABLED}
+  port: ${HTTP_PORT}
 output:
   stats_interval_s: 5
 log_level: info
@@ -71,6 +85,22 @@ done
 "$DAEMON" --config "$WORK/perf.yaml" > "$WORK/daemon.log" 2>&1 &
 DAEMON_PID=$!
 CLK=$(getconf CLK_TCK)
+POLL_PIDS=""
+if [ "$HTTP_CLIENTS" -gt 0 ]; then
+  # Each client stops by itself after the run (bounded in time and count).
+  polls=$(( (SECONDS_RUN + 5) * 4 ))
+  c=0
+  while [ $c -lt "$HTTP_CLIENTS" ]; do
+    ( n=0; while [ $n -lt $polls ] && kill -0 "$DAEMON_PID" 2>/dev/null; do
+        curl -s -o /dev/null --max-time 2 "http://127.0.0.1:$HTTP_PORT/status.json" \
+             -o /dev/null "http://127.0.0.1:$HTTP_PORT/frame.jpg?annotated=1" \
+             -o /dev/null "http://127.0.0.1:$HTTP_PORT/metrics" || true
+        n=$((n + 1)); sleep 0.25
+      done ) &
+    POLL_PIDS="$POLL_PIDS $!"
+    c=$((c + 1))
+  done
+fi
 # Skip the first seconds (connection, first cold segmentation) in the /proc figures.
 sleep 3
 kill -0 "$DAEMON_PID" 2>/dev/null || { echo "perf.sh: sphered exited:" >&2; cat "$WORK/daemon.log" >&2; exit 2; }
@@ -81,8 +111,13 @@ t1=$(awk '{print $14 + $15}' "/proc/$DAEMON_PID/stat")
 s1=$(date +%s.%N)
 hwm_kb=$(awk '/VmHWM/ {print $2}' "/proc/$DAEMON_PID/status")
 rss_kb=$(awk '/VmRSS/ {print $2}' "/proc/$DAEMON_PID/status")
+http_served=""
+if [ "$HTTP_CLIENTS" -gt 0 ]; then
+  http_served=$(curl -s --max-time 2 "http://127.0.0.1:$HTTP_PORT/metrics" | awk '/^sphered_http_(requests|frames_encoded)_total/ {printf "%s=%s ", $1, $2}')
+fi
 kill -INT "$DAEMON_PID"
 wait "$DAEMON_PID" || true
+for p in $POLL_PIDS; do wait "$p" 2>/dev/null || true; done
 DAEMON_PID=""
 
 final=$(grep "final stats:" "$WORK/daemon.log" | tail -n 1 || true)
@@ -94,6 +129,7 @@ field() { echo "$final" | tr ' ' '\n' | awk -F= -v k="$1" '$1 == k {print $2}'; 
 cpu_proc=$(awk -v a="$t0" -v b="$t1" -v c="$CLK" -v s0="$s0" -v s1="$s1" 'BEGIN {printf "%.1f", 100 * (b - a) / c / (s1 - s0)}')
 echo "sphered vs fake GigE camera, 2592x1944 Mono8 @ 25 fps on loopback, ${SECONDS_RUN} s measured"
 echo "  daemon:  $final" | sed 's/.*final stats: /  daemon:  /'
+[ "$HTTP_CLIENTS" -gt 0 ] && echo "  http:    $HTTP_CLIENTS clients polling /status.json, /frame.jpg?annotated=1, /metrics at 4 Hz: $http_served"
 echo "  /proc:   cpu ${cpu_proc}% of one core (steady state), rss $((rss_kb / 1024)) MB, peak rss $((hwm_kb / 1024)) MB"
 
 received=$(field received); measured=$(field measured); dropped=$(field dropped)
