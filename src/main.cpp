@@ -51,6 +51,7 @@ void usage(std::FILE* out) {
                "\n"
                "signals:\n"
                "  SIGTERM, SIGINT  stop within a second, final stats logged, exit 0\n"
+               "  SIGUSR1          output.save_frames: write the ring of recent frames now\n"
                "  SIGPIPE          ignored (a closed output is counted as an error)\n"
                "\n"
                "files:\n"

@@ -24,7 +24,7 @@ function(sphered_add_test name)
 endfunction()
 
 # One folder per layer, mirroring src/; then the black-box and fuzz tests.
-foreach(area common io measure sim capture state modbus runtime app eval calib integration fuzz layering package)
+foreach(area common io measure sim annotate capture state modbus http runtime app eval calib integration fuzz layering package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

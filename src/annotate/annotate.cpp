@@ -129,7 +129,7 @@ cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraMo
       }
     const cv::Point2d c = to_raw(fit ? camera : nullptr, r.center_px);
     const cv::Point cc(cvRound(c.x * s), cvRound(c.y * s));
-    const int arm = std::max(4, cvRound(6 * fs * 2));
+    const int arm = std::max(11, cvRound(24 * fs));
     cv::drawMarker(out, cc, kCentre, cv::MARKER_CROSS, arm, th, cv::LINE_AA);
 
     std::string label = "#" + std::to_string(r.id) + (r.valid ? " valid" : " INVALID");
