@@ -39,7 +39,7 @@ std::unique_ptr<HttpServer> start_status_page(const Config& cfg, ResultStore& re
   };
   auto& c = src.config_summary;
   c.emplace_back("config file", cfg.source_path.empty() ? "(built in)" : cfg.source_path);
-  c.emplace_back("camera.backend", cfg.camera.backend);
+  c.emplace_back("camera.backend", std::string(enum_name(kBackendNames, cfg.camera.backend)));
   c.emplace_back("calibration image size", cfg.calibration.image_size ? std::to_string(cfg.calibration.image_size->width) + "x" +
                                                                             std::to_string(cfg.calibration.image_size->height)
                                                                       : "any");
