@@ -31,7 +31,7 @@ constexpr const char* kDefaultConfig = "/etc/sphered/sphered.yaml";
 void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: sphered [--config FILE] [--log-level LEVEL] [--check-config]\n"
-               "       sphered --replay DIR [--output FILE] [--config FILE] [--log-level LEVEL]\n"
+               "       sphered --replay DIR [--output FILE] [--annotate OUTDIR] [--config FILE] [--log-level LEVEL]\n"
                "       sphered --register-map csv|json\n"
                "       sphered --version | --help\n"
                "\n"
@@ -44,6 +44,7 @@ void usage(std::FILE* out) {
                "      --check-config     validate the configuration and exit (0 = valid, 2 = not)\n"
                "      --replay DIR       measure the images in DIR offline, JSON Lines out\n"
                "  -o, --output FILE      replay output (default: stdout)\n"
+               "      --annotate OUTDIR  replay: also write one annotated PNG per frame to OUTDIR\n"
                "      --register-map FMT print the Modbus register map as csv or json (PLC tag import)\n"
                "  -V, --version          print the version and exit\n"
                "  -h, --help             print this text and exit\n"
@@ -58,7 +59,8 @@ void usage(std::FILE* out) {
                "  SIGTERM, SIGINT  stop within a second, final stats logged, exit 0\n"
                "  SIGHUP           reload the configuration (systemctl reload): thresholds, outputs,\n"
                "                   Modbus allow lists apply live; a bad file is refused and logged\n"
-               "  SIGUSR1          log a stats line now\n"
+               "  SIGUSR1          log a stats line now; with output.save_frames, also write the ring\n"
+               "                   of recent frames\n"
                "  SIGPIPE          ignored (a closed output is counted as an error)\n"
                "\n"
                "files:\n"
@@ -81,7 +83,7 @@ struct Args {
   std::string config = kDefaultConfig;
   std::string log_level;
   bool check = false, version = false, help = false;
-  std::string replay, output, register_map;
+  std::string replay, output, register_map, annotate;
   bool has_output = false;
 };
 
@@ -117,9 +119,11 @@ Args parse_args(int argc, char** argv) {
       if (a.register_map != "csv" && a.register_map != "json")
         throw std::invalid_argument("--register-map '" + a.register_map + "': must be csv or json");
     }
+    else if (arg == "--annotate") a.annotate = take();
     else throw std::invalid_argument("unknown argument '" + arg + "'");
   }
   if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
+  if (!a.annotate.empty() && a.replay.empty()) throw std::invalid_argument("--annotate is only used with --replay");
   if (a.check && !a.replay.empty()) throw std::invalid_argument("--check-config and --replay exclude each other");
   if (!a.log_level.empty() && spdlog::level::from_str(a.log_level) == spdlog::level::off && a.log_level != "off")
     throw std::invalid_argument("--log-level '" + a.log_level + "': must be trace | debug | info | warn | error");
@@ -234,6 +238,7 @@ int main(int argc, char** argv) {
       sphered::ReplayOptions opts;
       opts.dir = args.replay;
       opts.output = args.output;
+      opts.annotate = args.annotate;
       return sphered::run_replay(cfg, opts);
     }
     sphered::DaemonOptions dopts;

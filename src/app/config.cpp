@@ -271,7 +271,24 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     if (cfg.output.jsonl_max_mb > 0 && cfg.output.jsonl_max_mb < 0.01)
       s.fail("jsonl_max_mb", ConfigSection::render(s.raw("jsonl_max_mb")), "must be 0 (never rotate) or >= 0.01");
     cfg.output.jsonl_keep = static_cast<int>(s.integer("jsonl_keep", cfg.output.jsonl_keep, 0, 1000));
+    {
+      ConfigSection f = s.section("save_frames");
+      SaveFramesConfig& sf = cfg.output.save_frames;
+      sf.enabled = f.boolean("enabled", sf.enabled);
+      sf.dir = f.string("dir", sf.dir);
+      if (sf.enabled && sf.dir.empty()) f.fail("dir", "''", "must name a folder when save_frames.enabled is true");
+      sf.ring = static_cast<int>(f.integer("ring", sf.ring, 1, 200));
+      sf.max_sets = static_cast<int>(f.integer("max_sets", sf.max_sets, 1, 10000));
+      sf.min_interval_s = f.number("min_interval_s", sf.min_interval_s, 0, 86400);
+      sf.on_error = f.boolean("on_error", sf.on_error);
+      sf.on_invalid = f.boolean("on_invalid", sf.on_invalid);
+      f.finish();
+    }
     s.finish();
+  }
+  {
+    ConfigSection s = root.section("http");
+    cfg.http = parse_http_config(s);
   }
   cfg.log_level = root.choice("log_level", cfg.log_level, {"trace", "debug", "info", "warn", "error"});
   root.finish();

@@ -14,6 +14,8 @@
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
+#include "app/frame_saver.hpp"
+#include "app/status_page.hpp"
 #include "io/jsonl_writer.hpp"
 #include "measure/pipeline.hpp"
 #include "measure/zernike.hpp"
@@ -27,7 +29,8 @@ namespace {
 
 volatile std::sig_atomic_t g_signal = 0;
 volatile std::sig_atomic_t g_reload = 0;  // SIGHUP: reload the configuration
-volatile std::sig_atomic_t g_report = 0;  // SIGUSR1: log a stats line now
+// SIGUSR1: log a stats line now (and, with output.save_frames, write its ring)
+volatile std::sig_atomic_t g_report = 0;
 
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 extern "C" void on_reload_signal(int) { g_reload = 1; }
@@ -113,8 +116,9 @@ std::string join(const std::vector<std::string>& v) {
 }
 
 // What can change while running, and what only at the next start.
+// output.save_frames and http own threads, folders and sockets set up at start.
 bool needs_restart(const std::string& section) {
-  return section == "camera" || section == "modbus";
+  return section == "camera" || section == "modbus" || section == "http" || section == "output.save_frames";
 }
 
 }  // namespace
@@ -141,6 +145,7 @@ RuntimeOptions runtime_options(const Config& cfg) {
   o.expected_spheres = cfg.pipeline.expected_spheres;
   o.jsonl = cfg.output.jsonl;
   o.jsonl_rotation = jsonl_rotation(cfg.output);
+  o.publish_frames = cfg.http.enabled || cfg.output.save_frames.enabled;
   return o;
 }
 
@@ -191,6 +196,12 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   YAML::Node merged = YAML::Load(next.source_text);
   const YAML::Node old_doc = YAML::Load(running.source_text);
   for (const auto& k : restart) {
+    if (const auto dot = k.find('.'); dot != std::string::npos) {  // output.save_frames: one key of a live section
+      const std::string sec = k.substr(0, dot), sub = k.substr(dot + 1);
+      if (old_doc[sec] && old_doc[sec].IsMap() && old_doc[sec][sub]) merged[sec][sub] = YAML::Clone(old_doc[sec][sub]);
+      else if (merged[sec] && merged[sec].IsMap()) merged[sec].remove(sub);
+      continue;
+    }
     YAML::Node keep_live;  // modbus: the allow lists were applied, keep their new text
     const bool has_live = k == "modbus" && merged[k] && merged[k].IsMap();
     if (has_live) keep_live = YAML::Clone(merged[k]);
@@ -209,9 +220,9 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   // tracking starts again from a full search.
   RuntimeUpdate u;
   u.expected_spheres = next.pipeline.expected_spheres;
-  u.measure = [p = std::make_shared<Pipeline>(next.calibration, next.pipeline)](const Frame& f) {
-    return p->measure(f);
-  };
+  auto next_pipeline = std::make_shared<Pipeline>(next.calibration, next.pipeline);
+  next_pipeline->set_collect_edges(running.http.enabled);  // the status page draws the edge points
+  u.measure = [p = std::move(next_pipeline)](const Frame& f) { return p->measure(f); };
   running.calibration = next.calibration;
   running.pipeline = next.pipeline;
   // Outputs: a new output.jsonl path is opened here first, so a path that
@@ -270,6 +281,7 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
   StatusBoard status;
   MeasurementControl control;
   auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
+  pipeline->set_collect_edges(cfg.http.enabled);  // the status page draws the edge points
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
                   [pipeline](const Frame& f) { return pipeline->measure(f); });
   std::unique_ptr<ModbusServer> modbus;
@@ -278,6 +290,16 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
     modbus->start();
     spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
   }
+  std::unique_ptr<FrameSaver> saver;
+  if (cfg.output.save_frames.enabled) {
+    saver = std::make_unique<FrameSaver>(cfg.output.save_frames, results);
+    saver->start();
+  }
+  std::unique_ptr<HttpServer> http;
+  // The page keeps pointers into the configuration it is given: the caller's,
+  // which no reload touches (cfg is rewritten by reload_config on this thread
+  // while the HTTP workers read). It shows the start-up configuration.
+  if (cfg.http.enabled) http = start_status_page(config, results, status, runtime, modbus.get());
   runtime.start();
   ServiceNotifier notifier;
   set_stop_signals_blocked(false);
@@ -313,6 +335,7 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
       g_report = 0;
       spdlog::info("stats (SIGUSR1): {}", format_stats(runtime.report(false)));
       spdlog::info("stats (SIGUSR1, since start): {}", format_stats(runtime.report_total()));
+      if (saver) saver->request_save("SIGUSR1");
     }
     if (now - last_fps >= 1'000'000'000) {
       const std::uint64_t p = runtime.results_published();
@@ -356,7 +379,9 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
   }
   spdlog::info("stopping ({})", g_signal == SIGINT ? "SIGINT" : "SIGTERM");
   notifier.stopping();
+  if (http) http->stop();
   runtime.stop();
+  if (saver) saver->stop();
   if (modbus) modbus->stop();
   spdlog::info("final stats: {}", format_stats(runtime.report_total()));
   return 0;

@@ -59,7 +59,7 @@ TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
   { std::ofstream((d.path / "notes.txt").string()) << "ignored"; }
 
   const fs::path out = d.path / "out.jsonl";
-  EXPECT_EQ(run_replay(config(), {d.path.string(), out.string()}), 0);
+  EXPECT_EQ(run_replay(config(), {d.path.string(), out.string(), ""}), 0);
   const auto lines = lines_of(out);
   ASSERT_EQ(lines.size(), 6u);
   // Key order: seq, time, frame, frame_id, frame_seq, run_id, version, status (docs/output.md).
@@ -89,7 +89,7 @@ TEST(Replay, FramesInLexicographicOrderOneLineEachAndBadFilesDoNotStopTheRun) {
 }
 
 TEST(Replay, MissingDirectoryAndUnwritableOutputAreStartupErrors) {
-  EXPECT_THROW(run_replay(config(), {"/nonexistent/frames", ""}), StartupError);
+  EXPECT_THROW(run_replay(config(), {"/nonexistent/frames", "", ""}), StartupError);
   TempDir d;
-  EXPECT_THROW(run_replay(config(), {d.path.string(), "/nonexistent/dir/out.jsonl"}), StartupError);
+  EXPECT_THROW(run_replay(config(), {d.path.string(), "/nonexistent/dir/out.jsonl", ""}), StartupError);
 }
