@@ -27,6 +27,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 # frames are decoded with libpng and a PNM parser (src/io/image_decode.cpp).
 # Only calib (sphered-calibrate), the tools and the tests use imgcodecs.
 find_package(PNG REQUIRED)
+find_package(JPEG REQUIRED)  # the status page's JPEGs (io/image_encode.hpp), without imgcodecs
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)

@@ -13,7 +13,7 @@ export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -q
 $SUDO apt-get install -y -q --no-install-recommends \
   build-essential cmake ninja-build pkg-config git ca-certificates \
-  libopencv-dev libpng-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev \
+  libopencv-dev libpng-dev libjpeg62-turbo-dev libeigen3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev \
   libaravis-dev aravis-tools libusb-1.0-0-dev libglib2.0-dev \
   libmodbus-dev libsystemd-dev systemd \
   libgtest-dev libgmock-dev googletest libbenchmark-dev nlohmann-json3-dev ccache \

@@ -1,5 +1,4 @@
 # The applications: the aggregate Config, the live daemon, the offline replay.
 sphered_add_layer(app
   SOURCES config.cpp daemon.cpp replay.cpp frame_saver.cpp status_page.cpp
-  DEPENDS runtime modbus http annotate capture measure io state common
-  PRIVATE_LIBS opencv_imgcodecs)
+  DEPENDS runtime modbus http annotate capture measure io state common)

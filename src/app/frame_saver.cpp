@@ -13,9 +13,9 @@
 #include <mutex>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
+#include "io/image_encode.hpp"
 #include "io/jsonl.hpp"
 #include "sphered/error.hpp"
 
@@ -130,12 +130,11 @@ void FrameSaver::loop() {
     std::uint64_t written = 0;
     bool ok = static_cast<bool>(jl);
     // Lossless and fast: PNG at compression 1 (a 5 MP frame in ~0.1 s).
-    const std::vector<int> png = {cv::IMWRITE_PNG_COMPRESSION, 1};
     for (std::size_t i = 0; i < ring.size() && ok; ++i) {
       char name[64];
       // Zero-padded index first: the replay lists files in name order = capture order.
       std::snprintf(name, sizeof name, "%04zu-seq%012llu.png", i, static_cast<unsigned long long>(ring[i].sequence));
-      ok = cv::imwrite((dir / name).string(), ring[i].image, png);
+      ok = write_png_file((dir / name).string(), ring[i].image, 1, nullptr);
       if (ok) {
         jl << ring[i].line << '\n';
         ++written;

@@ -10,12 +10,12 @@
 #include <fstream>
 #include <iostream>
 
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
 #include "annotate/annotate.hpp"
 #include "io/image_decode.hpp"
+#include "io/image_encode.hpp"
 #include "io/image_files.hpp"
 #include "io/jsonl.hpp"
 #include "measure/pipeline.hpp"
@@ -90,8 +90,9 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
     if (!opts.annotate.empty()) {
       // <frame stem>.png: the annotated image sorts and pairs with its source.
       const fs::path png = fs::path(opts.annotate) / (files[i].stem().string() + ".png");
-      if (!cv::imwrite(png.string(), annotate_frame(f.image, m, &cfg.calibration)))
-        throw StartupError("--annotate: cannot write '" + png.string() + "'");
+      std::string why;
+      if (!write_png_file(png.string(), annotate_frame(f.image, m, &cfg.calibration), 3, &why))
+        throw StartupError("--annotate: cannot write '" + png.string() + "': " + why);
     }
     if (m.status == MeasureStatus::ok) ++ok;
     else if (m.status == MeasureStatus::no_sphere) ++empty;

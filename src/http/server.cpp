@@ -15,12 +15,12 @@
 
 #include <httplib.h>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
 #include "annotate/annotate.hpp"
 #include "http/metrics.hpp"
+#include "io/image_encode.hpp"
 #include "http/page.hpp"
 #include "sphered/error.hpp"
 #include "sphered/version.hpp"
@@ -163,9 +163,10 @@ struct HttpServer::Impl {
       const double s = static_cast<double>(cfg.frame_width) / gray.cols;
       cv::resize(gray, img, cv::Size(cfg.frame_width, std::max(1, cvRound(gray.rows * s))), 0, 0, cv::INTER_AREA);
     }
-    std::vector<unsigned char> buf;
-    if (!cv::imencode(".jpg", img, buf, {cv::IMWRITE_JPEG_QUALITY, cfg.jpeg_quality})) {
-      *why = "JPEG encoding failed";
+    std::vector<std::uint8_t> buf;
+    std::string err;
+    if (!encode_jpeg(img, buf, cfg.jpeg_quality, &err)) {
+      *why = "JPEG encoding failed: " + err;
       return j.bytes;
     }
     encoded.fetch_add(1);
