@@ -68,9 +68,9 @@ void text_with_bg(cv::Mat& img, const std::string& t, cv::Point org, double fs, 
 
 }  // namespace
 
-std::optional<double> sphere_sigma_mm(const SphereResult& /*r*/) {
-  // env-sigma (issue #11) adds SphereResult::sigma_3d_mm; then:
-  //   if (std::isfinite(r.sigma_3d_mm)) return r.sigma_3d_mm;
+std::optional<double> sphere_sigma_mm(const SphereResult& r) {
+  // The 3D 1 sigma the pipeline reports (NaN for a sphere rejected before it was computed).
+  if (std::isfinite(r.sigma_3d_mm)) return r.sigma_3d_mm;
   return std::nullopt;
 }
 

@@ -27,11 +27,10 @@ struct AnnotateOptions {
   bool legend = true;
 };
 
-// The sphere's 3D 1-sigma uncertainty in mm, when the measurement has one.
-// THE place for sigma: SphereResult has no uncertainty field yet (issue #11,
-// branch env-sigma, adds SphereResult::sigma_3d_mm). Until it lands this
-// returns nullopt and every drawing and table shows "n/a"; once it lands, this
-// function returns r.sigma_3d_mm when finite, and nothing else changes.
+// The sphere's 3D 1-sigma uncertainty in mm (SphereResult::sigma_3d_mm, issue
+// #11), when the measurement has one; nullopt (drawn and shown as "n/a") for a
+// sphere rejected before its uncertainty was computed. The one place the
+// drawings, the page and /status.json read sigma from.
 std::optional<double> sphere_sigma_mm(const SphereResult& r);
 
 // One line describing the frame: sequence, name, status, spheres valid / found,

@@ -9,10 +9,12 @@
 #include <cstdint>
 #include <string>
 #include <utility>
+#include <limits>
 #include <vector>
 
 #include "sphered/camera_model.hpp"
 #include "sphered/frame.hpp"
+#include "measure/arc_select.hpp"
 #include "measure/conic_fit.hpp"
 #include "measure/profile_refine.hpp"
 #include "measure/segment.hpp"
@@ -71,6 +73,16 @@ struct PipelineParams {
   // the image radius of a candidate (SegmentParams::expected_*_radius_px, set
   // by the Pipeline) and a solved sphere outside it is reported invalid.
   double expected_zmin_mm = 0, expected_zmax_mm = 0;
+
+  // ---- Uncertainty and partial occlusion (issue #11) ----
+  // sphere.max_sigma_mm: a sphere whose 3D 1 sigma exceeds this is invalid.
+  // Set it to the cell's tolerance; the default rejects images that hold too
+  // little (a 10 px image at 3 m: sigma ~1-2 mm, and there the model's own
+  // errors dominate - with a 5 mm gate they came out 8 mm off, |e|/sigma 2.9).
+  double max_sigma_mm = 1.0;
+  // A partially occluded sphere is measured from its free arc if at least
+  // this share of its rim is free, else it is invalid.
+  double min_free_rim = 0.6;
 };
 
 // The image radius range [min, max] (px) that a sphere of radius_mm with its
@@ -90,6 +102,11 @@ struct BlobFit {
   ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
   int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
   double shade_weight = -1;           // the look's weight decided or carried (Blob::shade_weight)
+  ArcSelection arc;                   // the free arc the fit used (partial occlusion)
+  // A clipped sphere (or backlit background) whose step extrapolates beyond
+  // the 8-bit range: the level the unclipped step would reach (NaN when not
+  // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
+  double clipped_level = std::numeric_limits<double>::quiet_NaN();
 };
 
 // Every buffer the measurement of one blob reuses from call to call (no
@@ -104,6 +121,8 @@ struct BlobScratch {
   zernike::EdgeScratch edges;
   ProfileScratch profile;
   SegmentScratch segment;
+  FitScratch fit;
+  std::vector<cv::Point2d> arc_pts;
 };
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,

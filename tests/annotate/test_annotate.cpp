@@ -70,8 +70,12 @@ TEST(Annotate, DownscalesAndSurvivesEmptyFrames) {
   EXPECT_NE(frame_status_line(err).find("error: frame corrupt"), std::string::npos);
 }
 
-TEST(Annotate, SigmaIsTheNamedPlaceholderUntilTheFieldExists) {
-  EXPECT_FALSE(sphere_sigma_mm(SphereResult{}).has_value());
+TEST(Annotate, SigmaIsTheSpheresReported3dSigmaWhenItHasOne) {
+  EXPECT_FALSE(sphere_sigma_mm(SphereResult{}).has_value());  // NaN: not computed
+  SphereResult r;
+  r.sigma_3d_mm = 0.0042;
+  ASSERT_TRUE(sphere_sigma_mm(r).has_value());
+  EXPECT_DOUBLE_EQ(*sphere_sigma_mm(r), 0.0042);
 }
 
 }  // namespace

@@ -152,7 +152,9 @@ def case_endpoints(a, tmp):
         check(len(r["spheres"]) == 2, f"two spheres expected, got {r['spheres']}")
         for sp in r["spheres"]:
             check(sp["valid"] and abs(sp["z_mm"] - 255) < 20, f"sphere {sp}")
-            check("sigma_mm" in sp, "sigma_mm key missing")
+            # A valid sphere carries its 3D 1 sigma (issue #11): positive and far below the ball's size.
+            check(isinstance(sp.get("sigma_mm"), (int, float)) and 0 < sp["sigma_mm"] < 1,
+                  f"sigma_mm of a valid sphere: {sp.get('sigma_mm')}")
         check(s["counters"]["frames_measured"] > 0 and s["camera"]["ok"], f"counters/camera: {s['counters']} {s['camera']}")
         check(s["camera"]["description"].startswith("sim"), f"camera description: {s['camera']}")
         check(s["modbus"]["enabled"] is False, "modbus disabled in this config")
