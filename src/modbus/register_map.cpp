@@ -185,6 +185,8 @@ const char* input_tag(std::uint16_t first) {
     case ir::trigger_tag: return "trigger_tag_echo";
     case ir::reserved: return "reserved_target_pose";
     case ir::seq_end: return "seq_end";
+    case ir::sigma_seq_begin: return "sigma_seq_begin";
+    case ir::sigma_seq_end: return "sigma_seq_end";
     default: return nullptr;
   }
 }
@@ -212,6 +214,12 @@ std::vector<Tag> tags() {
                          "sphere" + std::to_string(i) + "_" + kField[k],
                          "sphere slot " + std::to_string(i) + ": " + kField[k] + " (NaN = none)"});
         }
+    } else if (e.first == ir::sphere_sigma) {  // the uncertainty block (issue #11): one float32 per sphere slot
+      for (int i = 0; i < kMaxSpheres; ++i) {
+        const auto a = static_cast<std::uint16_t>(ir::sphere_sigma + 2 * i);
+        out.push_back({"input", a, 2, 30001u + a, "float32", -1, -1, "sphere" + std::to_string(i) + "_sigma_mm",
+                       "sphere slot " + std::to_string(i) + ": 3D 1 sigma of the centre in mm (NaN = none)"});
+      }
     } else if (e.first == ir::distances) {
       for (int j = 0; j < kMaxDistances; ++j) {
         const auto a = static_cast<std::uint16_t>(ir::distances + 2 * j);
@@ -219,13 +227,18 @@ std::vector<Tag> tags() {
                        "distance slot " + std::to_string(j) + " in mm (modbus.distance_pairs; NaN = none)"});
       }
     } else {
-      out.push_back({"input", e.first, e.count, 30001u + e.first, to_string(e.type), -1, -1, input_tag(e.first),
-                     e.content});
+      // A row appended to the table without a tag name here still exports
+      // (named by its address) instead of ending the program.
+      const char* tag = input_tag(e.first);
+      out.push_back({"input", e.first, e.count, 30001u + e.first, to_string(e.type), -1, -1,
+                     tag ? std::string(tag) : "input_" + std::to_string(e.first), e.content});
     }
   }
-  for (const auto& e : kHolding)
-    out.push_back({"holding", e.first, e.count, 40001u + e.first, to_string(e.type), -1, -1, holding_tag(e.first),
-                   e.content});
+  for (const auto& e : kHolding) {
+    const char* tag = holding_tag(e.first);
+    out.push_back({"holding", e.first, e.count, 40001u + e.first, to_string(e.type), -1, -1,
+                   tag ? std::string(tag) : "holding_" + std::to_string(e.first), e.content});
+  }
   for (const auto& b : kStatus)
     out.push_back({"status_bit", ir::status, 1, 30001u + ir::status, "bit", b.bit, -1, "status_" + snake(b.name),
                    b.meaning});
