@@ -20,6 +20,7 @@
 #include <mutex>
 
 #include "sphered/error.hpp"
+#include "sphered/unique_fd.hpp"
 #include "modbus/mbap.hpp"
 #include "modbus/plc_state.hpp"
 
@@ -83,13 +84,13 @@ class LogThrottle {
 struct ResultInbox {
   std::mutex mu;
   bool closed = false;
-  int wake_fd = -1;
+  UniqueFd wake_fd;  // eventfd: the listener's writes wake the poll loop
   std::deque<modbus::ResultEvent> events;
   std::uint64_t dropped = 0;
 };
 
 struct Connection {
-  int fd = -1;
+  UniqueFd fd;  // closed by close_conn() (or when the connection is dropped)
   std::string peer;
   sockaddr_storage addr{};  // for re-checking the allow lists after a reload
   modbus::RequestPolicy policy;
@@ -118,7 +119,7 @@ struct ModbusServer::Impl {
   std::shared_ptr<modbus::TriggerGate> gate;
   std::shared_ptr<ResultInbox> inbox;
   std::unique_ptr<modbus::PlcStateMachine> sm;
-  int listen_fd = -1;
+  UniqueFd listen_fd;
   std::thread thread;
   std::atomic<bool> stop{false};
   bool started = false;
@@ -165,8 +166,7 @@ ModbusServer::~ModbusServer() {
   stop();
   std::lock_guard lk(impl_->inbox->mu);
   impl_->inbox->closed = true;
-  if (impl_->inbox->wake_fd >= 0) ::close(impl_->inbox->wake_fd);
-  impl_->inbox->wake_fd = -1;
+  impl_->inbox->wake_fd.reset();
 }
 
 void ModbusServer::start() {
@@ -189,28 +189,28 @@ void ModbusServer::start() {
   }
   if (d.cfg.port < 0 || d.cfg.port > 65535) throw StartupError("modbus: port " + std::to_string(d.cfg.port) + " out of range");
   const std::string where = d.cfg.listen + ":" + std::to_string(d.cfg.port);
-  int fd = ::socket(ss.ss_family, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-  if (fd < 0) throw StartupError("modbus: socket(): " + std::string(std::strerror(errno)));
+  // Owned from here: every throw below closes it.
+  UniqueFd fd(::socket(ss.ss_family, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
+  if (!fd) throw StartupError("modbus: socket(): " + std::string(std::strerror(errno)));
   int one = 1, zero = 0;
-  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-  if (ss.ss_family == AF_INET6) ::setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &zero, sizeof zero);
-  if (::bind(fd, reinterpret_cast<sockaddr*>(&ss), len) != 0 || ::listen(fd, 16) != 0) {
+  ::setsockopt(fd.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  if (ss.ss_family == AF_INET6) ::setsockopt(fd.get(), IPPROTO_IPV6, IPV6_V6ONLY, &zero, sizeof zero);
+  if (::bind(fd.get(), reinterpret_cast<sockaddr*>(&ss), len) != 0 || ::listen(fd.get(), 16) != 0) {
     const int e = errno;
-    ::close(fd);
     throw StartupError("modbus: cannot listen on " + where + ": " + std::strerror(e));
   }
   sockaddr_storage bound{};
   socklen_t blen = sizeof bound;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &blen);
+  ::getsockname(fd.get(), reinterpret_cast<sockaddr*>(&bound), &blen);
   bound_port_ = ntohs(bound.ss_family == AF_INET ? reinterpret_cast<sockaddr_in*>(&bound)->sin_port
                                                  : reinterpret_cast<sockaddr_in6*>(&bound)->sin6_port);
-  int efd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
-  if (efd < 0) {
-    ::close(fd);
-    throw StartupError("modbus: eventfd(): " + std::string(std::strerror(errno)));
+  UniqueFd efd(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
+  if (!efd) throw StartupError("modbus: eventfd(): " + std::string(std::strerror(errno)));
+  d.listen_fd = std::move(fd);
+  {
+    std::lock_guard lk(d.inbox->mu);
+    d.inbox->wake_fd = std::move(efd);
   }
-  d.listen_fd = fd;
-  d.inbox->wake_fd = efd;
   d.bucket_size = std::max(1.0, d.cfg.max_requests_per_s / 10.0);
   const SteadyTime now = Clock::now();
   d.sm = std::make_unique<modbus::PlcStateMachine>(d.cfg, d.status, d.control, *d.gate, now);
@@ -226,7 +226,7 @@ void ModbusServer::start() {
     }
     inbox->events.push_back({r, gate->observe()});
     const std::uint64_t one_event = 1;
-    if (inbox->wake_fd >= 0) [[maybe_unused]] auto n = ::write(inbox->wake_fd, &one_event, sizeof one_event);
+    if (inbox->wake_fd) [[maybe_unused]] auto n = ::write(inbox->wake_fd.get(), &one_event, sizeof one_event);
   });
   d.started = true;
   d.thread = std::thread([&d] { d.run(); });
@@ -243,13 +243,11 @@ void ModbusServer::stop() {
     std::lock_guard lk(d.inbox->mu);
     d.inbox->closed = true;
     const std::uint64_t one = 1;
-    if (d.inbox->wake_fd >= 0) [[maybe_unused]] auto n = ::write(d.inbox->wake_fd, &one, sizeof one);
+    if (d.inbox->wake_fd) [[maybe_unused]] auto n = ::write(d.inbox->wake_fd.get(), &one, sizeof one);
   }
   d.thread.join();
-  for (auto& c : d.conns) ::close(c.fd);
-  d.conns.clear();
-  if (d.listen_fd >= 0) ::close(d.listen_fd);
-  d.listen_fd = -1;
+  d.conns.clear();  // closes every connection's socket
+  d.listen_fd.reset();
   spdlog::info("modbus: server stopped");
 }
 
@@ -297,9 +295,9 @@ void ModbusServer::Impl::drain_inbox() {
     std::lock_guard lk(inbox->mu);
     events.swap(inbox->events);
     std::swap(dropped, inbox->dropped);
-    if (inbox->wake_fd >= 0) {
+    if (inbox->wake_fd) {
       std::uint64_t v = 0;
-      [[maybe_unused]] auto n = ::read(inbox->wake_fd, &v, sizeof v);
+      [[maybe_unused]] auto n = ::read(inbox->wake_fd.get(), &v, sizeof v);
     }
   }
   if (dropped) spdlog::warn("modbus: poll thread fell behind, {} results skipped", dropped);
@@ -324,7 +322,7 @@ void ModbusServer::Impl::reap_closed_peers() {
   std::vector<Connection*> cs;
   for (auto& c : conns)
     if (!c.dead) {
-      fds.push_back({c.fd, POLLIN, 0});
+      fds.push_back({c.fd.get(), POLLIN, 0});
       cs.push_back(&c);
     }
   if (fds.empty() || ::poll(fds.data(), fds.size(), 0) <= 0) return;
@@ -342,8 +340,7 @@ void ModbusServer::Impl::reap_closed_peers() {
 void ModbusServer::Impl::close_conn(Connection& c, const char* why) {
   if (c.dead) return;
   if (auto n = conn_log.admit("close")) spdlog::info("modbus: closing {}: {}{}", c.peer, why, LogLimiter::suffix(*n));
-  ::close(c.fd);
-  c.fd = -1;
+  c.fd.reset();
   c.dead = true;
 }
 
@@ -351,8 +348,9 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
   for (;;) {
     sockaddr_storage ss{};
     socklen_t len = sizeof ss;
-    int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&ss), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
-    if (fd < 0) {
+    // Owned at once: every `continue` below that refuses the client closes it.
+    UniqueFd fd(::accept4(listen_fd.get(), reinterpret_cast<sockaddr*>(&ss), &len, SOCK_NONBLOCK | SOCK_CLOEXEC));
+    if (!fd) {
       if (errno == EINTR || errno == ECONNABORTED) continue;
       if (errno != EAGAIN && errno != EWOULDBLOCK) spdlog::warn("modbus: accept(): {}", std::strerror(errno));
       return;
@@ -363,7 +361,7 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     // must also see it in the stats (the tests read them right after).
     if (!network_list_allows(cfg.allow, sa)) {
       bump(&ModbusServerStats::connections_refused);
-      ::close(fd);
+      fd.reset();
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: not in modbus.allow", peer);
       continue;
     }
@@ -385,25 +383,25 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     }
     if (live_connections() >= static_cast<std::size_t>(cfg.max_clients)) {
       bump(&ModbusServerStats::connections_refused);
-      ::close(fd);
+      fd.reset();
       if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
       continue;
     }
     int one = 1;
-    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    ::setsockopt(fd.get(), IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     // Dead peers (cable pulled, host crashed: no FIN, no RST) are found by
     // TCP keepalive (idle 10 s, then 3 probes 5 s apart: gone within 25 s)
     // and by TCP_USER_TIMEOUT for unacknowledged replies (10 s); either way
     // the socket errors out and its slot is freed.
     int idle = 10, intvl = 5, cnt = 3;
     unsigned user_timeout_ms = 10000;
-    ::setsockopt(fd, SOL_SOCKET, SO_KEEPALIVE, &one, sizeof one);
-    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPIDLE, &idle, sizeof idle);
-    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPINTVL, &intvl, sizeof intvl);
-    ::setsockopt(fd, IPPROTO_TCP, TCP_KEEPCNT, &cnt, sizeof cnt);
-    ::setsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &user_timeout_ms, sizeof user_timeout_ms);
+    ::setsockopt(fd.get(), SOL_SOCKET, SO_KEEPALIVE, &one, sizeof one);
+    ::setsockopt(fd.get(), IPPROTO_TCP, TCP_KEEPIDLE, &idle, sizeof idle);
+    ::setsockopt(fd.get(), IPPROTO_TCP, TCP_KEEPINTVL, &intvl, sizeof intvl);
+    ::setsockopt(fd.get(), IPPROTO_TCP, TCP_KEEPCNT, &cnt, sizeof cnt);
+    ::setsockopt(fd.get(), IPPROTO_TCP, TCP_USER_TIMEOUT, &user_timeout_ms, sizeof user_timeout_ms);
     Connection& c = conns.emplace_back();
-    c.fd = fd;
+    c.fd = std::move(fd);
     c.peer = peer;
     c.addr = ss;
     c.policy.may_write = cfg.may_write(sa);
@@ -419,7 +417,7 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
 
 void ModbusServer::Impl::read_from(Connection& c) {
   while (c.in_len < c.in.size()) {
-    const ssize_t n = ::recv(c.fd, c.in.data() + c.in_len, c.in.size() - c.in_len, 0);
+    const ssize_t n = ::recv(c.fd.get(), c.in.data() + c.in_len, c.in.size() - c.in_len, 0);
     if (n > 0) {
       c.in_len += static_cast<std::size_t>(n);
       continue;
@@ -438,7 +436,7 @@ void ModbusServer::Impl::read_from(Connection& c) {
 
 void ModbusServer::Impl::flush(Connection& c) {
   while (!c.dead && c.out_off < c.out.size()) {
-    const ssize_t n = ::send(c.fd, c.out.data() + c.out_off, c.out.size() - c.out_off, MSG_NOSIGNAL);
+    const ssize_t n = ::send(c.fd.get(), c.out.data() + c.out_off, c.out.size() - c.out_off, MSG_NOSIGNAL);
     if (n > 0) {
       c.out_off += static_cast<std::size_t>(n);
     } else if (n < 0 && errno == EINTR) {
@@ -548,16 +546,16 @@ void ModbusServer::Impl::run() {
 
     fds.clear();
     polled.clear();
-    fds.push_back({listen_fd, POLLIN, 0});
+    fds.push_back({listen_fd.get(), POLLIN, 0});
     {
       std::lock_guard lk(inbox->mu);
-      fds.push_back({inbox->wake_fd, POLLIN, 0});
+      fds.push_back({inbox->wake_fd.get(), POLLIN, 0});
     }
     for (auto& c : conns) {
       short ev = 0;
       if (c.in_len < c.in.size() && !c.eof) ev |= POLLIN;
       if (!c.out.empty()) ev |= POLLOUT;
-      fds.push_back({c.fd, ev, 0});
+      fds.push_back({c.fd.get(), ev, 0});
       polled.push_back(&c);
     }
     const auto wait_ms = std::chrono::ceil<milliseconds>(wake - Clock::now()).count();
