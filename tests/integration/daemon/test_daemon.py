@@ -318,14 +318,17 @@ def case_sim_measures_truth(a, tmp):
     check(len(results) >= 15, f"only {len(results)} results")
     xs = []
     for r in results:
-        check(r["seq"] in truth, f"result for frame {r['seq']} has no truth")
-        check(r["status"] == "ok", f"frame {r['seq']}: status {r['status']} {r.get('error', '')}")
+        # "seq" numbers the lines of the file; "frame_seq" is the frame's own
+        # sequence, the key of the truth (a frame dropped under load makes the two differ).
+        f = r["frame_seq"]
+        check(f in truth, f"result for frame {f} has no truth")
+        check(r["status"] == "ok", f"frame {f}: status {r['status']} {r.get('error', '')}")
         s = r["spheres"][0]
-        check(s["valid"], f"frame {r['seq']}: sphere invalid: {s.get('reason')}")
+        check(s["valid"], f"frame {f}: sphere invalid: {s.get('reason')}")
         p = s["position_mm"]
-        c = truth[r["seq"]][0]["center_mm"]
+        c = truth[f][0]["center_mm"]
         err = sum((p[k] - c[i]) ** 2 for i, k in enumerate("xyz")) ** 0.5
-        check(err < 1.0, f"frame {r['seq']}: measured {p}, truth {c}, error {err:.3f} mm")
+        check(err < 1.0, f"frame {f} (line seq {r['seq']}): measured {p}, truth {c}, error {err:.3f} mm")
         xs.append(c[0])
     check(max(xs) - min(xs) > 2.0, "the sphere did not move between results")
 
