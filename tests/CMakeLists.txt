@@ -15,7 +15,9 @@ function(sphered_add_test name)
     set(T_TIMEOUT 300)
   endif()
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE ${T_LAYERS} GTest::gtest GTest::gmock GTest::gtest_main sphered_warnings ${T_LIBS})
+  # Tests write images with OpenCV's imgcodecs, which the daemon's layers do not link.
+  target_link_libraries(${name} PRIVATE ${T_LAYERS} opencv_imgcodecs GTest::gtest GTest::gmock GTest::gtest_main
+                        sphered_warnings ${T_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})  # support/ helpers
   target_compile_definitions(${name} PRIVATE
     SPHERED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHERED_BINARY_DIR="${PROJECT_BINARY_DIR}")
@@ -24,7 +26,7 @@ function(sphered_add_test name)
 endfunction()
 
 # One folder per layer, mirroring src/; then the black-box and fuzz tests.
-foreach(area common io measure sim registration capture state modbus runtime app eval calib integration fuzz layering package)
+foreach(area common io measure sim registration annotate capture state modbus http runtime app eval calib integration fuzz layering package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

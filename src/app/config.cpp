@@ -1,11 +1,19 @@
 #include "app/config.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
-#include <opencv2/imgcodecs.hpp>
 
+#include "io/image_decode.hpp"
 #include "sphered/calibration_config.hpp"
 #include "sphered/config_section.hpp"
 
@@ -13,21 +21,74 @@ namespace sphered {
 
 namespace {
 
+// Config and calibration files: a regular file of at most kMaxFileBytes,
+// checked with stat() before it is opened, so a FIFO cannot hang start-up and
+// /dev/zero cannot fill the memory.
 std::string read_file(const std::filesystem::path& p, const std::string& key) {
-  std::ifstream in(p);
-  if (!in) throw ConfigError(key, "'" + p.string() + "'", "file must exist and be readable");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::string shown = "'" + p.string() + "'";
+  struct stat st{};
+  if (::stat(p.c_str(), &st) != 0)
+    throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
+  if (!S_ISREG(st.st_mode))
+    throw ConfigError(key, shown,
+                      std::string("not a regular file (") +
+                          (S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO"
+                                                               : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
+                                                                                                         : "a special file") +
+                          ")");
+  constexpr std::size_t kMax = ConfigSection::kMaxFileBytes;
+  if (static_cast<std::uintmax_t>(st.st_size) > kMax)
+    throw ConfigError(key, shown, "file is " + std::to_string(st.st_size) + " bytes, at most " + std::to_string(kMax) +
+                                      " (64 KiB) are read");
+  // O_NONBLOCK: if the path was swapped for a FIFO since stat(), open() must
+  // not wait for a writer; fstat() then refuses it.
+  const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
+  struct stat fst{};
+  if (::fstat(fd, &fst) != 0 || !S_ISREG(fst.st_mode)) {
+    ::close(fd);
+    throw ConfigError(key, shown, "not a regular file");
+  }
+  std::string text;
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int e = errno;
+      ::close(fd);
+      throw ConfigError(key, shown, std::string("cannot be read (") + std::strerror(e) + ")");
+    }
+    if (n == 0) break;
+    text.append(buf, static_cast<std::size_t>(n));
+    if (text.size() > kMax) {  // it grew since stat()
+      ::close(fd);
+      throw ConfigError(key, shown, "file is larger than " + std::to_string(kMax) + " bytes (64 KiB)");
+    }
+  }
+  ::close(fd);
+  return text;
 }
 
-YAML::Node parse_yaml(const std::string& text, const std::string& origin) {
+// One YAML document, checked by ConfigSection::check_document(). `key_prefix`
+// is "" for the main config and names the file for a calibration file.
+YAML::Node parse_yaml(const std::string& text, const std::string& origin, const std::string& key_prefix) {
+  if (text.size() > ConfigSection::kMaxFileBytes)
+    throw ConfigError(origin + ": " + std::to_string(text.size()) + " bytes, at most " +
+                      std::to_string(ConfigSection::kMaxFileBytes) + " (64 KiB) are read");
+  std::vector<YAML::Node> docs;
   try {
-    return YAML::Load(text);
+    docs = YAML::LoadAll(text);
   } catch (const YAML::Exception& e) {
     throw ConfigError(origin + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                      std::to_string(e.mark.column + 1) + ": " + e.msg);
+                      std::to_string(e.mark.column + 1) + ": " + ConfigError::clip(e.msg));
   }
+  if (docs.size() > 1)
+    throw ConfigError(origin + ": a second YAML document starts at line " + std::to_string(docs[1].Mark().line + 1) +
+                      " ('---'): sphered reads exactly one document per file; merge them or remove the separator");
+  YAML::Node doc = docs.empty() ? YAML::Node() : docs.front();
+  ConfigSection::check_document(doc, key_prefix);
+  return doc;
 }
 
 // segmentation.search_roi: [x, y, w, h], a list of them, or the path of a mask
@@ -43,8 +104,14 @@ void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, c
   if (n.IsScalar()) {
     std::filesystem::path mp = n.as<std::string>();
     if (mp.is_relative()) mp = base_dir / mp;
-    cv::Mat mask = cv::imread(mp.string(), cv::IMREAD_GRAYSCALE);
-    if (mask.empty()) throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable");
+    // The daemon's own decoder (PNG, PGM/PPM; size checked from the header; a
+    // FIFO or device refused without blocking): no imgcodecs in the daemon.
+    ImageLimits limits;
+    limits.exact = cal.image_size;
+    DecodedImage d = decode_image_file(mp, limits);
+    if (!d.ok())
+      throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable (PNG or PGM/PPM): " + d.error);
+    cv::Mat mask = std::move(d.image);
     if (cal.image_size && mask.size() != *cal.image_size)
       throw ConfigError(key, "'" + mp.string() + "'", "mask image must have calibration.image_size");
     if (cv::countNonZero(mask) == 0) throw ConfigError(key, "'" + mp.string() + "'", "mask image must not be all 0");
@@ -174,7 +241,7 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
       throw ConfigError("calibration_file", "'" + p.string() + "'",
                         "file does not exist: calibrate this camera first with  sphered-calibrate --images DIR "
                         "--board COLSxROWS --square-mm MM --output " + p.string() + "  (see sphered-calibrate(1))");
-    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string());
+    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string(), "calibration_file " + p.string() + ": ");
     // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
     // a bare file has them at the top level.
     ConfigSection file_root(cal, "");
@@ -196,13 +263,35 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
   {
     ConfigSection s = root.section("modbus");
     cfg.modbus = parse_modbus_config(s);
+    if (cfg.modbus.result_max_age_ms < 0) cfg.modbus.result_max_age_ms = cfg.camera.frame_timeout_ms;
   }
   {
     ConfigSection s = root.section("output");
     cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
     cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
     cfg.output.registration_capture = s.string("registration_capture", cfg.output.registration_capture);
+    cfg.output.jsonl_max_mb = s.number("jsonl_max_mb", cfg.output.jsonl_max_mb, 0, 1e6);
+    if (cfg.output.jsonl_max_mb > 0 && cfg.output.jsonl_max_mb < 0.01)
+      s.fail("jsonl_max_mb", ConfigSection::render(s.raw("jsonl_max_mb")), "must be 0 (never rotate) or >= 0.01");
+    cfg.output.jsonl_keep = static_cast<int>(s.integer("jsonl_keep", cfg.output.jsonl_keep, 0, 1000));
+    {
+      ConfigSection f = s.section("save_frames");
+      SaveFramesConfig& sf = cfg.output.save_frames;
+      sf.enabled = f.boolean("enabled", sf.enabled);
+      sf.dir = f.string("dir", sf.dir);
+      if (sf.enabled && sf.dir.empty()) f.fail("dir", "''", "must name a folder when save_frames.enabled is true");
+      sf.ring = static_cast<int>(f.integer("ring", sf.ring, 1, 200));
+      sf.max_sets = static_cast<int>(f.integer("max_sets", sf.max_sets, 1, 10000));
+      sf.min_interval_s = f.number("min_interval_s", sf.min_interval_s, 0, 86400);
+      sf.on_error = f.boolean("on_error", sf.on_error);
+      sf.on_invalid = f.boolean("on_invalid", sf.on_invalid);
+      f.finish();
+    }
     s.finish();
+  }
+  {
+    ConfigSection s = root.section("http");
+    cfg.http = parse_http_config(s);
   }
   {
     ConfigSection s = root.section("registration");
@@ -219,13 +308,15 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
 }  // namespace
 
 Config parse_config(const std::string& yaml_text, const std::string& base_dir) {
-  return parse_root(parse_yaml(yaml_text, "<config>"), base_dir, "<config>");
+  return parse_root(parse_yaml(yaml_text, "<config>", ""), base_dir, "<config>");
 }
 
 Config load_config(const std::string& path) {
   const std::filesystem::path p(path);
   const std::string text = read_file(p, "--config");
-  return parse_root(parse_yaml(text, path), p.has_parent_path() ? p.parent_path() : ".", path);
+  Config cfg = parse_root(parse_yaml(text, path, ""), p.has_parent_path() ? p.parent_path() : ".", path);
+  cfg.source_text = text;
+  return cfg;
 }
 
 }  // namespace sphered

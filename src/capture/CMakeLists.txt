@@ -7,7 +7,7 @@ set(_capture_sources
   v4l2/v4l2_config.cpp
   sim/sim_config.cpp sim/sim_source.cpp
   folder/folder_config.cpp folder/folder_source.cpp)
-set(_capture_libs opencv_imgcodecs)
+set(_capture_libs)  # frames come through io/image_decode.hpp, not imgcodecs
 set(_capture_defs)
 
 include(CheckIncludeFileCXX)

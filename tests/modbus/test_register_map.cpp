@@ -45,7 +45,10 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
 TEST(RegisterMap, BitsAndErrorCodesAreCompleteAndStable) {
   int b = 0;
   for (const auto& e : status_bit_table()) EXPECT_EQ(e.bit, b++);
-  EXPECT_EQ(b, status_bit::offline + 1);
+  EXPECT_EQ(b, status_bit::output_failing + 1);
+  // v1 bits keep their numbers; later ones are appended.
+  EXPECT_EQ(status_bit::offline, 11);
+  EXPECT_EQ(status_bit::result_stale, 12);
   b = 0;
   for (const auto& e : control_bit_table()) EXPECT_EQ(e.bit, b++);
   EXPECT_EQ((1 << b) - 1, control_bit::kDefinedMask);
@@ -71,6 +74,17 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   EXPECT_NE(md.find("| 1000–1403 | 41001–41404 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 338–401 | 30339–30402 | float32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
+}
+
+// The map is written once: the README links to docs/modbus.md instead of
+// carrying a second copy that nothing would keep in step.
+TEST(RegisterMap, ReadmeDoesNotCopyTheTables) {
+  std::ifstream f(std::string(SPHERED_SOURCE_DIR) + "/README.md");
+  ASSERT_TRUE(f);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  EXPECT_EQ(ss.str().find("| 120–121 | 30121–30122 | u32 |"), std::string::npos);
+  EXPECT_NE(ss.str().find("docs/modbus.md"), std::string::npos);
 }
 
 }  // namespace

@@ -15,10 +15,10 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
 #include "app/config.hpp"
+#include "io/image_decode.hpp"
 #include "io/image_files.hpp"
 #include "measure/pipeline.hpp"
 #include "registration/registration_config.hpp"
@@ -205,10 +205,15 @@ std::vector<Measured> measure_frames(const std::string& dir, const std::string& 
     sphered::Frame f;
     f.meta.sequence = i;
     f.meta.name = (*files)[i].filename().string();
-    f.image = cv::imread((*files)[i].string(), cv::IMREAD_GRAYSCALE);
-    if (f.image.empty()) {
+    // The daemon's decoder (header-checked, size-bounded; docs/architecture.md).
+    sphered::ImageLimits limits;
+    limits.exact = cfg.calibration.image_size;
+    sphered::DecodedImage d = sphered::decode_image_file((*files)[i], limits);
+    if (d.ok()) {
+      f.image = std::move(d.image);
+    } else {
       f.meta.status = sphered::FrameStatus::corrupt;
-      f.meta.error = "unreadable or corrupt image file";
+      f.meta.error = d.error;
     }
     // Each pose is a separate scene: no tracking state carried between frames.
     pipeline.reset_tracking();

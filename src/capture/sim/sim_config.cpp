@@ -12,6 +12,11 @@ namespace {
 
 int to_int(std::int64_t v) { return static_cast<int>(v); }
 
+// The simulator renders every frame in memory (with supersampling): beyond
+// 8192 px a side a frame costs seconds and gigabytes, far past any sensor it
+// stands in for.
+constexpr int kSimMaxSide = 8192;
+
 void parse_motion(ConfigSection& m, SimMotion& mo) {
   mo.kind = m.choice("kind", mo.kind, kMotionKindNames);
   mo.velocity_mm_s = read_vec3(m, "velocity_mm_s", mo.velocity_mm_s);
@@ -42,9 +47,10 @@ void parse_sim_config(ConfigSection& s, const CameraModel& calibration, double s
   if (s.has("image_size")) {
     const auto sz = s.numbers("image_size", 2, 2);
     const std::string shown = ConfigSection::render(s.raw("image_size"));
-    if (sz[0] < 16 || sz[1] < 16 || sz[0] > 65535 || sz[1] > 65535 || sz[0] != std::floor(sz[0]) ||
+    if (sz[0] < 16 || sz[1] < 16 || sz[0] > kSimMaxSide || sz[1] > kSimMaxSide || sz[0] != std::floor(sz[0]) ||
         sz[1] != std::floor(sz[1]))
-      s.fail("image_size", shown, "must be [width, height], integers in [16, 65535]");
+      s.fail("image_size", shown,
+             "must be [width, height], integers in [16, " + std::to_string(kSimMaxSide) + "] (the simulator's limit)");
     const cv::Size size(static_cast<int>(sz[0]), static_cast<int>(sz[1]));
     if (sc_scene.camera.image_size && *sc_scene.camera.image_size != size)
       s.fail("image_size", shown,
@@ -67,7 +73,7 @@ void parse_sim_config(ConfigSection& s, const CameraModel& calibration, double s
   sc_scene.noise.seed = static_cast<std::uint64_t>(s.integer("seed", 1, 0, std::numeric_limits<std::int64_t>::max()));
   sc_scene.supersample = to_int(s.integer("supersample", sc_scene.supersample, 1, 64));
   const double default_radius = s.number("radius_mm", sphere_radius_mm > 0 ? sphere_radius_mm : 0, 0.1, 1000);
-  for (ConfigSection& sp : s.sections("spheres")) {
+  for (ConfigSection& sp : s.sections("spheres", 64)) {  // bounded before any entry is read
     sim::SphereSpec spec;
     if (!sp.has("center_mm")) sp.fail("center_mm", "<missing>", "required: [x, y, z] in mm, camera frame");
     spec.center_mm = read_vec3(sp, "center_mm", {});
@@ -76,7 +82,6 @@ void parse_sim_config(ConfigSection& s, const CameraModel& calibration, double s
     sp.finish();
     sc_scene.spheres.push_back(spec);
   }
-  if (sc_scene.spheres.size() > 64) s.fail("spheres", std::to_string(sc_scene.spheres.size()) + " spheres", "at most 64");
   {
     ConfigSection m = s.section("motion");
     parse_motion(m, sc.motion);
