@@ -23,10 +23,19 @@ option(SPHERED_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF
 
 find_package(PkgConfig REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+# The daemon links no opencv_imgcodecs (GDAL, poppler, MariaDB, curl, ... behind it):
+# frames are decoded with libpng and a PNM parser (src/io/image_decode.cpp).
+# Only calib (sphered-calibrate), the tools and the tests use imgcodecs.
+find_package(PNG REQUIRED)
+find_package(JPEG REQUIRED)  # the status page's JPEGs (io/image_encode.hpp), without imgcodecs
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+# The status page (src/http/): Debian builds cpp-httplib as a shared library;
+# nlohmann's JSON writes /status.json.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(nlohmann_json 3 REQUIRED)
 # libmodbus is an independent client for the tests and benchmarks; the daemon
 # does not link it (its server speaks the protocol itself).
 if(BUILD_TESTING OR SPHERED_BUILD_BENCHMARKS)

@@ -63,6 +63,11 @@ struct SphereResult {
   cv::Vec3d sigma_base_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
                           std::numeric_limits<double>::quiet_NaN()};
   double sigma_base_3d_mm = std::numeric_limits<double>::quiet_NaN();  // sqrt of the base-frame covariance's trace
+  // The edge points the fit accepted (its inliers), in distorted image pixels,
+  // so they can be drawn on the raw frame. Filled only when the Pipeline was
+  // asked to (Pipeline::set_collect_edges: annotation, the status page); empty
+  // otherwise, and never written to JSON.
+  std::vector<cv::Point2f> edge_px;
 };
 
 struct SphereDistance {

@@ -11,10 +11,10 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-#include <opencv2/imgcodecs.hpp>
 #include <spdlog/spdlog.h>
 
 #include "sphered/error.hpp"
+#include "io/image_decode.hpp"
 #include "io/image_files.hpp"
 #include "measure/pipeline.hpp"
 #include "targets/target_spec.hpp"
@@ -66,10 +66,15 @@ int run_teach_target(const Config& cfg, const TeachOptions& opts) {
     Frame f;
     f.meta.sequence = i;
     f.meta.name = (*listed)[i].filename().string();
-    f.image = cv::imread((*listed)[i].string(), cv::IMREAD_GRAYSCALE);
-    if (f.image.empty()) {
+    // The daemon's decoder (header-checked, size-bounded), as --replay.
+    ImageLimits limits;
+    limits.exact = cfg.calibration.image_size;
+    DecodedImage d = decode_image_file((*listed)[i], limits);
+    if (d.ok()) {
+      f.image = std::move(d.image);
+    } else {
       f.meta.status = FrameStatus::corrupt;
-      f.meta.error = "unreadable or corrupt image file";
+      f.meta.error = d.error;
     }
     const Measurement m = pipeline.measure(f);
     std::vector<int> v;

@@ -368,6 +368,12 @@ std::string Pipeline::frame_error(const Frame& frame) const {
     return frame.meta.error.empty() ? std::string("frame ") + to_string(frame.meta.status) : frame.meta.error;
   const cv::Mat& img = frame.image;
   if (img.empty() || img.type() != CV_8UC1) return "frame is empty or not 8-bit mono";
+  // The cold search decimates by segmentation.decimation (cv::resize throws
+  // below one decimated pixel); a frame this small holds no measurable sphere.
+  const int min_side = std::max(16, 4 * std::max(1, params_.segment.decimation));
+  if (img.cols < min_side || img.rows < min_side)
+    return "frame " + size_text(img.size()) + " too small: both sides must be at least " + std::to_string(min_side) +
+           " px (16, and 4 x segmentation.decimation " + std::to_string(params_.segment.decimation) + ")";
   if (camera_.image_size && img.size() != *camera_.image_size)
     return "wrong frame size " + size_text(img.size()) + ", calibration is for " + size_text(*camera_.image_size);
   return {};
@@ -443,6 +449,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
   r.edge_points = fit.inliers;
   r.fit_rms_px = fit.rms_px;
+  if (collect_edges_) {
+    r.edge_px.reserve(static_cast<std::size_t>(fit.inliers));
+    for (std::size_t i = 0; i < scratch_.dist_pts.size() && i < fit.inlier_mask.size(); ++i)
+      if (fit.inlier_mask[i])
+        r.edge_px.emplace_back(static_cast<float>(scratch_.dist_pts[i].x), static_cast<float>(scratch_.dist_pts[i].y));
+  }
   if (fit.rms_px > params_.max_fit_rms_px)
     return reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
   // The tangent-ray method uses the inlier edge points only. A partially

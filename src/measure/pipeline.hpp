@@ -140,6 +140,10 @@ class Pipeline {
     prior_.clear();
     ids_.reset_tracking();
   }
+  // Also return each fit's accepted edge points (SphereResult::edge_px). Off by
+  // default: it costs a copy of a few thousand points per frame, which only a
+  // reader that draws them (annotate/) wants.
+  void set_collect_edges(bool on) { collect_edges_ = on; }
   const CameraModel& camera() const { return camera_; }
   const PipelineParams& params() const { return params_; }
 
@@ -169,6 +173,7 @@ class Pipeline {
   bool edges_first_ = false;
   BlobScratch scratch_;
   Identifier ids_;                              // ids, targets, distances (the last stage)
+  bool collect_edges_ = false;
 };
 
 }  // namespace sphered

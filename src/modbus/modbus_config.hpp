@@ -11,26 +11,10 @@
 #include <utility>
 #include <vector>
 
-struct sockaddr;
+#include "sphered/ip_network.hpp"
 
 namespace sphered {
 class ConfigSection;
-
-// An IPv4 or IPv6 network in CIDR notation ("10.1.2.0/24", "::1/128"; a bare
-// address means a single host). IPv4-mapped IPv6 peers ("::ffff:10.1.2.3")
-// match IPv4 networks.
-struct IpNetwork {
-  bool v6 = false;
-  std::array<std::uint8_t, 16> addr{};  // network bytes (4 used for IPv4), host bits zeroed
-  int prefix = 0;                       // 0..32 (IPv4) or 0..128 (IPv6)
-  std::string text;                     // as configured, for logs
-
-  bool contains(const sockaddr* peer) const;
-};
-// nullopt if `text` is not an address or address/prefix.
-std::optional<IpNetwork> parse_ip_network(const std::string& text);
-// true if `list` is empty (= allow every client) or a network contains `peer`.
-bool network_list_allows(const std::vector<IpNetwork>& list, const sockaddr* peer);
 
 enum class FloatWordOrder : std::uint8_t {
   abcd = 0,  // high word first (big-endian float, the Modbus convention)
@@ -46,7 +30,7 @@ struct ModbusConfig {
   int port = 1502;                      // modbus.port: 1..65535 (0 = ephemeral, only for in-process tests)
   int max_clients = 8;                  // modbus.max_clients: concurrent connections; further ones are closed at accept
   std::vector<IpNetwork> allow;         // modbus.allow: client networks; empty = everyone
-  std::optional<std::vector<IpNetwork>> write_allow;  // modbus.write_allow: clients that may write; unset = same as allow
+  std::optional<std::vector<IpNetwork>> write_allow;  // modbus.write_allow: clients that may write; unset = loopback only
   FloatWordOrder float_word_order = FloatWordOrder::abcd;  // modbus.float_word_order: ABCD | CDAB
   int plc_watchdog_ms = 0;              // modbus.plc_watchdog_ms: PLC heartbeat (holding 2) timeout; 0 = off
   int result_queue_depth = 16;          // modbus.result_queue_depth: buffered-results queue, >= 8
@@ -55,6 +39,9 @@ struct ModbusConfig {
   int max_requests_per_s = 2000;        // modbus.max_requests_per_s: per connection; excess requests wait (backpressure)
   std::vector<std::pair<int, int>> distance_pairs;  // modbus.distance_pairs: [[a,b],...] <= 8; empty = 0-1, 1-2, ..., 6-7
   int unit_id = -1;                     // modbus.unit_id: "any" (-1, default) or 0..255; other ids get exception 0x0B
+  // modbus.result_max_age_ms: continuous mode, a shown result older than this
+  // is stale (status bit 12, result valid 0); 0 in the file = camera.frame_timeout_ms.
+  int result_max_age_ms = 2000;
 
   // The pairs actually served in distance slots 0..7 (configured or default).
   std::vector<std::pair<int, int>> effective_distance_pairs() const;

@@ -39,6 +39,7 @@ struct ModbusServerStats {
   std::uint64_t connections_refused = 0;    // not in modbus.allow, or max_clients reached
   std::uint64_t connections_closed_protocol = 0;  // malformed framing (bad protocol id, length, mismatch)
   std::uint64_t connections_closed_timeout = 0;   // idle or partial-request timeout
+  std::uint64_t connections_evicted = 0;    // idle longest when a new client found every slot taken
   std::uint64_t requests = 0;
   std::uint64_t exceptions = 0;             // exception responses sent
   std::uint64_t writes_refused = 0;         // writes from clients outside modbus.write_allow
@@ -68,6 +69,13 @@ class ModbusServer {
   // The bound TCP port (useful with port 0); 0 before start().
   std::uint16_t port() const { return bound_port_.load(); }
   ModbusServerStats stats() const;
+
+  // Configuration reload: replaces modbus.allow and modbus.write_allow. The
+  // poll thread applies them within its poll period (250 ms): new connections
+  // are checked against the new lists, open connections from clients the new
+  // allow list refuses are closed, and every open connection's write
+  // permission is decided again. Any thread.
+  void set_access(std::vector<IpNetwork> allow, std::optional<std::vector<IpNetwork>> write_allow);
 
   struct Impl;  // public only so the implementation's helpers can name it
 

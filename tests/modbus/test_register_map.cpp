@@ -45,18 +45,14 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
 
 TEST(RegisterMap, BitsAndErrorCodesAreCompleteAndStable) {
   int b = 0;
-  // Bits 0-11 of map v1 without gaps; appended bits ascending (12 and 13
-  // belong to another branch's appendix, 14 is the targets' scale alarm).
-  for (const auto& e : status_bit_table()) {
-    if (e.bit <= status_bit::offline) {
-      EXPECT_EQ(e.bit, b);
-    } else {
-      EXPECT_GE(e.bit, b);
-    }
-    b = e.bit + 1;
-  }
+  for (const auto& e : status_bit_table()) EXPECT_EQ(e.bit, b++);
   EXPECT_EQ(b, status_bit::scale_alarm + 1);
   EXPECT_LT(b, 16);
+  // v1 bits keep their numbers; later ones are appended.
+  EXPECT_EQ(status_bit::offline, 11);
+  EXPECT_EQ(status_bit::result_stale, 12);
+  EXPECT_EQ(status_bit::output_failing, 13);
+  EXPECT_EQ(status_bit::scale_alarm, 14);
   b = 0;
   for (const auto& e : control_bit_table()) EXPECT_EQ(e.bit, b++);
   EXPECT_EQ((1 << b) - 1, control_bit::kDefinedMask);
@@ -99,6 +95,17 @@ TEST(RegisterMap, TargetBlockTilesItsStrideAndFitsOneRead) {
   EXPECT_LE(kMirrorBase + kInputCount, 65536);
   int b = 0;
   for (const auto& e : target_bit_table()) EXPECT_EQ(e.bit, b++);
+}
+
+// The map is written once: the README links to docs/modbus.md instead of
+// carrying a second copy that nothing would keep in step.
+TEST(RegisterMap, ReadmeDoesNotCopyTheTables) {
+  std::ifstream f(std::string(SPHERED_SOURCE_DIR) + "/README.md");
+  ASSERT_TRUE(f);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  EXPECT_EQ(ss.str().find("| 120–121 | 30121–30122 | u32 |"), std::string::npos);
+  EXPECT_NE(ss.str().find("docs/modbus.md"), std::string::npos);
 }
 
 }  // namespace

@@ -11,6 +11,6 @@ target_link_libraries(sphered_fake_gige
   PRIVATE PkgConfig::ARAVIS sphered_warnings)
 
 add_executable(sphered-fake-camera main.cpp)
-target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::app PkgConfig::ARAVIS sphered_warnings)
+target_link_libraries(sphered-fake-camera PRIVATE sphered_fake_gige sphered::app opencv_imgcodecs PkgConfig::ARAVIS sphered_warnings)
 # A test tool: installed by a plain `cmake --install`, not part of the package.
 install(TARGETS sphered-fake-camera RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT devtools)
