@@ -47,17 +47,29 @@ void png_warning_fn(png_structp, png_const_charp) {}  // e.g. bad CRC in an anci
 // Everything libpng touches lives in the caller's frame (`out`, `rows`), and
 // nothing with a destructor is created between setjmp and a possible longjmp
 // here, so the longjmp out of libpng skips no C++ destructor.
+// png_decode holds a setjmp: no std::string may live in its frame (GCC's
+// -Wclobbered at -O1, and a longjmp over a string's construction would leak
+// it), so the messages are built in these out-of-line helpers.
+[[gnu::noinline]] bool png_size_refused(png_uint_32 w, png_uint_32 h, const ImageLimits& lim, std::string& err) {
+  err = check_size(w, h, lim);
+  return !err.empty();
+}
+[[gnu::noinline]] void png_failed(int stage, const char* msg, std::string& err) {
+  err = std::string(stage == 0 ? "corrupt PNG header: " : "corrupt PNG data: ") + msg;
+}
+[[gnu::noinline]] void set_error(std::string& err, const char* msg) { err = msg; }
+
 bool png_decode(std::FILE* f, const ImageLimits& lim, cv::Mat& out, std::vector<png_bytep>& rows, std::string& err) {
   PngErr e;
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &e, png_error_fn, png_warning_fn);
   if (!png) {
-    err = "libpng: out of memory";
+    set_error(err, "libpng: out of memory");
     return false;
   }
   png_infop info = png_create_info_struct(png);
   if (!info) {
     png_destroy_read_struct(&png, nullptr, nullptr);
-    err = "libpng: out of memory";
+    set_error(err, "libpng: out of memory");
     return false;
   }
   // libpng's own IHDR limit stays at its default (1e6 a side) so that
@@ -68,15 +80,14 @@ bool png_decode(std::FILE* f, const ImageLimits& lim, cv::Mat& out, std::vector<
   volatile int stage = 0;  // 0 = header, 1 = size refused, 2 = pixels
   if (setjmp(e.jmp)) {
     png_destroy_read_struct(&png, &info, nullptr);
-    if (stage != 1) err = std::string(stage == 0 ? "corrupt PNG header: " : "corrupt PNG data: ") + e.msg;
+    if (stage != 1) png_failed(stage, e.msg, err);
     out.release();
     return false;
   }
   png_init_io(png, f);
   png_read_info(png, info);
   const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
-  if (std::string s = check_size(w, h, lim); !s.empty()) {
-    err = s;
+  if (png_size_refused(w, h, lim, err)) {
     stage = 1;
     png_destroy_read_struct(&png, &info, nullptr);
     return false;
@@ -94,7 +105,7 @@ bool png_decode(std::FILE* f, const ImageLimits& lim, cv::Mat& out, std::vector<
   if (png_get_channels(png, info) != 1 || png_get_bit_depth(png, info) != 8 ||
       png_get_rowbytes(png, info) != static_cast<png_size_t>(w)) {
     png_destroy_read_struct(&png, &info, nullptr);
-    err = "PNG layout not convertible to 8-bit grey";
+    set_error(err, "PNG layout not convertible to 8-bit grey");
     return false;
   }
   stage = 2;
