@@ -256,6 +256,13 @@ void Runtime::measure_loop() {
       m.error = std::string("internal error: ") + e.what();
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    // The PLC set offline while this frame was being measured: the result
+    // would be published after the offline bit, a new result in a state that
+    // promises none (hostile.modbus_offline_latched caught it on slow builds).
+    if (control_.offline() && !d.triggered) {
+      skipped_.fetch_add(1);
+      continue;
+    }
     // Either hand the buffer back before publishing, or (publish_frames) move
     // the Frame - its Mat header and keepalive, not its pixels - into the
     // snapshot; the backend gets the buffer back when the last reader drops it.

@@ -1,5 +1,5 @@
 sphered_add_test(test_accuracy SOURCES test_accuracy.cpp LAYERS eval LABELS accuracy TIMEOUT 900)
-sphered_add_test(test_envelope SOURCES test_envelope.cpp LAYERS eval LABELS unit TIMEOUT 300)
+sphered_add_test(test_envelope SOURCES test_envelope.cpp LAYERS eval LABELS accuracy TIMEOUT 300)
 # The same experiments on the baseline moment loop (CPUs without AVX2/FMA):
 # float sums in another order must not cost accuracy.
 gtest_discover_tests(test_accuracy DISCOVERY_MODE PRE_TEST TEST_SUFFIX .baseline_simd

@@ -11,4 +11,7 @@ foreach(case IN LISTS _hostile_cases)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_hostile.py
             --sphered $<TARGET_FILE:sphered> --source-dir ${PROJECT_SOURCE_DIR} ${case})
   set_tests_properties(hostile.${case} PROPERTIES LABELS "integration;hostile" TIMEOUT 120 SKIP_RETURN_CODE 77)
+  if(SPHERED_SANITIZE)
+    set_tests_properties(hostile.${case} PROPERTIES ENVIRONMENT "SPHERED_SANITIZED=1")
+  endif()
 endforeach()

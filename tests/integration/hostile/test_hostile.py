@@ -41,8 +41,12 @@ def make_hostile(args, kind, out):
 
 
 def limit_memory(mb):
+    # AddressSanitizer reserves terabytes of address space for its shadow
+    # memory, so an RLIMIT_AS cannot apply in the sanitizer tree (CMake sets
+    # SPHERED_SANITIZED there); the memory bounds are asserted in the normal tree.
     def apply():
-        resource.setrlimit(resource.RLIMIT_AS, (mb * MiB, mb * MiB))
+        if os.environ.get("SPHERED_SANITIZED") != "1":
+            resource.setrlimit(resource.RLIMIT_AS, (mb * MiB, mb * MiB))
     return apply
 
 
