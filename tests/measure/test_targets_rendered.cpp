@@ -19,6 +19,7 @@
 #include "sim/renderer.hpp"
 #include "sim/target_scene.hpp"
 #include "support/frames.hpp"
+#include "support/target_specs.hpp"
 #include "targets/target_spec.hpp"
 
 using namespace sphered;
@@ -28,24 +29,9 @@ namespace {
 
 constexpr double kRadius = 8.0;  // mm
 
-TargetSpec three_ball() {
-  TargetSpec t;
-  t.name = "three";
-  t.spheres_mm = {{0, 0, 0}, {70, 0, 0}, {15, 48, 0}};
-  return t;
-}
-TargetSpec four_ball() {
-  TargetSpec t;
-  t.name = "four";
-  t.spheres_mm = {{0, 0, 0}, {83, 0, 0}, {20, 62, 0}, {50, 25, 40}};
-  return t;
-}
-TargetSpec five_ball() {
-  TargetSpec t;
-  t.name = "five";
-  t.spheres_mm = {{0, 0, 0}, {95, 0, 0}, {12, 74, 0}, {60, 47, 28}, {-30, 30, 50}};
-  return t;
-}
+using test_support::five_ball;
+using test_support::four_ball;
+using test_support::three_ball;
 
 cv::Vec3d centroid(const TargetSpec& t) {
   cv::Vec3d c(0, 0, 0);

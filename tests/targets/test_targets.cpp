@@ -18,28 +18,15 @@
 #include "targets/target_pose.hpp"
 #include "targets/target_spec.hpp"
 
+#include "support/target_specs.hpp"
+
 namespace sphered {
 namespace {
 
 // Three test targets with distinct distances (no two within 2 x 0.3 mm).
-TargetSpec three_ball() {
-  TargetSpec t;
-  t.name = "three";
-  t.spheres_mm = {{0, 0, 0}, {70, 0, 0}, {15, 48, 0}};
-  return t;
-}
-TargetSpec four_ball() {
-  TargetSpec t;
-  t.name = "four";
-  t.spheres_mm = {{0, 0, 0}, {83, 0, 0}, {20, 62, 0}, {50, 25, 40}};
-  return t;
-}
-TargetSpec five_ball() {
-  TargetSpec t;
-  t.name = "five";
-  t.spheres_mm = {{0, 0, 0}, {95, 0, 0}, {12, 74, 0}, {60, 47, 28}, {-30, 30, 50}};
-  return t;
-}
+using test_support::five_ball;
+using test_support::four_ball;
+using test_support::three_ball;
 
 cv::Matx33d random_rotation(std::mt19937& rng) {
   std::normal_distribution<double> n(0, 1);
