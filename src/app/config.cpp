@@ -10,8 +10,12 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
+#include <yaml-cpp/yaml.h>
 
 #include "io/image_decode.hpp"
 #include "sphered/calibration_config.hpp"
@@ -71,23 +75,74 @@ std::string read_file(const std::filesystem::path& p, const std::string& key) {
   return text;
 }
 
+// Counts the documents of a YAML text and remembers where each starts, without
+// building nodes. yaml-cpp 0.7's LoadAll() never returns on a text whose
+// top level begins with a stray ',' (the parser reports a new empty document
+// at the same place for ever, and memory grows): the fuzzer found it. Walking
+// the documents ourselves lets a document that does not advance the input be
+// a syntax error instead of a hung start-up.
+class DocumentMarks final : public YAML::EventHandler {
+ public:
+  struct Doc {
+    YAML::Mark start;
+    std::optional<YAML::Mark> first_node;
+  };
+  std::vector<Doc> docs;
+
+  void OnDocumentStart(const YAML::Mark& m) override { docs.push_back({m, std::nullopt}); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& m, YAML::anchor_t) override { note(m); }
+  void OnAlias(const YAML::Mark& m, YAML::anchor_t) override { note(m); }
+  void OnScalar(const YAML::Mark& m, const std::string&, YAML::anchor_t, const std::string&) override { note(m); }
+  void OnSequenceStart(const YAML::Mark& m, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    note(m);
+  }
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark& m, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    note(m);
+  }
+  void OnMapEnd() override {}
+
+ private:
+  void note(const YAML::Mark& m) {
+    if (!docs.empty() && !docs.back().first_node) docs.back().first_node = m;
+  }
+};
+
+std::string at_line_column(const YAML::Mark& m) {
+  return "line " + std::to_string(m.line + 1) + ", column " + std::to_string(m.column + 1);
+}
+
 // One YAML document, checked by ConfigSection::check_document(). `key_prefix`
 // is "" for the main config and names the file for a calibration file.
 YAML::Node parse_yaml(const std::string& text, const std::string& origin, const std::string& key_prefix) {
   if (text.size() > ConfigSection::kMaxFileBytes)
     throw ConfigError(origin + ": " + std::to_string(text.size()) + " bytes, at most " +
                       std::to_string(ConfigSection::kMaxFileBytes) + " (64 KiB) are read");
-  std::vector<YAML::Node> docs;
+  YAML::Node doc;
   try {
-    docs = YAML::LoadAll(text);
+    // First the document structure (at most two documents are looked at: one
+    // is read, a second is an error), then the one document itself.
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    DocumentMarks marks;
+    while (marks.docs.size() < 2 && parser.HandleNextDocument(marks)) {
+      const auto& d = marks.docs;
+      if (d.size() == 2 && d[1].start.pos == d[0].start.pos) {
+        const auto pos = static_cast<std::size_t>(d[1].start.pos);
+        const std::string what = pos < text.size() ? std::string("'") + text[pos] + "'" : "the end of the file";
+        throw ConfigError(origin + ": YAML syntax error at " + at_line_column(d[1].start) + ": unexpected " + what +
+                          " where a document should start (a stray ',' or ']' at the top level?)");
+      }
+    }
+    if (marks.docs.size() > 1)
+      throw ConfigError(origin + ": a second YAML document starts at line " +
+                        std::to_string(marks.docs[1].first_node.value_or(marks.docs[1].start).line + 1) +
+                        " ('---'): sphered reads exactly one document per file; merge them or remove the separator");
+    if (!marks.docs.empty()) doc = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw ConfigError(origin + ": YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                      std::to_string(e.mark.column + 1) + ": " + ConfigError::clip(e.msg));
+    throw ConfigError(origin + ": YAML syntax error at " + at_line_column(e.mark) + ": " + ConfigError::clip(e.msg));
   }
-  if (docs.size() > 1)
-    throw ConfigError(origin + ": a second YAML document starts at line " + std::to_string(docs[1].Mark().line + 1) +
-                      " ('---'): sphered reads exactly one document per file; merge them or remove the separator");
-  YAML::Node doc = docs.empty() ? YAML::Node() : docs.front();
   ConfigSection::check_document(doc, key_prefix);
   return doc;
 }

@@ -92,6 +92,18 @@ TEST(Config, YamlSyntaxErrorHasLine) {
   EXPECT_NE(msg.find("line"), std::string::npos) << msg;
 }
 
+// yaml-cpp 0.7's LoadAll() never returns on these (found by fuzz_config): each
+// must be a prompt syntax error naming the place, never a hung start-up.
+TEST(Config, StrayTopLevelCommaIsASyntaxErrorNotAHang) {
+  for (const char* text : {",", " ,", ",aM\n  x: 1\n", "# comment\n,\n"}) {
+    const std::string msg = config_error_of(text);
+    EXPECT_NE(msg.find("YAML syntax error at line"), std::string::npos) << text << " -> " << msg;
+    EXPECT_NE(msg.find("','"), std::string::npos) << text << " -> " << msg;
+  }
+  const std::string msg = config_error_of(std::string(kMinimal) + "---\n,\n");
+  EXPECT_NE(msg.find("a second YAML document"), std::string::npos) << msg;
+}
+
 TEST(Config, MissingCalibrationFileNamesPath) {
   const std::string msg = config_error_of("calibration_file: /nonexistent/cal.yaml\nsphere:\n  radius_mm: 14\n");
   EXPECT_NE(msg.find("/nonexistent/cal.yaml"), std::string::npos) << msg;

@@ -53,13 +53,15 @@ else()
   endif()
 endif()
 
-# With fuzzers switched on, a short bounded run over the corpus is a test.
+# With fuzzers switched on, a short bounded run over the corpus is a test, with
+# a fixed seed: CI must fail on the change, not on the random draw (seed 1802583247
+# found the yaml-cpp hang in CI that ten local runs had not; see docs/testing.md).
 if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_exe)
   # New inputs go to the first folder (in the build tree), never into the
   # source corpus; add them there by hand with -merge=1 when they matter.
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs)
   add_test(NAME fuzz_modbus_frames_smoke
-    COMMAND ${_fuzz_exe} -runs=20000 -max_len=1100 -timeout=10
+    COMMAND ${_fuzz_exe} -seed=1 -runs=20000 -max_len=1100 -timeout=10
             ${CMAKE_CURRENT_BINARY_DIR}/fuzz_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/modbus_frames)
   set_tests_properties(fuzz_modbus_frames_smoke PROPERTIES LABELS "fuzz;modbus" TIMEOUT 300)
 endif()
@@ -123,7 +125,7 @@ endif()
 if(SPHERED_BUILD_FUZZERS AND DEFINED _fuzz_cfg_exe)
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_config_new_inputs)
   add_test(NAME fuzz_config_smoke
-    COMMAND ${_fuzz_cfg_exe} -runs=5000 -max_len=4096 -timeout=10 -rss_limit_mb=2048
+    COMMAND ${_fuzz_cfg_exe} -seed=1 -runs=5000 -max_len=4096 -timeout=10 -rss_limit_mb=2048
             ${CMAKE_CURRENT_BINARY_DIR}/fuzz_config_new_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/config)
   set_tests_properties(fuzz_config_smoke PROPERTIES LABELS "fuzz;config" TIMEOUT 300)
 endif()
