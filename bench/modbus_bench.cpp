@@ -80,7 +80,8 @@ void client_loop(const std::string& host, int port, Clock::time_point end, Clien
 
 double percentile(std::vector<double>& v, double p) {
   if (v.empty()) return 0;
-  const auto k = static_cast<std::size_t>(std::clamp(p * static_cast<double>(v.size() - 1), 0.0, static_cast<double>(v.size() - 1)));
+  const auto k = static_cast<std::size_t>(
+      std::clamp(p * static_cast<double>(v.size() - 1), 0.0, static_cast<double>(v.size() - 1)));
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
   return v[k];
 }
@@ -94,10 +95,14 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
-    if (a == "--clients" && v) clients = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--seconds" && v) seconds = std::max(0.5, std::atof(argv[++i]));
-    else if (a == "--fps" && v) fps = std::max(0.0, std::atof(argv[++i]));
-    else if (a == "--connect" && v) connect = argv[++i];
+    if (a == "--clients" && v)
+      clients = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--seconds" && v)
+      seconds = std::max(0.5, std::atof(argv[++i]));
+    else if (a == "--fps" && v)
+      fps = std::max(0.0, std::atof(argv[++i]));
+    else if (a == "--connect" && v)
+      connect = argv[++i];
     else {
       std::fprintf(stderr, "usage: %s [--clients N] [--seconds S] [--fps F] [--connect HOST:PORT]\n", argv[0]);
       return 2;
@@ -162,8 +167,9 @@ int main(int argc, char** argv) {
   }
   std::printf("modbus_bench: %s, %d clients, %.1f s, full-block FC04 reads (122 registers)%s\n",
               connect.empty() ? "in-process server" : ("sphered at " + connect).c_str(), clients, elapsed,
-              connect.empty() ? (", synthetic results at " + std::to_string(static_cast<int>(fps)) + " fps, max_requests_per_s " +
-                                 std::to_string(cfg.max_requests_per_s) + " per client").c_str()
+              connect.empty() ? (", synthetic results at " + std::to_string(static_cast<int>(fps)) +
+                                 " fps, max_requests_per_s " + std::to_string(cfg.max_requests_per_s) + " per client")
+                                    .c_str()
                               : "");
   std::printf("  reads: %zu total, %.0f reads/s total, %.0f reads/s per client\n", all.size(),
               static_cast<double>(all.size()) / elapsed, static_cast<double>(all.size()) / elapsed / clients);

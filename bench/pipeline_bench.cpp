@@ -301,8 +301,8 @@ void BM_StageProfile(benchmark::State& st) {
   Stages& s = stages();
   for (auto _ : st)
     for (std::size_t i = 0; i < s.blobs.size(); ++i)
-      benchmark::DoNotOptimize(
-          fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse, s.table, s.scratch.profile));
+      benchmark::DoNotOptimize(fit_silhouette_profile(frame().image, {0, 0}, s.full_bands[i], s.fits[i].ellipse,
+                                                      s.table, s.scratch.profile));
 }
 
 BENCHMARK(BM_PipelineCold)->Unit(benchmark::kMillisecond);
@@ -362,15 +362,18 @@ int main(int argc, char** argv) {
     std::printf("\nper frame (2592x1944, 3 spheres, 1 thread, moment loop %s):\n", zernike::moment_loop());
     std::printf("  pipeline cold          %8.3f ms  (target <= 10 ms)\n", cold);
     std::printf("  pipeline steady state  %8.3f ms  (target <= 2.5 ms)\n", steady);
-    if (redetect > 0) std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
+    if (redetect > 0)
+      std::printf("  periodic full search   %8.3f ms  (every segmentation.redetect_every frames)\n", redetect);
     if (get("BM_PipelineSteadyStateShaded") > 0)
-      std::printf("  steady, Lambert-shaded %8.3f ms  (profile refinement every frame)\n", get("BM_PipelineSteadyStateShaded"));
+      std::printf("  steady, Lambert-shaded %8.3f ms  (profile refinement every frame)\n",
+                  get("BM_PipelineSteadyStateShaded"));
     if (get("BM_PipelineColdShaded") > 0)
       std::printf("  cold, Lambert-shaded   %8.3f ms  (look decision on every sphere)\n", get("BM_PipelineColdShaded"));
     if (get("BM_PipelineColdDefocused") > 0)
       std::printf("  cold, defocused 3 px   %8.3f ms  (window levels searched)\n", get("BM_PipelineColdDefocused"));
     if (get("BM_PipelineSteadyStateDefocused") > 0)
-      std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n", get("BM_PipelineSteadyStateDefocused"));
+      std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n",
+                  get("BM_PipelineSteadyStateDefocused"));
     if (get("BM_PipelineSteadyStateOccluded") > 0)
       std::printf("  steady, 30 %% occluded  %8.3f ms  (free arc selected and refitted)\n",
                   get("BM_PipelineSteadyStateOccluded"));
@@ -381,17 +384,18 @@ int main(int argc, char** argv) {
     std::printf("  plain OpenCV / cold    %8.2f x\n", plain / cold);
   }
   if (get("BM_EdgeSearchCold") > 0) {
-    std::printf("\ncluttered cell (brick wall, bright floor, top light; 2592x1944, 3 spheres, expected range 250-350 mm):\n");
+    std::printf(
+        "\ncluttered cell (brick wall, bright floor, top light; 2592x1944, 3 spheres, expected range 250-350 mm):\n");
     std::printf("  edge search, cold            %8.3f ms\n", get("BM_EdgeSearchCold"));
     std::printf("  edge search, cold, no range  %8.3f ms\n", get("BM_EdgeSearchColdNoRange"));
     std::printf("  auto: Otsu, then edges       %8.3f ms\n", get("BM_EdgeSearchColdAuto"));
     std::printf("  steady state (rim rays)      %8.3f ms\n", get("BM_EdgeSearchSteady"));
     std::printf("  candidate stage alone        %8.3f ms\n", get("BM_StageSegmentEdges"));
   }
-  const char* stages[][2] = {{"BM_StageSegmentTracked", "tracked contours"}, {"BM_StageBand", "bands (thinned)"},
-                             {"BM_StageEdges", "improved Zernike edges"}, {"BM_StageUndistort", "undistort edge points"},
-                             {"BM_StageEllipseFit", "robust ellipse fit"},
-                             {"BM_StageProfile", "profile look decision (first frame only)"}};
+  const char* stages[][2] = {
+      {"BM_StageSegmentTracked", "tracked contours"}, {"BM_StageBand", "bands (thinned)"},
+      {"BM_StageEdges", "improved Zernike edges"},    {"BM_StageUndistort", "undistort edge points"},
+      {"BM_StageEllipseFit", "robust ellipse fit"},   {"BM_StageProfile", "profile look decision (first frame only)"}};
   bool header = false;
   for (const auto& [name, what] : stages) {
     if (get(name) <= 0) continue;

@@ -112,26 +112,36 @@ Args parse_args(int argc, char** argv) {
     const auto flag = [&] {
       if (inline_value) throw std::invalid_argument(arg + " takes no value");
     };
-    if (arg == "--config" || arg == "-c") a.config = take();
-    else if (arg == "--log-level") a.log_level = take();
-    else if (arg == "--check-config") flag(), a.check = true;
-    else if (arg == "--version" || arg == "-V") flag(), a.version = true;
-    else if (arg == "--help" || arg == "-h") flag(), a.help = true;
-    else if (arg == "--replay") a.replay = take();
-    else if (arg == "--teach-target") a.teach = take();
-    else if (arg == "--output" || arg == "-o") a.output = take(), a.has_output = true;
+    if (arg == "--config" || arg == "-c")
+      a.config = take();
+    else if (arg == "--log-level")
+      a.log_level = take();
+    else if (arg == "--check-config")
+      flag(), a.check = true;
+    else if (arg == "--version" || arg == "-V")
+      flag(), a.version = true;
+    else if (arg == "--help" || arg == "-h")
+      flag(), a.help = true;
+    else if (arg == "--replay")
+      a.replay = take();
+    else if (arg == "--teach-target")
+      a.teach = take();
+    else if (arg == "--output" || arg == "-o")
+      a.output = take(), a.has_output = true;
     else if (arg == "--register-map") {
       a.register_map = take();
       if (a.register_map != "csv" && a.register_map != "json")
         throw std::invalid_argument("--register-map '" + a.register_map + "': must be csv or json");
-    }
-    else if (arg == "--annotate") a.annotate = take();
-    else throw std::invalid_argument("unknown argument '" + arg + "'");
+    } else if (arg == "--annotate")
+      a.annotate = take();
+    else
+      throw std::invalid_argument("unknown argument '" + arg + "'");
   }
   if (a.has_output && a.replay.empty()) throw std::invalid_argument("--output is only used with --replay");
   if (!a.teach.empty() && a.replay.empty()) throw std::invalid_argument("--teach-target needs --replay DIR");
   if (!a.teach.empty() && !sphered::valid_target_name(a.teach))
-    throw std::invalid_argument("--teach-target '" + a.teach + "': a name is 1-64 characters of A-Z, a-z, 0-9, '_' and '-'");
+    throw std::invalid_argument("--teach-target '" + a.teach +
+                                "': a name is 1-64 characters of A-Z, a-z, 0-9, '_' and '-'");
   if (!a.annotate.empty() && a.replay.empty()) throw std::invalid_argument("--annotate is only used with --replay");
   if (a.check && !a.replay.empty()) throw std::invalid_argument("--check-config and --replay exclude each other");
   if (!a.log_level.empty() && spdlog::level::from_str(a.log_level) == spdlog::level::off && a.log_level != "off")
@@ -210,8 +220,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (!args.register_map.empty()) {
-    const std::string text = args.register_map == "csv" ? sphered::modbus::register_map_csv()
-                                                         : sphered::modbus::register_map_json();
+    const std::string text =
+        args.register_map == "csv" ? sphered::modbus::register_map_csv() : sphered::modbus::register_map_json();
     std::fputs(text.c_str(), stdout);
     return std::fflush(stdout) == 0 && !std::ferror(stdout) ? 0 : 1;
   }

@@ -26,7 +26,7 @@ function(sphered_add_test name)
 endfunction()
 
 # One folder per layer, mirroring src/; then the black-box and fuzz tests.
-foreach(area common io targets measure sim registration annotate capture state modbus http runtime app eval calib integration fuzz layering package)
+foreach(area common io targets measure sim registration annotate capture state modbus http runtime app eval calib integration fuzz layering format package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -18,6 +18,6 @@ $SUDO apt-get install -y -q --no-install-recommends \
   libmodbus-dev libsystemd-dev systemd \
   libgtest-dev libgmock-dev googletest libbenchmark-dev nlohmann-json3-dev ccache \
   python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib python3-jsonschema \
-  python3-serial-asyncio mbpoll clang libclang-rt-14-dev \
+  python3-serial-asyncio mbpoll clang clang-format-14 libclang-rt-14-dev \
   dpkg-dev file lintian man-db aravis-tools-cli \
   libcpp-httplib-dev libssl-dev zlib1g-dev libbrotli-dev curl chromium python3-pil

@@ -14,8 +14,8 @@ namespace sphered {
 
 struct CameraModel {
   double fx = 1, fy = 1, cx = 0, cy = 0;
-  std::array<double, 5> dist{};           // k1, k2, p1, p2, k3 (OpenCV order)
-  std::optional<cv::Size> image_size;      // when set, frames of another size are errors
+  std::array<double, 5> dist{};        // k1, k2, p1, p2, k3 (OpenCV order)
+  std::optional<cv::Size> image_size;  // when set, frames of another size are errors
 
   cv::Matx33d K() const { return {fx, 0, cx, 0, fy, cy, 0, 0, 1}; }
   bool has_distortion() const;

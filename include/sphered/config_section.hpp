@@ -29,7 +29,8 @@ class ConfigSection {
 
   double number(const std::string& key, double def, double min = -std::numeric_limits<double>::infinity(),
                 double max = std::numeric_limits<double>::infinity());
-  std::int64_t integer(const std::string& key, std::int64_t def, std::int64_t min = std::numeric_limits<std::int64_t>::min(),
+  std::int64_t integer(const std::string& key, std::int64_t def,
+                       std::int64_t min = std::numeric_limits<std::int64_t>::min(),
                        std::int64_t max = std::numeric_limits<std::int64_t>::max());
   bool boolean(const std::string& key, bool def);
   std::string string(const std::string& key, const std::string& def);
@@ -68,7 +69,7 @@ class ConfigSection {
   // (flow lists of empty mappings) on an idle core; at 64 KiB a bad file is
   // refused well within a second even on a loaded machine.
   static constexpr std::size_t kMaxFileBytes = 64 << 10;
-  static constexpr std::size_t kMaxNodes = 100000;        // values, aliases counted where they are used
+  static constexpr std::size_t kMaxNodes = 100000;  // values, aliases counted where they are used
   static constexpr int kMaxDepth = 32;
   // Throws ConfigError (keys prefixed with `origin`, "" for the main config) on what the key readers could
   // not tell apart: a key that is not a plain scalar, a key given twice in one

@@ -30,7 +30,9 @@ class ConfigError : public std::runtime_error {
   }
   ConfigError(std::string key, std::string value, std::string rule)
       : std::runtime_error("config: key '" + clip(key) + "' = " + clip(value) + ": " + rule),
-        key_(clip(std::move(key))), value_(clip(std::move(value))), rule_(std::move(rule)) {}
+        key_(clip(std::move(key))),
+        value_(clip(std::move(value))),
+        rule_(std::move(rule)) {}
   explicit ConfigError(const std::string& message) : std::runtime_error("config: " + message) {}
   const std::string& key() const noexcept { return key_; }
   const std::string& value() const noexcept { return value_; }

@@ -25,15 +25,15 @@ struct FrameMetadata {
   std::int64_t t_realtime_ns = 0;     // CLOCK_REALTIME at capture (camera timestamp when available)
   std::int64_t t_monotonic_ns = 0;    // CLOCK_MONOTONIC when the frame reached sphered
   FrameStatus status = FrameStatus::ok;
-  std::string name;                   // file name for folder/replay sources, else empty
-  std::string error;                  // why status != ok
+  std::string name;   // file name for folder/replay sources, else empty
+  std::string error;  // why status != ok
 };
 
 // 8-bit mono image plus metadata. `image` may wrap a backend buffer: `keepalive`
 // owns it and hands it back to the backend when the last copy of the Frame dies
 // (so a buffer is requeued only after the pipeline is done with it).
 struct Frame {
-  cv::Mat image;                      // CV_8UC1
+  cv::Mat image;  // CV_8UC1
   FrameMetadata meta;
   std::shared_ptr<void> keepalive;
 };

@@ -23,8 +23,8 @@ struct Conic {
   cv::Matx33d matrix() const;
   static Conic from_matrix(const cv::Matx33d& m);
   bool is_ellipse() const { return B * B - 4 * A * C < 0; }
-  cv::Point2d center() const;             // (2CD - BE)/(B^2-4AC), (2AE - BD)/(B^2-4AC); non-finite unless central
-  std::optional<Ellipse> ellipse() const; // nullopt unless a real ellipse
+  cv::Point2d center() const;              // (2CD - BE)/(B^2-4AC), (2AE - BD)/(B^2-4AC); non-finite unless central
+  std::optional<Ellipse> ellipse() const;  // nullopt unless a real ellipse
   // Conic with x' = s (x - t): same curve expressed in scaled/shifted coords
   // (the result is multiplied through by s^2).
   Conic transformed(cv::Point2d t, double s) const;
@@ -33,7 +33,7 @@ struct Conic {
 Conic conic_from_ellipse(const Ellipse& e);
 
 bool all_finite(const Conic& c);
-Conic scaled(const Conic& c, double s);     // every coefficient times s (the same curve)
-double wrap_angle_deg(double deg);          // into [0, 180)
+Conic scaled(const Conic& c, double s);  // every coefficient times s (the same curve)
+double wrap_angle_deg(double deg);       // into [0, 180)
 
 }  // namespace sphered

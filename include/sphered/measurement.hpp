@@ -25,19 +25,19 @@ struct SphereResult {
   // sphere keeps its id while it is tracked from frame to frame and a new one
   // gets the lowest free id (above the targets' ids).
   int id = 0;
-  int target = -1;            // index of the configured target it belongs to, -1 = none
-  int target_sphere = -1;     // which of that target's spheres
+  int target = -1;         // index of the configured target it belongs to, -1 = none
+  int target_sphere = -1;  // which of that target's spheres
   bool valid = false;
-  std::string reason;         // why !valid (plausibility, fit, border, ...)
-  Ellipse ellipse;            // undistorted pixels
-  Conic conic;                // undistorted pixels
-  cv::Point2d center_px;      // corrected projected sphere centre, undistorted px
+  std::string reason;     // why !valid (plausibility, fit, border, ...)
+  Ellipse ellipse;        // undistorted pixels
+  Conic conic;            // undistorted pixels
+  cv::Point2d center_px;  // corrected projected sphere centre, undistorted px
   cv::Point2d ellipse_center_px;
-  cv::Vec3d position_mm;      // camera frame (valid spheres only)
-  int edge_points = 0;        // inliers used by the fit
+  cv::Vec3d position_mm;  // camera frame (valid spheres only)
+  int edge_points = 0;    // inliers used by the fit
   double fit_rms_px = 0;
-  double edge_width_px = 0;   // estimated blur width used for the ramp correction
-  cv::Rect roi;               // distorted-image region searched
+  double edge_width_px = 0;  // estimated blur width used for the ramp correction
+  cv::Rect roi;              // distorted-image region searched
   // Uncertainty (issue #11; docs/accuracy.md): 1 sigma of center_px and of
   // position_mm per axis, and the 3D 1 sigma (sqrt of the covariance's
   // trace); NaN when not computed (the sphere was rejected before).
@@ -50,7 +50,7 @@ struct SphereResult {
   // sphere's x, y and z errors are strongly correlated: a rigid target's pose
   // weights by this (docs/targets.md). NaN when not computed.
   cv::Matx33d cov_mm = cv::Matx33d::all(std::numeric_limits<double>::quiet_NaN());
-  double free_rim = 1;        // share of the rim the fit used (< 1: partially occluded)
+  double free_rim = 1;  // share of the rim the fit used (< 1: partially occluded)
   // Passed the fit, the sphere solution and the shape test: a sphere even when
   // rejected later (range, free rim, uncertainty). Not published; the cold
   // search uses it to choose between its two reports.
@@ -76,15 +76,15 @@ struct SphereDistance {
 };
 
 struct Measurement {
-  FrameMetadata frame;        // the frame this came from
+  FrameMetadata frame;  // the frame this came from
   MeasureStatus status = MeasureStatus::no_sphere;
-  std::string error;          // status == error: why
+  std::string error;  // status == error: why
   std::vector<SphereResult> spheres;
   std::vector<SphereDistance> distances;  // every pair of valid spheres, by id, a < b
   std::vector<TargetResult> targets;      // one per configured target, in config order
-  double total_ms = 0;        // processing time of Pipeline::measure
-  std::uint16_t trigger_tag = 0;  // echoed from the PLC trigger (0 in continuous mode)
-  bool base_frame = false;    // registration: applied, spheres carry position_base_mm (issue #12)
+  double total_ms = 0;                    // processing time of Pipeline::measure
+  std::uint16_t trigger_tag = 0;          // echoed from the PLC trigger (0 in continuous mode)
+  bool base_frame = false;                // registration: applied, spheres carry position_base_mm (issue #12)
 };
 
 }  // namespace sphered

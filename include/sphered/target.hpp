@@ -32,28 +32,28 @@ struct TargetPose {
   // the camera's z, then pitch about the new y, then roll about the newest x;
   // the convention KUKA's A, B, C use). {rz, ry, rx}.
   std::array<double, 3> euler_zyx_deg() const;
-  cv::Vec3d sigma_translation_mm() const;   // 1 sigma per camera axis
-  cv::Vec3d sigma_rotation_deg() const;     // 1 sigma about each camera axis
+  cv::Vec3d sigma_translation_mm() const;  // 1 sigma per camera axis
+  cv::Vec3d sigma_rotation_deg() const;    // 1 sigma about each camera axis
 };
 
 // One configured sphere of a target in one frame.
 struct TargetSphereMatch {
-  int id = -1;              // the frame's sphere id it was matched to; -1 = not seen
-  bool used = false;        // took part in the pose
-  bool outlier = false;     // matched, but its residual exceeded outlier_sigma: "moved or damaged"
+  int id = -1;           // the frame's sphere id it was matched to; -1 = not seen
+  bool used = false;     // took part in the pose
+  bool outlier = false;  // matched, but its residual exceeded outlier_sigma: "moved or damaged"
   cv::Vec3d residual_mm{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
-                        std::numeric_limits<double>::quiet_NaN()};  // measured - posed nominal, camera frame
+                        std::numeric_limits<double>::quiet_NaN()};   // measured - posed nominal, camera frame
   double residual_sigma = std::numeric_limits<double>::quiet_NaN();  // Mahalanobis norm of the residual
                                                                      // (leave-one-out when >= 4 spheres)
 };
 
 struct TargetResult {
   std::string name;
-  bool valid = false;       // a pose from >= 3 spheres with honest uncertainty
-  std::string reason;       // why !valid, or a note (outliers left out)
-  int spheres_matched = 0;  // matched by distance (including outliers)
-  int spheres_used = 0;     // in the pose
-  TargetPose pose;          // valid only
+  bool valid = false;                                        // a pose from >= 3 spheres with honest uncertainty
+  std::string reason;                                        // why !valid, or a note (outliers left out)
+  int spheres_matched = 0;                                   // matched by distance (including outliers)
+  int spheres_used = 0;                                      // in the pose
+  TargetPose pose;                                           // valid only
   double rms_mm = std::numeric_limits<double>::quiet_NaN();  // RMS of |residual| over the used spheres
   double chi2 = std::numeric_limits<double>::quiet_NaN();    // sum of squared normalised residuals (3n - 6 dof)
   std::vector<TargetSphereMatch> spheres;                    // one per configured sphere, in config order
@@ -62,7 +62,7 @@ struct TargetResult {
   double scale_sigma_ppm = std::numeric_limits<double>::quiet_NaN();          // its 1 sigma
   double running_scale_error_ppm = std::numeric_limits<double>::quiet_NaN();  // over the last scale_window frames
   double running_scale_sigma_ppm = std::numeric_limits<double>::quiet_NaN();  // its 1 sigma
-  bool scale_alarm = false;  // |running| > max_scale_error_ppm
+  bool scale_alarm = false;                                                   // |running| > max_scale_error_ppm
 };
 
 }  // namespace sphered

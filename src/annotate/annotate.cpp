@@ -87,8 +87,7 @@ std::string frame_status_line(const Measurement& m) {
   return t;
 }
 
-cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraModel* camera,
-                       const AnnotateOptions& o) {
+cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraModel* camera, const AnnotateOptions& o) {
   cv::Size full = gray.size();
   if (gray.empty()) full = camera && camera->image_size ? *camera->image_size : cv::Size(640, 480);
   const double s = o.width > 0 ? static_cast<double>(o.width) / full.width : 1.0;
@@ -98,8 +97,10 @@ cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraMo
     out = cv::Mat(out_size, CV_8UC3, cv::Scalar(0, 0, 0));
   } else {
     cv::Mat small;
-    if (out_size == gray.size()) small = gray;
-    else cv::resize(gray, small, out_size, 0, 0, cv::INTER_AREA);
+    if (out_size == gray.size())
+      small = gray;
+    else
+      cv::resize(gray, small, out_size, 0, 0, cv::INTER_AREA);
     cv::cvtColor(small, out, cv::COLOR_GRAY2BGR);
   }
   // Text and lines scale with the output, legible from 640 px to 5 MP.
@@ -112,7 +113,8 @@ cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraMo
     const bool fit = has_fit(r);
     if (!fit || !r.valid) {
       // The searched region marks a rejected blob even when its circle is tiny.
-      const cv::Rect roi(cvRound(r.roi.x * s), cvRound(r.roi.y * s), cvRound(r.roi.width * s), cvRound(r.roi.height * s));
+      const cv::Rect roi(cvRound(r.roi.x * s), cvRound(r.roi.y * s), cvRound(r.roi.width * s),
+                         cvRound(r.roi.height * s));
       cv::rectangle(out, roi, colour, th, cv::LINE_AA);
     }
     const std::vector<cv::Point> poly = ellipse_polyline(r.ellipse, fit, camera, s);
@@ -142,8 +144,8 @@ cv::Mat annotate_frame(const cv::Mat& gray, const Measurement& m, const CameraMo
     text_with_bg(out, label, {cvRound(c.x * s - ry), cvRound(c.y * s - ry - 8 * fs)}, fs, colour, th);
     if (r.valid) {
       text_with_bg(out,
-                   "x " + fmt(2, r.position_mm[0]) + "  y " + fmt(2, r.position_mm[1]) + "  rms " + fmt(3, r.fit_rms_px, " px") +
-                       "  " + std::to_string(r.edge_points) + " pts",
+                   "x " + fmt(2, r.position_mm[0]) + "  y " + fmt(2, r.position_mm[1]) + "  rms " +
+                       fmt(3, r.fit_rms_px, " px") + "  " + std::to_string(r.edge_points) + " pts",
                    {cvRound(c.x * s - ry), cvRound(c.y * s + ry + 24 * fs)}, fs * 0.8, kText, th);
     } else {
       text_with_bg(out, r.reason.empty() ? std::string("rejected") : r.reason,

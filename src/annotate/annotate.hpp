@@ -23,7 +23,7 @@ struct AnnotateOptions {
   // first and the overlay drawn at the output resolution, so text stays legible
   // on a downscaled image and a small JPEG costs little to make.
   int width = 0;
-  bool edge_points = true;   // draw SphereResult::edge_px (when the Pipeline collected them)
+  bool edge_points = true;  // draw SphereResult::edge_px (when the Pipeline collected them)
   bool legend = true;
 };
 

@@ -31,25 +31,28 @@ namespace {
 // /dev/zero cannot fill the memory.
 std::string read_file(const std::filesystem::path& p, const std::string& key) {
   const std::string shown = "'" + p.string() + "'";
-  struct stat st{};
+  struct stat st {};
   if (::stat(p.c_str(), &st) != 0)
     throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
   if (!S_ISREG(st.st_mode))
     throw ConfigError(key, shown,
                       std::string("not a regular file (") +
-                          (S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO"
-                                                               : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
-                                                                                                         : "a special file") +
+                          (S_ISDIR(st.st_mode)                          ? "a directory"
+                           : S_ISFIFO(st.st_mode)                       ? "a FIFO"
+                           : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
+                                                                        : "a special file") +
                           ")");
   constexpr std::size_t kMax = ConfigSection::kMaxFileBytes;
   if (static_cast<std::uintmax_t>(st.st_size) > kMax)
-    throw ConfigError(key, shown, "file is " + std::to_string(st.st_size) + " bytes, at most " + std::to_string(kMax) +
-                                      " (64 KiB) are read");
+    throw ConfigError(
+        key, shown,
+        "file is " + std::to_string(st.st_size) + " bytes, at most " + std::to_string(kMax) + " (64 KiB) are read");
   // O_NONBLOCK: if the path was swapped for a FIFO since stat(), open() must
   // not wait for a writer; fstat() then refuses it.
   const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
-  struct stat fst{};
+  if (fd < 0)
+    throw ConfigError(key, shown, std::string("file must exist and be readable (") + std::strerror(errno) + ")");
+  struct stat fst {};
   if (::fstat(fd, &fst) != 0 || !S_ISREG(fst.st_mode)) {
     ::close(fd);
     throw ConfigError(key, shown, "not a regular file");
@@ -166,7 +169,8 @@ void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, c
     limits.exact = cal.image_size;
     DecodedImage d = decode_image_file(mp, limits);
     if (!d.ok())
-      throw ConfigError(key, "'" + mp.string() + "'", "mask image must exist and be readable (PNG or PGM/PPM): " + d.error);
+      throw ConfigError(key, "'" + mp.string() + "'",
+                        "mask image must exist and be readable (PNG or PGM/PPM): " + d.error);
     cv::Mat mask = std::move(d.image);
     if (cal.image_size && mask.size() != *cal.image_size)
       throw ConfigError(key, "'" + mp.string() + "'", "mask image must have calibration.image_size");
@@ -189,7 +193,8 @@ void parse_search_roi(ConfigSection& s, const std::filesystem::path& base_dir, c
       throw ConfigError(key, ConfigSection::render(n), "rectangles must lie inside calibration.image_size");
     seg.search_rects.emplace_back(v[0], v[1], v[2], v[3]);
   };
-  if (n[0].IsScalar()) rect_of(n);
+  if (n[0].IsScalar())
+    rect_of(n);
   else
     for (const YAML::Node& r : n) rect_of(r);
 }
@@ -296,8 +301,10 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
     if (!std::filesystem::exists(p, ec))
       throw ConfigError("calibration_file", "'" + p.string() + "'",
                         "file does not exist: calibrate this camera first with  sphered-calibrate --images DIR "
-                        "--board COLSxROWS --square-mm MM --output " + p.string() + "  (see sphered-calibrate(1))");
-    const YAML::Node cal = parse_yaml(read_file(p, "calibration_file"), p.string(), "calibration_file " + p.string() + ": ");
+                        "--board COLSxROWS --square-mm MM --output " +
+                            p.string() + "  (see sphered-calibrate(1))");
+    const YAML::Node cal =
+        parse_yaml(read_file(p, "calibration_file"), p.string(), "calibration_file " + p.string() + ": ");
     // A sphered-calibrate file has the keys under `calibration:` (plus metadata);
     // a bare file has them at the top level.
     ConfigSection file_root(cal, "");
@@ -325,7 +332,8 @@ Config parse_root(const YAML::Node& doc, const std::filesystem::path& base_dir, 
   {
     ConfigSection s = root.section("output");
     cfg.output.jsonl = s.string("jsonl", cfg.output.jsonl);
-    cfg.output.stats_interval_s = static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
+    cfg.output.stats_interval_s =
+        static_cast<int>(s.integer("stats_interval_s", cfg.output.stats_interval_s, 0, 86400));
     cfg.output.registration_capture = s.string("registration_capture", cfg.output.registration_capture);
     cfg.output.jsonl_max_mb = s.number("jsonl_max_mb", cfg.output.jsonl_max_mb, 0, 1e6);
     if (cfg.output.jsonl_max_mb > 0 && cfg.output.jsonl_max_mb < 0.01)

@@ -76,8 +76,8 @@ void sleep_ms(int ms) {
 }
 
 std::string status_line(const StatusSnapshot& s, double fps) {
-  return fmt::format("{:.1f} fps, {} measured, {} dropped; last error: {}{}", fps, s.frames_measured,
-                     s.frames_dropped, to_string(s.error), s.last_error_text.empty() ? "" : " (" + s.last_error_text + ")");
+  return fmt::format("{:.1f} fps, {} measured, {} dropped; last error: {}{}", fps, s.frames_measured, s.frames_dropped,
+                     to_string(s.error), s.last_error_text.empty() ? "" : " (" + s.last_error_text + ")");
 }
 
 // Each top-level section of a config text as YAML, to tell which sections a
@@ -128,16 +128,17 @@ bool needs_restart(const std::string& section) {
 std::string format_stats(const RuntimeReport& r) {
   const StatusSnapshot& s = r.status;
   std::string kinds;
-  for (const auto& [kind, n] : r.camera_errors_by_kind) kinds += fmt::format("{}{}:{}", kinds.empty() ? "" : ",", kind, n);
+  for (const auto& [kind, n] : r.camera_errors_by_kind)
+    kinds += fmt::format("{}{}:{}", kinds.empty() ? "" : ",", kind, n);
   return fmt::format(
       "fps={:.2f} received={} measured={} dropped={} incomplete={} corrupt={} camera_errors={} reconnects={} "
       "skipped={} proc_ms_last={:.3f} proc_ms_mean={:.3f} proc_ms_max={:.3f} latency_ms_p50={:.3f} "
       "latency_ms_p99={:.3f} latency_ms_max={:.3f} cpu_pct={:.1f} rss_mb={:.1f} max_rss_mb={:.1f} interval_s={:.1f} "
       "error={} camera_error_kinds={} output_write_errors={}",
       r.fps, s.frames_received, s.frames_measured, s.frames_dropped, s.frames_incomplete, s.frames_corrupt,
-      s.camera_errors, s.reconnects, r.skipped, s.processing_ms_last, s.processing_ms_mean,
-      s.processing_ms_max, r.latency_ms_p50, r.latency_ms_p99, r.latency_ms_max, r.cpu_pct, r.rss_mb, r.max_rss_mb,
-      r.interval_s, to_string(s.error), kinds.empty() ? "none" : kinds, s.output_write_errors);
+      s.camera_errors, s.reconnects, r.skipped, s.processing_ms_last, s.processing_ms_mean, s.processing_ms_max,
+      r.latency_ms_p50, r.latency_ms_p99, r.latency_ms_max, r.cpu_pct, r.rss_mb, r.max_rss_mb, r.interval_s,
+      to_string(s.error), kinds.empty() ? "none" : kinds, s.output_write_errors);
 }
 
 RuntimeOptions runtime_options(const Config& cfg) {
@@ -200,19 +201,25 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   for (const auto& k : restart) {
     if (const auto dot = k.find('.'); dot != std::string::npos) {  // output.save_frames: one key of a live section
       const std::string sec = k.substr(0, dot), sub = k.substr(dot + 1);
-      if (old_doc[sec] && old_doc[sec].IsMap() && old_doc[sec][sub]) merged[sec][sub] = YAML::Clone(old_doc[sec][sub]);
-      else if (merged[sec] && merged[sec].IsMap()) merged[sec].remove(sub);
+      if (old_doc[sec] && old_doc[sec].IsMap() && old_doc[sec][sub])
+        merged[sec][sub] = YAML::Clone(old_doc[sec][sub]);
+      else if (merged[sec] && merged[sec].IsMap())
+        merged[sec].remove(sub);
       continue;
     }
     YAML::Node keep_live;  // modbus: the allow lists were applied, keep their new text
     const bool has_live = k == "modbus" && merged[k] && merged[k].IsMap();
     if (has_live) keep_live = YAML::Clone(merged[k]);
-    if (old_doc[k]) merged[k] = YAML::Clone(old_doc[k]);
-    else merged.remove(k);
+    if (old_doc[k])
+      merged[k] = YAML::Clone(old_doc[k]);
+    else
+      merged.remove(k);
     if (has_live) {
       for (const char* live : {"allow", "write_allow"}) {
-        if (keep_live[live]) merged[k][live] = keep_live[live];
-        else if (merged[k] && merged[k].IsMap()) merged[k].remove(live);
+        if (keep_live[live])
+          merged[k][live] = keep_live[live];
+        else if (merged[k] && merged[k].IsMap())
+          merged[k].remove(live);
       }
     }
   }
@@ -298,9 +305,8 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
   if (cfg.modbus.enabled) {
     modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);
     if (capture)
-      modbus->set_pose_recorder([capture](const modbus::RobotPoseSample& p, const PublishedResult& r) {
-        return capture->record(p, r);
-      });
+      modbus->set_pose_recorder(
+          [capture](const modbus::RobotPoseSample& p, const PublishedResult& r) { return capture->record(p, r); });
     modbus->start();
     spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
   }
@@ -379,8 +385,8 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
     }
     if (now - last_status >= 2'000'000'000) {
       last_status = now;
-      const std::string text =
-          ready ? status_line(status.snapshot(), fps) : "waiting for the first frame from " + runtime.source().describe();
+      const std::string text = ready ? status_line(status.snapshot(), fps)
+                                     : "waiting for the first frame from " + runtime.source().describe();
       if (text != last_status_text) {
         notifier.status(text);
         last_status_text = text;

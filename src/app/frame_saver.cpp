@@ -29,8 +29,8 @@ constexpr std::size_t kInbox = 2;
 constexpr const char* kSetPrefix = "frames-";
 
 struct RingEntry {
-  cv::Mat image;       // owned copy
-  std::string line;    // the live JSON line
+  cv::Mat image;     // owned copy
+  std::string line;  // the live JSON line
   std::uint64_t sequence = 0;
 };
 
@@ -39,8 +39,8 @@ std::string utc_stamp(std::int64_t realtime_ns) {
   std::tm tm{};
   gmtime_r(&t, &tm);
   char b[64];
-  std::snprintf(b, sizeof b, "%04d%02d%02dT%02d%02d%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday, tm.tm_hour,
-                tm.tm_min, tm.tm_sec, static_cast<int>((realtime_ns / 1'000'000) % 1000));
+  std::snprintf(b, sizeof b, "%04d%02d%02dT%02d%02d%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>((realtime_ns / 1'000'000) % 1000));
   return b;
 }
 
@@ -48,8 +48,10 @@ std::string utc_stamp(std::int64_t realtime_ns) {
 std::string slug(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (std::isalnum(static_cast<unsigned char>(c))) o += c;
-    else if (!o.empty() && o.back() != '-') o += '-';
+    if (std::isalnum(static_cast<unsigned char>(c)))
+      o += c;
+    else if (!o.empty() && o.back() != '-')
+      o += '-';
     if (o.size() >= 40) break;
   }
   while (!o.empty() && o.back() == '-') o.pop_back();
@@ -89,7 +91,9 @@ FrameSaver::FrameSaver(const SaveFramesConfig& config, ResultStore& results)
 
 FrameSaver::~FrameSaver() { stop(); }
 
-void FrameSaver::start() { thread_ = std::thread([this] { loop(); }); }
+void FrameSaver::start() {
+  thread_ = std::thread([this] { loop(); });
+}
 
 void FrameSaver::stop() {
   {
@@ -185,7 +189,8 @@ void FrameSaver::loop() {
       std::vector<int> valid;
       for (const auto& s : m.spheres)
         if (s.valid) valid.push_back(s.id);
-      if (cfg_.on_error && m.status == MeasureStatus::error) auto_why = "error " + m.error;
+      if (cfg_.on_error && m.status == MeasureStatus::error)
+        auto_why = "error " + m.error;
       else if (cfg_.on_invalid && m.status == MeasureStatus::ok) {
         for (const auto& s : m.spheres)
           if (!s.valid && std::find(prev_valid.begin(), prev_valid.end(), s.id) != prev_valid.end()) {
@@ -208,8 +213,10 @@ void FrameSaver::loop() {
         last_auto_ns = now;
       }
     }
-    if (!requested.empty() && !ring.empty()) write_set(requested, when);
-    else if (!auto_why.empty() && !ring.empty()) write_set(auto_why, when);
+    if (!requested.empty() && !ring.empty())
+      write_set(requested, when);
+    else if (!auto_why.empty() && !ring.empty())
+      write_set(auto_why, when);
   }
 }
 

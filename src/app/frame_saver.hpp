@@ -27,9 +27,9 @@ namespace sphered {
 
 struct FrameSaverStats {
   std::uint64_t sets_written = 0, frames_written = 0, write_errors = 0;
-  std::uint64_t inbox_dropped = 0;     // results the saver thread was too slow to take
-  std::uint64_t auto_suppressed = 0;   // automatic saves skipped by min_interval_s
-  std::string last_set;                // folder of the last set written
+  std::uint64_t inbox_dropped = 0;    // results the saver thread was too slow to take
+  std::uint64_t auto_suppressed = 0;  // automatic saves skipped by min_interval_s
+  std::string last_set;               // folder of the last set written
 };
 
 class FrameSaver {

@@ -44,8 +44,10 @@ RegistrationCapture::RegistrationCapture(const std::string& dir) : dir_(dir) {
 bool RegistrationCapture::record(const modbus::RobotPoseSample& pose, const PublishedResult& result) {
   const auto conv = pose_convention_from_code(pose.convention);
   if (!conv) {
-    spdlog::warn("registration capture: pose {}: convention code {} (holding 11) is not 1 kuka, 2 abb, 3 fanuc or 4 ur: "
-                 "not recorded", pose.index, pose.convention);
+    spdlog::warn(
+        "registration capture: pose {}: convention code {} (holding 11) is not 1 kuka, 2 abb, 3 fanuc or 4 ur: "
+        "not recorded",
+        pose.index, pose.convention);
     return false;
   }
   if (convention_ && *convention_ != *conv) {

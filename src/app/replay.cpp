@@ -96,8 +96,10 @@ int run_replay(const Config& cfg, const ReplayOptions& opts) {
       if (!write_png_file(png.string(), annotate_frame(f.image, m, &cfg.calibration), 3, &why))
         throw StartupError("--annotate: cannot write '" + png.string() + "': " + why);
     }
-    if (m.status == MeasureStatus::ok) ++ok;
-    else if (m.status == MeasureStatus::no_sphere) ++empty;
+    if (m.status == MeasureStatus::ok)
+      ++ok;
+    else if (m.status == MeasureStatus::no_sphere)
+      ++empty;
     else {
       ++errors;
       spdlog::warn("replay: {}: {}", f.meta.name, m.error);

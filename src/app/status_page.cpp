@@ -40,14 +40,15 @@ std::unique_ptr<HttpServer> start_status_page(const Config& cfg, ResultStore& re
   auto& c = src.config_summary;
   c.emplace_back("config file", cfg.source_path.empty() ? "(built in)" : cfg.source_path);
   c.emplace_back("camera.backend", std::string(enum_name(kBackendNames, cfg.camera.backend)));
-  c.emplace_back("calibration image size", cfg.calibration.image_size ? std::to_string(cfg.calibration.image_size->width) + "x" +
-                                                                            std::to_string(cfg.calibration.image_size->height)
-                                                                      : "any");
+  c.emplace_back("calibration image size", cfg.calibration.image_size
+                                               ? std::to_string(cfg.calibration.image_size->width) + "x" +
+                                                     std::to_string(cfg.calibration.image_size->height)
+                                               : "any");
   c.emplace_back("sphere.radius_mm", fmt::format("{}", cfg.pipeline.radius_mm));
   c.emplace_back("sphere.expected_count", std::to_string(cfg.pipeline.expected_spheres));
   c.emplace_back("modbus", cfg.modbus.enabled ? fmt::format("{}:{}", cfg.modbus.listen, cfg.modbus.port) : "disabled");
-  c.emplace_back("http", fmt::format("{}:{} ({} threads, {} JPEG/s max)", cfg.http.listen, cfg.http.port, cfg.http.threads,
-                                     cfg.http.frame_rate_hz));
+  c.emplace_back("http", fmt::format("{}:{} ({} threads, {} JPEG/s max)", cfg.http.listen, cfg.http.port,
+                                     cfg.http.threads, cfg.http.frame_rate_hz));
   std::string allow;
   for (const auto& n : cfg.http.allow) allow += (allow.empty() ? "" : ", ") + n.text;
   c.emplace_back("http.allow", allow.empty() ? "everyone who can connect" : allow);

@@ -59,7 +59,7 @@ int run_teach_target(const Config& cfg, const TeachOptions& opts) {
   PipelineParams params = cfg.pipeline;
   params.targets.clear();  // the geometry being taught may not match any configured one
   Pipeline pipeline(cfg.calibration, params);
-  std::vector<int> ids;    // the first usable frame's valid spheres
+  std::vector<int> ids;  // the first usable frame's valid spheres
   std::vector<Points> frames;
   std::size_t skipped = 0;
   for (std::size_t i = 0; i < listed->size(); ++i) {
@@ -139,8 +139,9 @@ int run_teach_target(const Config& cfg, const TeachOptions& opts) {
     << "# target coordinates: origin at sphere 0, x toward sphere 1, z normal to spheres 0-1-2\n"
     << "# per sphere: 1 sigma per axis of one frame about the mean / of the mean (mm)\n";
   for (Eigen::Index k = 0; k < n; ++k)
-    o << "#   sphere " << k << " (id " << ids[static_cast<std::size_t>(k)] << "): " << num(sd[static_cast<std::size_t>(k)], 4)
-      << " / " << num(sd[static_cast<std::size_t>(k)] / std::sqrt(N), 4) << "\n";
+    o << "#   sphere " << k << " (id " << ids[static_cast<std::size_t>(k)]
+      << "): " << num(sd[static_cast<std::size_t>(k)], 4) << " / "
+      << num(sd[static_cast<std::size_t>(k)] / std::sqrt(N), 4) << "\n";
   o << "# inter-sphere distances (mm):";
   for (Eigen::Index a = 0; a < n; ++a)
     for (Eigen::Index b = a + 1; b < n; ++b) o << " " << a << "-" << b << " " << num((G.col(a) - G.col(b)).norm(), 4);

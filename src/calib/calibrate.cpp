@@ -27,8 +27,9 @@ namespace fs = std::filesystem;
 BoardSpec parse_board(const std::string& text, double square_mm) {
   BoardSpec b;
   const auto x = text.find_first_of("xX");
-  const std::string rule = "--board must be COLSxROWS, the number of INNER corners (e.g. 10x7 for a board of 11 x 8 "
-                           "squares), each at least 2";
+  const std::string rule =
+      "--board must be COLSxROWS, the number of INNER corners (e.g. 10x7 for a board of 11 x 8 "
+      "squares), each at least 2";
   if (x == std::string::npos) throw InputError("--board '" + text + "': " + rule);
   try {
     std::size_t n1 = 0, n2 = 0;
@@ -76,8 +77,10 @@ std::vector<cv::Point2f> detect_corners(const cv::Mat& gray, const BoardSpec& bo
   for (int r = 0; r < board.rows; ++r) {
     for (int c = 0; c < board.cols; ++c) {
       const cv::Point2f p = corners[static_cast<std::size_t>(r * board.cols + c)];
-      if (c + 1 < board.cols) spacing = std::min(spacing, double(cv::norm(p - corners[static_cast<std::size_t>(r * board.cols + c + 1)])));
-      if (r + 1 < board.rows) spacing = std::min(spacing, double(cv::norm(p - corners[static_cast<std::size_t>((r + 1) * board.cols + c)])));
+      if (c + 1 < board.cols)
+        spacing = std::min(spacing, double(cv::norm(p - corners[static_cast<std::size_t>(r * board.cols + c + 1)])));
+      if (r + 1 < board.rows)
+        spacing = std::min(spacing, double(cv::norm(p - corners[static_cast<std::size_t>((r + 1) * board.cols + c)])));
     }
   }
   const int win = std::clamp(static_cast<int>(std::lround(spacing * 0.3)), 3, 20);
@@ -91,7 +94,8 @@ std::vector<cv::Point2f> detect_corners(const cv::Mat& gray, const BoardSpec& bo
 namespace {
 
 // Calibration views may be colour (.ppm too): they are read as grey.
-constexpr std::string_view kViewExtensions[] = {".png", ".bmp", ".tif", ".tiff", ".jpg", ".jpeg", ".pgm", ".pnm", ".ppm"};
+constexpr std::string_view kViewExtensions[] = {".png",  ".bmp", ".tif", ".tiff", ".jpg",
+                                                ".jpeg", ".pgm", ".pnm", ".ppm"};
 
 std::string size_text(cv::Size s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
 
@@ -201,8 +205,7 @@ ViewSet load_views(const std::string& dir, const BoardSpec& board,
   const auto listed = list_image_files(dir, kViewExtensions, &list_error);
   if (!listed) throw InputError("--images '" + dir + "': " + list_error);
   const std::vector<fs::path>& files = *listed;
-  if (files.empty())
-    throw InputError("--images '" + dir + "': no images (png, bmp, tif, jpg, pgm) in this directory");
+  if (files.empty()) throw InputError("--images '" + dir + "': no images (png, bmp, tif, jpg, pgm) in this directory");
 
   ViewSet set;
   std::map<std::pair<int, int>, std::vector<std::string>> by_size;
@@ -241,8 +244,8 @@ ViewSet load_views(const std::string& dir, const BoardSpec& board,
 
 Coverage check_coverage(const std::vector<View>& views, cv::Size size, cv::Point2d pp, const CalibrationOptions& opt) {
   Coverage cov;
-  const std::array<cv::Point2d, 4> img_corners{cv::Point2d{0, 0}, {size.width - 1.0, 0},
-                                               {size.width - 1.0, size.height - 1.0}, {0, size.height - 1.0}};
+  const std::array<cv::Point2d, 4> img_corners{
+      cv::Point2d{0, 0}, {size.width - 1.0, 0}, {size.width - 1.0, size.height - 1.0}, {0, size.height - 1.0}};
   cov.corner_gap_px.fill(std::numeric_limits<double>::infinity());
   double max_r = 0, max_corner_r = 0;
   for (const auto& c : img_corners) max_corner_r = std::max(max_corner_r, cv::norm(c - pp));
@@ -253,7 +256,8 @@ Coverage check_coverage(const std::vector<View>& views, cv::Size size, cv::Point
       const int gx = std::clamp(static_cast<int>(3 * p.x / size.width), 0, 2);
       const int gy = std::clamp(static_cast<int>(3 * p.y / size.height), 0, 2);
       hit[static_cast<std::size_t>(gy * 3 + gx)] = true;
-      for (std::size_t k = 0; k < 4; ++k) cov.corner_gap_px[k] = std::min(cov.corner_gap_px[k], cv::norm(p - img_corners[k]));
+      for (std::size_t k = 0; k < 4; ++k)
+        cov.corner_gap_px[k] = std::min(cov.corner_gap_px[k], cv::norm(p - img_corners[k]));
       max_r = std::max(max_r, cv::norm(p - pp));
     }
     for (std::size_t k = 0; k < 9; ++k) cov.region_views[k] += hit[k] ? 1 : 0;
@@ -349,9 +353,10 @@ CalibrationResult calibrate_views(const ViewSet& set, const BoardSpec& board, co
 std::string to_yaml(const CalibrationResult& r) {
   const CameraModel& c = r.camera;
   YAML::Emitter out;
-  out << YAML::Comment(fmt::format("sphered-calibrate {}, {}. Point calibration_file: here; sphered reads only "
-                                   "'calibration:', 'metadata:' is for people.",
-                                   kVersion, r.date));
+  out << YAML::Comment(
+      fmt::format("sphered-calibrate {}, {}. Point calibration_file: here; sphered reads only "
+                  "'calibration:', 'metadata:' is for people.",
+                  kVersion, r.date));
   out << YAML::BeginMap;
   out << YAML::Key << "calibration" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "camera_matrix" << YAML::Value << YAML::Flow << YAML::BeginSeq;
@@ -359,7 +364,8 @@ std::string to_yaml(const CalibrationResult& r) {
   out << YAML::Flow << exact({0.0, c.fy, c.cy});
   out << YAML::Flow << exact({0.0, 0.0, 1.0});
   out << YAML::EndSeq;
-  out << YAML::Key << "dist_coeffs" << YAML::Value << YAML::Flow << exact(std::vector<double>(c.dist.begin(), c.dist.end()));
+  out << YAML::Key << "dist_coeffs" << YAML::Value << YAML::Flow
+      << exact(std::vector<double>(c.dist.begin(), c.dist.end()));
   out << YAML::Comment("k1, k2, p1, p2, k3");
   const cv::Size sz = c.image_size.value_or(cv::Size());
   out << YAML::Key << "image_size" << YAML::Value << YAML::Flow << std::vector<int>{sz.width, sz.height};
@@ -432,9 +438,9 @@ std::string summary(const CalibrationResult& r) {
   std::ostringstream s;
   const CameraModel& c = r.camera;
   const cv::Size sz = c.image_size.value_or(cv::Size());
-  s << fmt::format("calibrated from {} view{} of {} image{} ({}; board {} inner corners, {} mm squares)\n", r.views_used,
-                   r.views_used == 1 ? "" : "s", r.images_total, r.images_total == 1 ? "" : "s", size_text(sz),
-                   to_string(r.board), r.board.square_mm);
+  s << fmt::format("calibrated from {} view{} of {} image{} ({}; board {} inner corners, {} mm squares)\n",
+                   r.views_used, r.views_used == 1 ? "" : "s", r.images_total, r.images_total == 1 ? "" : "s",
+                   size_text(sz), to_string(r.board), r.board.square_mm);
   if (!r.no_board.empty()) s << fmt::format("  no board found (skipped): {}\n", join(r.no_board));
   if (!r.unreadable.empty()) s << fmt::format("  unreadable (skipped): {}\n", join(r.unreadable));
   s << fmt::format("  fx = {:.4f} +- {:.4f} px\n  fy = {:.4f} +- {:.4f} px\n", c.fx, r.std_intrinsics[0], c.fy,
@@ -447,8 +453,9 @@ std::string summary(const CalibrationResult& r) {
   s << fmt::format("per-view RMS (px); 'far above the rest' means > {:.4f} px:\n", r.outlier_threshold_px);
   int flagged_used = 0;
   for (const ViewError& v : r.views) {
-    s << fmt::format("  {:<32} {:8.4f}{}\n", v.name, v.rms_px,
-                     v.outlier ? (v.used ? "  OUTLIER (kept; --reject-outliers drops it)" : "  OUTLIER (rejected)") : "");
+    s << fmt::format(
+        "  {:<32} {:8.4f}{}\n", v.name, v.rms_px,
+        v.outlier ? (v.used ? "  OUTLIER (kept; --reject-outliers drops it)" : "  OUTLIER (rejected)") : "");
     flagged_used += (v.outlier && v.used) ? 1 : 0;
   }
   s << "coverage (views per region of a 3 x 3 grid):\n";
@@ -464,9 +471,10 @@ std::string summary(const CalibrationResult& r) {
                    100 * r.coverage.radial_reach);
   for (const std::string& w : r.coverage.warnings) s << "  WARNING: " << w << "\n";
   if (flagged_used > 0)
-    s << fmt::format("  WARNING: {} view{} far above the rest kept in the calibration; check {} or rerun with "
-                     "--reject-outliers\n",
-                     flagged_used, flagged_used == 1 ? "" : "s", flagged_used == 1 ? "it" : "them");
+    s << fmt::format(
+        "  WARNING: {} view{} far above the rest kept in the calibration; check {} or rerun with "
+        "--reject-outliers\n",
+        flagged_used, flagged_used == 1 ? "" : "s", flagged_used == 1 ? "it" : "them");
   return s.str();
 }
 

@@ -30,9 +30,9 @@ class InputError : public std::runtime_error {
 };
 
 struct BoardSpec {
-  int cols = 0;            // inner corners along a row (squares per row - 1)
-  int rows = 0;            // inner corners along a column
-  double square_mm = 0;    // pitch
+  int cols = 0;          // inner corners along a row (squares per row - 1)
+  int rows = 0;          // inner corners along a column
+  double square_mm = 0;  // pitch
 };
 // "COLSxROWS" (inner corners, e.g. "10x7" for a board of 11 x 8 squares).
 BoardSpec parse_board(const std::string& text, double square_mm);
@@ -45,18 +45,18 @@ std::string to_string(const BoardSpec& b);  // "10x7"
 std::vector<cv::Point2f> detect_corners(const cv::Mat& gray, const BoardSpec& board);
 
 struct View {
-  std::string name;                 // image file name (for messages)
-  std::vector<cv::Point2f> corners; // detect_corners() output
+  std::string name;                  // image file name (for messages)
+  std::vector<cv::Point2f> corners;  // detect_corners() output
 };
 
 // Images read from a folder, before calibration.
 struct ViewSet {
-  std::vector<View> views;               // boards found, in file-name order
-  std::vector<std::string> no_board;     // images read but without a (complete) board
-  std::vector<std::string> unreadable;   // files with an image extension that did not decode
+  std::vector<View> views;              // boards found, in file-name order
+  std::vector<std::string> no_board;    // images read but without a (complete) board
+  std::vector<std::string> unreadable;  // files with an image extension that did not decode
   cv::Size image_size;
   int images_total = 0;
-  std::string first_image_path;          // first image with a board (for previews)
+  std::string first_image_path;  // first image with a board (for previews)
 };
 // Reads every image in `dir` (png, bmp, tif/tiff, jpg/jpeg, pgm/pnm/ppm; by
 // name order) and detects the board. Throws InputError when the folder has no
@@ -66,7 +66,7 @@ ViewSet load_views(const std::string& dir, const BoardSpec& board,
                    const std::function<void(const std::string& name, bool found)>& progress = {});
 
 struct CalibrationOptions {
-  int min_views = 10;          // fewer usable views is an InputError
+  int min_views = 10;  // fewer usable views is an InputError
   bool reject_outliers = false;
   // A view is flagged when its RMS error exceeds both outlier_ratio x the
   // median view error and the median + outlier_sigma robust sigmas (1.4826 MAD),
@@ -82,34 +82,34 @@ struct CalibrationOptions {
 
 struct ViewError {
   std::string name;
-  double rms_px = 0;     // RMS reprojection error of this view (final model if used, else the model it was rejected from)
+  double rms_px = 0;  // RMS reprojection error of this view (final model if used, else the model it was rejected from)
   bool outlier = false;  // flagged as far above the rest
   bool used = true;      // part of the final calibration
 };
 
 struct Coverage {
-  static constexpr std::array<const char*, 9> kRegionNames{"top-left", "top",    "top-right",    "left",  "centre",
-                                                           "right",    "bottom-left", "bottom", "bottom-right"};
+  static constexpr std::array<const char*, 9> kRegionNames{
+      "top-left", "top", "top-right", "left", "centre", "right", "bottom-left", "bottom", "bottom-right"};
   static constexpr std::array<const char*, 4> kCornerNames{"top-left", "top-right", "bottom-right", "bottom-left"};
-  std::array<int, 9> region_views{};     // 3 x 3 grid, row by row: views with a corner in the region
-  std::array<double, 4> corner_gap_px{}; // image corner -> nearest detected corner (kCornerNames order)
+  std::array<int, 9> region_views{};      // 3 x 3 grid, row by row: views with a corner in the region
+  std::array<double, 4> corner_gap_px{};  // image corner -> nearest detected corner (kCornerNames order)
   double radial_reach = 0;  // farthest corner's distance from the principal point / that of the farthest image corner
-  std::vector<std::string> warnings;     // human-readable, one per problem
+  std::vector<std::string> warnings;  // human-readable, one per problem
 };
 Coverage check_coverage(const std::vector<View>& views, cv::Size image_size, cv::Point2d principal_point,
                         const CalibrationOptions& opt);
 
 struct CalibrationResult {
-  CameraModel camera;                    // image_size set
-  double rms_px = 0;                     // overall RMS reprojection error of the final calibration
+  CameraModel camera;                      // image_size set
+  double rms_px = 0;                       // overall RMS reprojection error of the final calibration
   std::array<double, 4> std_intrinsics{};  // standard deviations of fx, fy, cx, cy (px)
   std::array<double, 5> std_dist{};        // of k1, k2, p1, p2, k3
-  std::vector<ViewError> views;          // every view given, in input order
+  std::vector<ViewError> views;            // every view given, in input order
   int views_used = 0;
-  double outlier_threshold_px = 0;       // of the first calibration (all views)
-  Coverage coverage;                     // of the views used
+  double outlier_threshold_px = 0;  // of the first calibration (all views)
+  Coverage coverage;                // of the views used
   BoardSpec board;
-  std::string date;                      // ISO 8601 UTC, when calibrated
+  std::string date;  // ISO 8601 UTC, when calibrated
   // Copied from the ViewSet by calibrate_views(const ViewSet&, ...):
   int images_total = 0;
   std::vector<std::string> no_board, unreadable;

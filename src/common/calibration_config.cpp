@@ -29,7 +29,8 @@ std::string distortion_problem(const CameraModel& cam) {
   // The farthest image corner in normalised units bounds how far a ray must go.
   double r_corner = 0;
   for (double u : {-0.5, w - 0.5})
-    for (double v : {-0.5, h - 0.5}) r_corner = std::max(r_corner, std::hypot((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy));
+    for (double v : {-0.5, h - 0.5})
+      r_corner = std::max(r_corner, std::hypot((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy));
   const int kRays = 72, kSteps = 600;
   const double r_end = 2.0 * r_corner + 1e-9, dr = r_end / kSteps;
   for (int k = 0; k < kRays; ++k) {

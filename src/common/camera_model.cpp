@@ -72,9 +72,8 @@ cv::Point2d undistort_one(const CameraModel& c, cv::Point2d p) {
   if (newton_undistort(c, p, x)) return x;
   // Strong distortion far out: start from OpenCV's fixed-point iteration.
   std::vector<cv::Point2d> in{p}, out;
-  cv::undistortPoints(in, out, cv::Mat(c.K()), cv::Mat(1, 5, CV_64F, const_cast<double*>(c.dist.data())),
-                      cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
+  cv::undistortPoints(in, out, cv::Mat(c.K()), cv::Mat(1, 5, CV_64F, const_cast<double*>(c.dist.data())), cv::noArray(),
+                      cv::noArray(), cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
   x = out[0];
   newton_undistort(c, p, x);  // best effort: the closest the model allows
   return x;
@@ -86,7 +85,9 @@ cv::Point2d CameraModel::undistort_to_normalized(cv::Point2d p) const {
   return undistort_one(*this, p);
 }
 
-cv::Point2d CameraModel::undistort_pixel(cv::Point2d p) const { return pixel_from_normalized(undistort_to_normalized(p)); }
+cv::Point2d CameraModel::undistort_pixel(cv::Point2d p) const {
+  return pixel_from_normalized(undistort_to_normalized(p));
+}
 
 void CameraModel::undistort_pixels(std::span<const cv::Point2d> in, std::vector<cv::Point2d>& out) const {
   out.resize(in.size());

@@ -70,7 +70,8 @@ struct DocChecker {
       std::unordered_map<std::string, std::string> seen;  // key -> line
       for (const auto& kv : n) {
         if (!kv.first.IsScalar())
-          fail(path.empty() ? "<key at line " + line_of(kv.first) + ">" : path + ".<key at line " + line_of(kv.first) + ">",
+          fail(path.empty() ? "<key at line " + line_of(kv.first) + ">"
+                            : path + ".<key at line " + line_of(kv.first) + ">",
                ConfigSection::render(kv.first), "keys must be plain scalars (names), not lists or mappings");
         const std::string k = kv.first.Scalar();
         const std::string kp = path.empty() ? k : path + "." + k;
@@ -122,9 +123,12 @@ namespace {
 std::string range_rule(double min, double max, const char* what) {
   std::ostringstream o;
   o << "must be " << what;
-  if (std::isfinite(min) && std::isfinite(max)) o << " in [" << min << ", " << max << "]";
-  else if (std::isfinite(min)) o << " >= " << min;
-  else if (std::isfinite(max)) o << " <= " << max;
+  if (std::isfinite(min) && std::isfinite(max))
+    o << " in [" << min << ", " << max << "]";
+  else if (std::isfinite(min))
+    o << " >= " << min;
+  else if (std::isfinite(max))
+    o << " <= " << max;
   return o.str();
 }
 }  // namespace
@@ -148,8 +152,10 @@ std::int64_t ConfigSection::integer(const std::string& key, std::int64_t def, st
     o << "must be an integer";
     if (min != std::numeric_limits<std::int64_t>::min() && max != std::numeric_limits<std::int64_t>::max())
       o << " in [" << min << ", " << max << "]";
-    else if (min != std::numeric_limits<std::int64_t>::min()) o << " >= " << min;
-    else if (max != std::numeric_limits<std::int64_t>::max()) o << " <= " << max;
+    else if (min != std::numeric_limits<std::int64_t>::min())
+      o << " >= " << min;
+    else if (max != std::numeric_limits<std::int64_t>::max())
+      o << " <= " << max;
     return o.str();
   };
   if (!n.IsScalar() || !YAML::convert<std::int64_t>::decode(n, v)) fail(key, render(n), rule());
@@ -229,7 +235,8 @@ std::vector<ConfigSection> ConfigSection::sections(const std::string& key, std::
   if (!n) return out;
   if (!n.IsSequence()) fail(key, render(n), "must be a list of mappings");
   if (n.size() > max_size)
-    fail(key, "<a list of " + std::to_string(n.size()) + " entries>", "at most " + std::to_string(max_size) + " entries");
+    fail(key, "<a list of " + std::to_string(n.size()) + " entries>",
+         "at most " + std::to_string(max_size) + " entries");
   for (std::size_t i = 0; i < n.size(); ++i) {
     if (!n[i].IsMap()) fail(key + "[" + std::to_string(i) + "]", render(n[i]), "must be a mapping of key: value");
     out.emplace_back(n[i], key_path(key) + "[" + std::to_string(i) + "]");

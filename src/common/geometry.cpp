@@ -6,8 +6,8 @@
 namespace sphered {
 
 bool all_finite(const Conic& c) {
-  return std::isfinite(c.A) && std::isfinite(c.B) && std::isfinite(c.C) && std::isfinite(c.D) &&
-         std::isfinite(c.E) && std::isfinite(c.F);
+  return std::isfinite(c.A) && std::isfinite(c.B) && std::isfinite(c.C) && std::isfinite(c.D) && std::isfinite(c.E) &&
+         std::isfinite(c.F);
 }
 
 Conic scaled(const Conic& c, double s) { return {c.A * s, c.B * s, c.C * s, c.D * s, c.E * s, c.F * s}; }
@@ -47,7 +47,7 @@ std::optional<Ellipse> Conic::ellipse() const {
   const double x0 = (c.B * c.E - 2 * c.C * c.D) / det4;
   const double y0 = (c.B * c.D - 2 * c.A * c.E) / det4;
   const double f0 = c.F + (c.D * x0 + c.E * y0) / 2;  // conic value at the centre
-  if (!(f0 < 0)) return std::nullopt;                  // imaginary or a single point
+  if (!(f0 < 0)) return std::nullopt;                 // imaginary or a single point
   // Eigenvalues of [[A, B/2], [B/2, C]]: the larger one is computed directly,
   // the smaller as det / larger to avoid cancellation for eccentric ellipses.
   const double rr = std::hypot((c.A - c.C) / 2, c.B / 2);

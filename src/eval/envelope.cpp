@@ -39,8 +39,10 @@ bool inside_convex(const std::vector<cv::Point2d>& poly, cv::Point2d p) {
     const double c = (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x);
     const int s = c > 0 ? 1 : (c < 0 ? -1 : 0);
     if (s == 0) continue;
-    if (sign == 0) sign = s;
-    else if (s != sign) return false;
+    if (sign == 0)
+      sign = s;
+    else if (s != sign)
+      return false;
   }
   return true;
 }
@@ -253,7 +255,8 @@ std::vector<EnvelopeCondition> envelope_conditions() {
   };
   add("nominal (blur 1, C 180, noise 2, rho 60)", "nominal", 0, [](EnvelopeCondition&) {});
   for (double s : {0.5, 2.0, 3.0, 4.0})
-    add("blur " + std::to_string(s).substr(0, 3) + " px", "blur", s, [s](EnvelopeCondition& c) { c.blur_sigma_px = s; });
+    add("blur " + std::to_string(s).substr(0, 3) + " px", "blur", s,
+        [s](EnvelopeCondition& c) { c.blur_sigma_px = s; });
   for (double k : {10.0, 25.0, 50.0, 100.0, 235.0})
     add("contrast " + std::to_string(int(k)), "contrast", k, [k](EnvelopeCondition& c) {
       c.background = k > 200 ? 10 : 20;

@@ -20,16 +20,16 @@
 namespace sphered::eval {
 
 struct EnvelopeCondition {
-  std::string name;            // table label, e.g. "blur 2.0 px"
-  std::string axis;            // plot axis: "blur", "contrast", "noise", "radius", "look", "occlusion"
+  std::string name;  // table label, e.g. "blur 2.0 px"
+  std::string axis;  // plot axis: "blur", "contrast", "noise", "radius", "look", "occlusion"
   double axis_value = 0;
   sim::Look look = sim::Look::bright;
-  double background = 20;      // grey level (backlit: the renderer swaps the two levels)
-  double foreground = 200;     // may exceed 255: the sphere saturates
+  double background = 20;   // grey level (backlit: the renderer swaps the two levels)
+  double foreground = 200;  // may exceed 255: the sphere saturates
   double lambert_ambient = 0.35;
   double blur_sigma_px = 1.0;
   double noise_sigma = 2.0;
-  double image_radius_px = 60; // the sphere's image radius (range from it)
+  double image_radius_px = 60;  // the sphere's image radius (range from it)
   double radius_mm = 14;
   // Occlusion: a straight-edged object over one side of every sphere hiding
   // this share of its rim (0 = none), at grey level occluder_level.
@@ -40,7 +40,7 @@ struct EnvelopeCondition {
   // light the field takes away.
   sim::NuisanceSpec nuisance{};
   int frames = 6;
-  int spheres_per_frame = 4;   // as many as fit without overlapping
+  int spheres_per_frame = 4;  // as many as fit without overlapping
   std::uint64_t seed = 1;
 };
 
@@ -48,13 +48,13 @@ struct SphereOutcome {
   bool found = false, valid = false;
   std::string reason;
   double image_radius_px = 0, range_mm = 0, hidden_fraction = 0;
-  double free_rim = 1;                 // the pipeline's estimate (SphereResult::free_rim)
-  cv::Vec3d error_mm, sigma_mm;        // measured - true; reported 1 sigma
-  cv::Point2d error_px, sigma_px;      // corrected centre, undistorted px
+  double free_rim = 1;             // the pipeline's estimate (SphereResult::free_rim)
+  cv::Vec3d error_mm, sigma_mm;    // measured - true; reported 1 sigma
+  cv::Point2d error_px, sigma_px;  // corrected centre, undistorted px
   double error_3d_mm = 0;
-  double bound_3d_mm = 0;              // Cramer-Rao RMS 3D error of this sphere's scene
-  double opencv_error_3d_mm = -1;      // the plain OpenCV pipeline; < 0 = not found
-  double peer_error_3d_mm = -1;        // the caller's peer (accuracy-report: gradient-maximum prototype)
+  double bound_3d_mm = 0;          // Cramer-Rao RMS 3D error of this sphere's scene
+  double opencv_error_3d_mm = -1;  // the plain OpenCV pipeline; < 0 = not found
+  double peer_error_3d_mm = -1;    // the caller's peer (accuracy-report: gradient-maximum prototype)
 };
 
 struct EnvelopeStats {

@@ -30,11 +30,11 @@ std::optional<Ellipse> measure_ellipse(const cv::Mat& gray, EdgeMethod method);
 
 // ---- The paper's ellipse-centre protocol ---------------------------------
 struct EllipseProtocol {
-  int image_size = 140;            // 140 or 280 (square), centre at size/2
-  double a = 45, b = 30;           // semi-axes (the paper does not give them; scaled with the image)
-  int blur_ksize = 5;              // 5x5 Gaussian, OpenCV's default sigma for it
-  std::vector<double> salt_pepper; // densities to cycle through (empty = none)
-  int offsets_per_angle = 4;       // random sub-pixel centre offsets per rotation
+  int image_size = 140;             // 140 or 280 (square), centre at size/2
+  double a = 45, b = 30;            // semi-axes (the paper does not give them; scaled with the image)
+  int blur_ksize = 5;               // 5x5 Gaussian, OpenCV's default sigma for it
+  std::vector<double> salt_pepper;  // densities to cycle through (empty = none)
+  int offsets_per_angle = 4;        // random sub-pixel centre offsets per rotation
   std::uint64_t seed = 1;
 };
 struct CentreSample {
@@ -50,7 +50,7 @@ AxisStats ellipse_centre_protocol(const EllipseProtocol& p, EdgeMethod method);
 
 // ---- The paper's distance experiment ---------------------------------------
 struct StepExperiment {
-  CameraModel camera;              // render and measure with the same calibration
+  CameraModel camera;                   // render and measure with the same calibration
   std::vector<cv::Vec3d> positions_mm;  // consecutive sphere centres
   double radius_mm = 14;
   sim::Look look = sim::Look::bright;
@@ -62,7 +62,7 @@ struct StepStats {
   std::vector<double> step_error_mm;      // |measured step| - true step, per consecutive pair
   std::vector<double> position_error_mm;  // |measured X - true X| per frame
   double mean_abs_step = 0, max_abs_step = 0, sum_abs_step = 0, max_position = 0, mean_position = 0;
-  int failed = 0;                         // frames without exactly one valid sphere
+  int failed = 0;  // frames without exactly one valid sphere
 };
 // The paper's group: `frames` positions `step_mm` apart along `dir` from `start`.
 std::vector<cv::Vec3d> stage_positions(cv::Vec3d start_mm, cv::Vec3d dir, double step_mm, int frames);
@@ -93,7 +93,7 @@ struct MultiSeedStats {
   int draws = 0, frames_found = 0;  // frames in which every sphere was found (only those are pooled)
   int pairs = 0;
   double mean_distance_error_mm = 0, max_distance_error_mm = 0;
-  double mean_position_error_mm = 0;  // mean over the frames of each frame's mean
+  double mean_position_error_mm = 0;                    // mean over the frames of each frame's mean
   std::vector<double> size_errors_px, range_errors_mm;  // every sphere of every frame
 };
 MultiSeedStats multi_sphere_over_seeds(const MultiSphereExperiment& e, int draws, EdgeMethod method,

@@ -18,9 +18,12 @@ std::string num(double v) {
 std::string label(const std::string& v) {
   std::string o;
   for (char c : v) {
-    if (c == '\\' || c == '"') o += '\\', o += c;
-    else if (c == '\n') o += "\\n";
-    else o += c;
+    if (c == '\\' || c == '"')
+      o += '\\', o += c;
+    else if (c == '\n')
+      o += "\\n";
+    else
+      o += c;
   }
   return o;
 }
@@ -73,7 +76,8 @@ void ResultMetrics::on_result(const PublishedResult& r) {
   // Only a change of the error text is an event: a sphere that stays invalid
   // for an hour is one line, not 18000.
   std::string text;
-  if (m.status == MeasureStatus::error) text = m.error;
+  if (m.status == MeasureStatus::error)
+    text = m.error;
   else
     for (const auto& s : m.spheres)
       if (!s.valid) text += (text.empty() ? "" : "; ") + ("sphere " + std::to_string(s.id) + ": " + s.reason);
@@ -102,7 +106,8 @@ std::string render_metrics(const MetricsInput& in, const ResultMetrics& rm) {
   counter(o, "sphered_camera_reconnects_total", "Camera reconnections.", s.reconnects);
   o += "# HELP sphered_camera_errors_total Camera errors by kind (as the backend names them).\n"
        "# TYPE sphered_camera_errors_total counter\n";
-  if (in.camera_errors_by_kind.empty()) o += "sphered_camera_errors_total{kind=\"any\"} " + std::to_string(s.camera_errors) + "\n";
+  if (in.camera_errors_by_kind.empty())
+    o += "sphered_camera_errors_total{kind=\"any\"} " + std::to_string(s.camera_errors) + "\n";
   for (const auto& [k, n] : in.camera_errors_by_kind)
     o += "sphered_camera_errors_total{kind=\"" + label(k) + "\"} " + std::to_string(n) + "\n";
   gauge(o, "sphered_camera_ok", "1 while frames arrive from the camera.", s.camera_ok ? 1 : 0);
@@ -126,12 +131,15 @@ std::string render_metrics(const MetricsInput& in, const ResultMetrics& rm) {
           in.modbus_connections_refused);
   if (in.modbus_requests_by_fc.empty()) {
     counter(o, "sphered_modbus_requests_total", "Modbus requests (all function codes).", in.modbus_requests);
-    counter(o, "sphered_modbus_exceptions_total", "Modbus exception responses (all function codes).", in.modbus_exceptions);
+    counter(o, "sphered_modbus_exceptions_total", "Modbus exception responses (all function codes).",
+            in.modbus_exceptions);
   } else {
-    o += "# HELP sphered_modbus_requests_total Modbus requests by function code.\n# TYPE sphered_modbus_requests_total counter\n";
+    o += "# HELP sphered_modbus_requests_total Modbus requests by function code.\n# TYPE sphered_modbus_requests_total "
+         "counter\n";
     for (const auto& [fc, n] : in.modbus_requests_by_fc)
       o += "sphered_modbus_requests_total{function=\"" + std::to_string(fc) + "\"} " + std::to_string(n) + "\n";
-    o += "# HELP sphered_modbus_exceptions_total Modbus exception responses by function code.\n# TYPE sphered_modbus_exceptions_total counter\n";
+    o += "# HELP sphered_modbus_exceptions_total Modbus exception responses by function code.\n# TYPE "
+         "sphered_modbus_exceptions_total counter\n";
     for (const auto& [fc, n] : in.modbus_exceptions_by_fc)
       o += "sphered_modbus_exceptions_total{function=\"" + std::to_string(fc) + "\"} " + std::to_string(n) + "\n";
   }

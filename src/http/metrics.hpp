@@ -45,10 +45,10 @@ struct ErrorEvent {
 class ResultMetrics {
  public:
   ResultMetrics();
-  void on_result(const PublishedResult& r);        // measurement thread
+  void on_result(const PublishedResult& r);  // measurement thread
   const Histogram& processing() const { return processing_; }
   const Histogram& latency() const { return latency_; }
-  std::vector<ErrorEvent> last_errors() const;      // newest first, at most kMaxErrors
+  std::vector<ErrorEvent> last_errors() const;  // newest first, at most kMaxErrors
   static constexpr std::size_t kMaxErrors = 10;
 
  private:
@@ -65,7 +65,8 @@ struct MetricsInput {
   bool modbus_enabled = false;
   std::uint32_t modbus_clients = 0;
   std::uint64_t modbus_requests = 0, modbus_exceptions = 0, modbus_connections_refused = 0;
-  std::map<int, std::uint64_t> modbus_requests_by_fc, modbus_exceptions_by_fc;  // empty when the server does not count them
+  std::map<int, std::uint64_t> modbus_requests_by_fc,
+      modbus_exceptions_by_fc;  // empty when the server does not count them
   std::shared_ptr<const PublishedResult> latest;
   std::uint64_t http_requests = 0, http_refused = 0, frames_encoded = 0;
 };

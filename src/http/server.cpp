@@ -148,7 +148,8 @@ struct HttpServer::Impl {
     if (!latest->frame || latest->frame->image.empty()) {
       // Errors without pixels (a corrupt frame) still get a picture with the status line.
       if (!annotated) {
-        *why = "the latest result has no image (frame " + std::string(to_string(latest->measurement.frame.status)) + ")";
+        *why =
+            "the latest result has no image (frame " + std::string(to_string(latest->measurement.frame.status)) + ")";
         return j.bytes;
       }
     }
@@ -209,8 +210,10 @@ struct HttpServer::Impl {
       const Measurement& m = latest->measurement;
       json r;
       r["seq"] = latest->result_seq;
-      r["frame"] = {{"sequence", m.frame.sequence}, {"source_frame_id", m.frame.source_frame_id},
-                    {"name", m.frame.name}, {"status", to_string(m.frame.status)}};
+      r["frame"] = {{"sequence", m.frame.sequence},
+                    {"source_frame_id", m.frame.source_frame_id},
+                    {"name", m.frame.name},
+                    {"status", to_string(m.frame.status)}};
       r["status"] = to_string(m.status);
       r["error"] = m.error;
       r["status_line"] = frame_status_line(m);
@@ -245,9 +248,12 @@ struct HttpServer::Impl {
     } else {
       j["result"] = nullptr;
     }
-    j["counters"] = {{"frames_received", s.frames_received}, {"frames_measured", s.frames_measured},
-                     {"frames_dropped", s.frames_dropped},   {"frames_incomplete", s.frames_incomplete},
-                     {"frames_corrupt", s.frames_corrupt},   {"camera_errors", s.camera_errors},
+    j["counters"] = {{"frames_received", s.frames_received},
+                     {"frames_measured", s.frames_measured},
+                     {"frames_dropped", s.frames_dropped},
+                     {"frames_incomplete", s.frames_incomplete},
+                     {"frames_corrupt", s.frames_corrupt},
+                     {"camera_errors", s.camera_errors},
                      {"reconnects", s.reconnects}};
     j["processing_ms"] = {{"last", s.processing_ms_last}, {"mean", s.processing_ms_mean}, {"max", s.processing_ms_max}};
     j["latency_ms"] = {{"last", s.latency_ms_last}, {"max", s.latency_ms_max}};
@@ -256,7 +262,9 @@ struct HttpServer::Impl {
     {
       HttpCameraInfo c;
       if (sources.camera) c = sources.camera();
-      j["camera"] = {{"ok", s.camera_ok}, {"description", c.description}, {"last_error", c.last_error},
+      j["camera"] = {{"ok", s.camera_ok},
+                     {"description", c.description},
+                     {"last_error", c.last_error},
                      {"errors_by_kind", c.errors_by_kind}};
     }
     {
@@ -270,7 +278,8 @@ struct HttpServer::Impl {
                      {"connections_refused", m.connections_refused},
                      {"requests", m.requests},
                      {"exceptions", m.exceptions},
-                     {"last_request_unix_ms", m.last_request_realtime_ns ? json(m.last_request_realtime_ns / 1'000'000) : json(nullptr)}};
+                     {"last_request_unix_ms",
+                      m.last_request_realtime_ns ? json(m.last_request_realtime_ns / 1'000'000) : json(nullptr)}};
     }
     json errs = json::array();
     for (const auto& e : metrics->last_errors())
@@ -357,16 +366,17 @@ void HttpServer::start() {
       if (ep) std::rethrow_exception(ep);
     } catch (const std::exception& e) {
       what = e.what();
-    } catch (...) {
-    }
+    } catch (...) {}
     spdlog::error("http: handler threw (a bug): {}", what);
     res.status = 500;
     res.set_content("500 internal error\n", "text/plain");
   });
 
   int port = 0;
-  if (im.cfg.port == 0) port = svr.bind_to_any_port(im.cfg.listen);
-  else if (svr.bind_to_port(im.cfg.listen, im.cfg.port)) port = im.cfg.port;
+  if (im.cfg.port == 0)
+    port = svr.bind_to_any_port(im.cfg.listen);
+  else if (svr.bind_to_port(im.cfg.listen, im.cfg.port))
+    port = im.cfg.port;
   if (port <= 0)
     throw StartupError("http: cannot listen on " + im.cfg.listen + ":" + std::to_string(im.cfg.port) + ": " +
                        std::strerror(errno));

@@ -40,9 +40,9 @@
 namespace sphered {
 
 struct HttpCameraInfo {
-  std::string description;                                  // FrameSource::describe()
+  std::string description;  // FrameSource::describe()
   std::string last_error;
-  std::map<std::string, std::uint64_t> errors_by_kind;      // FrameSource::stats().errors
+  std::map<std::string, std::uint64_t> errors_by_kind;  // FrameSource::stats().errors
 };
 
 struct HttpModbusInfo {
@@ -51,7 +51,7 @@ struct HttpModbusInfo {
   int port = 0;
   std::uint32_t clients_now = 0;
   std::uint64_t connections_accepted = 0, connections_refused = 0, requests = 0, exceptions = 0;
-  std::int64_t last_request_realtime_ns = 0;                // 0 = not known (the server does not record it yet)
+  std::int64_t last_request_realtime_ns = 0;                      // 0 = not known (the server does not record it yet)
   std::map<int, std::uint64_t> requests_by_fc, exceptions_by_fc;  // empty = not counted by function code
 };
 

@@ -246,16 +246,17 @@ DecodedImage decode_stream(std::FILE* f, const ImageLimits& lim) {
   } else if (n == 0) {
     d.error = "empty file";
   } else {
-    const char* what = (n >= 3 && head[0] == 0xFF && head[1] == 0xD8 && head[2] == 0xFF) ? "JPEG"
-                       : (n >= 4 && (std::memcmp(head, "II*\0", 4) == 0 || std::memcmp(head, "MM\0*", 4) == 0))
-                           ? "TIFF"
-                       : (n >= 2 && head[0] == 'B' && head[1] == 'M') ? "BMP"
+    const char* what = (n >= 3 && head[0] == 0xFF && head[1] == 0xD8 && head[2] == 0xFF)                        ? "JPEG"
+                       : (n >= 4 && (std::memcmp(head, "II*\0", 4) == 0 || std::memcmp(head, "MM\0*", 4) == 0)) ? "TIFF"
+                       : (n >= 2 && head[0] == 'B' && head[1] == 'M')                                           ? "BMP"
                                                                       : nullptr;
     d.error = what ? std::string("unsupported image format ") + what + " (sphered reads PNG and PGM/PPM)"
                    : "not a PNG or PGM/PPM file (unknown signature)";
   }
-  if (!d.error.empty()) d.image.release();
-  else if (d.image.empty()) d.error = "image decoded to nothing";
+  if (!d.error.empty())
+    d.image.release();
+  else if (d.image.empty())
+    d.error = "image decoded to nothing";
   return d;
 }
 
@@ -269,7 +270,7 @@ DecodedImage decode_image_file(const std::filesystem::path& path, const ImageLim
     d.error = std::string("cannot open: ") + std::strerror(errno);
     return d;
   }
-  struct stat st{};
+  struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     ::close(fd);
     d.error = "not a regular file";

@@ -35,8 +35,8 @@ struct ImageLimits {
 };
 
 struct DecodedImage {
-  cv::Mat image;        // CV_8UC1 when ok
-  std::string error;    // why not, for the frame's error line
+  cv::Mat image;      // CV_8UC1 when ok
+  std::string error;  // why not, for the frame's error line
   bool ok() const { return error.empty() && !image.empty(); }
 };
 

@@ -10,7 +10,8 @@ namespace fs = std::filesystem;
 
 bool has_image_extension(const fs::path& p, std::span<const std::string_view> extensions) {
   std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return std::find(extensions.begin(), extensions.end(), ext) != extensions.end();
 }
 
@@ -22,8 +23,10 @@ std::optional<std::vector<fs::path>> list_image_files(const fs::path& dir, std::
   for (const fs::directory_iterator end; !ec && it != end; it.increment(ec)) {
     std::error_code fec;
     if (!has_image_extension(it->path(), extensions)) continue;
-    if (it->is_regular_file(fec)) out.push_back(it->path());
-    else if (include_special && !it->is_directory(fec)) out.push_back(it->path());
+    if (it->is_regular_file(fec))
+      out.push_back(it->path());
+    else if (include_special && !it->is_directory(fec))
+      out.push_back(it->path());
   }
   if (ec) {
     if (error) *error = "cannot read folder '" + dir.string() + "': " + ec.message();

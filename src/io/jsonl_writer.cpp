@@ -77,8 +77,10 @@ JsonlWriter::JsonlWriter(std::string path, JsonlRotation rotation) : path_(std::
 }
 
 JsonlWriter::~JsonlWriter() {
-  if (stdout_) std::fflush(stdout);
-  else if (f_) std::fclose(f_);
+  if (stdout_)
+    std::fflush(stdout);
+  else if (f_)
+    std::fclose(f_);
 }
 
 void JsonlWriter::open_append() {
@@ -117,8 +119,10 @@ bool JsonlWriter::write(const std::string& line) {
   }
   const bool ok = std::fwrite(line.data(), 1, line.size(), f_) == line.size() && std::fputc('\n', f_) != EOF &&
                   std::fflush(f_) == 0;
-  if (ok) size_ += line.size() + 1;
-  else std::clearerr(f_);
+  if (ok)
+    size_ += line.size() + 1;
+  else
+    std::clearerr(f_);
   return ok;
 }
 

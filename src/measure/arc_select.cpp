@@ -184,8 +184,8 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
           const int k = ((sector[i] + dk) % K + K) % K;
           if (!run[static_cast<std::size_t>(k)]) continue;
           const double lo = -kPi + k * sector_w, hi = lo + sector_w;
-          double da = std::min(std::abs(std::remainder(arc[i] - lo, 2 * kPi)),
-                               std::abs(std::remainder(arc[i] - hi, 2 * kPi)));
+          double da =
+              std::min(std::abs(std::remainder(arc[i] - lo, 2 * kPi)), std::abs(std::remainder(arc[i] - hi, 2 * kPi)));
           if (da < margin_rad) drop[i] = 1;
         }
       }

@@ -17,8 +17,8 @@
 namespace sphered {
 
 struct ArcSelection {
-  bool occluded = false;       // a sector of the rim was excluded and the ellipse refitted
-  double free_fraction = 1;    // share of the rim (by angle about the centre) the fit uses
+  bool occluded = false;     // a sector of the rim was excluded and the ellipse refitted
+  double free_fraction = 1;  // share of the rim (by angle about the centre) the fit uses
   int excluded_points = 0;
 };
 

@@ -31,8 +31,8 @@ struct Frame {
   double ia, ib;  // 1/a, 1/b
 };
 
-inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1,
-                                double& x0, double& x1);
+inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1, double& x0,
+                                double& x1);
 
 std::optional<Frame> make_frame(const Ellipse& e) {
   if (!(e.a > 0) || !(e.b > 0) || !std::isfinite(e.a) || !std::isfinite(e.b) || !std::isfinite(e.cx) ||
@@ -61,8 +61,8 @@ std::optional<Frame> make_frame(const Ellipse& e) {
 // bound lo <= root keeps every iterate clear of the pole. The start value is
 // exact for circles and accurate to O(eccentricity * distance) otherwise, so
 // near-circular ellipses (our usual case) need one or two steps.
-inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1,
-                                double& x0, double& x1) {
+inline void foot_first_quadrant(double a, double b, double inv_a, double inv_b, double y0, double y1, double& x0,
+                                double& x1) {
   const double a2 = a * a, b2 = b * b, e2 = a2 - b2;
   if (y1 > 0) {
     if (y0 > 0) {
@@ -353,8 +353,7 @@ DirectStatus direct_fit(std::span<const cv::Point2d> pts, const double* w, const
 std::optional<Conic> fit_conic_direct(std::span<const cv::Point2d> pts, std::span<const double> weights) {
   if (!weights.empty() && weights.size() != pts.size()) return std::nullopt;
   Conic c;
-  if (direct_fit(pts, weights.empty() ? nullptr : weights.data(), nullptr, c) != DirectStatus::ok)
-    return std::nullopt;
+  if (direct_fit(pts, weights.empty() ? nullptr : weights.data(), nullptr, c) != DirectStatus::ok) return std::nullopt;
   return c;
 }
 
@@ -514,7 +513,7 @@ struct RobustState {
   std::span<const cv::Point2d> pts;
   const FitParams& prm;
   FitScratch& ws;
-  int need = 0;      // minimum inliers
+  int need = 0;  // minimum inliers
   int n_finite = 0;
   Conic conic;
   Ellipse ell;
@@ -675,7 +674,8 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
   for (int b = 0; b < used_batches; ++b) sb += bsum[static_cast<std::size_t>(b)] * bsum[static_cast<std::size_t>(b)];
   const double tau_fit = sb / ss;  // batch means: var(sum of a batch) = m s^2 tau
   const double tau_model = std::max(1.0, kCorrLengthPx * n / rim);
-  const double tau = std::max(1.0, (used_batches * tau_fit + kPriorBatches * tau_model) / (used_batches + kPriorBatches));
+  const double tau =
+      std::max(1.0, (used_batches * tau_fit + kPriorBatches * tau_model) / (used_batches + kPriorBatches));
   const double s2 = ss / (n - 5);
   const Eigen::Matrix<double, 5, 5> cov = s2 * tau * Hinv;
   Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.param_cov.data()) = cov;
@@ -727,8 +727,7 @@ EllipseFit fit_ellipse_robust(std::span<const cv::Point2d> pts, const FitParams&
   std::string why;
   if (direct_fit_and_evaluate(st, jac, why) != DirectStatus::ok) return fail(why);
   int too_few = -1;
-  if (!reject_and_refit(st, jac, why, too_few))
-    return too_few >= 0 ? too_few_inliers(too_few, st.n_finite) : fail(why);
+  if (!reject_and_refit(st, jac, why, too_few)) return too_few >= 0 ? too_few_inliers(too_few, st.n_finite) : fail(why);
   if (prm.geometric_refine) refine_geometric(st);
 
   int cnt = 0;

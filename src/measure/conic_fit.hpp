@@ -28,15 +28,14 @@ double ellipse_distance(const Ellipse& e, cv::Point2d p);
 // nullopt if fewer than 6 usable points, points collinear/coincident, or the
 // result is not a real ellipse. Does not use cv::fitEllipseDirect (OpenCV 4.6
 // returns fitEllipse's result for >= 200 near-circular points).
-std::optional<Conic> fit_conic_direct(std::span<const cv::Point2d> pts,
-                                      std::span<const double> weights = {});
+std::optional<Conic> fit_conic_direct(std::span<const cv::Point2d> pts, std::span<const double> weights = {});
 
 struct FitParams {
-  int min_points = 24;            // fit.min_points
-  double outlier_sigma = 3.5;     // fit.outlier_sigma: reject |r| > k * robust sigma (MAD)
-  double outlier_floor_px = 0.05; // fit.outlier_floor_px: never reject residuals below this
-  int max_rounds = 6;             // fit.max_rounds of reject-and-refit
-  bool geometric_refine = true;   // fit.geometric_refine: Gauss-Newton on orthogonal distances
+  int min_points = 24;             // fit.min_points
+  double outlier_sigma = 3.5;      // fit.outlier_sigma: reject |r| > k * robust sigma (MAD)
+  double outlier_floor_px = 0.05;  // fit.outlier_floor_px: never reject residuals below this
+  int max_rounds = 6;              // fit.max_rounds of reject-and-refit
+  bool geometric_refine = true;    // fit.geometric_refine: Gauss-Newton on orthogonal distances
 };
 
 // The fit's parametrisation: centre and the symmetric shape matrix L of
@@ -48,23 +47,23 @@ std::optional<Ellipse> ellipse_from_params(const EllipseParams& p);  // nullopt 
 
 struct EllipseFit {
   bool ok = false;
-  std::string reason;             // why !ok
-  Conic conic;                    // final conic in input coordinates
+  std::string reason;  // why !ok
+  Conic conic;         // final conic in input coordinates
   Ellipse ellipse;
-  double rms_px = 0;              // RMS orthogonal residual of the inliers
+  double rms_px = 0;  // RMS orthogonal residual of the inliers
   int inliers = 0;
   std::vector<std::uint8_t> inlier_mask;  // one per input point
   // Uncertainty of the fit (docs/accuracy.md): covariance of EllipseParams,
   // px^2, row-major, = noise_px^2 * corr_points * (J^T J)^-1 with J the
   // Jacobian of the inliers' orthogonal distances. All zero when not computed.
   std::array<double, 25> param_cov{};
-  double noise_px = 0;     // sd of one edge point's orthogonal residual (inliers, n - 5 dof)
+  double noise_px = 0;  // sd of one edge point's orthogonal residual (inliers, n - 5 dof)
   // Edge points per independent sample: neighbouring points share most of
   // their moment windows, so their noise is correlated along the contour.
   // Estimated per fit from the residuals' batch means over 20 px of rim,
   // shrunk toward the operator's measured value when the rim is short.
   double corr_points = 1;
-  double arc_coverage = 0; // share of 5-degree sectors (of the ellipse's parameter angle) holding inliers
+  double arc_coverage = 0;  // share of 5-degree sectors (of the ellipse's parameter angle) holding inliers
 };
 
 namespace detail {

@@ -91,8 +91,10 @@ namespace {
 // known (tracked blob) the full band is not needed.
 void build_band(const cv::Mat& gray, const Blob& blob, const PipelineParams& params, BlobScratch& s) {
   s.band_full.clear();
-  if (!blob.contour.empty()) band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band, s.segment);
-  else boundary_band(gray, blob, params.band_half_width_px, s.band, s.segment);
+  if (!blob.contour.empty())
+    band_from_contour(blob.contour, blob.roi, params.band_half_width_px, s.band, s.segment);
+  else
+    boundary_band(gray, blob, params.band_half_width_px, s.band, s.segment);
   if (params.max_candidates > 0 && static_cast<int>(s.band.size()) > params.max_candidates) {
     if (params.profile_refine && blob.shade_weight < 0) s.band_full = s.band;
     thin_band(s.band, params.max_candidates);
@@ -168,8 +170,8 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
 // estimate asks for another level (or sits at the widest width the level's
 // model covers) the band is measured again there, each level at most once.
 // PipelineParams::defocus none keeps the 7x7 / 9x9 pair.
-zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned,
-                                const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
+zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool cleaned, const zernike::EdgeDetector& edges,
+                                const PipelineParams& params, BlobScratch& s) {
   using zernike::EdgeDetector;
   const EdgeDetector::WidthSeed seed{blob.width_var_r, blob.width_var_q};
   const bool seeded = blob.width_var_r >= 0 && blob.width_var_q >= 0;
@@ -483,7 +485,8 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   } else {
     const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px))
-      return reject("not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position");
+      return reject("not sphere-shaped: axes differ by " + std::to_string(shape) +
+                    " px from a sphere at that position");
   }
   if (params_.expected_zmax_mm > 0 &&
       (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm))
@@ -495,7 +498,8 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   // contrast in the segmentation (segmentation.min_rim_fraction).
   r.free_rim = std::min(bf.arc.free_fraction, blob.from_edges ? blob.rim_fraction : 1.0);
   if (bf.arc.free_fraction < params_.min_free_rim)
-    return reject("partially occluded: only " + std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
+    return reject("partially occluded: only " +
+                  std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
                   " % of the rim is free (< " +
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
   // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
@@ -597,8 +601,10 @@ Measurement Pipeline::measure(const Frame& frame) {
   // Tracking is only trusted while every blob of the frame was measured; the
   // edge search's rejected candidates are round things that are not the
   // sphere, checked again at every full search instead of every frame.
-  if (tracked.size() == found.blobs.size() || (found.used_edges && !tracked.empty())) prior_ = std::move(tracked);
-  else prior_.clear();
+  if (tracked.size() == found.blobs.size() || (found.used_edges && !tracked.empty()))
+    prior_ = std::move(tracked);
+  else
+    prior_.clear();
   ids_.identify(m);
   m.status = m.spheres.empty() ? MeasureStatus::no_sphere : MeasureStatus::ok;
   return finish();

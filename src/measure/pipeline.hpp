@@ -33,12 +33,12 @@ namespace sphered {
 enum class DefocusMethod { windows, none };
 
 struct PipelineParams {
-  double radius_mm = 14.0;                      // sphere.radius_mm
-  SegmentParams segment;                        // segmentation.*
-  zernike::EdgeParams edges;                    // edges.*
-  FitParams fit;                                // fit.*
+  double radius_mm = 14.0;                          // sphere.radius_mm
+  SegmentParams segment;                            // segmentation.*
+  zernike::EdgeParams edges;                        // edges.*
+  FitParams fit;                                    // fit.*
   CenterMethod center_method = CenterMethod::cone;  // geometry.center_method
-  int band_half_width_px = 3;                   // edges.band_half_width_px
+  int band_half_width_px = 3;                       // edges.band_half_width_px
   // edges.max_candidates: a band with more candidate pixels than this is thinned
   // on a lattice (every 2nd pixel as a checkerboard, or every 4th) before the
   // moments. The cost grows with the sphere's circumference while the centre's
@@ -51,7 +51,7 @@ struct PipelineParams {
   // only. Clean pixels are left bit-exact, so it costs no accuracy on clean
   // images; saturated sphere interiors are kept (their median is saturated too).
   bool impulse_filter = true;
-  double impulse_threshold = 40;                // edges.impulse_threshold
+  double impulse_threshold = 40;  // edges.impulse_threshold
   // edges.profile_refine: correct the fitted silhouette size from the pooled
   // radial profile (profile_refine.hpp); needed for shaded spheres.
   bool profile_refine = true;
@@ -60,15 +60,15 @@ struct PipelineParams {
   // [6, 24] px); either way at most 0.6 x the image radius (the limb model's end).
   // Outside, the fit reaches as far as the ROI has background, at most this far.
   double profile_reach_px = 0;
-  bool tracking = true;                         // segmentation.tracking: reuse previous ROIs
-  double max_fit_rms_px = 0.5;                  // fit.max_rms_px: plausibility
-  int expected_spheres = 0;                     // sphere.expected_count (0 = any)
+  bool tracking = true;         // segmentation.tracking: reuse previous ROIs
+  double max_fit_rms_px = 0.5;  // fit.max_rms_px: plausibility
+  int expected_spheres = 0;     // sphere.expected_count (0 = any)
   // sphere.max_shape_error_px: the fitted ellipse's semi-axes may differ from those a
   // sphere at the solved position would project by at most this much (rejects
   // non-spherical blobs: reflections, holes, two spheres merged).
   double max_shape_error_px = 0.5;
   DefocusMethod defocus = DefocusMethod::windows;  // see DefocusMethod
-  int redetect_every = 25;                      // segmentation.redetect_every: full search every N frames while tracking (0 = never)
+  int redetect_every = 25;  // segmentation.redetect_every: full search every N frames while tracking (0 = never)
   // sphere.expected_range_mm: [zmin, zmax] of the sphere centres' z (camera
   // frame); 0, 0 = not configured. With the calibration and radius_mm it bounds
   // the image radius of a candidate (SegmentParams::expected_*_radius_px, set
@@ -100,13 +100,13 @@ std::pair<double, double> expected_image_radius_px(const CameraModel& camera, do
 // Pipeline::measure and the evaluation code (plain-ellipse experiments).
 struct BlobFit {
   bool ok = false;
-  std::string reason;                 // why !ok
+  std::string reason;  // why !ok
   zernike::EdgeStats edges;
-  EllipseFit fit;                     // in undistorted pixels (after profile refinement)
-  ProfileFit profile;                 // the refinement's fit (ok = false when off or not applicable)
-  int shaded = -1;                    // the look decided or carried (Blob::shaded), -1 when refinement is off
-  double shade_weight = -1;           // the look's weight decided or carried (Blob::shade_weight)
-  ArcSelection arc;                   // the free arc the fit used (partial occlusion)
+  EllipseFit fit;            // in undistorted pixels (after profile refinement)
+  ProfileFit profile;        // the refinement's fit (ok = false when off or not applicable)
+  int shaded = -1;           // the look decided or carried (Blob::shaded), -1 when refinement is off
+  double shade_weight = -1;  // the look's weight decided or carried (Blob::shade_weight)
+  ArcSelection arc;          // the free arc the fit used (partial occlusion)
   // A clipped sphere (or backlit background) whose step extrapolates beyond
   // the 8-bit range: the level the unclipped step would reach (NaN when not
   // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
@@ -135,7 +135,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
 class Pipeline {
  public:
   Pipeline(CameraModel camera, PipelineParams params);
-  Measurement measure(const Frame& frame);      // never throws on bad data
+  Measurement measure(const Frame& frame);  // never throws on bad data
   void reset_tracking() {
     prior_.clear();
     ids_.reset_tracking();
@@ -151,7 +151,7 @@ class Pipeline {
   CameraModel camera_;
   PipelineParams params_;
   zernike::EdgeDetector edges_;
-  UndistortTable table_;                        // built for the first frame size seen
+  UndistortTable table_;  // built for the first frame size seen
   cv::Size table_size_;
   // The stages of measure().
   std::string frame_error(const Frame& frame) const;  // empty when the frame can be measured
@@ -172,7 +172,7 @@ class Pipeline {
   // (the Otsu fast path found no valid sphere), so the next one starts there.
   bool edges_first_ = false;
   BlobScratch scratch_;
-  Identifier ids_;                              // ids, targets, distances (the last stage)
+  Identifier ids_;  // ids, targets, distances (the last stage)
   bool collect_edges_ = false;
 };
 

@@ -11,8 +11,7 @@
 
 namespace sphered {
 
-UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step)
-    : step_(step), inv_step_(1.0 / step) {
+UndistortTable::UndistortTable(const CameraModel& cam, cv::Size size, int step) : step_(step), inv_step_(1.0 / step) {
   if (step < 1 || step > 64) throw std::invalid_argument("UndistortTable: step must be 1..64 px");
   identity_ = !cam.has_distortion();
   if (identity_) {
@@ -145,8 +144,12 @@ using Bin = ProfileBin;
 class RadialDistance {
  public:
   explicit RadialDistance(const Ellipse& e)
-      : cx_(e.cx), cy_(e.cy), c_(std::cos(e.angle_deg * M_PI / 180)), s_(std::sin(e.angle_deg * M_PI / 180)),
-        inv_a_(1 / e.a), inv_b_(1 / e.b) {}
+      : cx_(e.cx),
+        cy_(e.cy),
+        c_(std::cos(e.angle_deg * M_PI / 180)),
+        s_(std::sin(e.angle_deg * M_PI / 180)),
+        inv_a_(1 / e.a),
+        inv_b_(1 / e.b) {}
   double operator()(cv::Point2d u) const {
     const double dx = u.x - cx_, dy = u.y - cy_;
     const double xr = c_ * dx + s_ * dy, yr = -s_ * dx + c_ * dy;
@@ -286,7 +289,8 @@ double shaded_weight(const ProfileFit& f, double rho) {
   if (!f.ok || f.step == 0 || !(f.limb_z > 0)) return 0;
   const double rise = f.ramp * std::sqrt(0.5 * rho) / f.step;
   if (!(rise > 0 && rise <= ProfileFit::kMaxRampRise)) return 0;
-  return std::clamp((f.limb_z - ProfileFit::kLimbZFlat) / (ProfileFit::kLimbZShaded - ProfileFit::kLimbZFlat), 0.0, 1.0);
+  return std::clamp((f.limb_z - ProfileFit::kLimbZFlat) / (ProfileFit::kLimbZShaded - ProfileFit::kLimbZFlat), 0.0,
+                    1.0);
 }
 
 }  // namespace
@@ -417,7 +421,6 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
 
 }  // namespace
 
-
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::span<const cv::Point> band,
                                   const Ellipse& e, const UndistortTable& undistort) {
   ProfileScratch scratch;
@@ -460,19 +463,19 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
   return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, censor, scratch,
                      [&](auto&& add) {
-    std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
-    for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
-      const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
-      for (int bx = std::max(0, region.x) / kBlock * kBlock; bx < x_end; bx += kBlock) {
-        const int x0 = std::max(bx, region.x), xe = std::min(bx + kBlock, x_end);
-        if (x0 >= xe || far_from_ring(0.5 * (x0 + xe - 1), 0.5 * (y0 + ye - 1))) continue;
-        for (int y = y0; y < ye; ++y) {
-          undistort.row_in_cell(x0, y, xe - x0, row.data());
-          for (int x = x0; x < xe; ++x) add(cv::Point(x, y), row[static_cast<std::size_t>(x - x0)]);
-        }
-      }
-    }
-  });
+                       std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
+                       for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
+                         const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
+                         for (int bx = std::max(0, region.x) / kBlock * kBlock; bx < x_end; bx += kBlock) {
+                           const int x0 = std::max(bx, region.x), xe = std::min(bx + kBlock, x_end);
+                           if (x0 >= xe || far_from_ring(0.5 * (x0 + xe - 1), 0.5 * (y0 + ye - 1))) continue;
+                           for (int y = y0; y < ye; ++y) {
+                             undistort.row_in_cell(x0, y, xe - x0, row.data());
+                             for (int x = x0; x < xe; ++x) add(cv::Point(x, y), row[static_cast<std::size_t>(x - x0)]);
+                           }
+                         }
+                       }
+                     });
 }
 
 void warm_up_profile_tables() { profile_table(); }

@@ -52,12 +52,12 @@ class UndistortTable {
 
 struct ProfileFit {
   bool ok = false;
-  double shift_px = 0;   // silhouette minus fitted ellipse, + = outward (undistorted px)
-  double sigma_px = 0;   // fitted edge blur
+  double shift_px = 0;                        // silhouette minus fitted ellipse, + = outward (undistorted px)
+  double sigma_px = 0;                        // fitted edge blur
   double step = 0, ramp = 0, background = 0;  // A, B, bg
-  double rms = 0;        // grey levels
+  double rms = 0;                             // grey levels
   int samples = 0;
-  int bins = 0;          // profile bins fitted
+  int bins = 0;  // profile bins fitted
   // The look decision by model selection. limb_z: sqrt of the F statistic of
   // the limb term (the residual sum of squares of the plain blurred step
   // minus the limb model's, over the limb model's residual variance; ~|N(0,1)|
@@ -83,7 +83,7 @@ struct ProfileFit {
   double weight = 0;
   static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
   static constexpr double kMaxRampRise = 10.0;
-  bool shaded() const;   // weight >= 0.5 (the look carried while tracking)
+  bool shaded() const;  // weight >= 0.5 (the look carried while tracking)
 };
 
 // One 0.1 px bin of the pooled profile: mean signed distance d, summarised

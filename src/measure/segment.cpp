@@ -139,11 +139,15 @@ std::vector<Blob> segment_frame(const cv::Mat& gray, const SegmentParams& p) {
 
   cv::Mat mask;
   double t = p.threshold;
-  if (t < 0) t = cv::threshold(small, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
-  else cv::threshold(small, mask, t, 255, cv::THRESH_BINARY);
+  if (t < 0)
+    t = cv::threshold(small, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  else
+    cv::threshold(small, mask, t, 255, cv::THRESH_BINARY);
   bool bright = true;
-  if (p.polarity == Polarity::dark) bright = false;
-  else if (p.polarity == Polarity::automatic) bright = cv::countNonZero(mask) * 2 < static_cast<int>(mask.total());
+  if (p.polarity == Polarity::dark)
+    bright = false;
+  else if (p.polarity == Polarity::automatic)
+    bright = cv::countNonZero(mask) * 2 < static_cast<int>(mask.total());
   if (!bright) cv::bitwise_not(mask, mask);
   // A median pass removes isolated noise pixels so they do not split or pad blobs.
   cv::medianBlur(mask, mask, 3);
@@ -264,8 +268,10 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
     bool inside = true;
     for (int j = 0; j < len && inside; ++j) {
       const double t = t0 + j, x = c.x + t * ux, y = c.y + t * uy;
-      if (x < 0 || y < 0 || x > xmax || y > ymax) inside = false;
-      else prof[static_cast<std::size_t>(j)] = bilinear(gray, x, y);
+      if (x < 0 || y < 0 || x > xmax || y > ymax)
+        inside = false;
+      else
+        prof[static_cast<std::size_t>(j)] = bilinear(gray, x, y);
     }
     if (!inside) continue;  // the rim leaves the frame here: no evidence either way
     for (int j = 1; j + 1 < len; ++j)
@@ -468,7 +474,8 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
   b.roi = padded_roi(b.center_px, b.radius_px, roi_pad(b.radius_px) + 2, gray.size());
   const cv::Rect tight(static_cast<int>(std::floor(b.center_px.x - b.radius_px)),
                        static_cast<int>(std::floor(b.center_px.y - b.radius_px)),
-                       static_cast<int>(std::ceil(2 * b.radius_px)) + 1, static_cast<int>(std::ceil(2 * b.radius_px)) + 1);
+                       static_cast<int>(std::ceil(2 * b.radius_px)) + 1,
+                       static_cast<int>(std::ceil(2 * b.radius_px)) + 1);
   b.touches_border = touches_border(tight, gray.size(), p.border_margin_px);
   // A partial rim: the wide profile fit would pool whatever lies around the
   // missing arcs (the support, the shadow), so the look is fixed to flat.
@@ -492,8 +499,9 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
   }
   b.reason.clear();
   if (b.rim_fraction < p.min_rim_fraction)
-    b.reason = "too little usable rim: " + fixed1(100 * b.rim_fraction) + " % of the circumference has a sphere edge (" +
-               "segmentation.min_rim_fraction " + fixed1(100 * p.min_rim_fraction) + " %)";
+    b.reason = "too little usable rim: " + fixed1(100 * b.rim_fraction) +
+               " % of the circumference has a sphere edge (" + "segmentation.min_rim_fraction " +
+               fixed1(100 * p.min_rim_fraction) + " %)";
   return true;
 }
 
@@ -548,7 +556,8 @@ std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& p) {
       for (const cv::Vec3f& ci : circles)
         found.push_back({{(static_cast<double>(ci[0]) + area.x + 0.5) * d - 0.5,
                           (static_cast<double>(ci[1]) + area.y + 0.5) * d - 0.5},
-                         static_cast<double>(ci[2]) * d, d});
+                         static_cast<double>(ci[2]) * d,
+                         d});
     }
     if (b1 >= hi) break;
   }
@@ -736,7 +745,8 @@ void thin_band(std::vector<cv::Point>& band, int max_candidates) {
   // Checkerboard keeps every normal sampled at 2 px steps in both axes; the
   // 2x2 lattice (1 in 4) for bands more than twice the limit.
   const bool quarter = static_cast<int>(band.size()) > 2 * max_candidates;
-  std::erase_if(band, [quarter](const cv::Point& p) { return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0; });
+  std::erase_if(band,
+                [quarter](const cv::Point& p) { return quarter ? ((p.x | p.y) & 1) != 0 : ((p.x + p.y) & 1) != 0; });
 }
 
 }  // namespace sphered

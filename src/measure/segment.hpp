@@ -39,18 +39,18 @@ struct SegmentParams {
   // so that shaded spheres (whose level drops toward the limb) keep their
   // silhouette inside the band.
   double level_fraction = 0.3;
-  double min_radius_px = 8;                 // segmentation.min_radius_px
-  double max_radius_px = 1200;              // segmentation.max_radius_px
-  double min_fill = 0.6;                    // segmentation.min_fill: blob area / enclosing-circle area
-  int max_blobs = 16;                       // segmentation.max_blobs
-  int border_margin_px = 6;                 // segmentation.border_margin_px
+  double min_radius_px = 8;     // segmentation.min_radius_px
+  double max_radius_px = 1200;  // segmentation.max_radius_px
+  double min_fill = 0.6;        // segmentation.min_fill: blob area / enclosing-circle area
+  int max_blobs = 16;           // segmentation.max_blobs
+  int border_margin_px = 6;     // segmentation.border_margin_px
 
   // --- where and how large (segmentation.search_roi, sphere.expected_range_mm) ---
   // segmentation.search_roi: only candidates whose centre lies in one of these
   // rectangles (full-resolution pixels) or in the mask's non-zero pixels are
   // kept; both empty = the whole frame. The mask, when given, has the frame's size.
   std::vector<cv::Rect> search_rects;
-  cv::Mat search_mask;                      // CV_8UC1
+  cv::Mat search_mask;  // CV_8UC1
   // The image radius a sphere of sphere.radius_mm can have anywhere in the
   // frame within sphere.expected_range_mm (Pipeline derives it from the
   // calibration); 0 = not configured. Candidates outside are reported, with
@@ -63,17 +63,17 @@ struct SegmentParams {
   // show a sphere edge (contrast >= edge_min_contrast, the sphere's polarity,
   // on the fitted rim); less and the candidate is reported "too little usable rim".
   double min_rim_fraction = 0.5;
-  double edge_min_contrast = 8;             // edges.min_contrast (grey levels across the rim)
+  double edge_min_contrast = 8;  // edges.min_contrast (grey levels across the rim)
 };
 
 struct Blob {
-  cv::Rect roi;                 // full-resolution region containing the blob and a margin
-  cv::Point2d center_px;        // rough centre (distorted image)
-  double radius_px = 0;         // rough radius
-  bool bright = true;           // bright-on-dark
+  cv::Rect roi;                        // full-resolution region containing the blob and a margin
+  cv::Point2d center_px;               // rough centre (distorted image)
+  double radius_px = 0;                // rough radius
+  bool bright = true;                  // bright-on-dark
   double level_in = 0, level_out = 0;  // grey levels inside / outside
-  double threshold = 0;         // grey level between them
-  bool touches_border = false;  // cut by the image border: reported invalid, not measured
+  double threshold = 0;                // grey level between them
+  bool touches_border = false;         // cut by the image border: reported invalid, not measured
   // Whether the profile refinement found the sphere shaded (limb darkening):
   // -1 not decided yet, 0 flat, 1 shaded. Decided by the full search and
   // carried while the blob is tracked (the look of a sphere does not change
@@ -122,14 +122,13 @@ std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& params
 // levels, roi, rim_fraction, reason). False when no rim was found at all.
 // from_prior: centre and radius are last frame's fit of this rim (tracking):
 // no RANSAC, least squares from there.
-bool refine_rim(const cv::Mat& gray, const SegmentParams& params, cv::Point2d center, double radius,
-                double search_px, Blob& blob, bool from_prior = false);
+bool refine_rim(const cv::Mat& gray, const SegmentParams& params, cv::Point2d center, double radius, double search_px,
+                Blob& blob, bool from_prior = false);
 // Whether a full-resolution point is inside segmentation.search_roi.
 bool in_search_region(const SegmentParams& params, cv::Point2d p);
 // Steady state: re-find blobs inside (enlarged) prior ROIs. Returns an empty
 // vector if any prior blob is lost, so the caller falls back to segment_frame.
-std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params,
-                                  std::span<const Blob> prior);
+std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params, std::span<const Blob> prior);
 std::vector<Blob> segment_tracked(const cv::Mat& gray, const SegmentParams& params, std::span<const Blob> prior,
                                   SegmentScratch& scratch);
 // Impulse (salt-and-pepper) noise is saturated pixels: a region without any 0

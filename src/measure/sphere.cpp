@@ -22,8 +22,8 @@ SphereSolution failure(std::string why) {
 }
 
 bool finite(const Conic& c) {
-  return std::isfinite(c.A) && std::isfinite(c.B) && std::isfinite(c.C) && std::isfinite(c.D) &&
-         std::isfinite(c.E) && std::isfinite(c.F);
+  return std::isfinite(c.A) && std::isfinite(c.B) && std::isfinite(c.C) && std::isfinite(c.D) && std::isfinite(c.E) &&
+         std::isfinite(c.F);
 }
 
 bool valid_camera(const CameraModel& cam) {
@@ -46,7 +46,8 @@ Eigen::Matrix3d normalised_cone(const Conic& conic_px, const CameraModel& cam) {
 }
 
 Conic conic_from_eigen(const Eigen::Matrix3d& m) {
-  return Conic::from_matrix(cv::Matx33d(m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)));
+  return Conic::from_matrix(
+      cv::Matx33d(m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)));
 }
 
 SphereSolution finish(const cv::Vec3d& dir_unit, double range_mm, double sin_theta, const CameraModel& cam) {

@@ -32,10 +32,10 @@ std::optional<CenterMethod> center_method_from_string(std::string_view s);  // i
 struct SphereSolution {
   bool ok = false;
   std::string reason;
-  cv::Point2d center_px;     // projected sphere centre, undistorted pixels
-  cv::Vec3d position_mm;     // sphere centre in the camera frame
-  double range_mm = 0;       // |position|
-  double half_angle_rad = 0; // cone half-angle theta
+  cv::Point2d center_px;      // projected sphere centre, undistorted pixels
+  cv::Vec3d position_mm;      // sphere centre in the camera frame
+  double range_mm = 0;        // |position|
+  double half_angle_rad = 0;  // cone half-angle theta
 };
 
 // All solvers: conic_px in undistorted pixels (any scale/sign), radius > 0.

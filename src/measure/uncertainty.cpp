@@ -50,7 +50,8 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
   const Eigen::Matrix<double, 5, 5> S = J * C * J.transpose();
   if (!S.allFinite()) return out;
   out.sigma_px = {std::sqrt(std::max(0.0, S(0, 0))), std::sqrt(std::max(0.0, S(1, 1)))};
-  out.sigma_mm = {std::sqrt(std::max(0.0, S(2, 2))), std::sqrt(std::max(0.0, S(3, 3))), std::sqrt(std::max(0.0, S(4, 4)))};
+  out.sigma_mm = {std::sqrt(std::max(0.0, S(2, 2))), std::sqrt(std::max(0.0, S(3, 3))),
+                  std::sqrt(std::max(0.0, S(4, 4)))};
   out.sigma_3d_mm = std::sqrt(std::max(0.0, S(2, 2) + S(3, 3) + S(4, 4)));
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (S(2 + i, 2 + j) + S(2 + j, 2 + i));
@@ -58,8 +59,8 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
   return out;
 }
 
-SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam,
-                                 double radius_mm, const cv::Vec3d& X_mm, double corr_points) {
+SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam, double radius_mm,
+                                 const cv::Vec3d& X_mm, double corr_points) {
   SphereSigma out;
   const Eigen::Vector3d X(X_mm[0], X_mm[1], X_mm[2]);
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
@@ -85,7 +86,8 @@ SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, co
   P << cam.fx / X[2], 0, -cam.fx * X[0] / (X[2] * X[2]), 0, cam.fy / X[2], -cam.fy * X[1] / (X[2] * X[2]);
   const Eigen::Matrix2d Cp = P * C * P.transpose();
   out.sigma_px = {std::sqrt(std::max(0.0, Cp(0, 0))), std::sqrt(std::max(0.0, Cp(1, 1)))};
-  out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))), std::sqrt(std::max(0.0, C(2, 2)))};
+  out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))),
+                  std::sqrt(std::max(0.0, C(2, 2)))};
   out.sigma_3d_mm = std::sqrt(std::max(0.0, C.trace()));
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (C(i, j) + C(j, i));

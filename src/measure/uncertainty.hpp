@@ -16,10 +16,10 @@ namespace sphered {
 
 struct SphereSigma {
   bool ok = false;
-  cv::Point2d sigma_px;   // 1 sigma of the corrected centre, undistorted px
-  cv::Vec3d sigma_mm;     // 1 sigma of the 3D centre per camera axis
-  cv::Matx33d cov_mm;     // the 3D centre's full covariance, mm^2 (a target's pose weights by it)
-  double sigma_3d_mm = 0; // sqrt of the covariance's trace: RMS of the 3D error
+  cv::Point2d sigma_px;    // 1 sigma of the corrected centre, undistorted px
+  cv::Vec3d sigma_mm;      // 1 sigma of the 3D centre per camera axis
+  cv::Matx33d cov_mm;      // the 3D centre's full covariance, mm^2 (a target's pose weights by it)
+  double sigma_3d_mm = 0;  // sqrt of the covariance's trace: RMS of the 3D error
 };
 
 // cov: covariance of (cx, cy, l11, l12, l22) of `ellipse` (EllipseFit::param_cov).
@@ -35,7 +35,7 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
 // correlation (EllipseFit::corr_points); the centre's through the projection.
 // For a partial arc, where the ellipse's two extra shape parameters are
 // poorly held and the sphere model (3 parameters) is not.
-SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam,
-                                 double radius_mm, const cv::Vec3d& X_mm, double corr_points);
+SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam, double radius_mm,
+                                 const cv::Vec3d& X_mm, double corr_points);
 
 }  // namespace sphered

@@ -161,7 +161,7 @@ class ModelTable {
   static constexpr double U0 = -0.9, DU = 0.005;
   static constexpr int NS = 81;  // s nodes at j * DS
   static constexpr double DS = 0.01;
-  static constexpr int NF = 6;   // B11, B20, B31, E11, E20, E31
+  static constexpr int NF = 6;  // B11, B20, B31, E11, E20, E31
   static constexpr double s_max() { return (NS - 1) * DS; }
   static double u_node(int i) { return U0 + (i + 0.5) * DU; }
 
@@ -218,8 +218,8 @@ class ModelTable {
 // K = Z'11/k; d* are the first-order curvature slopes.
 struct Slice {
   using Curve = std::array<double, ModelTable::NU>;
-  double s = 0;  // width in unit-disk units
-  double inv_slope0 = 1;  // 1 / R'(0), for the inversion's first guess
+  double s = 0;              // width in unit-disk units
+  double inv_slope0 = 1;     // 1 / R'(0), for the inversion's first guess
   double q_guess_scale = 0;  // d(u^2)/dQ over the range, for invert_Q's first guess
   Curve R{}, dR{}, Q{}, dQ{}, K{}, dK{};
   // Node range [lo, hi] that is built and searched: |u| up to the largest
@@ -406,8 +406,8 @@ template <int N>
   correlate_u8_wide<N>(tl, step, p, z);
 }
 // SPHERED_DISABLE_AVX2=1 forces the baseline loop (the tests run both).
-const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
-                       std::getenv("SPHERED_DISABLE_AVX2") == nullptr;
+const bool kHaveAvx2 =
+    __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && std::getenv("SPHERED_DISABLE_AVX2") == nullptr;
 #endif
 
 template <int N>
@@ -480,9 +480,9 @@ bool window_fits(const cv::Mat& img, cv::Point p, int r) {
 
 // Rotated moments of one window.
 struct WindowMoments {
-  double z11 = 0;        // |Z11| = Z'11
+  double z11 = 0;                    // |Z11| = Z'11
   double z20 = 0, z31 = 0, z40 = 0;  // Z20, Z'31 (real after rotation), Z40
-  double nx = 0, ny = 0;  // unit normal, dark -> bright, image axes
+  double nx = 0, ny = 0;             // unit normal, dark -> bright, image axes
   bool valid = false;
 };
 
@@ -544,7 +544,6 @@ struct EdgeScratch::Impl : Scratch {};
 
 namespace {
 
-
 // Signed local curvature from the normals: along the edge dn/ds = -c t. Per
 // 8 x 8 px cell the sums of P, n, P n^T and P P^T are accumulated; over the
 // 3 x 3 block of cells around each point, with t the tangent of the mean
@@ -590,7 +589,8 @@ void estimate_curvature(std::vector<Record>& recs, Scratch& sc) {
       if (cells[static_cast<std::size_t>(cy * gw + cx)].n == 0) continue;
       CellSums a;
       for (int yy = std::max(0, cy - 1); yy <= std::min(gh - 1, cy + 1); ++yy)
-        for (int xx = std::max(0, cx - 1); xx <= std::min(gw - 1, cx + 1); ++xx) a += cells[static_cast<std::size_t>(yy * gw + xx)];
+        for (int xx = std::max(0, cx - 1); xx <= std::min(gw - 1, cx + 1); ++xx)
+          a += cells[static_cast<std::size_t>(yy * gw + xx)];
       if (a.n < 6) continue;
       const double inv = 1 / a.n;
       const double mx = a.px * inv, my = a.py * inv, mnx = a.nx * inv, mny = a.ny * inv;
@@ -665,12 +665,11 @@ MaskSet make_masks(int N) {
 Moments moments_at(const cv::Mat& gray, const MaskSet& masks, cv::Point p) {
   Moments out;
   const int r = masks.N / 2;
-  if (gray.channels() != 1 || p.x - r < 0 || p.y - r < 0 || p.x + r >= gray.cols || p.y + r >= gray.rows)
-    return out;
+  if (gray.channels() != 1 || p.x - r < 0 || p.y - r < 0 || p.x + r >= gray.cols || p.y + r >= gray.rows) return out;
   const int depth = gray.depth();
   if (depth != CV_8U && depth != CV_16U && depth != CV_32F && depth != CV_64F) return out;
   double z[kMoments] = {0, 0, 0, 0, 0, 0, 0};
-  const cv::Mat* mats[kMoments] = {&masks.M00, &masks.M11re, &masks.M11im, &masks.M20,
+  const cv::Mat* mats[kMoments] = {&masks.M00,   &masks.M11re, &masks.M11im, &masks.M20,
                                    &masks.M31re, &masks.M31im, &masks.M40};
   for (int i = 0; i < masks.N; ++i)
     for (int j = 0; j < masks.N; ++j) {
@@ -754,8 +753,8 @@ WidthEstimate estimate_width(const std::vector<Record>& recs, double half_a, dou
   Slice &sa = sc.slice_a, &sb = sc.slice_b, &sa2 = sc.slice_c, &sb2 = sc.slice_d;
   // Seeded: start at last frame's width and take one step per stage (the
   // iteration's fixed point moves only by this frame's noise).
-  const bool seeded = seed && std::isfinite(seed->var_q) && std::isfinite(seed->var_r) && seed->var_q >= 0 &&
-                      seed->var_r >= 0;
+  const bool seeded =
+      seed && std::isfinite(seed->var_q) && std::isfinite(seed->var_r) && seed->var_q >= 0 && seed->var_r >= 0;
   double var = seeded ? std::clamp(seed->var_q, 0.0, var_max) : std::clamp(mode_center(w, kModeFraction), 0.0, var_max);
   for (int it = 0; it < (seeded ? 1 : 3); ++it) {
     const double sg = std::sqrt(var);
@@ -851,12 +850,12 @@ namespace {
 // What one detect() call runs: the window pair, its masks and the decisions
 // the parameters imply.
 struct DetectPlan {
-  bool improved = true;   // 7x7 + 9x9 (else the classic single window)
-  bool estimate = true;   // width estimated from the data
-  bool partner = true;    // the N + 2 window is evaluated (improved, or the width estimate)
+  bool improved = true;  // 7x7 + 9x9 (else the classic single window)
+  bool estimate = true;  // width estimated from the data
+  bool partner = true;   // the N + 2 window is evaluated (improved, or the width estimate)
   int n_main = 7, n_partner = 9;
   double half_main = 3.5, half_partner = 4.5;
-  int r_load = 4;         // window radius a candidate needs inside the image
+  int r_load = 4;  // window radius a candidate needs inside the image
   // The spread test's limit. The three estimates' noise in px grows with the
   // window (the same image noise spread over a wider edge), so a defocus
   // level's wider pair scales it by N / 7; the 7x7 / 9x9 pair keeps
@@ -1115,11 +1114,11 @@ EdgeStats EdgeDetector::detect(const cv::Mat& gray, std::span<const cv::Point> c
   const double u_max = std::min(0.9, (params_.max_offset_px + 0.75) / pl.half_main);
   for (Slice* sl : {&sc.slice_a, &sc.slice_b, &sc.slice_c, &sc.slice_d, &sc.slice_q}) sl->set_range(u_max);
 
-  gather_moments(gray, candidates, pl, params_, sc.recs, st);                                  // pass 1
-  if (params_.curvature_correction && sc.recs.size() >= 5) estimate_curvature(sc.recs, sc);   // pass 2
-  choose_width(pl, params_, seed, sc, st);                                                     // pass 3
-  final_estimates(pl, params_, sc, st);                                                        // pass 4
-  window_agreement(pl, sc, out, st);                                                           // pass 5
+  gather_moments(gray, candidates, pl, params_, sc.recs, st);                                // pass 1
+  if (params_.curvature_correction && sc.recs.size() >= 5) estimate_curvature(sc.recs, sc);  // pass 2
+  choose_width(pl, params_, seed, sc, st);                                                   // pass 3
+  final_estimates(pl, params_, sc, st);                                                      // pass 4
+  window_agreement(pl, sc, out, st);                                                         // pass 5
   return st;
 }
 

@@ -67,7 +67,8 @@ namespace sphered::zernike {
 
 enum class Operator { classic, improved };
 // edges.operator
-inline constexpr EnumTable<Operator, 2> kOperatorNames{{{Operator::improved, "improved"}, {Operator::classic, "classic"}}};
+inline constexpr EnumTable<Operator, 2> kOperatorNames{
+    {{Operator::improved, "improved"}, {Operator::classic, "classic"}}};
 const char* to_string(Operator op);
 
 // Area-integrated masks of the conjugate Zernike polynomials over an N x N
@@ -110,26 +111,26 @@ struct EdgeParams {
 };
 
 struct EdgePoint {
-  double x = 0, y = 0;       // sub-pixel edge position, pixels (distorted image)
-  double nx = 0, ny = 0;     // unit normal, from dark to bright
-  double contrast = 0;       // step height k, grey levels
-  double offset_px = 0;      // signed distance from the pixel centre along the normal
-  double spread_px = 0;      // spread of the distance estimates (improved only)
-  double curvature = 0;      // signed local curvature used, 1/px (> 0: bright side convex)
+  double x = 0, y = 0;    // sub-pixel edge position, pixels (distorted image)
+  double nx = 0, ny = 0;  // unit normal, from dark to bright
+  double contrast = 0;    // step height k, grey levels
+  double offset_px = 0;   // signed distance from the pixel centre along the normal
+  double spread_px = 0;   // spread of the distance estimates (improved only)
+  double curvature = 0;   // signed local curvature used, 1/px (> 0: bright side convex)
 };
 
 struct EdgeStats {
   int candidates = 0, accepted = 0;
-  int skipped_border = 0;      // candidates whose window left the image
-  int rejected_contrast = 0;   // k < min_contrast
-  int rejected_offset = 0;     // |offset| > max_offset_px
-  int rejected_spread = 0;     // estimates or windows disagree (improved only)
+  int skipped_border = 0;     // candidates whose window left the image
+  int rejected_contrast = 0;  // k < min_contrast
+  int rejected_offset = 0;    // |offset| > max_offset_px
+  int rejected_spread = 0;    // estimates or windows disagree (improved only)
   // Improved only: the adaptive limits of the 7x7 / 9x9 agreement tests used
   // in this call (|l1 - l3| in px, |k1 - k2| / (k1 + k2)).
   double agreement_limit_px = 0;
   double contrast_agreement_limit = 0;
-  double edge_width_px = 0;    // width used for the ramp correction (ramp half-width, px)
-  double blur_sigma_px = 0;    // the same width as a Gaussian sigma (edge_width_px / sqrt(3))
+  double edge_width_px = 0;      // width used for the ramp correction (ramp half-width, px)
+  double blur_sigma_px = 0;      // the same width as a Gaussian sigma (edge_width_px / sqrt(3))
   bool width_estimated = false;  // true when edge_width_px came from this call's data
   int width_samples = 0;         // candidates that entered the width estimate
   // The estimate's two widths (sigma^2, px^2: for the Z20 and the Z31 estimates);
@@ -165,8 +166,7 @@ class EdgeDetector {
   // Appends accepted points to `out`. All candidates of one call should belong
   // to one object (one blob's band): the edge width and the curvature are
   // estimated from them jointly. Never throws on image content.
-  EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates,
-                   std::vector<EdgePoint>& out) const;
+  EdgeStats detect(const cv::Mat& gray, std::span<const cv::Point> candidates, std::vector<EdgePoint>& out) const;
   // Same, with the previous frame's width of this object as the starting point
   // of the width estimate: it is still estimated from this call's data, but one
   // refinement step per stage replaces the search from scratch.
@@ -188,8 +188,8 @@ class EdgeDetector {
   // table ends. Level L runs the pair (N, N + 2), N = 7 + 4 L, chosen as the
   // smallest with sqrt(var_r) <= kMaxWidthPerHalfWindow * N / 2. Measured
   // against two alternatives (docs/measurement.md): this is the most accurate.
-  static constexpr int kWindowLevels = 4;                  // N = 7, 11, 15, 19
-  static constexpr double kMaxWidthPerHalfWindow = 0.48;   // s at which a level hands over
+  static constexpr int kWindowLevels = 4;                 // N = 7, 11, 15, 19
+  static constexpr double kMaxWidthPerHalfWindow = 0.48;  // s at which a level hands over
   static constexpr int window_of_level(int level) { return 7 + 4 * level; }
   // The level whose window suits an edge of effective width var_r (px^2,
   // EdgeStats::width_var_r); 0 for the classic operator.

@@ -49,8 +49,8 @@ HandleOutcome device_identification(std::span<const std::uint8_t> frame, std::sp
   const std::uint8_t code = pdu[2];
   std::uint8_t object = pdu[3];
   const DeviceIdentity& id = sphered_identity();
-  const std::array<const std::string*, 7> objects{&id.vendor_name,  &id.product_code, &id.revision,
-                                                  &id.vendor_url,   &id.product_name, &id.model_name,
+  const std::array<const std::string*, 7> objects{&id.vendor_name,          &id.product_code, &id.revision,
+                                                  &id.vendor_url,           &id.product_name, &id.model_name,
                                                   &id.user_application_name};
   std::uint8_t first = 0, last = 0;
   switch (code) {
@@ -65,8 +65,7 @@ HandleOutcome device_identification(std::span<const std::uint8_t> frame, std::sp
       if (object >= objects.size()) return exception_reply(out, frame, fc::encapsulated, ex::illegal_address);
       first = last = object;
       break;
-    default:
-      return exception_reply(out, frame, fc::encapsulated, ex::illegal_value);
+    default: return exception_reply(out, frame, fc::encapsulated, ex::illegal_value);
   }
   // Stream access: an unknown start object restarts at the first (spec 6.21).
   if (code != 4) first = (object >= first && object <= last) ? object : first;
@@ -92,8 +91,8 @@ HandleOutcome device_identification(std::span<const std::uint8_t> frame, std::sp
 }  // namespace
 
 const DeviceIdentity& sphered_identity() {
-  static const DeviceIdentity id{"sphered project", "sphered", kVersion, "", "sphered",
-                                 "sphere-target measurement daemon", "sphered"};
+  static const DeviceIdentity id{
+      "sphered project", "sphered", kVersion, "", "sphered", "sphere-target measurement daemon", "sphered"};
   return id;
 }
 
@@ -124,25 +123,21 @@ HandleOutcome handle_frame(std::span<const std::uint8_t> frame, RegisterBackend&
   switch (function) {
     case fc::read_holding:
     case fc::read_input:
-    case fc::write_single:
-      expected = 5;
-      break;
+    case fc::write_single: expected = 5; break;
     case fc::write_multiple:
       if (pdu.size() < 6) return HandleOutcome{true, ex::none, true};
       expected = 6u + pdu[5];
       break;
-    case fc::report_server_id:
-      expected = 1;
-      break;
+    case fc::report_server_id: expected = 1; break;
     case fc::encapsulated:
       expected = pdu.size();  // checked per MEI type below
       break;
-    default:
-      known = false;
+    default: known = false;
   }
   if (known && pdu.size() != expected) return HandleOutcome{true, ex::none, function == fc::write_multiple};
 
-  if (policy.unit_id >= 0 && unit != policy.unit_id) return exception_reply(out, frame, function & 0x7F, ex::gateway_target);
+  if (policy.unit_id >= 0 && unit != policy.unit_id)
+    return exception_reply(out, frame, function & 0x7F, ex::gateway_target);
   if (!known) return exception_reply(out, frame, function & 0x7F, ex::illegal_function);
 
   switch (function) {
@@ -197,10 +192,8 @@ HandleOutcome handle_frame(std::span<const std::uint8_t> frame, RegisterBackend&
       end_reply(out, at);
       return {};
     }
-    case fc::encapsulated:
-      return device_identification(frame, pdu, out);
-    default:
-      break;
+    case fc::encapsulated: return device_identification(frame, pdu, out);
+    default: break;
   }
   return exception_reply(out, frame, function & 0x7F, ex::illegal_function);
 }

@@ -20,9 +20,9 @@
 
 namespace sphered::modbus {
 
-inline constexpr std::size_t kMbapHeaderSize = 7;   // transaction(2) protocol(2) length(2) unit(1)
-inline constexpr std::uint16_t kMinMbapLength = 2;  // unit id + function code
-inline constexpr std::uint16_t kMaxMbapLength = 254;  // unit id + 253-byte PDU
+inline constexpr std::size_t kMbapHeaderSize = 7;                 // transaction(2) protocol(2) length(2) unit(1)
+inline constexpr std::uint16_t kMinMbapLength = 2;                // unit id + function code
+inline constexpr std::uint16_t kMaxMbapLength = 254;              // unit id + 253-byte PDU
 inline constexpr std::size_t kMaxFrameSize = 6 + kMaxMbapLength;  // 260
 
 namespace fc {
@@ -91,9 +91,9 @@ struct DeviceIdentity {
 const DeviceIdentity& sphered_identity();
 
 struct HandleOutcome {
-  bool close = false;          // framing violation: drop the connection, send nothing
+  bool close = false;                 // framing violation: drop the connection, send nothing
   std::uint8_t exception = ex::none;  // exception code sent, if any
-  bool write = false;          // the request was a write (FC06/FC16)
+  bool write = false;                 // the request was a write (FC06/FC16)
 };
 
 // Handles one complete frame (as found by scan_frame: status == frame) and

@@ -7,7 +7,6 @@
 
 namespace sphered {
 
-
 std::vector<std::pair<int, int>> ModbusConfig::effective_distance_pairs() const {
   if (!distance_pairs.empty()) return distance_pairs;
   std::vector<std::pair<int, int>> d;
@@ -36,8 +35,10 @@ ModbusConfig parse_modbus_config(ConfigSection& s) {
   m.port = static_cast<int>(s.integer("port", m.port, 1, 65535));
   m.max_clients = static_cast<int>(s.integer("max_clients", m.max_clients, 1, 256));
   m.allow = parse_ip_networks(s, "allow");
-  if (s.has("write_allow")) m.write_allow = parse_ip_networks(s, "write_allow");
-  else s.raw("write_allow");  // an explicit null means "unset"
+  if (s.has("write_allow"))
+    m.write_allow = parse_ip_networks(s, "write_allow");
+  else
+    s.raw("write_allow");  // an explicit null means "unset"
   m.float_word_order = s.choice("float_word_order", m.float_word_order, kFloatWordOrderNames);
   m.plc_watchdog_ms = static_cast<int>(s.integer("plc_watchdog_ms", m.plc_watchdog_ms, 0, 3600000));
   m.result_queue_depth = static_cast<int>(s.integer("result_queue_depth", m.result_queue_depth, 8, 4096));
@@ -47,7 +48,8 @@ ModbusConfig parse_modbus_config(ConfigSection& s) {
   // 0 = follow camera.frame_timeout_ms (load_config fills it in).
   m.result_max_age_ms = static_cast<int>(s.integer("result_max_age_ms", 0, 0, 3600000));
   if (m.result_max_age_ms > 0 && m.result_max_age_ms < 10)
-    s.fail("result_max_age_ms", std::to_string(m.result_max_age_ms), "must be 0 (camera.frame_timeout_ms) or in [10, 3600000]");
+    s.fail("result_max_age_ms", std::to_string(m.result_max_age_ms),
+           "must be 0 (camera.frame_timeout_ms) or in [10, 3600000]");
   if (m.result_max_age_ms == 0) m.result_max_age_ms = -1;
 
   if (YAML::Node n = s.raw("distance_pairs")) {

@@ -23,8 +23,13 @@ TriggerGate::Observation TriggerGate::observe() const {
 
 PlcStateMachine::PlcStateMachine(const ModbusConfig& config, StatusBoard& status, MeasurementControl& control,
                                  TriggerGate& gate, SteadyTime start)
-    : cfg_(config), pairs_(config.effective_distance_pairs()), board_(status), control_(control), gate_(gate),
-      start_(start), now_(start) {
+    : cfg_(config),
+      pairs_(config.effective_distance_pairs()),
+      board_(status),
+      control_(control),
+      gate_(gate),
+      start_(start),
+      now_(start) {
   encode_result(nullptr, pairs_, cfg_.float_word_order, image_);
   // The control register starts at 0 (continuous, online, unbuffered): make
   // MeasurementControl agree, whatever state a previous server left.
@@ -84,8 +89,9 @@ void PlcStateMachine::on_result(const ResultEvent& ev) {
   if (queue_.size() >= static_cast<std::size_t>(cfg_.result_queue_depth)) {
     // Keep what the PLC has not seen yet; the newest result is the one lost.
     ++counters_.results_dropped_overrun;
-    if (!overrun_) spdlog::warn("modbus: buffered results queue full ({}): result {} dropped, overrun set",
-                                cfg_.result_queue_depth, ev.result->result_seq);
+    if (!overrun_)
+      spdlog::warn("modbus: buffered results queue full ({}): result {} dropped, overrun set", cfg_.result_queue_depth,
+                   ev.result->result_seq);
     overrun_ = true;
     return;
   }
@@ -150,8 +156,9 @@ void PlcStateMachine::refresh_status() {
   set(status_bit::offline, control_.offline());
   set(status_bit::result_stale, stale);
   set(status_bit::output_failing, board_.output_failing.load());
-  set(status_bit::scale_alarm, shown_ && std::any_of(shown_->measurement.targets.begin(), shown_->measurement.targets.end(),
-                                                     [](const TargetResult& t) { return t.scale_alarm; }));
+  set(status_bit::scale_alarm,
+      shown_ && std::any_of(shown_->measurement.targets.begin(), shown_->measurement.targets.end(),
+                            [](const TargetResult& t) { return t.scale_alarm; }));
   image_[ir::status] = s;
   image_[ir::error_code] = static_cast<std::uint16_t>(err);
   put_u32(&image_[ir::heartbeat], heartbeat_);
@@ -236,7 +243,8 @@ void PlcStateMachine::apply_control(std::uint16_t v) {
       latched_pose_.index = holding_[hr::pose_index];
       latched_pose_.convention = holding_[hr::pose_convention];
       for (int k = 0; k < hr::kPoseValues; ++k)
-        latched_pose_.values[static_cast<std::size_t>(k)] = get_f32(&holding_[hr::pose_values + 2 * k], cfg_.float_word_order);
+        latched_pose_.values[static_cast<std::size_t>(k)] =
+            get_f32(&holding_[hr::pose_values + 2 * k], cfg_.float_word_order);
       busy_ = ack_ = true;
       ++counters_.triggers_accepted;
     } else {

@@ -51,8 +51,8 @@ class TriggerGate {
 // A robot flange pose from holding 10..25 (live registration capture,
 // docs/registration.md), latched at an accepted trigger's rising edge.
 struct RobotPoseSample {
-  std::uint16_t index = 0;        // holding 10: the robot's pose number (0 = do not record)
-  std::uint16_t convention = 0;   // holding 11: 1 kuka, 2 abb, 3 fanuc, 4 ur
+  std::uint16_t index = 0;                       // holding 10: the robot's pose number (0 = do not record)
+  std::uint16_t convention = 0;                  // holding 11: 1 kuka, 2 abb, 3 fanuc, 4 ur
   std::array<double, hr::kPoseValues> values{};  // holding 12..25, decoded float32
 };
 // Called on the poll thread with the pose and the result that answers its
@@ -116,11 +116,11 @@ class PlcStateMachine final : public RegisterBackend {
   RegisterBlock image_{};
   std::array<std::uint16_t, kWritableCount> holding_{};
 
-  std::shared_ptr<const PublishedResult> shown_;   // the result in the registers
-  std::shared_ptr<const PublishedResult> latest_;  // newest seen, shown when leaving buffered mode
+  std::shared_ptr<const PublishedResult> shown_;              // the result in the registers
+  std::shared_ptr<const PublishedResult> latest_;             // newest seen, shown when leaving buffered mode
   std::deque<std::shared_ptr<const PublishedResult>> queue_;  // buffered: unacknowledged, front is shown
-  SteadyTime shown_at_{};                // when shown_ was put in the registers (poll-thread clock)
-  bool shown_answers_trigger_ = false;    // trigger mode: shown_ is the answer to the last accepted trigger
+  SteadyTime shown_at_{};               // when shown_ was put in the registers (poll-thread clock)
+  bool shown_answers_trigger_ = false;  // trigger mode: shown_ is the answer to the last accepted trigger
   bool completed_toggle_ = false;
   bool busy_ = false, ack_ = false;
   std::uint64_t awaited_trigger_ = 0;
@@ -130,8 +130,8 @@ class PlcStateMachine final : public RegisterBackend {
   std::uint32_t heartbeat_ = 0;
   PlcCounters counters_;
   PoseRecorder recorder_;
-  RobotPoseSample latched_pose_;                  // of the trigger being answered
-  std::uint64_t recorded_seq_ = 0;                // result that carries the recorded pose
+  RobotPoseSample latched_pose_;    // of the trigger being answered
+  std::uint64_t recorded_seq_ = 0;  // result that carries the recorded pose
   std::uint16_t recorded_index_ = 0;
   bool have_recorded_ = false;
 };

@@ -30,7 +30,9 @@ void put_f32(std::uint16_t* r, float v, FloatWordOrder order) {
 }
 
 std::uint32_t get_u32(const std::uint16_t* r) { return (static_cast<std::uint32_t>(r[0]) << 16) | r[1]; }
-std::uint64_t get_u64(const std::uint16_t* r) { return (static_cast<std::uint64_t>(get_u32(r)) << 32) | get_u32(r + 2); }
+std::uint64_t get_u64(const std::uint16_t* r) {
+  return (static_cast<std::uint64_t>(get_u32(r)) << 32) | get_u32(r + 2);
+}
 
 float get_f32(const std::uint16_t* r, FloatWordOrder order) {
   const std::uint32_t bits = order == FloatWordOrder::abcd ? (static_cast<std::uint32_t>(r[0]) << 16) | r[1]
@@ -87,7 +89,8 @@ void encode_targets(const Measurement& m, std::uint32_t seq, FloatWordOrder orde
         f(static_cast<std::uint16_t>(ir::target::sigma_position + 2 * k), st[k]);
         f(static_cast<std::uint16_t>(ir::target::sigma_rotation + 2 * k), sr[k]);
       }
-      for (int k = 0; k < 4; ++k) f(static_cast<std::uint16_t>(ir::target::quaternion + 2 * k), q[static_cast<std::size_t>(k)]);
+      for (int k = 0; k < 4; ++k)
+        f(static_cast<std::uint16_t>(ir::target::quaternion + 2 * k), q[static_cast<std::size_t>(k)]);
       f(ir::target::rms, tr.rms_mm);
     }
     if (std::isfinite(tr.running_scale_error_ppm)) {
@@ -142,7 +145,8 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
     if (s->valid) {
       valid = static_cast<std::uint16_t>(valid | (1u << i));
       for (int k = 0; k < 3; ++k) put_f32(base + 2 * k, static_cast<float>(s->position_mm[k]), order);
-      if (std::isfinite(s->sigma_3d_mm)) put_f32(&b[ir::sphere_sigma + 2 * i], static_cast<float>(s->sigma_3d_mm), order);
+      if (std::isfinite(s->sigma_3d_mm))
+        put_f32(&b[ir::sphere_sigma + 2 * i], static_cast<float>(s->sigma_3d_mm), order);
       if (m.base_frame && std::isfinite(s->position_base_mm[0])) {
         std::uint16_t* bb = &b[ir::base_spheres + ir::kBaseStride * i];
         for (int k = 0; k < 3; ++k) put_f32(bb + 2 * k, static_cast<float>(s->position_base_mm[k]), order);

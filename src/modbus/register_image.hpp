@@ -27,7 +27,7 @@ float get_f32(const std::uint16_t* r, FloatWordOrder order);
 // Fills every result field (registers 6..121, the target blocks, and the constant words 0, 1, 19)
 // from `r` (nullptr = nothing published yet: seq 0, counts 0, NaN slots).
 // Status, error and heartbeat (2..5) are left to the caller.
-void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>> distance_pairs,
-                   FloatWordOrder order, RegisterBlock& block);
+void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>> distance_pairs, FloatWordOrder order,
+                   RegisterBlock& block);
 
 }  // namespace sphered::modbus

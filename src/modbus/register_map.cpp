@@ -5,7 +5,6 @@
 #include <sstream>
 #include <vector>
 
-
 namespace sphered {
 
 // to_string(ErrorCode) lives in src/runtime/status.cpp; error_code_table()
@@ -31,20 +30,21 @@ constexpr std::array kInput{
     RegisterEntry{ir::n_distances, 1, RegType::u16, "number of valid distance slots M"},
     RegisterEntry{ir::valid_bits, 1, RegType::bits, "bit i: sphere slot i holds a valid sphere"},
     RegisterEntry{ir::word_order, 1, RegType::u16, "float word order in use: 0 = ABCD (high word first), 1 = CDAB"},
-    RegisterEntry{ir::spheres, kMaxSpheres * ir::kSphereStride, RegType::f32,
+    RegisterEntry{ir::spheres, kMaxSpheres* ir::kSphereStride, RegType::f32,
                   "8 spheres × {x mm, y mm, z mm, fit rms px}: sphere i at 20 + 8·i (camera frame)"},
     RegisterEntry{ir::distances, kMaxDistances * 2, RegType::f32,
                   "8 distances in mm, slot j at 84 + 2·j, for the configured pairs (default 0-1, 1-2, …, 6-7)"},
     RegisterEntry{ir::trigger_tag, 1, RegType::u16,
                   "trigger tag echoed from holding 1 for the trigger this result answers (0 in continuous mode)"},
-    RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16, "reserved, read 0 (target poses: the target blocks from 142)"},
+    RegisterEntry{ir::reserved, ir::reserved_end - ir::reserved + 1, RegType::u16,
+                  "reserved, read 0 (target poses: the target blocks from 142)"},
     RegisterEntry{ir::seq_end, 2, RegType::u32, "result sequence number again (seq end)"},
     RegisterEntry{ir::sigma_seq_begin, 2, RegType::u32,
                   "result sequence number (seq begin of the uncertainty block 122–141, = 6–7 of the same result)"},
     RegisterEntry{ir::sphere_sigma, kMaxSpheres * 2, RegType::f32,
                   "8 × 3D 1σ of sphere i's centre, mm, at 124 + 2·i (valid spheres; NaN otherwise)"},
     RegisterEntry{ir::sigma_seq_end, 2, RegType::u32, "result sequence number again (seq end of 122–141)"},
-    RegisterEntry{kTargetBase, kMaxTargets * kTargetStride, RegType::u16,
+    RegisterEntry{kTargetBase, kMaxTargets* kTargetStride, RegType::u16,
                   "4 target blocks of 48 registers, target t (config order) at 142 + 48·t (table below)"},
     RegisterEntry{ir::base_seq_begin, 2, RegType::u32,
                   "result sequence number (seq begin of the robot base frame block 334–403, = 6–7 of the same result)"},
@@ -52,7 +52,7 @@ constexpr std::array kInput{
                   "bit 0: `registration:` configured, the base-frame values below are served (else all NaN)"},
     RegisterEntry{ir::base_recorded_pose, 1, RegType::u16,
                   "robot pose index (holding 10) recorded with this result for the registration, 0 = not recorded"},
-    RegisterEntry{ir::base_spheres, kMaxSpheres * ir::kBaseStride, RegType::f32,
+    RegisterEntry{ir::base_spheres, kMaxSpheres* ir::kBaseStride, RegType::f32,
                   "8 spheres × {x mm, y mm, z mm, 3D 1σ mm} in the robot base frame: sphere i at 338 + 8·i "
                   "(valid spheres; NaN otherwise; docs/registration.md)"},
     RegisterEntry{ir::base_seq_end, 2, RegType::u32, "result sequence number again (seq end of 334–403)"},
@@ -87,7 +87,8 @@ constexpr std::array kTargetBits{
 constexpr std::array kHolding{
     RegisterEntry{hr::control, 1, RegType::bits, "control bits (table below), read/write"},
     RegisterEntry{hr::trigger_tag, 1, RegType::u16, "trigger tag, latched on the trigger's rising edge, read/write"},
-    RegisterEntry{hr::plc_heartbeat, 1, RegType::u16, "PLC heartbeat: change it more often than modbus.plc_watchdog_ms"},
+    RegisterEntry{hr::plc_heartbeat, 1, RegType::u16,
+                  "PLC heartbeat: change it more often than modbus.plc_watchdog_ms"},
     RegisterEntry{3, 7, RegType::u16, "reserved: written values are kept and read back, no effect"},
     RegisterEntry{hr::pose_index, 1, RegType::u16,
                   "robot pose index for live registration capture, latched at the trigger (0 = do not record)"},
@@ -109,7 +110,8 @@ constexpr std::array kStatus{
     BitEntry{status_bit::busy, "busy", "a trigger was accepted and its result is not published yet"},
     BitEntry{status_bit::trigger_ready, "trigger ready",
              "trigger mode on, not busy, trigger ack low, online, camera ok and (buffered mode) queue not full"},
-    BitEntry{status_bit::trigger_ack, "trigger ack", "the trigger's rising edge was accepted; drops when the PLC drops the trigger"},
+    BitEntry{status_bit::trigger_ack, "trigger ack",
+             "the trigger's rising edge was accepted; drops when the PLC drops the trigger"},
     BitEntry{status_bit::error, "error", "error code (register 3) is not 0"},
     BitEntry{status_bit::inspection_completed, "inspection completed", "toggles each time a new result is shown"},
     BitEntry{status_bit::heartbeat, "heartbeat", "toggles every second (bit 0 of the heartbeat counter)"},
@@ -182,10 +184,12 @@ std::string register_map_markdown() {
   std::ostringstream o;
   o << "### Input registers (FC04, read-only; mirrored at holding 1000–1403 for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
-  for (const auto& e : kInput) o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
+  for (const auto& e : kInput)
+    o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Holding registers (FC03; 0–25 also FC06/FC16)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
-  for (const auto& e : kHolding) o << "| " << range(e.first, e.count, 40000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
+  for (const auto& e : kHolding)
+    o << "| " << range(e.first, e.count, 40000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
   o << "\n### Status bits (input register 2)\n\n";
   bit_table(o, kStatus);
   o << "\n### Control bits (holding register 0; bits 6–15 must be 0, else exception 03)\n\n";
@@ -267,8 +271,7 @@ std::vector<Tag> tags() {
       for (int i = 0; i < kMaxSpheres; ++i)
         for (int k = 0; k < 4; ++k) {
           const auto a = static_cast<std::uint16_t>(ir::spheres + ir::kSphereStride * i + 2 * k);
-          out.push_back({"input", a, 2, 30001u + a, "float32", -1, -1,
-                         "sphere" + std::to_string(i) + "_" + kField[k],
+          out.push_back({"input", a, 2, 30001u + a, "float32", -1, -1, "sphere" + std::to_string(i) + "_" + kField[k],
                          "sphere slot " + std::to_string(i) + ": " + kField[k] + " (NaN = none)"});
         }
     } else if (e.first == ir::sphere_sigma) {  // the uncertainty block (issue #11): one float32 per sphere slot
@@ -297,11 +300,11 @@ std::vector<Tag> tags() {
                    tag ? std::string(tag) : "holding_" + std::to_string(e.first), e.content});
   }
   for (const auto& b : kStatus)
-    out.push_back({"status_bit", ir::status, 1, 30001u + ir::status, "bit", b.bit, -1, "status_" + snake(b.name),
-                   b.meaning});
+    out.push_back(
+        {"status_bit", ir::status, 1, 30001u + ir::status, "bit", b.bit, -1, "status_" + snake(b.name), b.meaning});
   for (const auto& b : kControl)
-    out.push_back({"control_bit", hr::control, 1, 40001u + hr::control, "bit", b.bit, -1, "control_" + snake(b.name),
-                   b.meaning});
+    out.push_back(
+        {"control_bit", hr::control, 1, 40001u + hr::control, "bit", b.bit, -1, "control_" + snake(b.name), b.meaning});
   for (const auto& c : kErrors)
     out.push_back({"error_code", ir::error_code, 1, 30001u + ir::error_code, "u16", -1, c.code,
                    std::string("error_") + c.name, c.meaning});
@@ -318,12 +321,14 @@ std::string csv_field(const std::string& s) {
 std::string json_string(const std::string& s) {
   std::string q = "\"";
   for (unsigned char c : s) {
-    if (c == '"' || c == '\\') q += '\\', q += static_cast<char>(c);
+    if (c == '"' || c == '\\')
+      q += '\\', q += static_cast<char>(c);
     else if (c < 0x20) {
       char buf[8];
       std::snprintf(buf, sizeof buf, "\\u%04x", c);
       q += buf;
-    } else q += static_cast<char>(c);
+    } else
+      q += static_cast<char>(c);
   }
   return q + "\"";
 }

@@ -13,7 +13,7 @@
 
 namespace sphered::modbus {
 
-inline constexpr std::uint16_t kMagic = 0x5350;    // "SP"
+inline constexpr std::uint16_t kMagic = 0x5350;  // "SP"
 inline constexpr std::uint16_t kMapVersion = 1;
 inline constexpr int kMaxSpheres = 8;
 inline constexpr int kMaxDistances = 8;
@@ -41,22 +41,22 @@ inline constexpr std::uint16_t magic = 0;
 inline constexpr std::uint16_t map_version = 1;
 inline constexpr std::uint16_t status = 2;
 inline constexpr std::uint16_t error_code = 3;
-inline constexpr std::uint16_t heartbeat = 4;       // u32
-inline constexpr std::uint16_t seq_begin = 6;       // u32
-inline constexpr std::uint16_t frame_counter = 8;   // u32
-inline constexpr std::uint16_t timestamp_us = 10;   // u64
-inline constexpr std::uint16_t latency_us = 14;     // u32
+inline constexpr std::uint16_t heartbeat = 4;      // u32
+inline constexpr std::uint16_t seq_begin = 6;      // u32
+inline constexpr std::uint16_t frame_counter = 8;  // u32
+inline constexpr std::uint16_t timestamp_us = 10;  // u64
+inline constexpr std::uint16_t latency_us = 14;    // u32
 inline constexpr std::uint16_t n_spheres = 16;
 inline constexpr std::uint16_t n_distances = 17;
 inline constexpr std::uint16_t valid_bits = 18;
 inline constexpr std::uint16_t word_order = 19;
-inline constexpr std::uint16_t spheres = 20;        // + kSphereStride * i: x, y, z, rms (float32 each)
+inline constexpr std::uint16_t spheres = 20;  // + kSphereStride * i: x, y, z, rms (float32 each)
 inline constexpr std::uint16_t kSphereStride = 8;
-inline constexpr std::uint16_t distances = 84;      // + 2 * j (float32)
-inline constexpr std::uint16_t trigger_tag = 100;   // tag of the trigger this result answers
-inline constexpr std::uint16_t reserved = 101;      // 101..119 read 0 (target poses are appended from 142)
+inline constexpr std::uint16_t distances = 84;     // + 2 * j (float32)
+inline constexpr std::uint16_t trigger_tag = 100;  // tag of the trigger this result answers
+inline constexpr std::uint16_t reserved = 101;     // 101..119 read 0 (target poses are appended from 142)
 inline constexpr std::uint16_t reserved_end = 119;
-inline constexpr std::uint16_t seq_end = 120;       // u32
+inline constexpr std::uint16_t seq_end = 120;  // u32
 // Appended after v1 (issue #11): per-sphere uncertainty.
 inline constexpr std::uint16_t sigma_seq_begin = 122;  // u32, = seq of the v1 block this belongs to
 inline constexpr std::uint16_t sphere_sigma = 124;     // + 2 * i: 3D 1 sigma of sphere i, mm (float32)
@@ -81,20 +81,20 @@ inline constexpr std::uint16_t reserved = 44;        // 44..45 read 0
 inline constexpr std::uint16_t seq_end = 46;         // u32
 }  // namespace target
 // Appended (issue #12): the spheres in the robot base frame (registration:).
-inline constexpr std::uint16_t base_seq_begin = 334;   // u32, = seq of the v1 block this belongs to
-inline constexpr std::uint16_t base_flags = 336;       // bit 0: registration configured (values below are served)
+inline constexpr std::uint16_t base_seq_begin = 334;      // u32, = seq of the v1 block this belongs to
+inline constexpr std::uint16_t base_flags = 336;          // bit 0: registration configured (values below are served)
 inline constexpr std::uint16_t base_recorded_pose = 337;  // robot pose index recorded with this result (0 = none)
-inline constexpr std::uint16_t base_spheres = 338;     // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
+inline constexpr std::uint16_t base_spheres = 338;        // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
 inline constexpr std::uint16_t kBaseStride = 8;
-inline constexpr std::uint16_t base_seq_end = 402;     // u32
+inline constexpr std::uint16_t base_seq_end = 402;  // u32
 }  // namespace ir
 
-namespace target_bit {  // bits of a target block's flags register
-inline constexpr int valid = 0;         // the pose is valid
-inline constexpr int in_view = 1;       // >= 2 of its spheres matched
-inline constexpr int outlier = 2;       // a matched sphere was left out (moved or damaged)
-inline constexpr int scale_alarm = 3;   // running scale error above targets[].max_scale_error_ppm
-inline constexpr int configured = 4;    // a target is configured for this block
+namespace target_bit {                 // bits of a target block's flags register
+inline constexpr int valid = 0;        // the pose is valid
+inline constexpr int in_view = 1;      // >= 2 of its spheres matched
+inline constexpr int outlier = 2;      // a matched sphere was left out (moved or damaged)
+inline constexpr int scale_alarm = 3;  // running scale error above targets[].max_scale_error_ppm
+inline constexpr int configured = 4;   // a target is configured for this block
 }  // namespace target_bit
 
 namespace hr {  // writable holding register addresses
@@ -141,13 +141,16 @@ inline constexpr std::uint16_t kDefinedMask = 0x003F;  // other bits set -> exce
 }  // namespace control_bit
 
 enum class RegType : std::uint8_t { u16, bits, u32, u64, f32 };
-inline constexpr EnumTable<RegType, 5> kRegTypeNames{
-    {{RegType::u16, "u16"}, {RegType::bits, "bits"}, {RegType::u32, "u32"}, {RegType::u64, "u64"}, {RegType::f32, "float32"}}};
+inline constexpr EnumTable<RegType, 5> kRegTypeNames{{{RegType::u16, "u16"},
+                                                      {RegType::bits, "bits"},
+                                                      {RegType::u32, "u32"},
+                                                      {RegType::u64, "u64"},
+                                                      {RegType::f32, "float32"}}};
 const char* to_string(RegType t);
 
 struct RegisterEntry {
   std::uint16_t first;
-  std::uint16_t count;    // registers covered
+  std::uint16_t count;  // registers covered
   RegType type;
   const char* content;
 };
@@ -160,7 +163,7 @@ struct BitEntry {
 
 struct ErrorEntry {
   std::uint16_t code;
-  const char* name;       // to_string(ErrorCode)
+  const char* name;  // to_string(ErrorCode)
   const char* meaning;
 };
 

@@ -109,7 +109,11 @@ struct Connection {
 
 struct ModbusServer::Impl {
   Impl(const ModbusConfig& c, ResultStore& r, StatusBoard& s, MeasurementControl& m)
-      : cfg(c), results(r), status(s), control(m), gate(std::make_shared<modbus::TriggerGate>(m)),
+      : cfg(c),
+        results(r),
+        status(s),
+        control(m),
+        gate(std::make_shared<modbus::TriggerGate>(m)),
         inbox(std::make_shared<ResultInbox>()) {}
 
   ModbusConfig cfg;
@@ -138,7 +142,7 @@ struct ModbusServer::Impl {
   std::optional<std::pair<std::vector<IpNetwork>, std::optional<std::vector<IpNetwork>>>> pending_access;
   void apply_access();
 
-  void bump(std::uint64_t ModbusServerStats::* f, std::uint64_t n = 1) {
+  void bump(std::uint64_t ModbusServerStats::*f, std::uint64_t n = 1) {
     std::lock_guard lk(stats_mu);
     st.*f += n;
   }
@@ -154,7 +158,8 @@ struct ModbusServer::Impl {
   // Connections still open (closed ones stay in `conns`, marked dead, until
   // run() drops them: the poll loop may hold pointers to them).
   std::size_t live_connections() const {
-    return static_cast<std::size_t>(std::count_if(conns.begin(), conns.end(), [](const Connection& c) { return !c.dead; }));
+    return static_cast<std::size_t>(
+        std::count_if(conns.begin(), conns.end(), [](const Connection& c) { return !c.dead; }));
   }
   void drain_inbox();
 };
@@ -188,7 +193,8 @@ void ModbusServer::start() {
   } else {
     throw StartupError("modbus: listen address '" + d.cfg.listen + "' is not an IPv4 or IPv6 address");
   }
-  if (d.cfg.port < 0 || d.cfg.port > 65535) throw StartupError("modbus: port " + std::to_string(d.cfg.port) + " out of range");
+  if (d.cfg.port < 0 || d.cfg.port > 65535)
+    throw StartupError("modbus: port " + std::to_string(d.cfg.port) + " out of range");
   const std::string where = d.cfg.listen + ":" + std::to_string(d.cfg.port);
   // Owned from here: every throw below closes it.
   UniqueFd fd(::socket(ss.ss_family, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
@@ -228,7 +234,8 @@ void ModbusServer::start() {
     }
     inbox->events.push_back({r, gate->observe()});
     const std::uint64_t one_event = 1;
-    if (inbox->wake_fd) [[maybe_unused]] auto n = ::write(inbox->wake_fd.get(), &one_event, sizeof one_event);
+    if (inbox->wake_fd) [[maybe_unused]]
+      auto n = ::write(inbox->wake_fd.get(), &one_event, sizeof one_event);
   });
   d.started = true;
   d.thread = std::thread([&d] { d.run(); });
@@ -245,7 +252,8 @@ void ModbusServer::stop() {
     std::lock_guard lk(d.inbox->mu);
     d.inbox->closed = true;
     const std::uint64_t one = 1;
-    if (d.inbox->wake_fd) [[maybe_unused]] auto n = ::write(d.inbox->wake_fd.get(), &one, sizeof one);
+    if (d.inbox->wake_fd) [[maybe_unused]]
+      auto n = ::write(d.inbox->wake_fd.get(), &one, sizeof one);
   }
   d.thread.join();
   d.conns.clear();  // closes every connection's socket
@@ -281,10 +289,11 @@ void ModbusServer::Impl::apply_access() {
     if (w != c.policy.may_write) ++changed;
     c.policy.may_write = w;
   }
-  spdlog::info("modbus: access lists reloaded ({} allow, {} write_allow entries); {} connections closed, {} changed "
-               "write permission",
-               cfg.allow.size(), cfg.write_allow ? std::to_string(cfg.write_allow->size()) : std::string("= allow"),
-               closed, changed);
+  spdlog::info(
+      "modbus: access lists reloaded ({} allow, {} write_allow entries); {} connections closed, {} changed "
+      "write permission",
+      cfg.allow.size(), cfg.write_allow ? std::to_string(cfg.write_allow->size()) : std::string("= allow"), closed,
+      changed);
 }
 
 ModbusServerStats ModbusServer::stats() const {
@@ -315,8 +324,8 @@ void ModbusServer::Impl::drain_inbox() {
 }
 
 bool ModbusServer::Impl::has_complete_frame(const Connection& c) {
-  return c.in_len > 0 &&
-         modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status != modbus::ScanStatus::need_more;
+  return c.in_len > 0 && modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status !=
+                             modbus::ScanStatus::need_more;
 }
 
 // Before refusing a client for want of a slot: connections whose peer has
@@ -388,7 +397,8 @@ void ModbusServer::Impl::accept_all(SteadyTime now) {
     if (live_connections() >= static_cast<std::size_t>(cfg.max_clients)) {
       bump(&ModbusServerStats::connections_refused);
       fd.reset();
-      if (refuse_log.allow(now)) spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
+      if (refuse_log.allow(now))
+        spdlog::warn("modbus: refused {}: modbus.max_clients ({}) reached", peer, cfg.max_clients);
       continue;
     }
     int one = 1;
@@ -478,7 +488,8 @@ void ModbusServer::Impl::process(Connection& c, SteadyTime now) {
       return;
     }
     sm->tick(now);
-    const auto res = modbus::handle_frame(std::span<const std::uint8_t>(c.in.data() + off, scan.size), *sm, c.policy, c.out);
+    const auto res =
+        modbus::handle_frame(std::span<const std::uint8_t>(c.in.data() + off, scan.size), *sm, c.policy, c.out);
     off += scan.size;
     c.tokens -= 1.0;
     c.last_request = now;
@@ -501,8 +512,8 @@ void ModbusServer::Impl::process(Connection& c, SteadyTime now) {
   }
   // A frame that has started but is not complete arms the partial-request timer.
   const bool head_partial =
-      c.in_len > 0 && modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status ==
-                          modbus::ScanStatus::need_more;
+      c.in_len > 0 &&
+      modbus::scan_frame(std::span<const std::uint8_t>(c.in.data(), c.in_len)).status == modbus::ScanStatus::need_more;
   if (head_partial && !c.partial) c.partial_since = now;
   c.partial = head_partial;
 }
@@ -563,7 +574,8 @@ void ModbusServer::Impl::run() {
       polled.push_back(&c);
     }
     const auto wait_ms = std::chrono::ceil<milliseconds>(wake - Clock::now()).count();
-    const int r = ::poll(fds.data(), fds.size(), static_cast<int>(std::clamp<long long>(wait_ms, 0, kMaxPollWait.count())));
+    const int r =
+        ::poll(fds.data(), fds.size(), static_cast<int>(std::clamp<long long>(wait_ms, 0, kMaxPollWait.count())));
     if (r < 0) {
       if (errno == EINTR) continue;
       spdlog::error("modbus: poll(): {}", std::strerror(errno));
@@ -576,8 +588,10 @@ void ModbusServer::Impl::run() {
       Connection& c = *polled[i];
       const short re = fds[i + 2].revents;
       if (re & POLLOUT) flush(c);
-      if (!c.dead && c.eof && (re & (POLLHUP | POLLERR))) close_conn(c, "peer gone");
-      else if (!c.dead && (re & (POLLIN | POLLHUP | POLLERR))) read_from(c);
+      if (!c.dead && c.eof && (re & (POLLHUP | POLLERR)))
+        close_conn(c, "peer gone");
+      else if (!c.dead && (re & (POLLIN | POLLHUP | POLLERR)))
+        read_from(c);
     }
   }
 }

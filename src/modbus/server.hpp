@@ -36,13 +36,13 @@ struct RobotPoseSample;
 
 struct ModbusServerStats {
   std::uint64_t connections_accepted = 0;
-  std::uint64_t connections_refused = 0;    // not in modbus.allow, or max_clients reached
+  std::uint64_t connections_refused = 0;          // not in modbus.allow, or max_clients reached
   std::uint64_t connections_closed_protocol = 0;  // malformed framing (bad protocol id, length, mismatch)
   std::uint64_t connections_closed_timeout = 0;   // idle or partial-request timeout
-  std::uint64_t connections_evicted = 0;    // idle longest when a new client found every slot taken
+  std::uint64_t connections_evicted = 0;          // idle longest when a new client found every slot taken
   std::uint64_t requests = 0;
-  std::uint64_t exceptions = 0;             // exception responses sent
-  std::uint64_t writes_refused = 0;         // writes from clients outside modbus.write_allow
+  std::uint64_t exceptions = 0;      // exception responses sent
+  std::uint64_t writes_refused = 0;  // writes from clients outside modbus.write_allow
   std::uint64_t results_seen = 0;
   std::uint64_t results_dropped_overrun = 0;  // buffered mode: queue full
   std::uint32_t clients_now = 0;

@@ -26,7 +26,8 @@ Eigen::MatrixXd matrix(ConfigSection& s, const std::string& key, int rows, int c
   Eigen::MatrixXd m(rows, cols);
   for (int r = 0; r < rows; ++r) {
     const YAML::Node row = n[static_cast<std::size_t>(r)];
-    if (!row.IsSequence() || static_cast<int>(row.size()) != cols) throw ConfigError(kp, ConfigSection::render(n), rule);
+    if (!row.IsSequence() || static_cast<int>(row.size()) != cols)
+      throw ConfigError(kp, ConfigSection::render(n), rule);
     for (int c = 0; c < cols; ++c) {
       double v = 0;
       const YAML::Node e = row[static_cast<std::size_t>(c)];
@@ -41,8 +42,7 @@ Eigen::MatrixXd matrix(ConfigSection& s, const std::string& key, int rows, int c
 Eigen::Vector3d vec3(ConfigSection& s, const std::string& key, double min, double max, const std::string& what) {
   const auto v = s.numbers(key, 3, 3);
   for (double x : v)
-    if (!std::isfinite(x) || x < min || x > max)
-      s.fail(key, ConfigSection::render(s.raw(key)), "must be " + what);
+    if (!std::isfinite(x) || x < min || x > max) s.fail(key, ConfigSection::render(s.raw(key)), "must be " + what);
   return {v[0], v[1], v[2]};
 }
 
@@ -94,15 +94,18 @@ RegistrationConfig parse_registration_config(ConfigSection& s) {
     if (!((C - C.transpose()).cwiseAbs().maxCoeff() <= 1e-9 * scale))
       s.fail("covariance", ConfigSection::render(s.raw("covariance")), rule);
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (C + C.transpose()));
-    if (es.eigenvalues().minCoeff() < -1e-9 * scale) s.fail("covariance", ConfigSection::render(s.raw("covariance")), rule);
+    if (es.eigenvalues().minCoeff() < -1e-9 * scale)
+      s.fail("covariance", ConfigSection::render(s.raw("covariance")), rule);
     reg.covariance = 0.5 * (C + C.transpose());
     if (has_sig) {
       const char* agree = "must agree with the square roots of registration.covariance's diagonal (within 1 %)";
       for (int k = 0; k < 3; ++k) {
         const double a = std::sqrt(std::max(0.0, reg.covariance(k, k))) / kDeg;
         const double b = std::sqrt(std::max(0.0, reg.covariance(3 + k, 3 + k)));
-        if (std::abs(a - sr(k)) > 0.01 * a + 1e-9) s.fail("sigma_rotation_deg", ConfigSection::render(s.raw("sigma_rotation_deg")), agree);
-        if (std::abs(b - st(k)) > 0.01 * b + 1e-9) s.fail("sigma_translation_mm", ConfigSection::render(s.raw("sigma_translation_mm")), agree);
+        if (std::abs(a - sr(k)) > 0.01 * a + 1e-9)
+          s.fail("sigma_rotation_deg", ConfigSection::render(s.raw("sigma_rotation_deg")), agree);
+        if (std::abs(b - st(k)) > 0.01 * b + 1e-9)
+          s.fail("sigma_translation_mm", ConfigSection::render(s.raw("sigma_translation_mm")), agree);
       }
     }
   } else {
@@ -122,8 +125,8 @@ RegistrationConfig parse_registration_config(ConfigSection& s) {
   return reg;
 }
 
-void to_base(const RegistrationConfig& reg, const Eigen::Vector3d& c, const Eigen::Matrix3d& cov_c,
-             Eigen::Vector3d& x, Eigen::Matrix3d& cov_x) {
+void to_base(const RegistrationConfig& reg, const Eigen::Vector3d& c, const Eigen::Matrix3d& cov_c, Eigen::Vector3d& x,
+             Eigen::Matrix3d& cov_x) {
   const Eigen::Vector3d rc = reg.R * c;
   x = rc + reg.t_mm;
   Eigen::Matrix<double, 3, 6> J;

@@ -20,9 +20,9 @@ namespace sphered::registration {
 struct Solution;
 
 struct RegistrationConfig {
-  bool enabled = false;                 // a registration: block is present
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();   // registration.rotation: camera -> base, 3x3
-  Eigen::Vector3d t_mm = Eigen::Vector3d::Zero();    // registration.translation_mm
+  bool enabled = false;                             // a registration: block is present
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // registration.rotation: camera -> base, 3x3
+  Eigen::Vector3d t_mm = Eigen::Vector3d::Zero();   // registration.translation_mm
   // registration.covariance (6x6, rx ry rz in rad as a small rotation applied
   // on the left in the base frame, then tx ty tz in mm), or the diagonal one
   // from registration.sigma_rotation_deg and registration.sigma_translation_mm.

@@ -52,15 +52,9 @@ std::span<const char* const> pose_columns(PoseConvention c) {
   return kKukaCols;
 }
 
-Eigen::Matrix3d rot_x(double a) {
-  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix();
-}
-Eigen::Matrix3d rot_y(double a) {
-  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix();
-}
-Eigen::Matrix3d rot_z(double a) {
-  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-}
+Eigen::Matrix3d rot_x(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix(); }
+Eigen::Matrix3d rot_y(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix(); }
+Eigen::Matrix3d rot_z(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 
 FlangePose to_flange_pose(PoseConvention c, std::span<const double> v) {
   const auto cols = pose_columns(c);
@@ -68,21 +62,17 @@ FlangePose to_flange_pose(PoseConvention c, std::span<const double> v) {
     throw InputError(std::string(enum_name(kPoseConventionNames, c)) + " pose needs " + std::to_string(cols.size()) +
                      " values, got " + std::to_string(v.size()));
   for (std::size_t i = 0; i < v.size(); ++i)
-    if (!std::isfinite(v[i]))
-      throw InputError(std::string("pose value ") + cols[i] + " is not a finite number");
+    if (!std::isfinite(v[i])) throw InputError(std::string("pose value ") + cols[i] + " is not a finite number");
   FlangePose p;
   p.t_mm = Eigen::Vector3d(v[0], v[1], v[2]);
   switch (c) {
-    case PoseConvention::kuka:
-      p.R = rot_z(v[3] * kDeg) * rot_y(v[4] * kDeg) * rot_x(v[5] * kDeg);
-      break;
-    case PoseConvention::fanuc:
-      p.R = rot_z(v[5] * kDeg) * rot_y(v[4] * kDeg) * rot_x(v[3] * kDeg);
-      break;
+    case PoseConvention::kuka: p.R = rot_z(v[3] * kDeg) * rot_y(v[4] * kDeg) * rot_x(v[5] * kDeg); break;
+    case PoseConvention::fanuc: p.R = rot_z(v[5] * kDeg) * rot_y(v[4] * kDeg) * rot_x(v[3] * kDeg); break;
     case PoseConvention::abb: {
       const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);  // w, x, y, z
       if (std::abs(q.norm() - 1.0) > 1e-3)
-        throw InputError("quaternion q1..q4 has norm " + std::to_string(q.norm()) + ": must be a unit quaternion (|q| = 1 within 1e-3)");
+        throw InputError("quaternion q1..q4 has norm " + std::to_string(q.norm()) +
+                         ": must be a unit quaternion (|q| = 1 within 1e-3)");
       p.R = q.normalized().toRotationMatrix();
       break;
     }
@@ -90,8 +80,7 @@ FlangePose to_flange_pose(PoseConvention c, std::span<const double> v) {
       p.t_mm *= 1000.0;  // UR reports metres
       const Eigen::Vector3d rv(v[3], v[4], v[5]);
       const double angle = rv.norm();
-      p.R = angle < 1e-15 ? Eigen::Matrix3d::Identity()
-                          : Eigen::AngleAxisd(angle, rv / angle).toRotationMatrix();
+      p.R = angle < 1e-15 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(angle, rv / angle).toRotationMatrix();
       break;
     }
   }
@@ -111,8 +100,10 @@ std::vector<double> from_flange_pose(PoseConvention c, const FlangePose& p) {
         a = std::atan2(-R(0, 1), R(1, 1));
         g = 0;
       }
-      if (c == PoseConvention::kuka) v.insert(v.end(), {a / kDeg, b / kDeg, g / kDeg});
-      else v.insert(v.end(), {g / kDeg, b / kDeg, a / kDeg});
+      if (c == PoseConvention::kuka)
+        v.insert(v.end(), {a / kDeg, b / kDeg, g / kDeg});
+      else
+        v.insert(v.end(), {g / kDeg, b / kDeg, a / kDeg});
       break;
     }
     case PoseConvention::abb: {
@@ -147,7 +138,8 @@ PoseFile parse_pose_csv(const std::string& text, const std::string& origin) {
     if (!have_convention) {
       const auto colon = line.find(':');
       if (colon == std::string::npos || lower(trim(line.substr(0, colon))) != "convention")
-        throw InputError(where(line_no) + "'" + line + "': the first line must be 'convention: NAME' with NAME one of " +
+        throw InputError(where(line_no) + "'" + line +
+                         "': the first line must be 'convention: NAME' with NAME one of " +
                          enum_names(kPoseConventionNames));
       const std::string name = lower(trim(line.substr(colon + 1)));
       const auto c = enum_value(kPoseConventionNames, name);
@@ -178,8 +170,8 @@ PoseFile parse_pose_csv(const std::string& text, const std::string& origin) {
       continue;
     }
     if (cells.size() != header.size())
-      throw InputError(where(line_no) + "'" + line + "': " + std::to_string(cells.size()) + " columns, the header has " +
-                       std::to_string(header.size()));
+      throw InputError(where(line_no) + "'" + line + "': " + std::to_string(cells.size()) +
+                       " columns, the header has " + std::to_string(header.size()));
     PoseRow row;
     row.line = line_no;
     std::vector<double> vals;

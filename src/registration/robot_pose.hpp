@@ -26,9 +26,9 @@ enum class PoseConvention {
   ur,     // x y z m, rx ry rz rad: rotation vector (axis * angle), as get_actual_tcp_pose()
 };
 inline constexpr EnumTable<PoseConvention, 4> kPoseConventionNames{{{PoseConvention::kuka, "kuka"},
-                                                                     {PoseConvention::abb, "abb"},
-                                                                     {PoseConvention::fanuc, "fanuc"},
-                                                                     {PoseConvention::ur, "ur"}}};
+                                                                    {PoseConvention::abb, "abb"},
+                                                                    {PoseConvention::fanuc, "fanuc"},
+                                                                    {PoseConvention::ur, "ur"}}};
 
 // The value columns of a convention, in file order (6 or 7 names).
 std::span<const char* const> pose_columns(PoseConvention c);
@@ -61,8 +61,8 @@ Eigen::Matrix3d rot_y(double a);
 Eigen::Matrix3d rot_z(double a);
 
 struct PoseRow {
-  std::string frame;   // the frame (image file name) this pose belongs to; "" if the file has no frame column
-  int line = 0;        // line number in the file, for messages
+  std::string frame;  // the frame (image file name) this pose belongs to; "" if the file has no frame column
+  int line = 0;       // line number in the file, for messages
   FlangePose pose;
 };
 

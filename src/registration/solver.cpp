@@ -52,7 +52,7 @@ double chi2_quantile(int dof, double z) {
 // pose is the axis every rotation was about: along it the sphere offset and
 // the translation trade off exactly (R_i (p + s v) + t_i = R_i p + t_i + s a).
 struct RotationSpread {
-  Eigen::Vector3d rms_deg;      // largest first
+  Eigen::Vector3d rms_deg;  // largest first
   Eigen::Vector3d weakest_base_axis;
 };
 
@@ -62,7 +62,8 @@ RotationSpread rotation_spread(std::span<const Observation> obs) {
   mean /= static_cast<double>(obs.size());
   const Eigen::Matrix3d Rm = nearest_rotation(mean);
   Eigen::MatrixXd D(3 * obs.size(), 3);
-  for (std::size_t i = 0; i < obs.size(); ++i) D.block<3, 3>(3 * i, 0) = Rm.transpose() * obs[i].flange.R - Eigen::Matrix3d::Identity();
+  for (std::size_t i = 0; i < obs.size(); ++i)
+    D.block<3, 3>(3 * i, 0) = Rm.transpose() * obs[i].flange.R - Eigen::Matrix3d::Identity();
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(D, Eigen::ComputeThinV);
   RotationSpread s;
   for (int k = 0; k < 3; ++k) {
@@ -194,8 +195,8 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
   Eigen::Vector3d t, p;
   linear_start(obs, R, t, p);
 
-  std::vector<double> w(static_cast<std::size_t>(n), 1.0);     // robust weights
-  std::vector<bool> out(static_cast<std::size_t>(n), false);   // outlier poses (left out)
+  std::vector<double> w(static_cast<std::size_t>(n), 1.0);    // robust weights
+  std::vector<bool> out(static_cast<std::size_t>(n), false);  // outlier poses (left out)
   std::vector<Eigen::Matrix3d> info(static_cast<std::size_t>(n));
   auto residual = [&](int i) {
     const auto& o = obs[static_cast<std::size_t>(i)];
@@ -207,7 +208,8 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
   };
   auto update_info = [&] {
     for (int i = 0; i < n; ++i)
-      info[static_cast<std::size_t>(i)] = residual_covariance(obs[static_cast<std::size_t>(i)], R, p, opt.robot).inverse();
+      info[static_cast<std::size_t>(i)] =
+          residual_covariance(obs[static_cast<std::size_t>(i)], R, p, opt.robot).inverse();
   };
 
   // Robust scale: how much larger the residuals are than the stated noise,
@@ -312,9 +314,10 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
   if (s.dof > 0 && s.chi2 > chi2_quantile(s.dof, 2.326)) {
     s.covariance *= s.variance_factor;
     s.covariance_scaled = true;
-    s.warnings.push_back("residuals are " + fmt(std::sqrt(s.variance_factor)) +
-                         "x larger than the stated camera and robot noise: the uncertainty is scaled up by that; "
-                         "state the robot's accuracy (--robot-sigma-mm / --robot-sigma-deg) or look for a loose sphere");
+    s.warnings.push_back(
+        "residuals are " + fmt(std::sqrt(s.variance_factor)) +
+        "x larger than the stated camera and robot noise: the uncertainty is scaled up by that; "
+        "state the robot's accuracy (--robot-sigma-mm / --robot-sigma-deg) or look for a loose sphere");
   }
   for (int k = 0; k < 3; ++k) {
     s.sigma_rotation_deg(k) = std::sqrt(s.covariance(k, k)) / kDeg;
@@ -323,27 +326,30 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
   }
   const int outliers = n - s.poses_used;
   if (outliers > 0)
-    s.warnings.push_back(std::to_string(outliers) + " outlier pose(s) left out (normalised residual above " +
-                         fmt(opt.outlier_sigma * scale, 1) +
-                         (scale > 1 ? " = " + fmt(opt.outlier_sigma, 1) + " x the residuals' robust scale " + fmt(scale) : "") + ")");
+    s.warnings.push_back(
+        std::to_string(outliers) + " outlier pose(s) left out (normalised residual above " +
+        fmt(opt.outlier_sigma * scale, 1) +
+        (scale > 1 ? " = " + fmt(opt.outlier_sigma, 1) + " x the residuals' robust scale " + fmt(scale) : "") + ")");
 
   // Advice: the uncertainty falls like 1/sqrt(poses); the spread sets the constant.
   auto& adv = s.spread.advice;
   if (s.poses_used < 15)
-    adv.push_back("use 15-30 poses (now " + std::to_string(s.poses_used) +
-                  "): the uncertainty falls about as 1/sqrt(poses), and outliers are found reliably only with spare poses");
+    adv.push_back(
+        "use 15-30 poses (now " + std::to_string(s.poses_used) +
+        "): the uncertainty falls about as 1/sqrt(poses), and outliers are found reliably only with spare poses");
   if (rs.rms_deg(2) < 15)
     adv.push_back("tilt the flange more about base axis " + fmt3(rs.weakest_base_axis, 2) + " (RMS " +
-                  fmt(rs.rms_deg(2), 1) + " deg now; 15-30 deg recommended): it determines the sphere offset along that axis");
+                  fmt(rs.rms_deg(2), 1) +
+                  " deg now; 15-30 deg recommended): it determines the sphere offset along that axis");
   if (rs.rms_deg(1) < 15)
-    adv.push_back("rotate the flange about at least two clearly different axes by 15-30 deg (RMS about the second axis " +
-                  fmt(rs.rms_deg(1), 1) + " deg now)");
+    adv.push_back(
+        "rotate the flange about at least two clearly different axes by 15-30 deg (RMS about the second axis " +
+        fmt(rs.rms_deg(1), 1) + " deg now)");
   if (s.spread.position_sd_mm(2) < 0.25 * s.spread.position_sd_mm(0))
     adv.push_back("spread the sphere positions in depth as well (sd " + fmt3(s.spread.position_sd_mm, 1) +
                   " mm along the principal axes): a flat pose set leaves the rotation about its plane's normal "
                   "and the range direction weaker");
-  if (adv.empty())
-    adv.push_back("the pose set is well spread; for half the uncertainty use about 4x as many poses");
+  if (adv.empty()) adv.push_back("the pose set is well spread; for half the uncertainty use about 4x as many poses");
   return s;
 }
 

@@ -25,10 +25,10 @@
 namespace sphered::registration {
 
 struct Observation {
-  std::string label;                 // frame name or row, for messages
-  FlangePose flange;                 // the robot's flange pose (base frame), as reported
-  Eigen::Vector3d sphere_cam_mm;     // the measured sphere centre, camera frame
-  Eigen::Matrix3d sphere_cov_mm2;    // its covariance (camera frame), mm^2
+  std::string label;               // frame name or row, for messages
+  FlangePose flange;               // the robot's flange pose (base frame), as reported
+  Eigen::Vector3d sphere_cam_mm;   // the measured sphere centre, camera frame
+  Eigen::Matrix3d sphere_cov_mm2;  // its covariance (camera frame), mm^2
 };
 
 // The robot's own pose error, 1 sigma per axis: translation of the flange (mm)
@@ -42,11 +42,11 @@ struct RobotNoise {
 
 struct SolveOptions {
   RobotNoise robot;
-  int min_poses = 6;                 // fewer usable poses: refused
-  double huber_k = 2.8;              // Huber threshold on the pose's normalised residual (sqrt chi2(3) 95 %)
-  double outlier_sigma = 4.0;        // a pose whose normalised residual exceeds this is an outlier (chi2(3) 99.9 %: 4.03)
-  double min_rotation_spread_deg = 5;   // RMS flange tilt about the weakest axis below this: degenerate
-  double min_position_spread_mm = 10;   // RMS spread of the sphere positions along their 2nd axis below this: degenerate
+  int min_poses = 6;           // fewer usable poses: refused
+  double huber_k = 2.8;        // Huber threshold on the pose's normalised residual (sqrt chi2(3) 95 %)
+  double outlier_sigma = 4.0;  // a pose whose normalised residual exceeds this is an outlier (chi2(3) 99.9 %: 4.03)
+  double min_rotation_spread_deg = 5;  // RMS flange tilt about the weakest axis below this: degenerate
+  double min_position_spread_mm = 10;  // RMS spread of the sphere positions along their 2nd axis below this: degenerate
   int max_iterations = 50;
 };
 
@@ -54,21 +54,22 @@ struct PoseResidual {
   std::string label;
   Eigen::Vector3d residual_mm = Eigen::Vector3d::Zero();  // R c_i + t - (R_i p + t_i), base frame
   double norm_mm = 0;
-  double normalised = 0;             // sqrt(r' S^-1 r), S the pose's residual covariance
+  double normalised = 0;  // sqrt(r' S^-1 r), S the pose's residual covariance
   bool outlier = false;
 };
 
 // How well the pose set determines the solution, and what to change.
 struct SpreadReport {
-  Eigen::Vector3d position_sd_mm;    // sd of the sphere positions along their principal axes (largest first)
-  Eigen::Vector3d rotation_rms_deg;  // RMS flange rotation from the mean orientation about its principal axes (largest first)
+  Eigen::Vector3d position_sd_mm;  // sd of the sphere positions along their principal axes (largest first)
+  Eigen::Vector3d
+      rotation_rms_deg;  // RMS flange rotation from the mean orientation about its principal axes (largest first)
   Eigen::Vector3d weakest_rotation_axis_base;  // base-frame axis the flange was rotated about least
-  std::vector<std::string> advice;   // human-readable recommendations
+  std::vector<std::string> advice;             // human-readable recommendations
 };
 
 struct Solution {
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // camera -> base rotation
-  Eigen::Vector3d t_mm = Eigen::Vector3d::Zero();   // camera -> base translation (camera origin in base)
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();             // camera -> base rotation
+  Eigen::Vector3d t_mm = Eigen::Vector3d::Zero();              // camera -> base translation (camera origin in base)
   Eigen::Vector3d flange_offset_mm = Eigen::Vector3d::Zero();  // sphere centre, flange frame
   // Covariance of (w, t, p): w the rotation error as a small rotation applied
   // on the left (R_true = exp([w]x) R), radians, base frame; t and p in mm.
@@ -76,14 +77,15 @@ struct Solution {
   Eigen::Vector3d sigma_rotation_deg = Eigen::Vector3d::Zero();    // sqrt(diag) of the w block, degrees
   Eigen::Vector3d sigma_translation_mm = Eigen::Vector3d::Zero();  // of t
   Eigen::Vector3d sigma_offset_mm = Eigen::Vector3d::Zero();       // of p
-  std::vector<PoseResidual> residuals;  // one per observation, in input order
-  int poses_used = 0;                // inliers
-  double rms_mm = 0;                 // RMS residual norm over the inliers
-  double chi2 = 0;                   // sum of squared normalised residuals over the inliers
-  int dof = 0;                       // 3 * inliers - 9
-  double variance_factor = 1;        // chi2 / dof
-  bool covariance_scaled = false;    // residuals larger than the stated noise: covariance multiplied by variance_factor
-  double robust_scale = 1;           // median-based residual scale in units of the stated noise (>= 1); outliers are above outlier_sigma x this
+  std::vector<PoseResidual> residuals;                             // one per observation, in input order
+  int poses_used = 0;                                              // inliers
+  double rms_mm = 0;                                               // RMS residual norm over the inliers
+  double chi2 = 0;                 // sum of squared normalised residuals over the inliers
+  int dof = 0;                     // 3 * inliers - 9
+  double variance_factor = 1;      // chi2 / dof
+  bool covariance_scaled = false;  // residuals larger than the stated noise: covariance multiplied by variance_factor
+  double robust_scale =
+      1;  // median-based residual scale in units of the stated noise (>= 1); outliers are above outlier_sigma x this
   int iterations = 0;
   SpreadReport spread;
   std::vector<std::string> warnings;

@@ -40,8 +40,10 @@ std::string describe_error(const Measurement& m, ErrorCode c, int expected) {
   int valid = 0;
   std::string reasons;
   for (const auto& s : m.spheres) {
-    if (s.valid) ++valid;
-    else reasons += (reasons.empty() ? "" : "; ") + ("sphere " + std::to_string(s.id) + ": " + s.reason);
+    if (s.valid)
+      ++valid;
+    else
+      reasons += (reasons.empty() ? "" : "; ") + ("sphere " + std::to_string(s.id) + ": " + s.reason);
   }
   if (c == ErrorCode::fewer_spheres)
     return std::to_string(valid) + " of " + std::to_string(expected) + " expected spheres valid" +
@@ -53,7 +55,12 @@ std::string describe_error(const Measurement& m, ErrorCode c, int expected) {
 
 Runtime::Runtime(const RuntimeOptions& options, std::unique_ptr<FrameSource> source, ResultStore& results,
                  StatusBoard& status, MeasurementControl& control, MeasureFn measure)
-    : opts_(options), expected_spheres_(options.expected_spheres), source_(std::move(source)), results_(results), status_(status), control_(control),
+    : opts_(options),
+      expected_spheres_(options.expected_spheres),
+      source_(std::move(source)),
+      results_(results),
+      status_(status),
+      control_(control),
       measure_(std::move(measure)) {
   if (!measure_) throw StartupError("runtime: no measurement function");
 }
@@ -145,9 +152,9 @@ void Runtime::capture_loop() {
       status_.camera_ok = false;
       const SourceStats s = source_->stats();
       const bool lost = !s.connected;
-      const std::string text =
-          (lost ? std::string("camera lost") : "no frame for " + std::to_string((now - last_frame) / 1'000'000) + " ms") +
-          (s.last_error.empty() ? "" : " (" + s.last_error + ")");
+      const std::string text = (lost ? std::string("camera lost")
+                                     : "no frame for " + std::to_string((now - last_frame) / 1'000'000) + " ms") +
+                               (s.last_error.empty() ? "" : " (" + s.last_error + ")");
       status_.set_error(lost ? ErrorCode::camera_lost : ErrorCode::frame_timeout, text);
       if (auto n = log_limit_.admit("camera-stalled")) spdlog::warn("camera: {}{}", text, LogLimiter::suffix(*n));
     }
@@ -170,8 +177,10 @@ void Runtime::publish(Measurement m, double proc_ms, bool measured, bool interna
   published_.fetch_add(1);
   if (measured) status_.frames_measured.fetch_add(1);
   status_.record_processing(proc_ms, static_cast<double>(r->latency_us) / 1000.0);
-  if (code == ErrorCode::none) status_.clear_error();
-  else status_.set_error(code, text);
+  if (code == ErrorCode::none)
+    status_.clear_error();
+  else
+    status_.set_error(code, text);
   {
     std::lock_guard lk(stats_mu_);
     lat_interval_.record(r->latency_us);
@@ -187,9 +196,10 @@ void Runtime::publish(Measurement m, double proc_ms, bool measured, bool interna
       const int e = errno;
       status_.output_write_errors.fetch_add(1);
       if (!status_.output_failing.exchange(true))
-        spdlog::error("output.jsonl '{}': write failed ({}) at result {}: lines are lost until writes succeed again "
-                      "(counted: output_write_errors in the stats, Modbus status bit 13; logged once)",
-                      jsonl_->path(), e ? std::strerror(e) : "short write", r->result_seq);
+        spdlog::error(
+            "output.jsonl '{}': write failed ({}) at result {}: lines are lost until writes succeed again "
+            "(counted: output_write_errors in the stats, Modbus status bit 13; logged once)",
+            jsonl_->path(), e ? std::strerror(e) : "short write", r->result_seq);
     } else if (status_.output_failing.exchange(false)) {
       spdlog::warn("output.jsonl '{}': writing again ({} lines lost so far)", jsonl_->path(),
                    status_.output_write_errors.load());
@@ -213,8 +223,10 @@ void Runtime::apply_pending_update() {
   if (!u) return;
   if (u->measure) measure_ = std::move(u->measure);  // the old pipeline dies here, on its own thread
   expected_spheres_ = u->expected_spheres;
-  if (u->replace_jsonl) jsonl_ = std::move(u->jsonl);
-  else if (jsonl_) jsonl_->set_rotation(u->jsonl_rotation);
+  if (u->replace_jsonl)
+    jsonl_ = std::move(u->jsonl);
+  else if (jsonl_)
+    jsonl_->set_rotation(u->jsonl_rotation);
 }
 
 void Runtime::measure_loop() {

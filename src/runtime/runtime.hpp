@@ -54,11 +54,11 @@ using MeasureFn = std::function<Measurement(const Frame&)>;
 // The few settings the runtime needs; the application fills them from its
 // configuration (the runtime does not see the whole Config).
 struct RuntimeOptions {
-  int frame_timeout_ms = 2000;      // camera.frame_timeout_ms: no frame for this long = stalled
-  int reopen_after_ms = 5000;       // camera.reopen_after_ms: stalled this long = FrameSource::reopen()
-  int expected_spheres = 0;         // sphere.expected_count: fewer valid spheres = error fewer_spheres
-  std::string jsonl;                // output.jsonl: "" = off, "-" = stdout, else appended to this file
-  JsonlRotation jsonl_rotation;     // output.jsonl_max_mb, output.jsonl_keep
+  int frame_timeout_ms = 2000;   // camera.frame_timeout_ms: no frame for this long = stalled
+  int reopen_after_ms = 5000;    // camera.reopen_after_ms: stalled this long = FrameSource::reopen()
+  int expected_spheres = 0;      // sphere.expected_count: fewer valid spheres = error fewer_spheres
+  std::string jsonl;             // output.jsonl: "" = off, "-" = stdout, else appended to this file
+  JsonlRotation jsonl_rotation;  // output.jsonl_max_mb, output.jsonl_keep
   // Publish each frame with its result (PublishedResult::frame) for readers
   // that show or save it (http.enabled, output.save_frames). A move of the
   // Frame's handle, never a copy of its pixels; the backend buffer returns to
@@ -69,18 +69,18 @@ struct RuntimeOptions {
 
 // What a configuration reload changes in a running Runtime (see update()).
 struct RuntimeUpdate {
-  MeasureFn measure;                      // empty = keep the current one
-  int expected_spheres = 0;               // sphere.expected_count
-  bool replace_jsonl = false;             // true: jsonl replaces the writer (nullptr = stop writing)
+  MeasureFn measure;           // empty = keep the current one
+  int expected_spheres = 0;    // sphere.expected_count
+  bool replace_jsonl = false;  // true: jsonl replaces the writer (nullptr = stop writing)
   std::unique_ptr<JsonlWriter> jsonl;
-  JsonlRotation jsonl_rotation;           // applied to the kept writer when !replace_jsonl
+  JsonlRotation jsonl_rotation;  // applied to the kept writer when !replace_jsonl
 };
 
 // Figures for one stats line.
 struct RuntimeReport {
-  double interval_s = 0;            // wall time the interval figures cover
-  double fps = 0;                   // results published per second in the interval
-  double cpu_pct = 0;               // process CPU in the interval, 100 = one core
+  double interval_s = 0;                                              // wall time the interval figures cover
+  double fps = 0;                                                     // results published per second in the interval
+  double cpu_pct = 0;                                                 // process CPU in the interval, 100 = one core
   double latency_ms_p50 = 0, latency_ms_p99 = 0, latency_ms_max = 0;  // interval
   double rss_mb = 0, max_rss_mb = 0;
   std::uint64_t skipped = 0;        // frames not measured (trigger mode / offline)
@@ -93,8 +93,8 @@ struct RuntimeReport {
 
 class Runtime {
  public:
-  Runtime(const RuntimeOptions& options, std::unique_ptr<FrameSource> source, ResultStore& results,
-          StatusBoard& status, MeasurementControl& control, MeasureFn measure);
+  Runtime(const RuntimeOptions& options, std::unique_ptr<FrameSource> source, ResultStore& results, StatusBoard& status,
+          MeasurementControl& control, MeasureFn measure);
   ~Runtime();
   Runtime(const Runtime&) = delete;
   Runtime& operator=(const Runtime&) = delete;
@@ -145,14 +145,14 @@ class Runtime {
   std::thread capture_, measure_thread_;
   // output.jsonl (or stdout); used by the measurement thread only once running.
   std::unique_ptr<JsonlWriter> jsonl_;
-  std::mutex update_mu_;            // guards pending_
+  std::mutex update_mu_;  // guards pending_
   std::optional<RuntimeUpdate> pending_;
   std::atomic<bool> has_pending_{false};
   // Camera lost / back / reopening and per-frame errors: at most 5 lines of a
   // kind per 10 s, the rest counted in the next line.
   LogLimiter log_limit_;
 
-  mutable std::mutex stats_mu_;     // guards the histograms and interval marks
+  mutable std::mutex stats_mu_;  // guards the histograms and interval marks
   LatencyHistogram lat_interval_, lat_total_;
   std::int64_t interval_start_ns_ = 0, run_start_ns_ = 0;
   double interval_cpu_s_ = 0, run_cpu_s_ = 0;

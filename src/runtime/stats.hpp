@@ -33,9 +33,9 @@ class LatencyHistogram {
 };
 
 struct ProcessUsage {
-  double cpu_s = 0;          // user + system time since process start
-  double rss_mb = 0;         // resident set size now
-  double max_rss_mb = 0;     // peak resident set size
+  double cpu_s = 0;       // user + system time since process start
+  double rss_mb = 0;      // resident set size now
+  double max_rss_mb = 0;  // peak resident set size
 };
 // Reads getrusage() and /proc/self/statm. Any thread.
 ProcessUsage process_usage();

@@ -69,8 +69,9 @@ struct BoardMap {
     out = {w[0] * iw, w[1] * iw};
     if (duv_dxn) {
       const double iw2 = iw * iw;
-      *duv_dxn = cv::Matx22d((Hinv(0, 0) * w[2] - w[0] * Hinv(2, 0)) * iw2, (Hinv(0, 1) * w[2] - w[0] * Hinv(2, 1)) * iw2,
-                             (Hinv(1, 0) * w[2] - w[1] * Hinv(2, 0)) * iw2, (Hinv(1, 1) * w[2] - w[1] * Hinv(2, 1)) * iw2);
+      *duv_dxn =
+          cv::Matx22d((Hinv(0, 0) * w[2] - w[0] * Hinv(2, 0)) * iw2, (Hinv(0, 1) * w[2] - w[0] * Hinv(2, 1)) * iw2,
+                      (Hinv(1, 0) * w[2] - w[1] * Hinv(2, 0)) * iw2, (Hinv(1, 1) * w[2] - w[1] * Hinv(2, 1)) * iw2);
     }
     return true;
   }
@@ -87,7 +88,7 @@ struct Pattern {
   double sq, umin_sq, umax_sq, vmin_sq, vmax_sq;  // squares' extent
   double umin, umax, vmin, vmax;                  // with margin
   double black, white, background;
-  std::vector<double> ub, vb;                     // sorted coordinates where the colour may change
+  std::vector<double> ub, vb;  // sorted coordinates where the colour may change
 
   explicit Pattern(const BoardSceneSpec& s) {
     const BoardGeometry& b = s.board;
@@ -201,8 +202,11 @@ cv::Rect board_bbox(const BoardSceneSpec& s, const Pattern& pat, bool& all_in_fr
   constexpr int kPerEdge = 64;
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   all_in_front = true;
-  const std::array<cv::Point2d, 5> outline{cv::Point2d{pat.umin, pat.vmin}, {pat.umax, pat.vmin}, {pat.umax, pat.vmax},
-                                           {pat.umin, pat.vmax}, {pat.umin, pat.vmin}};
+  const std::array<cv::Point2d, 5> outline{cv::Point2d{pat.umin, pat.vmin},
+                                           {pat.umax, pat.vmin},
+                                           {pat.umax, pat.vmax},
+                                           {pat.umin, pat.vmax},
+                                           {pat.umin, pat.vmin}};
   for (int e = 0; e < 4; ++e) {
     for (int k = 0; k < kPerEdge; ++k) {
       const cv::Point2d b = outline[e] + (outline[e + 1] - outline[e]) * (double(k) / kPerEdge);
@@ -392,8 +396,8 @@ std::vector<BoardPose> spread_board_poses(const CameraModel& camera, cv::Size si
 
   // Region order: the four corners first (they matter most for the radial
   // terms), then the edges, then the centre, round and round.
-  const std::array<cv::Point2d, 9> dirs{cv::Point2d{-1, -1}, {1, -1}, {1, 1}, {-1, 1}, {0, -1},
-                                        {1, 0},              {0, 1},  {-1, 0}, {0, 0}};
+  const std::array<cv::Point2d, 9> dirs{
+      cv::Point2d{-1, -1}, {1, -1}, {1, 1}, {-1, 1}, {0, -1}, {1, 0}, {0, 1}, {-1, 0}, {0, 0}};
   std::vector<BoardPose> poses;
   for (int k = 0; k < count; ++k) {
     const cv::Point2d dir = dirs[static_cast<std::size_t>(k % 9)];

@@ -44,8 +44,8 @@ struct BoardSceneSpec {
   BoardGeometry board;
   BoardPose pose;
   double black = 30, white = 220, background = 90;  // grey levels
-  double blur_sigma_px = 0;                          // Gaussian PSF sigma (0 = none)
-  double noise_sigma = 0;                            // additive Gaussian noise, grey levels
+  double blur_sigma_px = 0;                         // Gaussian PSF sigma (0 = none)
+  double noise_sigma = 0;                           // additive Gaussian noise, grey levels
   std::uint64_t seed = 1;
 };
 

@@ -69,7 +69,8 @@ void validate(const SceneSpec& s) {
           "nuisance.dust_radius_px must be in [0, 100]");
   for (const auto& o : s.occluders) {
     require(o.polygon.size() >= 3 && std::isfinite(o.level), "occluder needs >= 3 vertices and a finite level");
-    for (const auto& p : o.polygon) require(std::isfinite(p.x) && std::isfinite(p.y), "occluder vertices must be finite");
+    for (const auto& p : o.polygon)
+      require(std::isfinite(p.x) && std::isfinite(p.y), "occluder vertices must be finite");
     require(s.foreground != s.background, "occluders need foreground != background");
   }
 }
@@ -83,8 +84,17 @@ void validate(const SceneSpec& s) {
 class Lens {
  public:
   explicit Lens(const CameraModel& c)
-      : cam_(c), fx_(c.fx), fy_(c.fy), cx_(c.cx), cy_(c.cy), k1_(c.dist[0]), k2_(c.dist[1]), p1_(c.dist[2]),
-        p2_(c.dist[3]), k3_(c.dist[4]), distorted_(c.has_distortion()) {}
+      : cam_(c),
+        fx_(c.fx),
+        fy_(c.fy),
+        cx_(c.cx),
+        cy_(c.cy),
+        k1_(c.dist[0]),
+        k2_(c.dist[1]),
+        p1_(c.dist[2]),
+        p2_(c.dist[3]),
+        k3_(c.dist[4]),
+        distorted_(c.has_distortion()) {}
 
   // Pixel centre -> normalised (x, y) and J = d(x, y)/d(pixel), row-major.
   // (x, y) holds the seed on entry; `seeded` false means "no seed, use the pinhole guess".
@@ -199,8 +209,10 @@ bool covered_interval(double A, double B, double C, double& lo, double& hi) {
       return true;
     }
     const double r = (f0 == f1) ? 0.0 : -0.5 + f0 / (f0 - f1);  // linear zero crossing
-    if (f0 >= 0) lo = -0.5, hi = r;
-    else lo = r, hi = 0.5;
+    if (f0 >= 0)
+      lo = -0.5, hi = r;
+    else
+      lo = r, hi = 0.5;
     return hi > lo;
   }
   const double disc = B * B - 4 * A * C;
@@ -217,9 +229,9 @@ bool covered_interval(double A, double B, double C, double& lo, double& hi) {
 
 struct SphereWork {
   cv::Vec3d X;
-  double R = 0, s = 0;    // s = |X|^2 - R^2
-  double min_b_px = 0;    // smallest silhouette semi-axis, px (classification margin)
-  cv::Rect region;        // pixels to visit, clipped to the frame
+  double R = 0, s = 0;  // s = |X|^2 - R^2
+  double min_b_px = 0;  // smallest silhouette semi-axis, px (classification margin)
+  cv::Rect region;      // pixels to visit, clipped to the frame
 };
 
 // Silhouette truth; fills work.region / min_b_px when imaged.
@@ -279,8 +291,8 @@ SphereTruth sphere_truth(const SceneSpec& scene, const SphereSpec& sp, SphereWor
   // One extra pixel all round covers sampling sagitta and rounding.
   work.region = cv::Rect(touched.x - 1, touched.y - 1, touched.width + 2, touched.height + 2) & frame;
   const double m = 3 * scene.blur_sigma_px;
-  t.fully_visible = minx - m >= -0.5 && miny - m >= -0.5 && maxx + m <= scene.size.width - 0.5 &&
-                    maxy + m <= scene.size.height - 0.5;
+  t.fully_visible =
+      minx - m >= -0.5 && miny - m >= -0.5 && maxx + m <= scene.size.width - 0.5 && maxy + m <= scene.size.height - 0.5;
   return t;
 }
 
@@ -385,10 +397,10 @@ void draw_highlight(const NuisanceSpec& n, const SphereTruth& t, double contrast
   const double sg = n.highlight_radius * rho;
   const cv::Point2d c = t.projected_center_distorted_px + n.highlight_offset * rho;
   const double amp = n.highlight_level / contrast, reach = 4 * sg;
-  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(c.x - reach)), static_cast<int>(std::floor(c.y - reach))),
-                                cv::Point(static_cast<int>(std::ceil(c.x + reach)) + 1,
-                                          static_cast<int>(std::ceil(c.y + reach)) + 1)) &
-                       cv::Rect(origin, u.size());
+  const cv::Rect box =
+      cv::Rect(cv::Point(static_cast<int>(std::floor(c.x - reach)), static_cast<int>(std::floor(c.y - reach))),
+               cv::Point(static_cast<int>(std::ceil(c.x + reach)) + 1, static_cast<int>(std::ceil(c.y + reach)) + 1)) &
+      cv::Rect(origin, u.size());
   for (int y = box.y; y < box.y + box.height; ++y) {
     float* row = u.ptr<float>(y - origin.y);
     for (int x = box.x; x < box.x + box.width; ++x) {
@@ -465,8 +477,8 @@ void draw_occluder(const Occluder& o, double level_u, cv::Mat& u, cv::Point orig
   }
 }
 
-void draw_dust(const NuisanceSpec& n, const CameraModel& cam, const SphereTruth& t, double level_bg,
-               double contrast, cv::Mat& u, cv::Point origin) {
+void draw_dust(const NuisanceSpec& n, const CameraModel& cam, const SphereTruth& t, double level_bg, double contrast,
+               cv::Mat& u, cv::Point origin) {
   if (n.dust_radius_px <= 0 || contrast == 0) return;
   // The silhouette point at the angle, on the undistorted ellipse, distorted.
   const Ellipse& e = t.ellipse_undistorted;
@@ -476,10 +488,11 @@ void draw_dust(const NuisanceSpec& n, const CameraModel& cam, const SphereTruth&
   const cv::Point2d pu(e.cx + r * std::cos(th), e.cy + r * std::sin(th));
   const cv::Point2d c = cam.distort_normalized({(pu.x - cam.cx) / cam.fx, (pu.y - cam.cy) / cam.fy});
   const double rad = n.dust_radius_px, target = (n.dust_level - level_bg) / contrast;
-  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(c.x - rad - 1)), static_cast<int>(std::floor(c.y - rad - 1))),
-                                cv::Point(static_cast<int>(std::ceil(c.x + rad + 1)) + 1,
-                                          static_cast<int>(std::ceil(c.y + rad + 1)) + 1)) &
-                       cv::Rect(origin, u.size());
+  const cv::Rect box =
+      cv::Rect(
+          cv::Point(static_cast<int>(std::floor(c.x - rad - 1)), static_cast<int>(std::floor(c.y - rad - 1))),
+          cv::Point(static_cast<int>(std::ceil(c.x + rad + 1)) + 1, static_cast<int>(std::ceil(c.y + rad + 1)) + 1)) &
+      cv::Rect(origin, u.size());
   constexpr int kS = 8;
   for (int y = box.y; y < box.y + box.height; ++y) {
     float* row = u.ptr<float>(y - origin.y);
@@ -655,8 +668,10 @@ class RowNoise {
 
 template <class T>
 T store(float v) {
-  if constexpr (std::is_same_v<T, float>) return v;
-  else return cv::saturate_cast<T>(v);  // round to nearest, saturate
+  if constexpr (std::is_same_v<T, float>)
+    return v;
+  else
+    return cv::saturate_cast<T>(v);  // round to nearest, saturate
 }
 
 // Each pixel is replaced with probability p by 0 or 255 (even odds). Gaps
@@ -689,8 +704,8 @@ void salt_and_pepper(cv::Mat& img, const NoiseSpec& n) {
 // full-size scratch. Without a light field (NuisanceSpec) the illumination is
 // exactly 1 and the frame is what it was before the field existed.
 template <class T>
-cv::Mat compose(cv::Size size, const std::vector<Tile>& tiles, double level_bg, double level_fg,
-                const NoiseSpec& noise, const NuisanceSpec& nuisance) {
+cv::Mat compose(cv::Size size, const std::vector<Tile>& tiles, double level_bg, double level_fg, const NoiseSpec& noise,
+                const NuisanceSpec& nuisance) {
   cv::Mat out(size, cv::traits::Type<T>::value);
   RowNoise rn(noise, size.width);
   std::vector<float> row(static_cast<std::size_t>(size.width));
@@ -835,8 +850,10 @@ cv::Mat compose_backdrop(const SceneSpec& scene, const SceneLayers& L) {
   const SceneBackdrop& bd = scene.backdrop;
   const cv::Size size = scene.size;
   cv::Mat B;
-  if (bd.image.empty()) B = cv::Mat(size, CV_32F, cv::Scalar(L.level_bg));
-  else bd.image.convertTo(B, CV_32F);
+  if (bd.image.empty())
+    B = cv::Mat(size, CV_32F, cv::Scalar(L.level_bg));
+  else
+    bd.image.convertTo(B, CV_32F);
   cv::Mat F(size, CV_32F, cv::Scalar(L.level_fg));
   if (bd.top_light > 0) {
     for (const SphereTruth& t : L.truth) {

@@ -40,7 +40,8 @@ enum class Look {
   lambert,  // Lambert-shaded sphere lit from the camera: contrast drops toward the limb
 };
 // camera.sim.look
-inline constexpr EnumTable<Look, 3> kLookNames{{{Look::bright, "bright"}, {Look::backlit, "backlit"}, {Look::lambert, "lambert"}}};
+inline constexpr EnumTable<Look, 3> kLookNames{
+    {{Look::bright, "bright"}, {Look::backlit, "backlit"}, {Look::lambert, "lambert"}}};
 const char* to_string(Look l);
 std::optional<Look> look_from_string(std::string_view s);  // inverse of to_string
 
@@ -50,7 +51,7 @@ std::optional<Look> look_from_string(std::string_view s);  // inverse of to_stri
 CameraModel paper_camera();
 
 struct SphereSpec {
-  cv::Vec3d center_mm;   // camera frame, x right, y down, z forward
+  cv::Vec3d center_mm;  // camera frame, x right, y down, z forward
   double radius_mm = 14.0;
 };
 
@@ -91,7 +92,7 @@ struct NuisanceSpec {
   // PSF, highlight_level grey levels at its peak (saturates at 255 when the
   // sum exceeds it), sigma highlight_radius x the sphere's image radius,
   // centred highlight_offset x the image radius from the projected centre.
-  double highlight_level = 0;                    // 0 = none
+  double highlight_level = 0;  // 0 = none
   double highlight_radius = 0.12;
   cv::Point2d highlight_offset{-0.3, -0.25};
   // Illumination field multiplying the whole frame (sphere and background):
@@ -104,13 +105,12 @@ struct NuisanceSpec {
   // centred on the silhouette of sphere dust_sphere (-1 = every sphere) at
   // dust_angle_deg (image angle from the projected centre, 0 = +x, 90 = +y),
   // drawn before the PSF with exact-ish (8 x 8 supersampled) coverage.
-  double dust_radius_px = 0;                     // 0 = none
+  double dust_radius_px = 0;  // 0 = none
   double dust_level = 20;
   double dust_angle_deg = 0;
   int dust_sphere = -1;
   bool any() const {
-    return highlight_level != 0 || vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0 ||
-           dust_radius_px > 0;
+    return highlight_level != 0 || vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0 || dust_radius_px > 0;
   }
   bool light_field() const { return vignetting_corner != 1 || gradient_x != 0 || gradient_y != 0; }
 };
@@ -125,21 +125,21 @@ struct Occluder {
 };
 
 struct SceneSpec {
-  CameraModel camera;              // intrinsics + distortion used to render
+  CameraModel camera;  // intrinsics + distortion used to render
   cv::Size size{2592, 1944};
   std::vector<SphereSpec> spheres;
   Look look = Look::bright;
-  double background = 20;          // grey level
-  double foreground = 200;         // sphere level (bright/backlit: flat; lambert: at the disk centre)
-  double lambert_ambient = 0.35;   // lambert: fraction of contrast kept at the silhouette
-  double blur_sigma_px = 0;        // Gaussian PSF sigma, pixels (0 = none); kernel +-ceil(4 sigma),
-                                   // BORDER_REPLICATE at the frame edge
+  double background = 20;         // grey level
+  double foreground = 200;        // sphere level (bright/backlit: flat; lambert: at the disk centre)
+  double lambert_ambient = 0.35;  // lambert: fraction of contrast kept at the silhouette
+  double blur_sigma_px = 0;       // Gaussian PSF sigma, pixels (0 = none); kernel +-ceil(4 sigma),
+                                  // BORDER_REPLICATE at the frame edge
   NoiseSpec noise;
-  int supersample = 16;            // boundary pixels only: the pixel is cut into this many lines across
-                                   // the edge, each integrated exactly (lambert: shaded at this many
-                                   // points per line); pixels wholly in or out cost one evaluation
-  SceneBackdrop backdrop;          // cluttered scenes (off by default; nuisances below apply only without it)
-  NuisanceSpec nuisance;           // highlight, vignetting, light gradient, dust speck (default: none)
+  int supersample = 16;    // boundary pixels only: the pixel is cut into this many lines across
+                           // the edge, each integrated exactly (lambert: shaded at this many
+                           // points per line); pixels wholly in or out cost one evaluation
+  SceneBackdrop backdrop;  // cluttered scenes (off by default; nuisances below apply only without it)
+  NuisanceSpec nuisance;   // highlight, vignetting, light gradient, dust speck (default: none)
 
   // ---- Occluders (partial occlusion, issue #11) --------------------------
   // Drawn over everything in the given order. Empty (the default): the frame
@@ -151,18 +151,18 @@ struct SceneSpec {
 struct SphereTruth {
   cv::Vec3d center_mm;
   double radius_mm = 0;
-  cv::Point2d projected_center_px;    // pinhole projection of the centre, undistorted px
+  cv::Point2d projected_center_px;  // pinhole projection of the centre, undistorted px
   cv::Point2d projected_center_distorted_px;
-  Ellipse ellipse_undistorted;        // exact silhouette ellipse, undistorted px
-  Conic conic_undistorted;            // the same silhouette as a conic, undistorted px (K^-T Q K^-1)
-  cv::Rect bbox;                      // pixels the distorted silhouette touches, clipped to the frame
-                                      // (empty when it misses the frame)
-  bool fully_visible = true;          // silhouette plus 3 sigma blur margin inside the frame
-  bool imaged = true;                 // false: z <= r, not drawn, ellipse/conic/bbox empty
+  Ellipse ellipse_undistorted;  // exact silhouette ellipse, undistorted px
+  Conic conic_undistorted;      // the same silhouette as a conic, undistorted px (K^-T Q K^-1)
+  cv::Rect bbox;                // pixels the distorted silhouette touches, clipped to the frame
+                                // (empty when it misses the frame)
+  bool fully_visible = true;    // silhouette plus 3 sigma blur margin inside the frame
+  bool imaged = true;           // false: z <= r, not drawn, ellipse/conic/bbox empty
 };
 
 struct RenderedFrame {
-  cv::Mat image;                      // CV_8UC1
+  cv::Mat image;  // CV_8UC1
   std::vector<SphereTruth> truth;
 };
 
@@ -179,12 +179,12 @@ cv::Mat render_spheres_float(const SceneSpec& scene, std::vector<SphereTruth>* t
 // with sigma 0, as the paper's 5 x 5 blur) and noise.
 struct EllipseImageSpec {
   cv::Size size{140, 140};
-  Ellipse ellipse;                 // centre, semi-axes, angle: the truth
+  Ellipse ellipse;  // centre, semi-axes, angle: the truth
   double background = 20, foreground = 200;
-  int blur_ksize = 5;              // 0 = no blur
-  double blur_sigma = 0;           // 0 = OpenCV's default for the kernel size
+  int blur_ksize = 5;     // 0 = no blur
+  double blur_sigma = 0;  // 0 = OpenCV's default for the kernel size
   NoiseSpec noise;
-  int supersample = 16;            // lines per boundary pixel, as SceneSpec::supersample
+  int supersample = 16;  // lines per boundary pixel, as SceneSpec::supersample
 };
 cv::Mat render_ellipse_image(const EllipseImageSpec& spec);        // CV_8UC1
 cv::Mat render_ellipse_image_float(const EllipseImageSpec& spec);  // CV_32FC1, before quantisation

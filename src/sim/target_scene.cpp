@@ -32,7 +32,8 @@ void add_reflection(SceneSpec& scene, cv::Point2d center_px, double a_px, double
   constexpr int shift = 3;
   const cv::Point c(static_cast<int>(std::lround(center_px.x * (1 << shift))),
                     static_cast<int>(std::lround(center_px.y * (1 << shift))));
-  const cv::Size ax(static_cast<int>(std::lround(a_px * (1 << shift))), static_cast<int>(std::lround(b_px * (1 << shift))));
+  const cv::Size ax(static_cast<int>(std::lround(a_px * (1 << shift))),
+                    static_cast<int>(std::lround(b_px * (1 << shift))));
   cv::Mat mask(scene.size, CV_32FC1, cv::Scalar(0));
   cv::ellipse(mask, c, ax, angle_deg, 0, 360, cv::Scalar(1.0), cv::FILLED, cv::LINE_AA, shift);
   cv::GaussianBlur(mask, mask, cv::Size(0, 0), 1.5);

@@ -65,8 +65,8 @@ void Identifier::running_scale(std::size_t t, TargetResult& r) {
   r.running_scale_error_ppm = swe / sw;
   r.running_scale_sigma_ppm = 1 / std::sqrt(sw);
   const std::size_t need = static_cast<std::size_t>(std::min(T.scale_window, 10));
-  r.scale_alarm = T.max_scale_error_ppm > 0 && h.size() >= need &&
-                  std::abs(r.running_scale_error_ppm) > T.max_scale_error_ppm;
+  r.scale_alarm =
+      T.max_scale_error_ppm > 0 && h.size() >= need && std::abs(r.running_scale_error_ppm) > T.max_scale_error_ppm;
 }
 
 void Identifier::assign_continuity(Measurement& m, std::vector<bool>& assigned, std::vector<bool>& id_used) const {
@@ -81,7 +81,8 @@ void Identifier::assign_continuity(Measurement& m, std::vector<bool>& assigned, 
     const bool has_pos = s.valid && std::isfinite(s.position_mm[0]) && std::isfinite(s.position_mm[2]);
     for (std::size_t k = 0; k < tracks_.size(); ++k) {
       const Track& t = tracks_[k];
-      if (t.id >= 0 && static_cast<std::size_t>(t.id) < id_used.size() && id_used[static_cast<std::size_t>(t.id)]) continue;
+      if (t.id >= 0 && static_cast<std::size_t>(t.id) < id_used.size() && id_used[static_cast<std::size_t>(t.id)])
+        continue;
       double cost;
       if (has_pos && t.has_position) {
         double sig = 0;
@@ -174,13 +175,15 @@ void Identifier::identify(Measurement& m) {
     m.spheres[i].id = static_cast<int>(next);
     id_used[next] = true;
   }
-  std::sort(m.spheres.begin(), m.spheres.end(), [](const SphereResult& a, const SphereResult& b) { return a.id < b.id; });
+  std::sort(m.spheres.begin(), m.spheres.end(),
+            [](const SphereResult& a, const SphereResult& b) { return a.id < b.id; });
   m.distances.clear();
   for (std::size_t i = 0; i < m.spheres.size(); ++i) {
     if (!m.spheres[i].valid) continue;
     for (std::size_t j = i + 1; j < m.spheres.size(); ++j) {
       if (!m.spheres[j].valid) continue;
-      m.distances.push_back({m.spheres[i].id, m.spheres[j].id, cv::norm(m.spheres[i].position_mm - m.spheres[j].position_mm)});
+      m.distances.push_back(
+          {m.spheres[i].id, m.spheres[j].id, cv::norm(m.spheres[i].position_mm - m.spheres[j].position_mm)});
     }
   }
   tracks_.clear();

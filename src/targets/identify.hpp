@@ -39,8 +39,8 @@ std::optional<cv::Matx33d> covariance_from_axis_sigma(const cv::Vec3d& position_
 // valid spheres; a sphere without a position (rejected) is followed by its
 // image centre, gated by its image semi-minor axis.
 struct IdentifyParams {
-  std::vector<TargetSpec> targets;   // targets:
-  double radius_mm = 14.0;           // sphere.radius_mm
+  std::vector<TargetSpec> targets;  // targets:
+  double radius_mm = 14.0;          // sphere.radius_mm
   double continuity_sigma = 5;
 };
 
@@ -61,7 +61,7 @@ class Identifier {
     int id;
     bool has_position;
     cv::Vec3d position_mm;
-    double sigma_mm;     // 3D 1 sigma (0 when unknown)
+    double sigma_mm;  // 3D 1 sigma (0 when unknown)
     cv::Point2d center_px;
     double semi_minor_px;
   };

@@ -29,8 +29,8 @@ struct Search {
   long max_nodes;
   std::vector<std::vector<double>> nominal;  // nominal distances
   std::vector<std::vector<double>> measured;
-  std::vector<std::vector<double>> tol;      // acceptance per measured pair
-  std::vector<std::vector<double>> sig;      // sigma per measured pair
+  std::vector<std::vector<double>> tol;  // acceptance per measured pair
+  std::vector<std::vector<double>> sig;  // sigma per measured pair
   std::vector<int> cur;
   std::vector<bool> used;
   int cur_matched = 0;
@@ -133,7 +133,8 @@ TargetMatch match_target(const TargetSpec& target, std::span<const MeasuredSpher
   return out;
 }
 
-std::vector<TargetMatch> match_targets(const std::vector<TargetSpec>& targets, std::span<const MeasuredSphere> spheres) {
+std::vector<TargetMatch> match_targets(const std::vector<TargetSpec>& targets,
+                                       std::span<const MeasuredSphere> spheres) {
   std::vector<TargetMatch> out(targets.size());
   std::vector<bool> excluded(spheres.size(), false), done(targets.size(), false);
   for (std::size_t round = 0; round < targets.size(); ++round) {
@@ -149,7 +150,9 @@ std::vector<TargetMatch> match_targets(const std::vector<TargetSpec>& targets, s
       const TargetMatch& a = trial[t];
       const TargetMatch& b = trial[static_cast<std::size_t>(pick)];
       // Unambiguous identities first, then the larger match, then the better fit.
-      const auto key = [](const TargetMatch& x) { return std::make_tuple(x.matched >= 3 && !x.ambiguous, x.matched, -x.cost); };
+      const auto key = [](const TargetMatch& x) {
+        return std::make_tuple(x.matched >= 3 && !x.ambiguous, x.matched, -x.cost);
+      };
       if (key(a) > key(b)) pick = static_cast<int>(t);
     }
     if (pick < 0) break;

@@ -185,8 +185,10 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
   for (std::size_t k = 0; k < n; ++k) {
     const int j = match.index[k];
     if (j < 0) continue;
-    if (spheres[static_cast<std::size_t>(j)].cov) use.push_back(static_cast<int>(k));
-    else ++no_cov;
+    if (spheres[static_cast<std::size_t>(j)].cov)
+      use.push_back(static_cast<int>(k));
+    else
+      ++no_cov;
   }
   const auto fit_of = [&](const std::vector<int>& ks) {
     std::vector<cv::Vec3d> P, Q;
@@ -292,7 +294,8 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
   r.valid = true;
   for (const auto& s : left_out) r.reason += (r.reason.empty() ? "" : "; ") + s;
   if (no_cov > 0)
-    r.reason += (r.reason.empty() ? "" : "; ") + std::to_string(no_cov) + " matched sphere(s) without uncertainty left out";
+    r.reason +=
+        (r.reason.empty() ? "" : "; ") + std::to_string(no_cov) + " matched sphere(s) without uncertainty left out";
   return r;
 }
 

@@ -20,9 +20,9 @@ namespace sphered {
 
 struct PoseFit {
   bool ok = false;
-  std::string reason;          // why !ok
+  std::string reason;  // why !ok
   TargetPose pose;
-  double chi2 = 0;             // sum_k r_k^T W_k r_k at the solution
+  double chi2 = 0;                     // sum_k r_k^T W_k r_k at the solution
   std::vector<cv::Vec3d> residual_mm;  // Q_k - (R P_k + t), per input point
   int iterations = 0;
 };

@@ -136,8 +136,9 @@ std::string check_targets(const std::vector<TargetSpec>& targets, std::string* k
                   if (ta == tb && a == b) continue;
                   if (triangle_gap(A, a, B, b) > tol_max) continue;
                   at(tb, "spheres");
-                  const std::string what = ta == tb ? "target '" + targets[ta].name + "'" :
-                                                      "targets '" + targets[ta].name + "' and '" + targets[tb].name + "'";
+                  const std::string what = ta == tb
+                                               ? "target '" + targets[ta].name + "'"
+                                               : "targets '" + targets[ta].name + "' and '" + targets[tb].name + "'";
                   return what + " are ambiguous: spheres (" + triple(a) + ") of '" + targets[ta].name +
                          "' and spheres (" + triple(b) + ") of '" + targets[tb].name +
                          "' have the same distances within 2 x match_tolerance_mm (" + fmt(tol_max) +

@@ -11,8 +11,8 @@ namespace sphered {
 class ConfigSection;
 
 struct TargetSpec {
-  std::string name;                  // targets[].name: unique, [A-Za-z0-9_-]+
-  std::vector<cv::Vec3d> spheres_mm; // targets[].spheres: centres in target coordinates, >= 3
+  std::string name;                   // targets[].name: unique, [A-Za-z0-9_-]+
+  std::vector<cv::Vec3d> spheres_mm;  // targets[].spheres: centres in target coordinates, >= 3
   // targets[].max_scale_error_ppm: the running scale error (measured against
   // nominal inter-sphere distances) above which the calibration alarm is set;
   // 0 = no alarm.

@@ -75,7 +75,8 @@ TEST(Config, CameraMatrixShapeChecked) {
 
 TEST(Config, CalibrationRequiredExactlyOnce) {
   EXPECT_NE(config_error_of("sphere:\n  radius_mm: 14\n").find("calibration"), std::string::npos);
-  EXPECT_NE(config_error_of(std::string(kMinimal) + "calibration_file: x.yaml\n").find("exactly one"), std::string::npos);
+  EXPECT_NE(config_error_of(std::string(kMinimal) + "calibration_file: x.yaml\n").find("exactly one"),
+            std::string::npos);
 }
 
 TEST(Config, RadiusRequired) {
@@ -156,7 +157,8 @@ segmentation:
   EXPECT_EQ(c.pipeline.segment.edge_search, EdgeSearch::always);
   EXPECT_DOUBLE_EQ(c.pipeline.segment.min_rim_fraction, 0.6);
   // One rectangle may be given flat.
-  Config one = parse_config(std::string(kCal) + "sphere: {radius_mm: 14}\nsegmentation: {search_roi: [0, 0, 64, 64]}\n");
+  Config one =
+      parse_config(std::string(kCal) + "sphere: {radius_mm: 14}\nsegmentation: {search_roi: [0, 0, 64, 64]}\n");
   ASSERT_EQ(one.pipeline.segment.search_rects.size(), 1u);
   // Defaults: no ROI, no range, edges after a failed fast path.
   Config d = parse_config(std::string(kCal) + "sphere: {radius_mm: 14}\n");
@@ -225,7 +227,9 @@ TEST(Config, RegistrationBlockIsParsedAndChecked) {
 
 TEST(Config, RegistrationCaptureNeedsModbus) {
   const std::string msg = config_error_of(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\n");
-  EXPECT_NE(msg.find("key 'output.registration_capture' = '/tmp/cap': needs modbus.enabled: true"), std::string::npos) << msg;
-  const Config c = parse_config(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\nmodbus:\n  enabled: true\n");
+  EXPECT_NE(msg.find("key 'output.registration_capture' = '/tmp/cap': needs modbus.enabled: true"), std::string::npos)
+      << msg;
+  const Config c =
+      parse_config(std::string(kMinimal) + "output:\n  registration_capture: /tmp/cap\nmodbus:\n  enabled: true\n");
   EXPECT_EQ(c.output.registration_capture, "/tmp/cap");
 }

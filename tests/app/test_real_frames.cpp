@@ -65,7 +65,6 @@ TEST(RealFrames, BallFoundInEveryFrameOfBothCameras) {
     }
 }
 
-
 TEST(RealFrames, DistancesBetweenBallPositionsAgreeBetweenTheTwoCameras) {
   // Two cameras saw the same five ball positions. Where each camera stands
   // does not matter: the distance between two positions is the same in both
@@ -104,5 +103,6 @@ TEST(RealFrames, DistancesBetweenBallPositionsAgreeBetweenTheTwoCameras) {
       sum += std::abs(d1 - d2);
       ++pairs;
     }
-  std::printf("  inter-camera distance difference: mean %.1f mm, max %.1f mm over %d pairs\n", sum / pairs, worst, pairs);
+  std::printf("  inter-camera distance difference: mean %.1f mm, max %.1f mm over %d pairs\n", sum / pairs, worst,
+              pairs);
 }

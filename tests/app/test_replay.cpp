@@ -116,7 +116,8 @@ TEST(Replay, RegistrationAddsBaseFramePositions) {
   const auto at = lines[0].find("\"position_base_mm\": {\"x\": ");
   ASSERT_NE(at, std::string::npos) << lines[0];
   double x = 0, y = 0, z = 0;
-  ASSERT_EQ(std::sscanf(lines[0].c_str() + at, "\"position_base_mm\": {\"x\": %lf, \"y\": %lf, \"z\": %lf", &x, &y, &z), 3);
+  ASSERT_EQ(std::sscanf(lines[0].c_str() + at, "\"position_base_mm\": {\"x\": %lf, \"y\": %lf, \"z\": %lf", &x, &y, &z),
+            3);
   // Camera (-40, 10, 300) -> base (1000 - 10, 200 - 40, 50 + 300).
   EXPECT_NEAR(x, 990, 0.05);
   EXPECT_NEAR(y, 160, 0.05);

@@ -42,7 +42,7 @@ sim::BoardSceneSpec paper_scene(const sim::BoardPose& pose, int index) {
 namespace {
 // Bump when the renderer or the scene changes so stale caches are redrawn.
 constexpr const char* kStamp = "paper-views v4 seed 42 blur 1.0 noise 2.0 n 30";
-}
+}  // namespace
 
 const ViewFiles& paper_views() {
   static const ViewFiles files = [] {
@@ -89,7 +89,8 @@ const ViewFiles& paper_views() {
 }
 
 std::string scratch_dir(const std::string& name) {
-  const fs::path d = fs::path(SPHERED_BINARY_DIR) / "tests" / "calib" / "scratch" / fmt::format("{}.{}", name, ::getpid());
+  const fs::path d =
+      fs::path(SPHERED_BINARY_DIR) / "tests" / "calib" / "scratch" / fmt::format("{}.{}", name, ::getpid());
   fs::remove_all(d);
   fs::create_directories(d);
   return d.string();

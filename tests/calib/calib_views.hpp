@@ -12,7 +12,7 @@
 
 namespace calibtest {
 
-sphered::CameraModel paper_camera();      // fx 2303.012 ... k3 0.027, 2592 x 1944
+sphered::CameraModel paper_camera();  // fx 2303.012 ... k3 0.027, 2592 x 1944
 sphered::sim::BoardGeometry paper_board();
 sphered::calib::BoardSpec paper_spec();
 
@@ -20,7 +20,7 @@ sphered::calib::BoardSpec paper_spec();
 sphered::sim::BoardSceneSpec paper_scene(const sphered::sim::BoardPose& pose, int index);
 
 struct ViewFiles {
-  std::string dir;                         // view_00.png ... view_29.png
+  std::string dir;  // view_00.png ... view_29.png
   std::vector<std::string> paths;
   std::vector<sphered::sim::BoardPose> poses;
 };

@@ -114,8 +114,8 @@ TEST(Calibrate, ViewFarAboveTheRestIsFlaggedAndRejectedOnRequest) {
   const calib::CalibrationResult kept = calib::calibrate_views(views, {2592, 1944}, calibtest::paper_spec(), opt);
   ASSERT_EQ(kept.views.size(), 13u);
   for (const auto& v : kept.views) {
-    EXPECT_EQ(v.outlier, v.name == "refocused.png") << v.name << " " << v.rms_px << " (threshold "
-                                                   << kept.outlier_threshold_px << ")";
+    EXPECT_EQ(v.outlier, v.name == "refocused.png")
+        << v.name << " " << v.rms_px << " (threshold " << kept.outlier_threshold_px << ")";
     EXPECT_TRUE(v.used);
   }
   EXPECT_EQ(kept.views_used, 13);
@@ -177,7 +177,8 @@ TEST(Calibrate, CoverageNamesTheRegionsAndCornersWithoutViews) {
   const calib::Coverage mid = calib::check_coverage(centre, {2592, 1944}, pp, {});
   ASSERT_EQ(mid.warnings.size(), 2u) << ::testing::PrintToString(mid.warnings);
   EXPECT_THAT(mid.warnings[0], HasSubstr("do not reach the image corners"));
-  for (const char* c : {"top-left", "top-right", "bottom-right", "bottom-left"}) EXPECT_THAT(mid.warnings[0], HasSubstr(c));
+  for (const char* c : {"top-left", "top-right", "bottom-right", "bottom-left"})
+    EXPECT_THAT(mid.warnings[0], HasSubstr(c));
   EXPECT_THAT(mid.warnings[1], HasSubstr("fewer than 2 views"));
   int thin = 0;
   for (std::size_t k = 0; k < 9; ++k) {

@@ -25,17 +25,17 @@ class FakeV4l2 final : public V4l2Io {
   // --- the device model (set before start) ---
   std::vector<std::uint32_t> formats{V4L2_PIX_FMT_GREY};
   std::uint32_t width = 64, height = 48;
-  std::uint32_t stride_pad = 0;        // bytesperline = width * bpp + pad
+  std::uint32_t stride_pad = 0;  // bytesperline = width * bpp + pad
   std::uint32_t max_buffers = 8;
-  bool present = true;                 // open() fails with ENOENT when false
+  bool present = true;  // open() fails with ENOENT when false
   bool capture_cap = true;
-  bool fixed_size = false;             // S_FMT keeps width/height whatever is asked
+  bool fixed_size = false;  // S_FMT keeps width/height whatever is asked
 
   // --- scripted faults ---
-  int poll_eintr = 0;                  // next N poll() calls fail with EINTR
-  int dqbuf_eagain = 0;                // next N DQBUF calls fail with EAGAIN even with a frame ready
-  int dqbuf_eintr = 0;                 // next N DQBUF calls fail with EINTR
-  bool unplugged = false;              // poll reports POLLERR, DQBUF ENODEV
+  int poll_eintr = 0;      // next N poll() calls fail with EINTR
+  int dqbuf_eagain = 0;    // next N DQBUF calls fail with EAGAIN even with a frame ready
+  int dqbuf_eintr = 0;     // next N DQBUF calls fail with EINTR
+  bool unplugged = false;  // poll reports POLLERR, DQBUF ENODEV
 
   // Makes the driver fill the oldest queued buffer with `value` (GREY: every
   // pixel; YUYV: Y = value, U/V = 128) and mark it done. Returns false if no
@@ -50,9 +50,12 @@ class FakeV4l2 final : public V4l2Io {
     for (std::uint32_t y = 0; y < height; ++y)
       for (std::uint32_t x = 0; x < width; ++x) {
         std::uint8_t* p = b.mem.data() + y * stride() + x * bpp;
-        if (fourcc == V4L2_PIX_FMT_YUYV) p[0] = value, p[1] = 128;
-        else if (fourcc == V4L2_PIX_FMT_UYVY) p[0] = 128, p[1] = value;
-        else p[0] = value;
+        if (fourcc == V4L2_PIX_FMT_YUYV)
+          p[0] = value, p[1] = 128;
+        else if (fourcc == V4L2_PIX_FMT_UYVY)
+          p[0] = 128, p[1] = value;
+        else
+          p[0] = value;
       }
     driver_seq += seq_step;
     done.push_back({idx, flags, bytesused ? bytesused : sizeimage(), driver_seq});
@@ -61,8 +64,8 @@ class FakeV4l2 final : public V4l2Io {
 
   // --- observation ---
   mutable std::mutex mu;
-  std::vector<std::string> calls;      // ioctl names and syscalls in order
-  std::deque<unsigned> queued;         // buffers owned by the driver, waiting to be filled
+  std::vector<std::string> calls;  // ioctl names and syscalls in order
+  std::deque<unsigned> queued;     // buffers owned by the driver, waiting to be filled
   bool streaming = false;
   int open_fds = 0;
   int mapped = 0;
@@ -241,9 +244,7 @@ class FakeV4l2 final : public V4l2Io {
         queued.clear();  // STREAMOFF takes every buffer back from the driver
         done.clear();
         return 0;
-      default:
-        calls.push_back("ioctl?");
-        return fail(ENOTTY);
+      default: calls.push_back("ioctl?"); return fail(ENOTTY);
     }
   }
 
@@ -266,9 +267,7 @@ class FakeV4l2 final : public V4l2Io {
     errno = e;
     return -1;
   }
-  std::uint32_t bytes_per_pixel() const {
-    return fourcc == V4L2_PIX_FMT_YUYV || fourcc == V4L2_PIX_FMT_UYVY ? 2 : 1;
-  }
+  std::uint32_t bytes_per_pixel() const { return fourcc == V4L2_PIX_FMT_YUYV || fourcc == V4L2_PIX_FMT_UYVY ? 2 : 1; }
   std::uint32_t stride() const { return width * bytes_per_pixel() + stride_pad; }
   std::uint32_t sizeimage() const {
     const bool planar420 = fourcc == V4L2_PIX_FMT_NV12 || fourcc == V4L2_PIX_FMT_NV21 ||

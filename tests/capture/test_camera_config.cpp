@@ -115,8 +115,8 @@ TEST(CameraConfig, SimErrorsNameTheKey) {
 }
 
 TEST(CameraConfig, LinearMotionKeys) {
-  const Config c = parse_config(
-      kBase + "camera:\n  sim:\n    motion: {kind: linear, velocity_mm_s: [5, -2, 0], travel_mm: 15}\n");
+  const Config c =
+      parse_config(kBase + "camera:\n  sim:\n    motion: {kind: linear, velocity_mm_s: [5, -2, 0], travel_mm: 15}\n");
   EXPECT_EQ(c.camera.sim.motion.velocity_mm_s, cv::Vec3d(5, -2, 0));
   EXPECT_DOUBLE_EQ(c.camera.sim.motion.travel_mm, 15);
 }

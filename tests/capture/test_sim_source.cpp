@@ -66,11 +66,11 @@ TEST(SimSource, LinearMotionBouncesWithinTravel) {
   EXPECT_NEAR(capture::sim_centres_at(c.sim, 1.0)[0][0], -20 + 10, 1e-12);  // unbounded
   c.sim.motion.travel_mm = 5;
   EXPECT_NEAR(capture::sim_centres_at(c.sim, 0.3)[0][0], -20 + 3, 1e-12);
-  EXPECT_NEAR(capture::sim_centres_at(c.sim, 0.5)[0][0], -20 + 5, 1e-12);   // turning point
-  EXPECT_NEAR(capture::sim_centres_at(c.sim, 0.7)[0][0], -20 + 3, 1e-12);   // on the way back
-  EXPECT_NEAR(capture::sim_centres_at(c.sim, 1.5)[0][0], -20 - 5, 1e-12);   // other end
-  EXPECT_NEAR(capture::sim_centres_at(c.sim, 2.0)[0][0], -20, 1e-12);       // full period
-  EXPECT_EQ(capture::sim_centres_at(c.sim, 0.3)[1][1], 10);                 // y, z untouched
+  EXPECT_NEAR(capture::sim_centres_at(c.sim, 0.5)[0][0], -20 + 5, 1e-12);  // turning point
+  EXPECT_NEAR(capture::sim_centres_at(c.sim, 0.7)[0][0], -20 + 3, 1e-12);  // on the way back
+  EXPECT_NEAR(capture::sim_centres_at(c.sim, 1.5)[0][0], -20 - 5, 1e-12);  // other end
+  EXPECT_NEAR(capture::sim_centres_at(c.sim, 2.0)[0][0], -20, 1e-12);      // full period
+  EXPECT_EQ(capture::sim_centres_at(c.sim, 0.3)[1][1], 10);                // y, z untouched
 }
 
 TEST(SimSource, CircularMotionStartsAtTheConfiguredCentre) {
@@ -89,7 +89,8 @@ TEST(SimSource, FramesFollowTheMotionAndTruthIsKept) {
   CameraConfig c = small_scene(100);
   c.sim.motion.kind = MotionKind::linear;
   c.sim.motion.velocity_mm_s = {100, 0, 0};  // 1 mm per frame at 100 fps
-  const auto truth_path = std::filesystem::temp_directory_path() / ("sphered_truth_" + std::to_string(getpid()) + ".jsonl");
+  const auto truth_path =
+      std::filesystem::temp_directory_path() / ("sphered_truth_" + std::to_string(getpid()) + ".jsonl");
   c.sim.truth_jsonl = truth_path.string();
   {
     SimSource src(c);

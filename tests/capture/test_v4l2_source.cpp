@@ -38,9 +38,9 @@ TEST(V4l2Source, PrefersGreyAndConfiguresTheStream) {
   EXPECT_EQ(src.height(), 48);
   EXPECT_TRUE(dev->streaming);
   EXPECT_EQ(dev->requested_count, 4u);
-  EXPECT_EQ(dev->queued_count(), 4u);          // every buffer handed to the driver
+  EXPECT_EQ(dev->queued_count(), 4u);  // every buffer handed to the driver
   EXPECT_EQ(dev->mapped, 4);
-  EXPECT_EQ(dev->fps_num, 1000u);               // 25 fps as timeperframe 1000/25000
+  EXPECT_EQ(dev->fps_num, 1000u);  // 25 fps as timeperframe 1000/25000
   EXPECT_EQ(dev->fps_den, 25000u);
   EXPECT_TRUE(src.stats().connected);
 }
@@ -200,8 +200,8 @@ TEST(V4l2Source, DriverSequenceGapsAreCounted) {
   ASSERT_TRUE(dev->produce(1, 0, 0, 3));  // the driver lost two frames
   auto f = src.next(kWait);
   ASSERT_TRUE(f.has_value());
-  EXPECT_EQ(f->meta.sequence, 1u);           // sphered's own counter has no gap
-  EXPECT_EQ(f->meta.source_frame_id, 4u);    // the driver's has
+  EXPECT_EQ(f->meta.sequence, 1u);         // sphered's own counter has no gap
+  EXPECT_EQ(f->meta.source_frame_id, 4u);  // the driver's has
   EXPECT_EQ(src.stats().errors.at("driver_dropped"), 2u);
 }
 
@@ -229,11 +229,11 @@ TEST(V4l2Source, StopWaitsForFramesStillInUseBeforeUnmapping) {
   ASSERT_TRUE(held.has_value());
   src.stop();
   EXPECT_EQ(dev->count("STREAMOFF"), 1);
-  EXPECT_EQ(dev->mapped, 4);                         // the pipeline still reads one
+  EXPECT_EQ(dev->mapped, 4);  // the pipeline still reads one
   EXPECT_EQ(held->image.at<std::uint8_t>(10, 10), 200);
   const int qbufs = dev->count("QBUF");
   held.reset();
-  EXPECT_EQ(dev->count("QBUF"), qbufs);               // not requeued after STREAMOFF
+  EXPECT_EQ(dev->count("QBUF"), qbufs);  // not requeued after STREAMOFF
   EXPECT_EQ(dev->mapped, 0);
   EXPECT_EQ(dev->open_fds, 0);
 }

@@ -34,8 +34,8 @@ std::vector<cv::Point2d> frame_points() {
     pts.push_back({0.0, static_cast<double>(y)});
     pts.push_back({kW - 1.0, static_cast<double>(y)});
   }
-  for (const cv::Point2d c : {cv::Point2d(0, 0), cv::Point2d(kW - 1, 0), cv::Point2d(0, kH - 1), cv::Point2d(kW - 1, kH - 1),
-                              cv::Point2d(-0.5, -0.5), cv::Point2d(kW - 0.5, kH - 0.5)})
+  for (const cv::Point2d c : {cv::Point2d(0, 0), cv::Point2d(kW - 1, 0), cv::Point2d(0, kH - 1),
+                              cv::Point2d(kW - 1, kH - 1), cv::Point2d(-0.5, -0.5), cv::Point2d(kW - 0.5, kH - 0.5)})
     pts.push_back(c);
   return pts;
 }

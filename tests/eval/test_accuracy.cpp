@@ -26,8 +26,10 @@ void expect_axis(const AxisStats& s, double mean_bound, double max_bound, const 
 }  // namespace
 
 TEST(Accuracy, EllipseCentreProtocolImprovedZernike) {
-  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(140, 11), EdgeMethod::improved_zernike), 0.005, 0.02, "140x140 improved");
-  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(280, 12), EdgeMethod::improved_zernike), 0.005, 0.02, "280x280 improved");
+  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(140, 11), EdgeMethod::improved_zernike), 0.005, 0.02,
+              "140x140 improved");
+  expect_axis(ellipse_centre_protocol(paper_ellipse_protocol(280, 12), EdgeMethod::improved_zernike), 0.005, 0.02,
+              "280x280 improved");
 }
 
 TEST(Accuracy, EllipseCentreProtocolSaltAndPepper) {
@@ -49,15 +51,17 @@ TEST(Accuracy, ImprovedBeatsClassicAndPixelContours) {
 }
 
 TEST(Accuracy, DistanceExperimentTenMillimetreSteps) {
-  for (const auto& group : {stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6),
-                            stage_positions({40, -25, 295}, {0, 1, 0}, 10, 6)}) {
-    const StepStats s = distance_experiment(paper_step_experiment(group, 31), EdgeMethod::improved_zernike, CenterMethod::cone);
+  for (const auto& group :
+       {stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6), stage_positions({40, -25, 295}, {0, 1, 0}, 10, 6)}) {
+    const StepStats s =
+        distance_experiment(paper_step_experiment(group, 31), EdgeMethod::improved_zernike, CenterMethod::cone);
     ASSERT_EQ(s.failed, 0);
     ASSERT_EQ(s.step_error_mm.size(), 5u);
     EXPECT_LE(s.mean_abs_step, 0.002);
     EXPECT_LE(s.max_abs_step, 0.005);
     EXPECT_LE(s.max_position, 0.05);
-    std::printf("10 mm steps: mean %.5f max %.5f mm, 3D max %.4f mm\n", s.mean_abs_step, s.max_abs_step, s.max_position);
+    std::printf("10 mm steps: mean %.5f max %.5f mm, 3D max %.4f mm\n", s.mean_abs_step, s.max_abs_step,
+                s.max_position);
   }
 }
 
@@ -136,6 +140,8 @@ TEST(Accuracy, FarSpheresWithinTargetOnAverageOverNoiseSeeds) {
 // must really be on the portable loop, or it proves nothing.
 TEST(Accuracy, RunsOnTheMomentLoopItWasAskedFor) {
   const std::string loop = zernike::moment_loop();
-  if (std::getenv("SPHERED_DISABLE_AVX2")) EXPECT_EQ(loop, "portable");
-  else EXPECT_TRUE(loop == "portable" || loop == "avx2+fma") << loop;
+  if (std::getenv("SPHERED_DISABLE_AVX2"))
+    EXPECT_EQ(loop, "portable");
+  else
+    EXPECT_TRUE(loop == "portable" || loop == "avx2+fma") << loop;
 }

@@ -28,10 +28,11 @@ EnvelopeCondition base(const std::string& name, std::uint64_t seed) {
 
 void print(const EnvelopeRun& r) {
   const EnvelopeStats& s = r.stats;
-  std::printf("%-44s found %d/%d valid %d  3D mean %.4f max %.4f mm  bound %.4f  |e|/sigma RMS %.2f (px %.2f)  "
-              "within 3 sigma %.0f %%\n",
-              r.condition.name.c_str(), s.found, s.spheres, s.valid, s.mean_3d_mm, s.max_3d_mm, s.bound_3d_mm,
-              s.norm_rms, s.norm_rms_px, 100 * s.within_3sigma);
+  std::printf(
+      "%-44s found %d/%d valid %d  3D mean %.4f max %.4f mm  bound %.4f  |e|/sigma RMS %.2f (px %.2f)  "
+      "within 3 sigma %.0f %%\n",
+      r.condition.name.c_str(), s.found, s.spheres, s.valid, s.mean_3d_mm, s.max_3d_mm, s.bound_3d_mm, s.norm_rms,
+      s.norm_rms_px, 100 * s.within_3sigma);
 }
 
 // Every sphere valid, and |error| / sigma per axis honest: RMS in [0.7, 1.5]
@@ -102,7 +103,8 @@ TEST(Uncertainty, HonestUnderNoiseLowContrastDefocusAndNuisances) {
       {"noise 10", [](EnvelopeCondition& c) { c.noise_sigma = 10; }},
       {"contrast 50", [](EnvelopeCondition& c) { c.foreground = 70; }},
       {"contrast 25", [](EnvelopeCondition& c) { c.foreground = 45; }},
-      {"backlit contrast 50", [](EnvelopeCondition& c) {
+      {"backlit contrast 50",
+       [](EnvelopeCondition& c) {
          c.look = sim::Look::backlit;
          c.foreground = 70;
        }},
@@ -111,7 +113,8 @@ TEST(Uncertainty, HonestUnderNoiseLowContrastDefocusAndNuisances) {
       // 1.3-1.6 over seeds (92-99 % within 3 sigma): the edge width's own
       // error, which the ramp correction passes on to the size, is not in
       // the fit's covariance (README, "The envelope").
-      {"highlight + vignetting + gradient", [](EnvelopeCondition& c) {
+      {"highlight + vignetting + gradient",
+       [](EnvelopeCondition& c) {
          c.nuisance.highlight_level = 255;
          c.nuisance.vignetting_corner = 0.35;
          c.nuisance.gradient_x = 0.3;
@@ -143,10 +146,10 @@ TEST(Uncertainty, HonestForSmallAndLargeImages) {
 TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
   PipelineParams p;
   p.profile_refine = false;
-  for (auto [name, noise, fg] : {std::tuple{"noise 6, no profile stage", 6.0, 200.0},
-                                 std::tuple{"noise 10, no profile stage", 10.0, 200.0},
-                                 std::tuple{"contrast 50, no profile stage", 2.0, 70.0},
-                                 std::tuple{"contrast 25, no profile stage", 2.0, 45.0}}) {
+  for (auto [name, noise, fg] :
+       {std::tuple{"noise 6, no profile stage", 6.0, 200.0}, std::tuple{"noise 10, no profile stage", 10.0, 200.0},
+        std::tuple{"contrast 50, no profile stage", 2.0, 70.0},
+        std::tuple{"contrast 25, no profile stage", 2.0, 45.0}}) {
     EnvelopeCondition c = base(name, 30 + static_cast<std::uint64_t>(noise + fg));
     c.noise_sigma = noise;
     c.foreground = fg;
@@ -179,8 +182,9 @@ TEST(Uncertainty, MaxSigmaTurnsUncertainSpheresInvalid) {
 TEST(Occlusion, FreeArcMeasuredWithinItsSigmaAndTheBound) {
   for (double share : {0.2, 0.35}) {
     for (double level : {0.0, 70.0}) {  // darker than the background, and brighter
-      EnvelopeCondition c = base("occluded " + std::to_string(int(100 * share)) + " %, level " +
-                                     std::to_string(int(level)), 10 + static_cast<std::uint64_t>(100 * share + level));
+      EnvelopeCondition c =
+          base("occluded " + std::to_string(int(100 * share)) + " %, level " + std::to_string(int(level)),
+               10 + static_cast<std::uint64_t>(100 * share + level));
       c.occlusion = share;
       c.occluder_level = level;
       c.frames = 5;

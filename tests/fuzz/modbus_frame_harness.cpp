@@ -68,7 +68,8 @@ std::string run_modbus_frames(const std::uint8_t* data, std::size_t size) {
     const FrameScan s = scan_frame(in);
     if (s.status == ScanStatus::need_more) break;
     if (s.status != ScanStatus::frame) return {};  // connection closed: fine
-    if (s.size < kMbapHeaderSize + 1 || s.size > kMaxFrameSize || s.size > in.size()) return "scan_frame size out of range";
+    if (s.size < kMbapHeaderSize + 1 || s.size > kMaxFrameSize || s.size > in.size())
+      return "scan_frame size out of range";
     const auto frame = in.first(s.size);
     out.clear();
     const HandleOutcome r = handle_frame(frame, sm, policy, out);

@@ -123,7 +123,8 @@ TEST(Jsonl, TargetsBlockWithPoseSigmaAndConventions) {
   for (int i = 0; i < 6; ++i) t.pose.covariance(i, i) = i < 3 ? std::pow(CV_PI / 180 * 0.01, 2) : 0.0004;
   t.rms_mm = 0.003;
   t.spheres.resize(3);
-  t.spheres[0].id = 0, t.spheres[0].used = true, t.spheres[0].residual_mm = {0.003, 0, 0.004}, t.spheres[0].residual_sigma = 0.5;
+  t.spheres[0].id = 0, t.spheres[0].used = true, t.spheres[0].residual_mm = {0.003, 0, 0.004},
+  t.spheres[0].residual_sigma = 0.5;
   t.scale_error_ppm = 12.5;
   TargetResult u;
   u.name = "other";
@@ -175,7 +176,7 @@ TEST(Jsonl, BaseFramePositionOnlyWhenRegistered) {
 
 TEST(Jsonl, TraceabilityKeys) {
   Measurement m = sample();
-  m.frame.source_frame_id = 70000;  // beyond 16 bits: the unwrapped id
+  m.frame.source_frame_id = 70000;                    // beyond 16 bits: the unwrapped id
   m.frame.t_realtime_ns = 1'797'325'901'123'456'789;  // 2026-12-15T09:11:41.123456Z
   const json j = parse(to_json_line(m, 41));
   EXPECT_EQ(j.at("seq"), 41);
@@ -197,8 +198,9 @@ TEST(Jsonl, InvalidUtf8BecomesReplacementCharacter) {
   m.frame.name = "sph\xe9re_\x80_\xc0\xaf_\xed\xa0\x80_\xe2\x82 \xc3\xa9\xe2\x82\xac\xf0\x9f\x99\x82";
   const std::string line = to_json_line(m);
   const json j = parse(line);  // nlohmann rejects invalid UTF-8: parsing is the check
-  EXPECT_EQ(j.at("frame"), "sph\xef\xbf\xbdre_\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd\xef\xbf\xbd_"
-                           "\xef\xbf\xbd\xef\xbf\xbd \xc3\xa9\xe2\x82\xac\xf0\x9f\x99\x82");
+  EXPECT_EQ(j.at("frame"),
+            "sph\xef\xbf\xbdre_\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd_\xef\xbf\xbd\xef\xbf\xbd\xef\xbf\xbd_"
+            "\xef\xbf\xbd\xef\xbf\xbd \xc3\xa9\xe2\x82\xac\xf0\x9f\x99\x82");
 }
 
 namespace {

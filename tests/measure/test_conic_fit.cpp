@@ -165,13 +165,12 @@ double brute_distance(const Ellipse& e, cv::Point2d p) {
 TEST(EllipseDistance, MatchesBruteForce) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> U(0, 1);
-  const Ellipse shapes[] = {
-      {100, 200, 80, 80, 0},              // circle
-      {100, 200, 80, 80 * (1 - 1e-9), 17},  // near-circle (our usual case)
-      {100, 200, 80, 79, 33},
-      {-5, 7, 50, 10, 120},               // eccentric: interior points near the evolute
-      {0, 0, 5, 3, 90},                   // small
-      {1500, 1000, 500, 420, 179}};
+  const Ellipse shapes[] = {{100, 200, 80, 80, 0},                // circle
+                            {100, 200, 80, 80 * (1 - 1e-9), 17},  // near-circle (our usual case)
+                            {100, 200, 80, 79, 33},
+                            {-5, 7, 50, 10, 120},  // eccentric: interior points near the evolute
+                            {0, 0, 5, 3, 90},      // small
+                            {1500, 1000, 500, 420, 179}};
   for (const Ellipse& e : shapes) {
     for (int k = 0; k < 200; ++k) {
       // Points anywhere from the centre out to twice the size, plus points very
@@ -409,7 +408,8 @@ TEST(FitEllipseRobust, RejectsDustSpeckOnTheEdge) {
     ASSERT_TRUE(fit.ok) << fit.reason;
     EXPECT_LT(std::hypot(fit.ellipse.cx - e.cx, fit.ellipse.cy - e.cy), 0.01) << "trial " << trial;
     int kept_dust = 0;
-    for (int i = 0; i < n; ++i) kept_dust += is_dust[static_cast<std::size_t>(i)] && fit.inlier_mask[static_cast<std::size_t>(i)];
+    for (int i = 0; i < n; ++i)
+      kept_dust += is_dust[static_cast<std::size_t>(i)] && fit.inlier_mask[static_cast<std::size_t>(i)];
     EXPECT_EQ(kept_dust, 0);
   }
 }

@@ -124,11 +124,12 @@ TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
     int valid = 0;
     for (const SphereResult& sp : m.spheres) {
       const cv::Vec3d e = sp.position_mm - r.truth[0].center_mm;
-      std::printf("  seed %d: valid %d (%.2f, %.2f) a %.3f  z %.3f  rms %.3f  pts %d  free rim %.2f  error %.3f mm  "
-                  "sigma %.3f mm  |e|/sigma x %.2f y %.2f z %.2f  %s\n",
-                  static_cast<int>(seed), sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a, sp.position_mm[2],
-                  sp.fit_rms_px, sp.edge_points, sp.free_rim, cv::norm(e), sp.sigma_3d_mm, e[0] / sp.sigma_mm[0],
-                  e[1] / sp.sigma_mm[1], e[2] / sp.sigma_mm[2], sp.reason.c_str());
+      std::printf(
+          "  seed %d: valid %d (%.2f, %.2f) a %.3f  z %.3f  rms %.3f  pts %d  free rim %.2f  error %.3f mm  "
+          "sigma %.3f mm  |e|/sigma x %.2f y %.2f z %.2f  %s\n",
+          static_cast<int>(seed), sp.valid, sp.ellipse.cx, sp.ellipse.cy, sp.ellipse.a, sp.position_mm[2],
+          sp.fit_rms_px, sp.edge_points, sp.free_rim, cv::norm(e), sp.sigma_3d_mm, e[0] / sp.sigma_mm[0],
+          e[1] / sp.sigma_mm[1], e[2] / sp.sigma_mm[2], sp.reason.c_str());
       if (!sp.valid) continue;
       ++valid;
       // On a uniform background this sphere is good to ~0.01 mm. Here 62 % of
@@ -160,8 +161,8 @@ TEST(Detection, DistractorsAreReportedWithTheirReasonNeverMeasured) {
   s.noise.gaussian_sigma = 2;
   s.noise.seed = 5;
   cv::Mat b = hall_backdrop(s.size, s.size.height, 5);
-  cv::circle(b, {300, 200}, 30, cv::Scalar(220), 8);           // washer
-  cv::circle(b, {1000, 800}, 25, cv::Scalar(5), cv::FILLED);   // hole
+  cv::circle(b, {300, 200}, 30, cv::Scalar(220), 8);             // washer
+  cv::circle(b, {1000, 800}, 25, cv::Scalar(5), cv::FILLED);     // hole
   cv::circle(b, {1050, 230}, 110, cv::Scalar(255), cv::FILLED);  // lamp
   cv::GaussianBlur(b, b, cv::Size(0, 0), 1.0);
   s.backdrop.image = b;
@@ -284,7 +285,8 @@ TEST(Detection, TrackingAnEdgeFoundSphereStaysOnIt) {
     const Measurement a = tracked.measure(frame_of(r.image)), b = cold.measure(frame_of(r.image));
     ASSERT_EQ(a.spheres.size(), 1u) << k;
     ASSERT_EQ(b.spheres.size(), 1u) << k;
-    ASSERT_TRUE(a.spheres[0].valid && b.spheres[0].valid) << k << ": " << a.spheres[0].reason << " / " << b.spheres[0].reason;
+    ASSERT_TRUE(a.spheres[0].valid && b.spheres[0].valid)
+        << k << ": " << a.spheres[0].reason << " / " << b.spheres[0].reason;
     EXPECT_LT(cv::norm(a.spheres[0].position_mm - r.truth[0].center_mm), 1.0) << k;
     EXPECT_LT(cv::norm(b.spheres[0].position_mm - r.truth[0].center_mm), 1.0) << k;
   }

@@ -30,12 +30,12 @@ namespace {
 struct Case {
   const char* family = "";
   sim::Look look = sim::Look::bright;
-  double blur = 1.0;       // PSF sigma, px
-  double contrast = 180;   // |sphere - background|, before clipping
-  double dark = 20;        // the darker level
-  double noise = 2;        // Gaussian sigma, grey levels
-  double rho = 80;         // nominal image radius, px
-  double ambient = 0.35;   // lambert
+  double blur = 1.0;      // PSF sigma, px
+  double contrast = 180;  // |sphere - background|, before clipping
+  double dark = 20;       // the darker level
+  double noise = 2;       // Gaussian sigma, grey levels
+  double rho = 80;        // nominal image radius, px
+  double ambient = 0.35;  // lambert
   sim::NuisanceSpec nuisance{};
   std::uint64_t seed = 1;  // place and noise
   bool profile_refine = true;

@@ -107,7 +107,8 @@ TEST(Pipeline, TrackedSequenceOfMovingSpheresStaysOnTruth) {
         worst_cold = std::max(worst_cold, cv::norm(mc.spheres[i].position_mm - truth));
       }
       ASSERT_EQ(mt.distances.size(), 1u);
-      worst_step = std::max(worst_step, std::abs(mt.distances[0].d_mm - cv::norm(s.spheres[0].center_mm - s.spheres[1].center_mm)));
+      worst_step = std::max(worst_step,
+                            std::abs(mt.distances[0].d_mm - cv::norm(s.spheres[0].center_mm - s.spheres[1].center_mm)));
     }
     const double limit = look == sim::Look::bright ? 0.05 : 0.1;
     EXPECT_LT(worst_tracked, limit) << sim::to_string(look);

@@ -96,8 +96,7 @@ TEST(ProfileRefine, RegionFitSkipsOnlyPixelsOutOfReachForAnyReach) {
       EXPECT_NEAR(a.shift_px, b.shift_px, 0.01);
     }
     const Ellipse fixed = apply_profile_shift(given, a);
-    EXPECT_NEAR(0.5 * (fixed.a + fixed.b),
-                0.5 * (s.truth.ellipse_undistorted.a + s.truth.ellipse_undistorted.b), 0.03)
+    EXPECT_NEAR(0.5 * (fixed.a + fixed.b), 0.5 * (s.truth.ellipse_undistorted.a + s.truth.ellipse_undistorted.b), 0.03)
         << "reach " << reach;
   }
 }

@@ -71,10 +71,10 @@ std::vector<Case> exact_cases(const CameraModel& cam) {
   for (double Z : {250.0, 300.0, 450.0, 600.0})
     for (double R : {5.0, 14.0, 20.0}) {
       const double margin = cam.fx * R / Z * 1.2 + 5;  // keep the image inside the frame
-      cs.push_back({{0, 0, Z}, R});                     // optical axis: the Vieta line is undefined
-      cs.push_back({{1e-9, -1e-9, Z}, R});              // a hair off it
-      cs.push_back({{0, 0.25 * Z, Z}, R});              // vertical line through the principal point
-      cs.push_back({{-0.3 * Z, 0, Z}, R});              // horizontal
+      cs.push_back({{0, 0, Z}, R});                    // optical axis: the Vieta line is undefined
+      cs.push_back({{1e-9, -1e-9, Z}, R});             // a hair off it
+      cs.push_back({{0, 0.25 * Z, Z}, R});             // vertical line through the principal point
+      cs.push_back({{-0.3 * Z, 0, Z}, R});             // horizontal
       cs.push_back({at_pixel(cam, margin, margin, Z), R});
       cs.push_back({at_pixel(cam, kW - 1 - margin, margin, Z), R});
       cs.push_back({at_pixel(cam, margin, kH - 1 - margin, Z), R});
@@ -86,7 +86,8 @@ std::vector<Case> exact_cases(const CameraModel& cam) {
   for (int k = 0; k < 40; ++k) {
     const double Z = 250 + 350 * U(rng), R = 5 + 15 * U(rng);
     const double margin = cam.fx * R / Z * 1.2 + 5;
-    cs.push_back({at_pixel(cam, margin + (kW - 1 - 2 * margin) * U(rng), margin + (kH - 1 - 2 * margin) * U(rng), Z), R});
+    cs.push_back(
+        {at_pixel(cam, margin + (kW - 1 - 2 * margin) * U(rng), margin + (kH - 1 - 2 * margin) * U(rng), Z), R});
   }
   return cs;
 }
@@ -132,9 +133,9 @@ TEST(SphereGeometry, AllCorrectedMethodsRecoverTheCentreOnExactData) {
       EXPECT_LT(cv::norm(sols[m]->center_px - ob), 1e-7);
     }
     // They agree with each other (the issue asks for this explicitly).
-    worst_agree = std::max({worst_agree, cv::norm(cone.position_mm - vieta.position_mm),
-                            cv::norm(cone.position_mm - tangent.position_mm),
-                            cv::norm(vieta.position_mm - tangent.position_mm)});
+    worst_agree =
+        std::max({worst_agree, cv::norm(cone.position_mm - vieta.position_mm),
+                  cv::norm(cone.position_mm - tangent.position_mm), cv::norm(vieta.position_mm - tangent.position_mm)});
     ++n;
   }
   std::printf("exact data, %d spheres: max 3D error cone %.2e vieta %.2e tangent %.2e mm; max disagreement %.2e mm\n",
@@ -300,7 +301,8 @@ TEST(SphereGeometry, SensitivityToEdgeNoise) {
   }
   std::printf("\nedge noise sigma 0.02 px, R 14 mm, Z 290-310 mm, %d positions x %d trials (paper camera)\n", positions,
               trials);
-  std::printf("%-15s %12s %12s %14s %12s %14s\n", "method", "rms 3D mm", "max 3D mm", "rms centre px", "corner rms", "corner max mm");
+  std::printf("%-15s %12s %12s %14s %12s %14s\n", "method", "rms 3D mm", "max 3D mm", "rms centre px", "corner rms",
+              "corner max mm");
   for (int m = 0; m < 4; ++m)
     std::printf("%-15s %12.5f %12.5f %14.5f %12.5f %14.5f\n", names[m], std::sqrt(acc[m].sum2 / acc[m].n), acc[m].max,
                 std::sqrt(acc[m].sum2_px / acc[m].n), std::sqrt(acc_corner[m].sum2 / acc_corner[m].n),

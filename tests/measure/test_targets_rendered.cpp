@@ -100,9 +100,9 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
   std::mt19937 rng(2024);
   std::uniform_real_distribution<double> about(0, 360), tilt(-60, 60), shift(-1, 1);
   const std::vector<FrameCase> cases{
-      {{0}, -1, false}, {{1}, -1, false}, {{2}, -1, false},  // each alone
-      {{1}, 2, false},  {{2}, 4, false},  {{2}, 0, false},   // a ball missing
-      {{0}, -1, true},  {{1}, -1, true},  {{2}, 1, true},    // a reflection blob
+      {{0}, -1, false},    {{1}, -1, false},   {{2}, -1, false},    // each alone
+      {{1}, 2, false},     {{2}, 4, false},    {{2}, 0, false},     // a ball missing
+      {{0}, -1, true},     {{1}, -1, true},    {{2}, 1, true},      // a reflection blob
       {{0, 1}, -1, false}, {{1, 2}, -1, true}, {{2, 0}, 3, false},  // two targets in one frame
   };
   int frames = 0, checked_spheres = 0, reflections_found = 0;
@@ -153,7 +153,8 @@ TEST(TargetsRendered, IdsByGeometryInEveryFrame) {
       }
       for (std::size_t t = 0; t < targets.size(); ++t) {
         const bool in_view = std::find(c.targets.begin(), c.targets.end(), t) != c.targets.end();
-        const int expect = !in_view ? 0 : static_cast<int>(targets[t].spheres_mm.size()) - (t == c.targets[0] && c.missing >= 0);
+        const int expect =
+            !in_view ? 0 : static_cast<int>(targets[t].spheres_mm.size()) - (t == c.targets[0] && c.missing >= 0);
         EXPECT_EQ(m.targets[t].spheres_matched, expect) << "frame " << frames << " target " << targets[t].name;
       }
       // Nothing else carries a target's id.
@@ -206,7 +207,8 @@ TEST(TargetsRendered, IdsStayWithTheSpheresWhileATargetTurns) {
     EXPECT_EQ(ids, first) << "frame " << f;
     std::vector<int> rank(3);
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) rank[static_cast<std::size_t>(i)] += u[static_cast<std::size_t>(j)] < u[static_cast<std::size_t>(i)];
+      for (int j = 0; j < 3; ++j)
+        rank[static_cast<std::size_t>(i)] += u[static_cast<std::size_t>(j)] < u[static_cast<std::size_t>(i)];
     if (!last_rank.empty() && rank != last_rank) ++swaps_by_column;
     last_rank = rank;
   }
@@ -278,9 +280,11 @@ TEST(TargetsRendered, PoseWithinThreeSigmaOfTruthAndSigmaHonest) {
     }
     ++n;
   }
-  std::printf("  spheres: |error|/sigma_mm RMS x %.2f y %.2f z %.2f; RMS error along the ray %.4f, across %.4f mm; RMS sigma_3d %.4f\n",
-              std::sqrt(sz2[0] / ns), std::sqrt(sz2[1] / ns), std::sqrt(sz2[2] / ns), std::sqrt(sa2 / ns), std::sqrt(sc2 / ns),
-              std::sqrt(ss2 / ns));
+  std::printf(
+      "  spheres: |error|/sigma_mm RMS x %.2f y %.2f z %.2f; RMS error along the ray %.4f, across %.4f mm; RMS "
+      "sigma_3d %.4f\n",
+      std::sqrt(sz2[0] / ns), std::sqrt(sz2[1] / ns), std::sqrt(sz2[2] / ns), std::sqrt(sa2 / ns), std::sqrt(sc2 / ns),
+      std::sqrt(ss2 / ns));
   ASSERT_GE(n, 25);
   const char* names[6] = {"rot x", "rot y", "rot z", "x", "y", "z"};
   for (int i = 0; i < 6; ++i) {

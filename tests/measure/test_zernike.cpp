@@ -466,13 +466,14 @@ TEST(ZernikeEdges, ConsistencyChecksRejectSaltAndPepperWindows) {
       if (std::abs(d) > 0.05) ++bad_i;
     }
   }
-  std::printf("1%% salt/pepper: classic accepts %d (%d > 0.05 px), improved %d (%d > 0.05 px, RMS %.4f px); "
-              "improved on the clean images %d\n",
-              acc_c, bad_c, acc_i, bad_i, err_i.rms(), clean_i);
+  std::printf(
+      "1%% salt/pepper: classic accepts %d (%d > 0.05 px), improved %d (%d > 0.05 px, RMS %.4f px); "
+      "improved on the clean images %d\n",
+      acc_c, bad_c, acc_i, bad_i, err_i.rms(), clean_i);
   ASSERT_GT(acc_c, 0);
-  ASSERT_GT(acc_i, clean_i / 5);               // a useful share survives
-  EXPECT_GT(bad_c, acc_c / 3);                 // the classic operator takes corrupted windows
-  EXPECT_LT(bad_i * 10, acc_i);                // the improved one rejects nearly all of them
+  ASSERT_GT(acc_i, clean_i / 5);  // a useful share survives
+  EXPECT_GT(bad_c, acc_c / 3);    // the classic operator takes corrupted windows
+  EXPECT_LT(bad_i * 10, acc_i);   // the improved one rejects nearly all of them
   EXPECT_LT(bad_i * 5, bad_c);
   EXPECT_LT(std::abs(err_i.mean()), 0.01);
 }

@@ -37,7 +37,8 @@ inline Measurement synthetic_measurement(std::uint64_t k) {
     SphereResult s;
     s.id = i;
     s.valid = !(n > 3 && i == 2);
-    s.position_mm = cv::Vec3d(static_cast<double>(k % 1000) * 0.5 + i, -10.0 * i - static_cast<double>(k % 13), 500.0 + i);
+    s.position_mm =
+        cv::Vec3d(static_cast<double>(k % 1000) * 0.5 + i, -10.0 * i - static_cast<double>(k % 13), 500.0 + i);
     s.fit_rms_px = 0.01 * (i + 1);
     s.edge_points = 100;
     m.spheres.push_back(s);
@@ -45,8 +46,9 @@ inline Measurement synthetic_measurement(std::uint64_t k) {
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
       if (m.spheres[static_cast<std::size_t>(i)].valid && m.spheres[static_cast<std::size_t>(j)].valid)
-        m.distances.push_back({i, j, cv::norm(m.spheres[static_cast<std::size_t>(i)].position_mm -
-                                              m.spheres[static_cast<std::size_t>(j)].position_mm)});
+        m.distances.push_back({i, j,
+                               cv::norm(m.spheres[static_cast<std::size_t>(i)].position_mm -
+                                        m.spheres[static_cast<std::size_t>(j)].position_mm)});
   return m;
 }
 
@@ -63,7 +65,8 @@ inline std::string check_block(const std::uint16_t* b, FloatWordOrder order, boo
   if (fid < 3 || (fid - 3) % 7 != 0) return "frame id " + std::to_string(fid) + " not of a synthetic result";
   const std::uint64_t k = (fid - 3) / 7;
   const Measurement m = synthetic_measurement(k);
-  if (get_u64(b + ir::timestamp_us) != static_cast<std::uint64_t>(m.frame.t_realtime_ns / 1000)) return "timestamp mixed";
+  if (get_u64(b + ir::timestamp_us) != static_cast<std::uint64_t>(m.frame.t_realtime_ns / 1000))
+    return "timestamp mixed";
   if (b[ir::n_spheres] != m.spheres.size()) return "sphere count mixed";
   if (!triggered && b[ir::trigger_tag] != m.trigger_tag) return "trigger tag mixed";
   for (int i = 0; i < kMaxSpheres; ++i) {
@@ -109,12 +112,14 @@ class RawClient {
     return ::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size());
   }
   // Reads one MBAP frame. nullopt on timeout; empty vector if the server closed.
-  std::optional<std::vector<std::uint8_t>> recv_frame(std::chrono::milliseconds timeout = std::chrono::milliseconds(2000)) {
+  std::optional<std::vector<std::uint8_t>> recv_frame(
+      std::chrono::milliseconds timeout = std::chrono::milliseconds(2000)) {
     std::vector<std::uint8_t> buf;
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     std::size_t want = 6;
     while (buf.size() < want) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
       if (left.count() <= 0) return std::nullopt;
       pollfd p{fd_, POLLIN, 0};
       if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) return std::nullopt;
@@ -130,7 +135,8 @@ class RawClient {
   bool closed_by_peer(std::chrono::milliseconds timeout = std::chrono::milliseconds(2000)) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     for (;;) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
       if (left.count() <= 0) return false;
       pollfd p{fd_, POLLIN, 0};
       if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) return false;
@@ -149,9 +155,13 @@ class RawClient {
 inline std::vector<std::uint8_t> mbap(std::uint16_t tid, const std::vector<std::uint8_t>& pdu, std::uint8_t unit = 1,
                                       std::optional<std::uint16_t> length = std::nullopt, std::uint16_t protocol = 0) {
   const std::uint16_t len = length ? *length : static_cast<std::uint16_t>(pdu.size() + 1);
-  std::vector<std::uint8_t> f{static_cast<std::uint8_t>(tid >> 8), static_cast<std::uint8_t>(tid),
-                              static_cast<std::uint8_t>(protocol >> 8), static_cast<std::uint8_t>(protocol),
-                              static_cast<std::uint8_t>(len >> 8), static_cast<std::uint8_t>(len), unit};
+  std::vector<std::uint8_t> f{static_cast<std::uint8_t>(tid >> 8),
+                              static_cast<std::uint8_t>(tid),
+                              static_cast<std::uint8_t>(protocol >> 8),
+                              static_cast<std::uint8_t>(protocol),
+                              static_cast<std::uint8_t>(len >> 8),
+                              static_cast<std::uint8_t>(len),
+                              unit};
   f.insert(f.end(), pdu.begin(), pdu.end());
   return f;
 }

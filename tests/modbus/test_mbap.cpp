@@ -180,7 +180,8 @@ TEST_F(MbapTest, DeviceIdentification) {
     EXPECT_EQ(out[p], i);
     const std::size_t n = out[p + 1];
     ASSERT_LE(p + 2 + n, out.size());
-    objs.emplace_back(out.begin() + static_cast<std::ptrdiff_t>(p + 2), out.begin() + static_cast<std::ptrdiff_t>(p + 2 + n));
+    objs.emplace_back(out.begin() + static_cast<std::ptrdiff_t>(p + 2),
+                      out.begin() + static_cast<std::ptrdiff_t>(p + 2 + n));
     p += 2 + n;
   }
   EXPECT_EQ(p, out.size());

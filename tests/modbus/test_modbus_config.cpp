@@ -120,7 +120,8 @@ TEST(ModbusConfig, Networks) {
   ASSERT_TRUE(host);
   EXPECT_TRUE(host->contains(sa(v4("10.0.0.4"))));
   EXPECT_FALSE(host->contains(sa(v4("10.0.0.6"))));
-  for (const char* bad : {"", "10.0.0.1/33", "10.0.0.1/", "10.0.0.1/-1", "10.0.0/8", "host.example", "::1/129", "1.2.3.4/8x"})
+  for (const char* bad :
+       {"", "10.0.0.1/33", "10.0.0.1/", "10.0.0.1/-1", "10.0.0/8", "host.example", "::1/129", "1.2.3.4/8x"})
     EXPECT_FALSE(parse_ip_network(bad)) << bad;
 }
 

@@ -281,7 +281,7 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   std::array<std::uint16_t, 125> out{};
   EXPECT_EQ(sm->read_input(0, 122, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(121, 1, out.data()), ex::none);
-  EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);  // the appended uncertainty block
+  EXPECT_EQ(sm->read_input(122, 20, out.data()), ex::none);             // the appended uncertainty block
   EXPECT_EQ(sm->read_input(kInputCount - 1, 1, out.data()), ex::none);  // the last target block's end
   EXPECT_EQ(sm->read_input(kInputCount - 1, 2, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_input(kInputCount, 1, out.data()), ex::illegal_address);
@@ -338,7 +338,6 @@ TEST_F(PlcStateTest, CdabWordOrderAndConfiguredPairs) {
   EXPECT_EQ(b[ir::seq_begin], 0);
   EXPECT_EQ(b[ir::seq_begin + 1], 1);
 }
-
 
 // Issue #15: a stale result never looks fresh. Every state that stops new
 // results clears result valid and sets result stale (bit 12).
@@ -454,7 +453,9 @@ TEST_F(PlcStateTest, TargetBlocksAndTheScaleAlarm) {
   EXPECT_EQ(a[ir::target::matched], 4);
   EXPECT_EQ(a[ir::target::used], 3);
   EXPECT_EQ(a[ir::target::used_bits], 0b1011);
-  const auto f = [&](const std::uint16_t* base, std::uint16_t off) { return get_f32(base + off, FloatWordOrder::abcd); };
+  const auto f = [&](const std::uint16_t* base, std::uint16_t off) {
+    return get_f32(base + off, FloatWordOrder::abcd);
+  };
   EXPECT_FLOAT_EQ(f(a, ir::target::position + 4), 450.0f);
   EXPECT_NEAR(f(a, ir::target::quaternion), std::sqrt(0.5), 1e-6);
   EXPECT_NEAR(f(a, ir::target::quaternion + 6), std::sqrt(0.5), 1e-6);
@@ -495,7 +496,8 @@ TEST_F(PlcStateTest, UncertaintyBlockFollowsV1WithItsOwnSequence) {
   EXPECT_EQ(get_u32(&b[ir::sigma_seq_end]), get_u32(&b[ir::seq_end]));
   EXPECT_FLOAT_EQ(get_f32(&b[ir::sphere_sigma], FloatWordOrder::abcd), 0.0123f);
   EXPECT_TRUE(std::isnan(get_f32(&b[ir::sphere_sigma + 2], FloatWordOrder::abcd)));
-  for (int i = 2; i < kMaxSpheres; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::sphere_sigma + 2 * i], FloatWordOrder::abcd)));
+  for (int i = 2; i < kMaxSpheres; ++i)
+    EXPECT_TRUE(std::isnan(get_f32(&b[ir::sphere_sigma + 2 * i], FloatWordOrder::abcd)));
   std::array<std::uint16_t, 20> ext{};
   ASSERT_EQ(sm->read_input(ir::sigma_seq_begin, 20, ext.data()), ex::none);
   EXPECT_EQ(ext[2], b[ir::sphere_sigma]);
@@ -513,7 +515,8 @@ TEST_F(PlcStateTest, BaseFrameBlockServesRegisteredPositions) {
     sm->on_result({r, gate.observe()});
     const auto& b = sm->image();
     EXPECT_EQ(b[ir::base_flags], 0);
-    for (int i = 0; i < kMaxSpheres * 4; ++i) EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + 2 * i], FloatWordOrder::abcd))) << i;
+    for (int i = 0; i < kMaxSpheres * 4; ++i)
+      EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + 2 * i], FloatWordOrder::abcd))) << i;
   }
   m.base_frame = true;
   m.spheres[0].valid = true;
@@ -559,7 +562,8 @@ TEST_F(PlcStateTest, RobotPoseIsRecordedWithTheResultThatAnswersItsTrigger) {
   ASSERT_EQ(got.size(), 1u);
   EXPECT_EQ(got[0].first.index, 7);
   EXPECT_EQ(got[0].first.convention, 1);
-  for (int j = 0; j < 6; ++j) EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(j)]), vals[j]);
+  for (int j = 0; j < 6; ++j)
+    EXPECT_FLOAT_EQ(static_cast<float>(got[0].first.values[static_cast<std::size_t>(j)]), vals[j]);
   EXPECT_EQ(reg(ir::base_recorded_pose), 7);
   EXPECT_EQ(get_u32(&sm->image()[ir::seq_begin]), static_cast<std::uint32_t>(got[0].second));
   // Back to continuous mode: results without a trigger record nothing and show 0.

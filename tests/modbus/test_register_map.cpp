@@ -73,7 +73,8 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
   ss << f.rdbuf();
   const std::string md = register_map_markdown();
   EXPECT_NE(ss.str().find(md), std::string::npos)
-      << path << " does not contain the generated register map; paste this:\n" << md;
+      << path << " does not contain the generated register map; paste this:\n"
+      << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 1000–1403 | 41001–41404 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 338–401 | 30339–30402 | float32 |"), std::string::npos) << md;

@@ -194,7 +194,8 @@ TEST_F(ServerTest, TriggerHandshakeFromALibmodbusClient) {
   for (std::uint16_t tag = 100; tag < 103; ++tag) {
     ASSERT_TRUE(c.write(hr::trigger_tag, tag));
     ASSERT_TRUE(c.write(hr::control, bit(control_bit::trigger_enable) | bit(control_bit::trigger)));
-    ASSERT_TRUE(until([](std::uint16_t s) { return (s & bit(status_bit::trigger_ack)) && !(s & bit(status_bit::busy)); }));
+    ASSERT_TRUE(
+        until([](std::uint16_t s) { return (s & bit(status_bit::trigger_ack)) && !(s & bit(status_bit::busy)); }));
     auto block = c.input(0, kBlockSize);
     ASSERT_EQ(block.size(), kBlockSize);
     EXPECT_EQ(get_u32(&block[ir::seq_begin]), seq0 + 1 + (tag - 100u));
@@ -203,9 +204,8 @@ TEST_F(ServerTest, TriggerHandshakeFromALibmodbusClient) {
     EXPECT_NE(block[ir::status] & bit(status_bit::inspection_completed),
               (tag % 2 == 0) ? completed0 : (completed0 ^ bit(status_bit::inspection_completed)));
     ASSERT_TRUE(c.write(hr::control, bit(control_bit::trigger_enable)));
-    ASSERT_TRUE(until([](std::uint16_t s) {
-      return !(s & bit(status_bit::trigger_ack)) && (s & bit(status_bit::trigger_ready));
-    }));
+    ASSERT_TRUE(until(
+        [](std::uint16_t s) { return !(s & bit(status_bit::trigger_ack)) && (s & bit(status_bit::trigger_ready)); }));
   }
   std::this_thread::sleep_for(30ms);
   EXPECT_EQ(get_u32(c.input(ir::seq_begin, 2).data()), seq0 + 3) << "no measurement without a trigger";
@@ -250,11 +250,11 @@ TEST_F(ServerTest, HostileHeadersCloseTheConnection) {
   start();
   const std::vector<Bytes> frames{
       mbap(1, read_pdu(4, 0, 1), 1, std::nullopt, 1),  // protocol id 1
-      mbap(1, {}, 1, 0),                                // length 0
-      mbap(1, {}, 1, 1),                                // length 1
-      mbap(1, {}, 1, 255),                              // length 255
+      mbap(1, {}, 1, 0),                               // length 0
+      mbap(1, {}, 1, 1),                               // length 1
+      mbap(1, {}, 1, 255),                             // length 255
       mbap(1, {}, 1, 0xFFFF),
-      mbap(1, {4, 0, 0, 0, 1, 0}),                      // read with a trailing byte
+      mbap(1, {4, 0, 0, 0, 1, 0}),  // read with a trailing byte
   };
   for (const auto& f : frames) {
     RawClient raw(port);
@@ -359,7 +359,7 @@ TEST_F(ServerTest, SilentAndStalledClientsDoNotDelayOthers) {
   RawClient silent(port);
   RawClient half(port);
   ASSERT_TRUE(half.send({0, 1, 0, 0, 0, 6, 1, 4}));  // a started request that never completes
-  RawClient nonreader(port);  // pipelines requests and never reads a reply
+  RawClient nonreader(port);                         // pipelines requests and never reads a reply
   Bytes burst;
   for (int i = 0; i < 40; ++i) {
     const Bytes f = mbap(static_cast<std::uint16_t>(i), read_pdu(4, 0, kBlockSize));

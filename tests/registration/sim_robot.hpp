@@ -11,22 +11,22 @@
 namespace sim_robot {
 
 struct Cell {
-  Eigen::Matrix3d R;          // camera -> base
+  Eigen::Matrix3d R;  // camera -> base
   Eigen::Vector3d t_mm;
   Eigen::Vector3d offset_mm;  // sphere centre, flange frame
 };
 
 struct Noise {
-  double cam_xy_mm = 0.005;   // per-axis 1 sigma of the measured centre (camera frame)
-  double cam_z_mm = 0.03;     // range: the weakest axis
-  double robot_mm = 0.02;     // flange translation, per axis
-  double robot_deg = 0.005;   // flange rotation, per axis
+  double cam_xy_mm = 0.005;  // per-axis 1 sigma of the measured centre (camera frame)
+  double cam_z_mm = 0.03;    // range: the weakest axis
+  double robot_mm = 0.02;    // flange translation, per axis
+  double robot_deg = 0.005;  // flange rotation, per axis
 };
 
 struct PoseSpread {
-  double tilt_deg = 30;       // flange rotation from the nominal orientation, uniform in a ball
+  double tilt_deg = 30;  // flange rotation from the nominal orientation, uniform in a ball
   double x_mm = 150, y_mm = 100, zmin_mm = 500, zmax_mm = 800;  // sphere positions, camera frame
-  bool single_axis = false;   // all tilts about one flange axis (degenerate)
+  bool single_axis = false;                                     // all tilts about one flange axis (degenerate)
 };
 
 Cell default_cell();

@@ -90,12 +90,14 @@ void write_jsonl(const std::string& path, const std::vector<Observation>& obs, b
   f.precision(12);
   for (std::size_t i = 0; i < obs.size(); ++i) {
     const auto& c = obs[i].sphere_cam_mm;
-    f << R"({"frame": ")" << frame_name(i) << R"(", "seq": )" << i << R"(, "status": "ok", "spheres": [{"id": 0, "valid": true, )"
+    f << R"({"frame": ")" << frame_name(i) << R"(", "seq": )" << i
+      << R"(, "status": "ok", "spheres": [{"id": 0, "valid": true, )"
       << R"("position_mm": {"x": )" << c.x() << R"(, "y": )" << c.y() << R"(, "z": )" << c.z() << "}";
     if (with_sigma)
       f << R"(, "sigma_mm": {"x": )" << std::sqrt(obs[i].sphere_cov_mm2(0, 0)) << R"(, "y": )"
         << std::sqrt(obs[i].sphere_cov_mm2(1, 1)) << R"(, "z": )" << std::sqrt(obs[i].sphere_cov_mm2(2, 2)) << "}";
-    f << R"(, "edge_points": 500}], "distances_mm": []})" << "\n";
+    f << R"(, "edge_points": 500}], "distances_mm": []})"
+      << "\n";
   }
 }
 
@@ -187,7 +189,8 @@ TEST(RegisterTool, BadInputIsExitTwoWithTheProblemNamed) {
   };
   // Unknown convention.
   { std::ofstream(d / "staubli.csv") << "convention: staubli\nX,Y,Z,A,B,C\n1,2,3,4,5,6\n"; }
-  expect_2("--poses " + d / "staubli.csv" + meas, "convention 'staubli' is unknown: must be one of kuka | abb | fanuc | ur");
+  expect_2("--poses " + d / "staubli.csv" + meas,
+           "convention 'staubli' is unknown: must be one of kuka | abb | fanuc | ur");
   // Mismatched counts: one pose missing.
   {
     auto fewer = obs;
@@ -221,12 +224,16 @@ TEST(RegisterTool, BadInputIsExitTwoWithTheProblemNamed) {
            "degenerate poses: all flange rotations are about one axis");
   // Measurements without sigma_mm and no --camera-sigma-mm.
   write_jsonl(d / "nosigma.jsonl", obs, false);
-  expect_2("--poses " + d / "poses.csv" + " --measurements " + d / "nosigma.jsonl", "has no sigma_mm: give --camera-sigma-mm");
+  expect_2("--poses " + d / "poses.csv" + " --measurements " + d / "nosigma.jsonl",
+           "has no sigma_mm: give --camera-sigma-mm");
   EXPECT_EQ(run_tool(d, "--poses " + d / "poses.csv" + " --measurements " + d / "nosigma.jsonl" +
-                            " --camera-sigma-mm 0.02" + kRobotSigma).code, 0);
+                            " --camera-sigma-mm 0.02" + kRobotSigma)
+                .code,
+            0);
   // Not JSON Lines.
   { std::ofstream(d / "junk.jsonl") << "{\"frame\": \"pose_00.png\", \n"; }
-  expect_2("--poses " + d / "poses.csv" + " --measurements " + d / "junk.jsonl", "junk.jsonl:1: not a sphered JSON Lines record");
+  expect_2("--poses " + d / "poses.csv" + " --measurements " + d / "junk.jsonl",
+           "junk.jsonl:1: not a sphered JSON Lines record");
   // Arguments.
   expect_2("--poses " + d / "poses.csv", "give exactly one of --measurements FILE or --frames DIR");
   expect_2("--poses " + d / "poses.csv" + meas + " --robot-sigma-mm -1", "--robot-sigma-mm '-1': must be a number");

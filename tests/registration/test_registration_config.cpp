@@ -32,9 +32,7 @@ std::string error_of(const std::string& yaml) {
 
 }  // namespace
 
-TEST(RegistrationConfig, AbsentMeansDisabled) {
-  EXPECT_FALSE(parse("sphere: {radius_mm: 1}\n").enabled);
-}
+TEST(RegistrationConfig, AbsentMeansDisabled) { EXPECT_FALSE(parse("sphere: {radius_mm: 1}\n").enabled); }
 
 TEST(RegistrationConfig, WrittenBlockReadsBack) {
   const auto cell = sim_robot::default_cell();
@@ -62,12 +60,15 @@ TEST(RegistrationConfig, SigmasAloneGiveADiagonalCovariance) {
 }
 
 TEST(RegistrationConfig, BadValuesNameKeyValueAndRule) {
-  const std::string ok_rest = "  translation_mm: [1, 2, 3]\n  sigma_rotation_deg: [0.01, 0.01, 0.01]\n  sigma_translation_mm: [0.1, 0.1, 0.1]\n";
+  const std::string ok_rest =
+      "  translation_mm: [1, 2, 3]\n  sigma_rotation_deg: [0.01, 0.01, 0.01]\n  sigma_translation_mm: [0.1, 0.1, "
+      "0.1]\n";
   EXPECT_NE(error_of("registration:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 2]]\n" + ok_rest)
                 .find("key 'registration.rotation' = [[1, 0, 0], [0, 1, 0], [0, 0, 2]]: must be a proper rotation"),
             std::string::npos);
-  EXPECT_NE(error_of("registration:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, -1]]\n" + ok_rest).find("determinant +1"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("registration:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, -1]]\n" + ok_rest).find("determinant +1"),
+      std::string::npos);
   EXPECT_NE(error_of("registration:\n  rotation: [[1, 0], [0, 1]]\n" + ok_rest).find("must be a 3x3 rotation matrix"),
             std::string::npos);
   EXPECT_NE(error_of("registration:\n  translation_mm: [1, 2, 3]\n").find("key 'registration.rotation' = <missing>"),
@@ -89,9 +90,10 @@ TEST(RegistrationConfig, BadValuesNameKeyValueAndRule) {
     for (int c = 0; c < 6; ++c) cov += std::string(c ? ", " : "") + (r == c ? (r == 3 ? "-1" : "1") : "0");
     cov += "]\n";
   }
-  EXPECT_NE(error_of("registration:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n  translation_mm: [1, 2, 3]\n" + cov)
-                .find("must be a symmetric positive semi-definite 6x6 matrix"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("registration:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n  translation_mm: [1, 2, 3]\n" + cov)
+          .find("must be a symmetric positive semi-definite 6x6 matrix"),
+      std::string::npos);
 }
 
 // The base-frame covariance of a point: the camera's, rotated, plus the
@@ -104,7 +106,8 @@ TEST(RegistrationConfig, ToBasePropagatesBothUncertainties) {
   Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Random();
   // Correlated, positive definite: rotation ~1e-4 rad, translation ~0.02 mm.
   const Eigen::Matrix<double, 6, 1> d(1e-4, 1e-4, 1e-4, 1e-2, 1e-2, 1e-2);
-  reg.covariance = d.asDiagonal() * (A * A.transpose() + 0.1 * Eigen::Matrix<double, 6, 6>::Identity()) * d.asDiagonal();
+  reg.covariance =
+      d.asDiagonal() * (A * A.transpose() + 0.1 * Eigen::Matrix<double, 6, 6>::Identity()) * d.asDiagonal();
   const Eigen::Vector3d c(50, -30, 700);
   const Eigen::Matrix3d Sc = Eigen::Vector3d(1e-4, 1e-4, 9e-4).asDiagonal();
   Eigen::Vector3d x;

@@ -20,9 +20,7 @@ void expect_matrix(const Eigen::Matrix3d& got, const Eigen::Matrix3d& want, doub
 // R e_x = e_y, R e_y = e_z, R e_z = e_x.
 Eigen::Matrix3d cyclic() {
   Eigen::Matrix3d m;
-  m << 0, 0, 1,
-       1, 0, 0,
-       0, 1, 0;
+  m << 0, 0, 1, 1, 0, 0, 0, 1, 0;
   return m;
 }
 
@@ -33,21 +31,15 @@ FlangePose pose(PoseConvention c, std::vector<double> v) { return to_flange_pose
 TEST(RobotPose, ElementaryRotationsAreActiveAndRightHanded) {
   // Rz(90): x -> y, y -> -x.
   Eigen::Matrix3d rz;
-  rz << 0, -1, 0,
-        1, 0, 0,
-        0, 0, 1;
+  rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
   expect_matrix(rot_z(M_PI / 2), rz);
   // Rx(90): y -> z, z -> -y.
   Eigen::Matrix3d rx;
-  rx << 1, 0, 0,
-        0, 0, -1,
-        0, 1, 0;
+  rx << 1, 0, 0, 0, 0, -1, 0, 1, 0;
   expect_matrix(rot_x(M_PI / 2), rx);
   // Ry(90): z -> x, x -> -z.
   Eigen::Matrix3d ry;
-  ry << 0, 0, 1,
-        0, 1, 0,
-        -1, 0, 0;
+  ry << 0, 0, 1, 0, 1, 0, -1, 0, 0;
   expect_matrix(rot_y(M_PI / 2), ry);
 }
 
@@ -60,9 +52,7 @@ TEST(RobotPose, KukaABCIsZYXInDegrees) {
   // A = 90, B = 90: R = Rz(90) Ry(90) = [[0,-1,0],[1,0,0],[0,0,1]] [[0,0,1],[0,1,0],[-1,0,0]]
   //                                   = [[0,-1,0],[0,0,1],[-1,0,0]].
   Eigen::Matrix3d want;
-  want << 0, -1, 0,
-          0, 0, 1,
-          -1, 0, 0;
+  want << 0, -1, 0, 0, 0, 1, -1, 0, 0;
   expect_matrix(pose(PoseConvention::kuka, {0, 0, 0, 90, 90, 0}).R, want);
   // A general case, entry by entry from Rz(A) Ry(B) Rx(C) with A = 30, B = 20, C = 10:
   // r00 = cA cB, r01 = cA sB sC - sA cC, r02 = cA sB cC + sA sC,
@@ -70,9 +60,8 @@ TEST(RobotPose, KukaABCIsZYXInDegrees) {
   // r20 = -sB,   r21 = cB sC,            r22 = cB cC.
   const double d = M_PI / 180, cA = std::cos(30 * d), sA = std::sin(30 * d), cB = std::cos(20 * d),
                sB = std::sin(20 * d), cC = std::cos(10 * d), sC = std::sin(10 * d);
-  want << cA * cB, cA * sB * sC - sA * cC, cA * sB * cC + sA * sC,
-          sA * cB, sA * sB * sC + cA * cC, sA * sB * cC - cA * sC,
-          -sB, cB * sC, cB * cC;
+  want << cA * cB, cA * sB * sC - sA * cC, cA * sB * cC + sA * sC, sA * cB, sA * sB * sC + cA * cC,
+      sA * sB * cC - cA * sC, -sB, cB * sC, cB * cC;
   expect_matrix(pose(PoseConvention::kuka, {0, 0, 0, 30, 20, 10}).R, want);
 }
 
@@ -87,9 +76,7 @@ TEST(RobotPose, FanucWPRIsFixedXYZ) {
                 pose(PoseConvention::kuka, {0, 0, 0, 30, 20, 10}).R);
   // Only W: a rotation about x. W = 90: y -> z.
   Eigen::Matrix3d rx;
-  rx << 1, 0, 0,
-        0, 0, -1,
-        0, 1, 0;
+  rx << 1, 0, 0, 0, 0, -1, 0, 1, 0;
   expect_matrix(pose(PoseConvention::fanuc, {0, 0, 0, 90, 0, 0}).R, rx);
 }
 
@@ -100,9 +87,7 @@ TEST(RobotPose, AbbQuaternionIsWXYZ) {
   EXPECT_EQ(p.t_mm, Eigen::Vector3d(10, 20, 30));
   // q = (cos 45, 0, 0, sin 45): Rz(90). If q1 were read as x this would be a rotation about x by 180.
   Eigen::Matrix3d rz;
-  rz << 0, -1, 0,
-        1, 0, 0,
-        0, 0, 1;
+  rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
   expect_matrix(pose(PoseConvention::abb, {0, 0, 0, std::sqrt(0.5), 0, 0, std::sqrt(0.5)}).R, rz, 1e-12);
   // Not a unit quaternion: refused, not normalised silently.
   EXPECT_THROW(pose(PoseConvention::abb, {0, 0, 0, 1, 1, 0, 0}), InputError);
@@ -117,9 +102,7 @@ TEST(RobotPose, UrRotationVectorInMetresAndRadians) {
   expect_matrix(pose(PoseConvention::ur, {0, 0, 0, 0, 0, 0}).R, Eigen::Matrix3d::Identity());
   // (0, 0, pi/2) = Rz(90).
   Eigen::Matrix3d rz;
-  rz << 0, -1, 0,
-        1, 0, 0,
-        0, 0, 1;
+  rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
   expect_matrix(pose(PoseConvention::ur, {0, 0, 0, 0, 0, M_PI / 2}).R, rz, 1e-12);
 }
 
@@ -152,18 +135,23 @@ TEST(PoseFile, BadInputNamesTheProblem) {
     }
     return std::string("<no error>");
   };
-  EXPECT_NE(msg("convention: staubli\nX,Y,Z,A,B,C\n").find("convention 'staubli' is unknown: must be one of kuka | abb | fanuc | ur"),
-            std::string::npos) << msg("convention: staubli\n");
-  EXPECT_NE(msg("X,Y,Z,A,B,C\n1,2,3,4,5,6\n").find("poses.csv:1: 'X,Y,Z,A,B,C': the first line must be 'convention: NAME'"),
-            std::string::npos);
+  EXPECT_NE(msg("convention: staubli\nX,Y,Z,A,B,C\n")
+                .find("convention 'staubli' is unknown: must be one of kuka | abb | fanuc | ur"),
+            std::string::npos)
+      << msg("convention: staubli\n");
+  EXPECT_NE(
+      msg("X,Y,Z,A,B,C\n1,2,3,4,5,6\n").find("poses.csv:1: 'X,Y,Z,A,B,C': the first line must be 'convention: NAME'"),
+      std::string::npos);
   EXPECT_NE(msg("convention: kuka\nX,Y,Z,W,P,R\n").find("does not match convention kuka: must be 'frame,X,Y,Z,A,B,C'"),
             std::string::npos);
-  EXPECT_NE(msg("convention: kuka\nX,Y,Z,A,B,C\n1,2,3,4,5\n").find("poses.csv:3: '1,2,3,4,5': 5 columns, the header has 6"),
-            std::string::npos);
+  EXPECT_NE(
+      msg("convention: kuka\nX,Y,Z,A,B,C\n1,2,3,4,5\n").find("poses.csv:3: '1,2,3,4,5': 5 columns, the header has 6"),
+      std::string::npos);
   EXPECT_NE(msg("convention: kuka\nX,Y,Z,A,B,C\n1,2,3,4,5,x6\n").find("column C = 'x6': must be a finite number"),
             std::string::npos);
-  EXPECT_NE(msg("convention: abb\nx,y,z,q1,q2,q3,q4\n1,2,3,1,1,0,0\n").find("poses.csv:3: quaternion q1..q4 has norm 1.414"),
-            std::string::npos);
+  EXPECT_NE(
+      msg("convention: abb\nx,y,z,q1,q2,q3,q4\n1,2,3,1,1,0,0\n").find("poses.csv:3: quaternion q1..q4 has norm 1.414"),
+      std::string::npos);
   EXPECT_NE(msg("# nothing\n").find("no 'convention: NAME' line"), std::string::npos);
 }
 

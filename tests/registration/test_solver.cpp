@@ -58,7 +58,8 @@ TEST(RegistrationSolver, RecoversTransformWithinThreeSigma) {
     const auto obs = sim_robot::observe(cell, n, noise, {}, rng);
     const Solution s = solve_registration(obs, options_for(noise));
     const Errors e = errors(cell, s);
-    for (int k = 0; k < 9; ++k) EXPECT_LT(std::abs(e.z(k)), 3.0) << "n " << n << " parameter " << k << " error " << e.e(k);
+    for (int k = 0; k < 9; ++k)
+      EXPECT_LT(std::abs(e.z(k)), 3.0) << "n " << n << " parameter " << k << " error " << e.e(k);
     EXPECT_EQ(s.poses_used, n);
     EXPECT_FALSE(s.covariance_scaled);
     // The figures are of the expected size: noise ~0.03 mm per pose, 15-30 poses.

@@ -15,7 +15,8 @@ Frame frame(std::uint64_t seq, std::atomic<int>* released = nullptr) {
   Frame f;
   f.image = cv::Mat(4, 4, CV_8UC1, cv::Scalar(static_cast<double>(seq)));
   f.meta.sequence = seq;
-  if (released) f.keepalive = std::shared_ptr<void>(new int(0), [released](void* p) {
+  if (released)
+    f.keepalive = std::shared_ptr<void>(new int(0), [released](void* p) {
       delete static_cast<int*>(p);
       ++*released;
     });

@@ -11,8 +11,8 @@ TEST(LatencyHistogram, PercentilesAreBinUpperEdges) {
   EXPECT_EQ(h.percentile_ms(0.5), 0);
   for (int us = 1; us <= 1000; ++us) h.record(us);
   EXPECT_EQ(h.count(), 1000u);
-  EXPECT_NEAR(h.percentile_ms(0.50), 0.51, 1e-9);   // the 500th sample (500 us) lies in [500, 510)
-  EXPECT_NEAR(h.percentile_ms(0.99), 1.0, 1e-9);    // 990 us in [990, 1000): edge 1.0 = max
+  EXPECT_NEAR(h.percentile_ms(0.50), 0.51, 1e-9);  // the 500th sample (500 us) lies in [500, 510)
+  EXPECT_NEAR(h.percentile_ms(0.99), 1.0, 1e-9);   // 990 us in [990, 1000): edge 1.0 = max
   EXPECT_NEAR(h.max_ms(), 1.0, 1e-9);
   EXPECT_NEAR(h.mean_ms(), 0.5005, 1e-9);
   h.record(300'000);  // beyond the range: the overflow bin reports the maximum

@@ -72,8 +72,8 @@ TEST(Checkerboard, TotalIntensityOfARolledBoardEqualsTheAnalyticArea) {
   const double board_h = (s.board.rows + 1) * s.board.square_mm + 2 * s.board.margin_mm;
   const double board_px2 = board_w * board_h * px_per_mm * px_per_mm;
   const double white_px2 = board_px2 - black_squares * sq_px2;
-  const double expected = black_squares * sq_px2 * s.black + white_px2 * s.white +
-                          (s.size.area() - board_px2) * s.background;
+  const double expected =
+      black_squares * sq_px2 * s.black + white_px2 * s.white + (s.size.area() - board_px2) * s.background;
   ASSERT_EQ(squares, 35);
   EXPECT_NEAR(cv::sum(f)[0] / expected, 1.0, 1e-7);
 }
@@ -88,7 +88,8 @@ TEST(Checkerboard, DetectedCornersAgreeWithTheTruthThroughTheDistortion) {
   double ss = 0, worst = 0;
   int n = 0;
   for (int k : {0, 2, 8}) {  // top-left corner, bottom-right corner, centre
-    const sim::RenderedBoard r = sim::render_checkerboard(calibtest::paper_scene(poses[static_cast<std::size_t>(k)], k));
+    const sim::RenderedBoard r =
+        sim::render_checkerboard(calibtest::paper_scene(poses[static_cast<std::size_t>(k)], k));
     ASSERT_TRUE(r.truth.fully_visible);
     const auto found = calib::detect_corners(r.image, calibtest::paper_spec());
     ASSERT_EQ(found.size(), r.truth.corners_px.size()) << "view " << k;

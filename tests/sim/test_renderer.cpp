@@ -281,8 +281,10 @@ double crossing(const Outline& o, int axis, double level, double p0, double p1) 
   double f0 = f(p0);
   for (int it = 0; it < 60; ++it) {
     const double pm = 0.5 * (p0 + p1), fm = f(pm);
-    if ((fm < 0) == (f0 < 0)) p0 = pm, f0 = fm;
-    else p1 = pm;
+    if ((fm < 0) == (f0 < 0))
+      p0 = pm, f0 = fm;
+    else
+      p1 = pm;
   }
   const cv::Point2d q = o.at(0.5 * (p0 + p1));
   return axis == 0 ? q.x : q.y;
@@ -323,9 +325,12 @@ TEST(Spheres, DistortedTruthOutlineLiesOnRenderedHalfCoverage) {
       double measured;
       const auto full = [&](int i) { return c_at(i) > 1 - 1e-6; };
       const auto empty = [&](int i) { return c_at(i) < 1e-6; };
-      if (full(i0) && empty(i1)) measured = i0 - 0.5 + total;
-      else if (empty(i0) && full(i1)) measured = i1 + 0.5 - total;
-      else continue;  // the other side of the outline is too close (tips)
+      if (full(i0) && empty(i1))
+        measured = i0 - 0.5 + total;
+      else if (empty(i0) && full(i1))
+        measured = i1 + 0.5 - total;
+      else
+        continue;  // the other side of the outline is too close (tips)
       const double err = std::abs(measured - edge);
       sum += err;
       worst = std::max(worst, err);
@@ -549,7 +554,8 @@ TEST(Spheres, VisibilityAndBoundingBox) {
   EXPECT_FALSE(fr.truth[3].imaged);
   EXPECT_TRUE(fr.truth[3].bbox.empty());
   const cv::Rect frame(0, 0, s.size.width, s.size.height);
-  for (int i = 0; i < 3; ++i) EXPECT_EQ(fr.truth[static_cast<std::size_t>(i)].bbox & frame, fr.truth[static_cast<std::size_t>(i)].bbox);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_EQ(fr.truth[static_cast<std::size_t>(i)].bbox & frame, fr.truth[static_cast<std::size_t>(i)].bbox);
   EXPECT_EQ(fr.truth[1].bbox.x, 0);
   // The centred box is the silhouette's pixel extent: 2 b wide (plus edge pixels).
   EXPECT_NEAR(fr.truth[0].bbox.width, 2 * b, 2.0);
@@ -599,7 +605,8 @@ TEST(Nuisances, DefaultsLeaveTheFrameUntouchedAndEachActsWhereItShould) {
   SceneSpec hl = s;
   hl.nuisance.highlight_level = 255;
   const RenderedFrame h = render_spheres(hl);
-  const cv::Point spot(cvRound(c.x + hl.nuisance.highlight_offset.x * rho), cvRound(c.y + hl.nuisance.highlight_offset.y * rho));
+  const cv::Point spot(cvRound(c.x + hl.nuisance.highlight_offset.x * rho),
+                       cvRound(c.y + hl.nuisance.highlight_offset.y * rho));
   EXPECT_EQ(h.image.at<std::uint8_t>(spot), 255) << "the highlight saturates";
   const cv::Point rim(cvRound(c.x + rho + 3), cvRound(c.y));
   EXPECT_EQ(h.image.at<std::uint8_t>(rim), render_spheres(s).image.at<std::uint8_t>(rim)) << "and stays inside";
@@ -607,7 +614,8 @@ TEST(Nuisances, DefaultsLeaveTheFrameUntouchedAndEachActsWhereItShould) {
   SceneSpec vg = s;
   vg.nuisance.vignetting_corner = 0.35;
   const cv::Mat v = render_spheres_float(vg);
-  EXPECT_NEAR(v.at<float>(0, 0), 40 * (0.35 + 0.65 * (1 - (400.0 * 400 + 300.0 * 300) / (400.0 * 400 + 300.0 * 300))), 0.5);
+  EXPECT_NEAR(v.at<float>(0, 0), 40 * (0.35 + 0.65 * (1 - (400.0 * 400 + 300.0 * 300) / (400.0 * 400 + 300.0 * 300))),
+              0.5);
   EXPECT_NEAR(v.at<float>(300, 0), 40 * (1 - 0.65 * 400.0 * 400 / (400.0 * 400 + 300.0 * 300)), 0.01)
       << "quadratic in the distance from the centre";
 

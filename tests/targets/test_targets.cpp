@@ -34,7 +34,7 @@ cv::Matx33d random_rotation(std::mt19937& rng) {
   const double s = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   for (double& v : q) v /= s;
   const double w = q[0], x = q[1], y = q[2], z = q[3];
-  return {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+  return {1 - 2 * (y * y + z * z), 2 * (x * y - w * z),     2 * (x * z + w * y),
           2 * (x * y + w * z),     1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
           2 * (x * z - w * y),     2 * (y * z + w * x),     1 - 2 * (x * x + y * y)};
 }
@@ -56,7 +56,8 @@ cv::Vec3d sample(std::mt19937& rng, const cv::Matx33d& C) {
   cv::Vec3d z;
   for (int i = 0; i < 3; ++i) z[i] = n(rng) * std::sqrt(std::max(0.0, evals.at<double>(i)));
   cv::Vec3d out;
-  for (int i = 0; i < 3; ++i) out[i] = evecs.at<double>(0, i) * z[0] + evecs.at<double>(1, i) * z[1] + evecs.at<double>(2, i) * z[2];
+  for (int i = 0; i < 3; ++i)
+    out[i] = evecs.at<double>(0, i) * z[0] + evecs.at<double>(1, i) * z[1] + evecs.at<double>(2, i) * z[2];
   return out;
 }
 
@@ -193,7 +194,8 @@ TEST(TargetMatch, AnyRotationShuffledOrderMissingBallAndExtraBlobs) {
       std::uniform_real_distribution<double> u(-120, 120);
       const int extras = trial % 3;
       for (int e = 0; e < extras; ++e)
-        s.spheres.push_back({100 + e, cv::Vec3d(u(rng), u(rng), 400 + u(rng)), ray_covariance({0, 0, 400}, 0.004, 0.03)});
+        s.spheres.push_back(
+            {100 + e, cv::Vec3d(u(rng), u(rng), 400 + u(rng)), ray_covariance({0, 0, 400}, 0.004, 0.03)});
       const TargetMatch m = match_target(T, s.spheres);
       ASSERT_FALSE(m.ambiguous) << T.name << " trial " << trial;
       ASSERT_EQ(m.matched, missing >= 0 ? n - 1 : n) << T.name << " trial " << trial;
@@ -223,7 +225,8 @@ TEST(TargetMatch, TwoSpheresGiveADistanceButNoIdentities) {
   std::mt19937 rng(11);
   const TargetSpec T = four_ball();
   Scene s = place(T, random_rotation(rng), {0, 0, 400}, rng);
-  std::vector<MeasuredSphere> two{s.spheres[static_cast<std::size_t>(s.truth[0])], s.spheres[static_cast<std::size_t>(s.truth[3])]};
+  std::vector<MeasuredSphere> two{s.spheres[static_cast<std::size_t>(s.truth[0])],
+                                  s.spheres[static_cast<std::size_t>(s.truth[3])]};
   const TargetMatch m = match_target(T, two);
   EXPECT_EQ(m.matched, 2);
   EXPECT_TRUE(m.ambiguous);
@@ -404,7 +407,8 @@ TEST(Identify, IdsFollowTheSpheresWhenTheyCrossInTheImage) {
   std::vector<int> first;
   for (int f = 0; f <= 40; ++f) {
     const double a = CV_PI * f / 40;
-    const std::vector<cv::Vec3d> truth{{-60 * std::cos(a), -60 * std::sin(a), 400}, {60 * std::cos(a), 60 * std::sin(a), 400}};
+    const std::vector<cv::Vec3d> truth{{-60 * std::cos(a), -60 * std::sin(a), 400},
+                                       {60 * std::cos(a), 60 * std::sin(a), 400}};
     Measurement m;
     m.spheres = {sphere_at(truth[1]), sphere_at(truth[0])};
     ids.identify(m);
@@ -489,7 +493,8 @@ TEST(Identify, RunningScaleErrorRaisesTheAlarmAfterTenFrames) {
     for (int f = 0; f < 30; ++f) {
       const cv::Matx33d R = random_rotation(rng);
       Measurement m;
-      for (const auto& P : T.spheres_mm) m.spheres.push_back(sphere_at((R * P + cv::Vec3d(0, 0, 450)) * (1 + scale_ppm * 1e-6)));
+      for (const auto& P : T.spheres_mm)
+        m.spheres.push_back(sphere_at((R * P + cv::Vec3d(0, 0, 450)) * (1 + scale_ppm * 1e-6)));
       ids.identify(m);
       ASSERT_EQ(m.targets.size(), 1u);
       const TargetResult& r = m.targets[0];

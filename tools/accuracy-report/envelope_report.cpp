@@ -28,13 +28,16 @@ bool envelope_report(const std::string& csv_path, double frames_scale) {
   if (!csv_path.empty()) {
     csv.reset(std::fopen(csv_path.c_str(), "w"));
     if (!csv) return false;
-    std::fprintf(csv.get(), "condition,axis,axis_value,look,blur_px,contrast,noise,image_radius_px,hidden_fraction,"
-                            "found,valid,error_3d_mm,sigma_3d_mm,bound_3d_mm,norm_x,norm_y,norm_z,opencv_error_3d_mm,"
-                            "gradmax_error_3d_mm,free_rim,reason\n");
+    std::fprintf(csv.get(),
+                 "condition,axis,axis_value,look,blur_px,contrast,noise,image_radius_px,hidden_fraction,"
+                 "found,valid,error_3d_mm,sigma_3d_mm,bound_3d_mm,norm_x,norm_y,norm_z,opencv_error_3d_mm,"
+                 "gradmax_error_3d_mm,free_rim,reason\n");
   }
-  std::printf("| condition | spheres found / valid | CRB RMS 3D (mm) | sphered mean / max 3D (mm) | |error|/sigma RMS | "
-              "within 3 sigma | plain OpenCV mean / max (mm) | gradient-max prototype mean / max (mm) | why invalid (most often) |\n"
-              "|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| condition | spheres found / valid | CRB RMS 3D (mm) | sphered mean / max 3D (mm) | |error|/sigma RMS | "
+      "within 3 sigma | plain OpenCV mean / max (mm) | gradient-max prototype mean / max (mm) | why invalid (most "
+      "often) |\n"
+      "|---|---|---|---|---|---|---|---|---|\n");
   for (eval::EnvelopeCondition c : eval::envelope_conditions()) {
     c.frames = std::max(1, static_cast<int>(std::lround(c.frames * frames_scale)));
     const eval::EnvelopeRun run = eval::run_envelope_condition(c, nullptr, &gradient_maximum_spheres);
@@ -55,13 +58,16 @@ bool envelope_report(const std::string& csv_path, double frames_scale) {
     if (!csv) continue;
     const double contrast = std::abs(c.foreground - c.background);
     for (const eval::SphereOutcome& o : run.spheres) {
-      const auto z = [&](int k) { return o.valid && o.sigma_mm[k] > 0 ? o.error_mm[k] / o.sigma_mm[k] : std::numeric_limits<double>::quiet_NaN(); };
-      std::fprintf(csv.get(), "\"%s\",%s,%g,%s,%g,%g,%g,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.4g,%.4g,%.4g,%.6g,%.6g,%.3f,\"%s\"\n",
+      const auto z = [&](int k) {
+        return o.valid && o.sigma_mm[k] > 0 ? o.error_mm[k] / o.sigma_mm[k] : std::numeric_limits<double>::quiet_NaN();
+      };
+      std::fprintf(csv.get(),
+                   "\"%s\",%s,%g,%s,%g,%g,%g,%.3f,%.4f,%d,%d,%.6g,%.6g,%.6g,%.4g,%.4g,%.4g,%.6g,%.6g,%.3f,\"%s\"\n",
                    c.name.c_str(), c.axis.c_str(), c.axis_value, sim::to_string(c.look), c.blur_sigma_px, contrast,
                    c.noise_sigma, o.image_radius_px, o.hidden_fraction, o.found, o.valid,
                    o.valid ? o.error_3d_mm : std::numeric_limits<double>::quiet_NaN(),
-                   o.valid ? cv::norm(o.sigma_mm) : std::numeric_limits<double>::quiet_NaN(), o.bound_3d_mm, z(0), z(1), z(2),
-                   o.opencv_error_3d_mm, o.peer_error_3d_mm, o.free_rim, o.reason.c_str());
+                   o.valid ? cv::norm(o.sigma_mm) : std::numeric_limits<double>::quiet_NaN(), o.bound_3d_mm, z(0), z(1),
+                   z(2), o.opencv_error_3d_mm, o.peer_error_3d_mm, o.free_rim, o.reason.c_str());
     }
   }
   return true;

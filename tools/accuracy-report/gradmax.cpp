@@ -19,7 +19,8 @@ double bilinear(const cv::Mat& g, double x, double y) {
   if (x0 < 0 || y0 < 0 || x0 + 1 >= g.cols || y0 + 1 >= g.rows) return std::numeric_limits<double>::quiet_NaN();
   const double fx = x - x0, fy = y - y0;
   const auto at = [&](int r, int c) { return static_cast<double>(g.at<std::uint8_t>(r, c)); };
-  return (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * ((1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1));
+  return (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) +
+         fy * ((1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1));
 }
 
 }  // namespace

@@ -87,18 +87,24 @@ int main(int argc, char** argv) {
   bool envelope = true;
   double frames_scale = 1.0;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--plot") && i + 1 < argc) plot_path = argv[++i];
-    else if (!std::strcmp(argv[i], "--envelope-csv") && i + 1 < argc) envelope_csv = argv[++i];
-    else if (!std::strcmp(argv[i], "--no-envelope")) envelope = false;
-    else if (!std::strcmp(argv[i], "--envelope-only")) envelope = true, plot_path.clear();
-    else if (!std::strcmp(argv[i], "--quick")) frames_scale = 0.5;
+    if (!std::strcmp(argv[i], "--plot") && i + 1 < argc)
+      plot_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--envelope-csv") && i + 1 < argc)
+      envelope_csv = argv[++i];
+    else if (!std::strcmp(argv[i], "--no-envelope"))
+      envelope = false;
+    else if (!std::strcmp(argv[i], "--envelope-only"))
+      envelope = true, plot_path.clear();
+    else if (!std::strcmp(argv[i], "--quick"))
+      frames_scale = 0.5;
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
-      std::printf("usage: accuracy-report [--plot FILE.png] [--envelope-csv FILE.csv] [--no-envelope | --envelope-only]\n"
-                  "                       [--quick]\n"
-                  "Re-runs the paper's accuracy experiments on the simulator (fixed seeds) and prints\n"
-                  "markdown tables with the paper's published figures beside ours, then the envelope table\n"
-                  "(issue #11) and its per-sphere CSV (plot it with tools/accuracy-report/plot_envelope.py).\n"
-                  "--quick renders half the envelope's frames.\n");
+      std::printf(
+          "usage: accuracy-report [--plot FILE.png] [--envelope-csv FILE.csv] [--no-envelope | --envelope-only]\n"
+          "                       [--quick]\n"
+          "Re-runs the paper's accuracy experiments on the simulator (fixed seeds) and prints\n"
+          "markdown tables with the paper's published figures beside ours, then the envelope table\n"
+          "(issue #11) and its per-sphere CSV (plot it with tools/accuracy-report/plot_envelope.py).\n"
+          "--quick renders half the envelope's frames.\n");
       return 0;
     } else {
       std::fprintf(stderr, "accuracy-report: unknown argument '%s' (try --help)\n", argv[i]);
@@ -113,11 +119,15 @@ int main(int argc, char** argv) {
 
   // ---- 1. ellipse centre protocol
   std::printf("### Ellipse-centre error, the paper's protocol\n\n");
-  std::printf("5x5 Gaussian blur, rotations 0-165 deg in 15 deg steps, 4 random sub-pixel centre offsets per rotation;\n"
-              "semi-axes 45x30 px (140x140) and 90x60 px (280x280). Errors in px, |measured - true| per axis.\n\n");
+  std::printf(
+      "5x5 Gaussian blur, rotations 0-165 deg in 15 deg steps, 4 random sub-pixel centre offsets per rotation;\n"
+      "semi-axes 45x30 px (140x140) and 90x60 px (280x280). Errors in px, |measured - true| per axis.\n\n");
   std::printf("| case | method | mean x / y (ours) | max x / y (ours) | paper mean x / y | paper max x / y |\n");
   std::printf("|---|---|---|---|---|---|\n");
-  struct PaperRow { const char* mean; const char* max; };
+  struct PaperRow {
+    const char* mean;
+    const char* max;
+  };
   const std::map<std::pair<int, EdgeMethod>, PaperRow> paper = {
       {{140, EdgeMethod::classic_zernike}, {"0.173 / 0.169", "0.346 / 0.400"}},
       {{140, EdgeMethod::improved_zernike}, {"0.066 / 0.051", "0.140 / 0.100"}},
@@ -129,8 +139,9 @@ int main(int argc, char** argv) {
       const AxisStats s = ellipse_centre_protocol(paper_ellipse_protocol(size, size == 140 ? 11 : 12), m);
       if (size == 140) for_plot[m] = s;
       auto it = paper.find({size, m});
-      std::printf("| %dx%d | %s | %.4f / %.4f | %.4f / %.4f | %s | %s |\n", size, size, to_string(m), s.mean_x, s.mean_y,
-                  s.max_x, s.max_y, it != paper.end() ? it->second.mean : "-", it != paper.end() ? it->second.max : "-");
+      std::printf("| %dx%d | %s | %.4f / %.4f | %.4f / %.4f | %s | %s |\n", size, size, to_string(m), s.mean_x,
+                  s.mean_y, s.max_x, s.max_y, it != paper.end() ? it->second.mean : "-",
+                  it != paper.end() ? it->second.max : "-");
     }
   }
   for (int size : {140, 280}) {
@@ -140,15 +151,18 @@ int main(int argc, char** argv) {
     for (EdgeMethod m : kMethods) {
       const AxisStats s = ellipse_centre_protocol(p, m);
       const bool imp = m == EdgeMethod::improved_zernike;
-      std::printf("| %dx%d, salt & pepper 0-0.2 | %s | %.4f / %.4f | %.4f / %.4f | %s | %s |\n", size, size, to_string(m),
-                  s.mean_x, s.mean_y, s.max_x, s.max_y, imp ? "0.025 / 0.021" : "-", imp ? "0.043 / 0.048" : "-");
+      std::printf("| %dx%d, salt & pepper 0-0.2 | %s | %.4f / %.4f | %.4f / %.4f | %s | %s |\n", size, size,
+                  to_string(m), s.mean_x, s.mean_y, s.max_x, s.max_y, imp ? "0.025 / 0.021" : "-",
+                  imp ? "0.043 / 0.048" : "-");
     }
   }
 
   // ---- 2. distance experiment
   std::printf("\n### Distance experiment (paper camera, 28 mm ball, Z ~ 300 mm, blur 1.2 px, noise 2 grey levels)\n\n");
   std::printf("Error of each consecutive-frame distance, mm; \"before\" = ray through the ellipse centre.\n\n");
-  std::printf("| experiment | method | before: mean / max | after: mean / max | 3D error max after | paper before | paper after |\n");
+  std::printf(
+      "| experiment | method | before: mean / max | after: mean / max | 3D error max after | paper before | paper "
+      "after |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   const auto g10a = stage_positions({-25, 44, 300}, {1, 0, 0}, 10, 6);
   const auto g10b = stage_positions({40, -25, 295}, {0, 1, 0}, 10, 6);
@@ -166,18 +180,20 @@ int main(int argc, char** argv) {
           steps_after.push_back({double(i + 1), std::abs(after.step_error_mm[i])});
         }
       }
-      const char* name = g == 0 ? "10 mm steps, group 1 (y = 44 mm)" : g == 1 ? "10 mm steps, group 2 (x = 40 mm)" : "5 mm steps (11 frames)";
+      const char* name = g == 0   ? "10 mm steps, group 1 (y = 44 mm)"
+                         : g == 1 ? "10 mm steps, group 2 (x = 40 mm)"
+                                  : "5 mm steps (11 frames)";
       const char* pb = g == 2 ? "sum 0.862" : "mean 0.084, range 0.038-0.150";
       const char* pa = g == 2 ? "sum 0.162" : "mean 0.020 / 0.023, range 0.006-0.036";
       const bool imp = m == EdgeMethod::improved_zernike;
       if (g == 2)
         std::printf("| %s | %s | sum %.4f, max %.4f | sum %.4f, max %.4f | %.4f | %s | %s |\n", name, to_string(m),
-                    before.sum_abs_step, before.max_abs_step, after.sum_abs_step, after.max_abs_step, after.max_position,
-                    imp ? pb : "-", imp ? pa : "-");
+                    before.sum_abs_step, before.max_abs_step, after.sum_abs_step, after.max_abs_step,
+                    after.max_position, imp ? pb : "-", imp ? pa : "-");
       else
-        std::printf("| %s | %s | %.4f / %.4f | %.4f / %.4f | %.4f | %s | %s |\n", name, to_string(m), before.mean_abs_step,
-                    before.max_abs_step, after.mean_abs_step, after.max_abs_step, after.max_position, imp ? pb : "-",
-                    imp ? pa : "-");
+        std::printf("| %s | %s | %.4f / %.4f | %.4f / %.4f | %.4f | %s | %s |\n", name, to_string(m),
+                    before.mean_abs_step, before.max_abs_step, after.mean_abs_step, after.max_abs_step,
+                    after.max_position, imp ? pb : "-", imp ? pa : "-");
     }
   }
 
@@ -185,7 +201,8 @@ int main(int argc, char** argv) {
   std::printf("\n### 3D position near the image corners, by centre method (improved Zernike; mm)\n\n");
   const std::vector<cv::Vec3d> corners = corner_positions(sim::paper_camera(), 300);
   std::printf("| centre method | corners: mean / max 3D error | 10 mm group 1: step mean / max |\n|---|---|---|\n");
-  for (CenterMethod c : {CenterMethod::ellipse_centre, CenterMethod::vieta, CenterMethod::cone, CenterMethod::tangent}) {
+  for (CenterMethod c :
+       {CenterMethod::ellipse_centre, CenterMethod::vieta, CenterMethod::cone, CenterMethod::tangent}) {
     const StepStats s = distance_experiment(paper_step_experiment(corners, 51), EdgeMethod::improved_zernike, c);
     const StepStats g = distance_experiment(paper_step_experiment(g10a, 31), EdgeMethod::improved_zernike, c);
     std::printf("| %s | %.4f / %.4f | %.5f / %.5f |\n", sphered::to_string(c), s.mean_position, s.max_position,
@@ -197,12 +214,15 @@ int main(int argc, char** argv) {
   // The test's frame (fixed seed) and, because one frame of 3 pairs is a small
   // sample, the same scene under 12 further noise seeds.
   constexpr int kSeeds = 12;
-  std::printf("Blur 1 px, noise 2 grey levels, contrast 180 (Lambert: 35 %% of it left at the limb). \"test frame\": the "
-              "fixed-seed frame the tests assert; \"%d frames\": the same scene under %d other noise seeds, %d pairs.\n\n",
-              kSeeds, kSeeds, 3 * kSeeds);
-  std::printf("| look | Z (mm) | test frame: distance error max | test frame: 3D error max | %d frames: distance error "
-              "mean / max | %d frames: 3D error mean | %d frames: sd of size (px) / range (mm) |\n"
-              "|---|---|---|---|---|---|---|\n", kSeeds, kSeeds, kSeeds);
+  std::printf(
+      "Blur 1 px, noise 2 grey levels, contrast 180 (Lambert: 35 %% of it left at the limb). \"test frame\": the "
+      "fixed-seed frame the tests assert; \"%d frames\": the same scene under %d other noise seeds, %d pairs.\n\n",
+      kSeeds, kSeeds, 3 * kSeeds);
+  std::printf(
+      "| look | Z (mm) | test frame: distance error max | test frame: 3D error max | %d frames: distance error "
+      "mean / max | %d frames: 3D error mean | %d frames: sd of size (px) / range (mm) |\n"
+      "|---|---|---|---|---|---|---|\n",
+      kSeeds, kSeeds, kSeeds);
   for (sim::Look look : {sim::Look::lambert, sim::Look::backlit}) {
     for (double z : {250.0, 400.0, 600.0}) {
       const MultiSphereExperiment e = three_sphere_scene(look, z);
@@ -238,8 +258,8 @@ int main(int argc, char** argv) {
   for (EdgeMethod m : kMethods) a.series(error_by_angle(for_plot[m]), colors[slot], to_string(m), slot), ++slot;
   double smax = 0.001;
   for (auto& p : steps_before) smax = std::max(smax, p.y);
-  Plot b(a.img, {620, 40, 430, 400}, 1, 5, 0, smax * 1.1, "10 mm steps: |distance error| per step",
-         "step", "error (mm)");
+  Plot b(a.img, {620, 40, 430, 400}, 1, 5, 0, smax * 1.1, "10 mm steps: |distance error| per step", "step",
+         "error (mm)");
   b.series(steps_before, colors[0], "before correction", 0);
   b.series(steps_after, colors[2], "after correction", 1);
   if (!cv::imwrite(plot_path, b.img)) {

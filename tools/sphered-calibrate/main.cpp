@@ -19,7 +19,8 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(usage: sphered-calibrate --images DIR --board COLSxROWS --square-mm MM --output FILE [options]
+constexpr const char* kUsage =
+    R"(usage: sphered-calibrate --images DIR --board COLSxROWS --square-mm MM --output FILE [options]
 
 Calibrates the camera (Zhang's method: 4 intrinsics fx, fy, cx, cy and the
 5 distortion terms k1, k2, p1, p2, k3) from checkerboard images in DIR and
@@ -83,12 +84,18 @@ bool parse_args(int argc, char** argv, Args& a) {
       std::cout << "sphered-calibrate " << sphered::kVersion << "\n";
       return false;
     }
-    if (f == "--images") a.images = value();
-    else if (f == "--board") a.board = value();
-    else if (f == "--square-mm") a.square_mm = to_number(f, value());
-    else if (f == "--output") a.output = value();
-    else if (f == "--undistort-preview") a.preview = value();
-    else if (f == "--reject-outliers") a.reject = true;
+    if (f == "--images")
+      a.images = value();
+    else if (f == "--board")
+      a.board = value();
+    else if (f == "--square-mm")
+      a.square_mm = to_number(f, value());
+    else if (f == "--output")
+      a.output = value();
+    else if (f == "--undistort-preview")
+      a.preview = value();
+    else if (f == "--reject-outliers")
+      a.reject = true;
     else if (f == "--outlier-ratio") {
       a.outlier_ratio = to_number(f, value());
       if (!(a.outlier_ratio > 1 && a.outlier_ratio <= 100))
@@ -98,8 +105,10 @@ bool parse_args(int argc, char** argv, Args& a) {
       if (n != static_cast<int>(n) || n < 3 || n > 10000)
         throw sphered::calib::InputError("--min-views must be an integer in [3, 10000]");
       a.min_views = static_cast<int>(n);
-    } else if (f == "-q" || f == "--quiet") a.quiet = true;
-    else throw sphered::calib::InputError("unknown argument '" + f + "' (see --help)");
+    } else if (f == "-q" || f == "--quiet")
+      a.quiet = true;
+    else
+      throw sphered::calib::InputError("unknown argument '" + f + "' (see --help)");
   }
   std::string missing;
   if (a.images.empty()) missing += " --images";
@@ -132,8 +141,10 @@ int run(int argc, char** argv) {
 
   spdlog::info("detecting the {} board in {}", calib::to_string(board), a.images);
   const calib::ViewSet set = calib::load_views(a.images, board, [](const std::string& name, bool found) {
-    if (found) spdlog::info("  {}: board found", name);
-    else spdlog::warn("  {}: no board found, skipped", name);
+    if (found)
+      spdlog::info("  {}: board found", name);
+    else
+      spdlog::warn("  {}: no board found, skipped", name);
   });
   for (const std::string& u : set.unreadable) spdlog::warn("  {}: not a readable image, skipped", u);
   const calib::CalibrationResult r = calib::calibrate_views(set, board, opt);

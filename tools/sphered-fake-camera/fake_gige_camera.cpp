@@ -16,7 +16,7 @@ struct FakeGigeCamera::Impl {
   ArvGvFakeCamera* gv = nullptr;  // owned (one reference)
   ArvFakeCamera* fake = nullptr;  // borrowed from gv
   mutable std::mutex image_m;
-  cv::Mat image;                  // full sensor, CV_8UC1
+  cv::Mat image;  // full sensor, CV_8UC1
   std::atomic<std::uint64_t> filled{0};
 
   std::uint32_t reg(std::uint32_t address) const {

@@ -23,9 +23,9 @@ namespace sphered::fake_gige {
 struct Options {
   std::string address = "127.0.0.1";  // interface name or IPv4 address to serve on
   std::string serial = "SPHERED-FAKE";
-  cv::Size sensor{2592, 1944};        // SensorWidth/SensorHeight; also the initial region
-  double frame_rate_hz = 25;          // initial AcquisitionFrameRate (clients may change it)
-  double gvsp_loss_ratio = 0;         // fraction of GVSP packets dropped, [0, 1]
+  cv::Size sensor{2592, 1944};  // SensorWidth/SensorHeight; also the initial region
+  double frame_rate_hz = 25;    // initial AcquisitionFrameRate (clients may change it)
+  double gvsp_loss_ratio = 0;   // fraction of GVSP packets dropped, [0, 1]
 };
 
 // Register values as the camera holds them (what a client wrote).

@@ -89,8 +89,10 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) usage(argv[0], 2);
         return argv[++i];
       };
-      if (a == "--address") opt.address = value();
-      else if (a == "--serial") opt.serial = value();
+      if (a == "--address")
+        opt.address = value();
+      else if (a == "--serial")
+        opt.serial = value();
       else if (a == "--size") {
         const std::string v = value();
         int w = 0, h = 0;
@@ -99,14 +101,22 @@ int main(int argc, char** argv) {
         }
         opt.sensor = {w, h};
         size_given = true;
-      } else if (a == "--fps") opt.frame_rate_hz = std::stod(value());
-      else if (a == "--loss-ratio") opt.gvsp_loss_ratio = std::stod(value());
-      else if (a == "--config") config_path = value();
-      else if (a == "--image") image_path = value();
-      else if (a == "--duration") duration_s = std::stod(value());
-      else if (a == "--stats-interval") stats_interval_s = std::stod(value());
-      else if (a == "--print-truth") print_truth = true;
-      else if (a == "-h" || a == "--help") usage(argv[0], 0);
+      } else if (a == "--fps")
+        opt.frame_rate_hz = std::stod(value());
+      else if (a == "--loss-ratio")
+        opt.gvsp_loss_ratio = std::stod(value());
+      else if (a == "--config")
+        config_path = value();
+      else if (a == "--image")
+        image_path = value();
+      else if (a == "--duration")
+        duration_s = std::stod(value());
+      else if (a == "--stats-interval")
+        stats_interval_s = std::stod(value());
+      else if (a == "--print-truth")
+        print_truth = true;
+      else if (a == "-h" || a == "--help")
+        usage(argv[0], 0);
       else {
         std::fprintf(stderr, "unknown option %s\n", a.c_str());
         usage(argv[0], 2);

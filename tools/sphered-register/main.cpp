@@ -30,7 +30,8 @@ namespace reg = sphered::registration;
 
 namespace {
 
-constexpr const char* kUsage = R"(usage: sphered-register --poses FILE (--measurements FILE | --frames DIR --config FILE) [options]
+constexpr const char* kUsage =
+    R"(usage: sphered-register --poses FILE (--measurements FILE | --frames DIR --config FILE) [options]
 
 Solves the camera -> robot base transform and the sphere's offset on the
 flange from N robot poses and the sphere measured at each, prints the
@@ -78,7 +79,8 @@ double to_number(const std::string& flag, const std::string& v, double min, doub
     n = 0;
   }
   if (v.empty() || n != v.size() || !std::isfinite(d) || d < min || d > max)
-    throw reg::InputError(flag + " '" + v + "': must be a number in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+    throw reg::InputError(flag + " '" + v + "': must be a number in [" + std::to_string(min) + ", " +
+                          std::to_string(max) + "]");
   return d;
 }
 
@@ -96,32 +98,44 @@ bool parse_args(int argc, char** argv, Args& a) {
     } else if (f == "--version") {
       std::cout << "sphered-register " << sphered::kVersion << "\n";
       return false;
-    } else if (f == "--poses") a.poses = value();
-    else if (f == "--measurements") a.measurements = value();
-    else if (f == "--frames") a.frames = value();
-    else if (f == "--config") a.config = value();
-    else if (f == "--output") a.output = value();
-    else if (f == "--robot-sigma-mm") a.robot_mm = to_number(f, value(), 0, 100);
-    else if (f == "--robot-sigma-deg") a.robot_deg = to_number(f, value(), 0, 10);
-    else if (f == "--camera-sigma-mm") a.camera_mm = to_number(f, value(), 1e-6, 100);
-    else if (f == "--sphere-id") a.sphere_id = static_cast<int>(to_number(f, value(), 0, 63));
-    else if (f == "--outlier-sigma") a.outlier_sigma = to_number(f, value(), 2, 100);
-    else throw reg::InputError("unknown argument '" + f + "' (see --help)");
+    } else if (f == "--poses")
+      a.poses = value();
+    else if (f == "--measurements")
+      a.measurements = value();
+    else if (f == "--frames")
+      a.frames = value();
+    else if (f == "--config")
+      a.config = value();
+    else if (f == "--output")
+      a.output = value();
+    else if (f == "--robot-sigma-mm")
+      a.robot_mm = to_number(f, value(), 0, 100);
+    else if (f == "--robot-sigma-deg")
+      a.robot_deg = to_number(f, value(), 0, 10);
+    else if (f == "--camera-sigma-mm")
+      a.camera_mm = to_number(f, value(), 1e-6, 100);
+    else if (f == "--sphere-id")
+      a.sphere_id = static_cast<int>(to_number(f, value(), 0, 63));
+    else if (f == "--outlier-sigma")
+      a.outlier_sigma = to_number(f, value(), 2, 100);
+    else
+      throw reg::InputError("unknown argument '" + f + "' (see --help)");
   }
   if (a.poses.empty()) throw reg::InputError("--poses FILE is required (see --help)");
   if (a.measurements.empty() == a.frames.empty())
     throw reg::InputError("give exactly one of --measurements FILE or --frames DIR (see --help)");
-  if (!a.frames.empty() && a.config.empty()) throw reg::InputError("--frames DIR needs --config FILE (the pipeline to measure with)");
+  if (!a.frames.empty() && a.config.empty())
+    throw reg::InputError("--frames DIR needs --config FILE (the pipeline to measure with)");
   return true;
 }
 
 // One frame's sphere, as the tool uses it.
 struct Measured {
   std::string frame;
-  std::string where;                  // "FILE:LINE" or the image path, for messages
+  std::string where;  // "FILE:LINE" or the image path, for messages
   std::optional<Eigen::Vector3d> position_mm;
   std::optional<Eigen::Vector3d> sigma_mm;
-  std::string why_not;                // no usable sphere: why
+  std::string why_not;  // no usable sphere: why
 };
 
 // Picks the sphere of a frame: --sphere-id, or the one valid sphere.
@@ -175,8 +189,10 @@ std::vector<Measured> read_measurements(const std::string& path, int want_id) {
     try {
       const json j = json::parse(line);
       m.frame = j.value("frame", "");
-      if (j.value("status", "") == "error") m.why_not = "frame error: " + j.value("error", "");
-      else pick(m, j.value("spheres", json::array()).get<std::vector<json>>(), want_id, Get{});
+      if (j.value("status", "") == "error")
+        m.why_not = "frame error: " + j.value("error", "");
+      else
+        pick(m, j.value("spheres", json::array()).get<std::vector<json>>(), want_id, Get{});
     } catch (const json::exception& e) {
       throw reg::InputError(m.where + ": not a sphered JSON Lines record: " + e.what());
     }
@@ -221,8 +237,10 @@ std::vector<Measured> measure_frames(const std::string& dir, const std::string& 
     Measured m;
     m.frame = f.meta.name;
     m.where = (*files)[i].string();
-    if (meas.status == sphered::MeasureStatus::error) m.why_not = "frame error: " + meas.error;
-    else pick(m, meas.spheres, want_id, Get{});
+    if (meas.status == sphered::MeasureStatus::error)
+      m.why_not = "frame error: " + meas.error;
+    else
+      pick(m, meas.spheres, want_id, Get{});
     out.push_back(std::move(m));
   }
   return out;
@@ -236,8 +254,8 @@ std::string f3(const Eigen::Vector3d& v, int prec) {
 
 int run(const Args& a) {
   const reg::PoseFile poses = reg::read_pose_csv(a.poses);
-  const std::vector<Measured> meas =
-      a.measurements.empty() ? measure_frames(a.frames, a.config, a.sphere_id) : read_measurements(a.measurements, a.sphere_id);
+  const std::vector<Measured> meas = a.measurements.empty() ? measure_frames(a.frames, a.config, a.sphere_id)
+                                                            : read_measurements(a.measurements, a.sphere_id);
   const std::string src = a.measurements.empty() ? a.frames : a.measurements;
   if (poses.rows.empty()) throw reg::InputError(a.poses + ": no poses");
   const bool by_name = !poses.rows.front().frame.empty();
@@ -258,20 +276,25 @@ int run(const Args& a) {
     if (by_name) {
       const auto it = index.find(row.frame);
       if (it == index.end())
-        throw reg::InputError(a.poses + ":" + std::to_string(row.line) + ": frame '" + row.frame + "' is not among the measured frames of " + src);
+        throw reg::InputError(a.poses + ":" + std::to_string(row.line) + ": frame '" + row.frame +
+                              "' is not among the measured frames of " + src);
       k = it->second;
     }
     const Measured& m = meas[k];
-    const std::string label = by_name ? row.frame : "pose " + std::to_string(i) + " (line " + std::to_string(row.line) + ")";
+    const std::string label =
+        by_name ? row.frame : "pose " + std::to_string(i) + " (line " + std::to_string(row.line) + ")";
     if (!m.position_mm) {
       left_out.push_back(label + ": " + m.why_not);
       continue;
     }
     Eigen::Vector3d sig;
-    if (m.sigma_mm && m.sigma_mm->allFinite()) sig = *m.sigma_mm;
-    else if (a.camera_mm > 0) sig = Eigen::Vector3d::Constant(a.camera_mm);
+    if (m.sigma_mm && m.sigma_mm->allFinite())
+      sig = *m.sigma_mm;
+    else if (a.camera_mm > 0)
+      sig = Eigen::Vector3d::Constant(a.camera_mm);
     else
-      throw reg::InputError(m.where + ": the measurement has no sigma_mm: give --camera-sigma-mm S (the sphere "
+      throw reg::InputError(m.where +
+                            ": the measurement has no sigma_mm: give --camera-sigma-mm S (the sphere "
                             "centre's 1 sigma per axis) or measure with a sphered that reports it");
     reg::Observation o;
     o.label = label;
@@ -304,8 +327,8 @@ int run(const Args& a) {
   std::cout << "\ncamera -> base (a camera-frame point x is at R x + t in the base frame):\n";
   for (int r = 0; r < 3; ++r) std::printf("  R  [%12.9f %12.9f %12.9f]\n", s.R(r, 0), s.R(r, 1), s.R(r, 2));
   std::printf("  t  %s mm\n", f3(s.t_mm, 4).c_str());
-  std::printf("  1 sigma: translation %s mm, rotation %s deg (about base x, y, z)\n", f3(s.sigma_translation_mm, 4).c_str(),
-              f3(s.sigma_rotation_deg, 5).c_str());
+  std::printf("  1 sigma: translation %s mm, rotation %s deg (about base x, y, z)\n",
+              f3(s.sigma_translation_mm, 4).c_str(), f3(s.sigma_rotation_deg, 5).c_str());
   std::printf("sphere centre on the flange: %s mm, 1 sigma %s mm\n", f3(s.flange_offset_mm, 4).c_str(),
               f3(s.sigma_offset_mm, 4).c_str());
   // The camera frame in the robot's own notation (for a base / user frame).

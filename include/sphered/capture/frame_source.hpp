@@ -17,20 +17,20 @@
 namespace sphered {
 
 struct SourceStats {
-  std::uint64_t frames = 0;           // frames delivered by next() (any status)
-  std::uint64_t incomplete = 0;       // delivered with status incomplete
-  std::uint64_t corrupt = 0;          // delivered with status corrupt
-  std::uint64_t reconnects = 0;       // successful re-opens after a loss
-  std::uint64_t timeouts = 0;         // next() calls that timed out
+  std::uint64_t frames = 0;                     // frames delivered by next() (any status)
+  std::uint64_t incomplete = 0;                 // delivered with status incomplete
+  std::uint64_t corrupt = 0;                    // delivered with status corrupt
+  std::uint64_t reconnects = 0;                 // successful re-opens after a loss
+  std::uint64_t timeouts = 0;                   // next() calls that timed out
   std::map<std::string, std::uint64_t> errors;  // per-kind camera errors (e.g. ArvBufferStatus names)
   bool connected = false;
-  std::string last_error;             // human-readable, "" if none
+  std::string last_error;  // human-readable, "" if none
 };
 
 class FrameSource {
  public:
   virtual ~FrameSource() = default;
-  virtual std::string describe() const = 0;   // e.g. "aravis 127.0.0.1 (Fake_1)"
+  virtual std::string describe() const = 0;  // e.g. "aravis 127.0.0.1 (Fake_1)"
   // Opens the device and starts acquisition. Throws StartupError when the
   // configuration cannot work at all (bad device name syntax, missing folder);
   // a camera that is merely absent is retried by next() instead.

@@ -20,11 +20,11 @@
 namespace sphered {
 
 struct PublishedResult {
-  std::uint64_t result_seq = 0;           // 1, 2, 3, ... (0 = nothing published yet)
+  std::uint64_t result_seq = 0;  // 1, 2, 3, ... (0 = nothing published yet)
   Measurement measurement;
   std::int64_t published_realtime_ns = 0;
   std::int64_t published_monotonic_ns = 0;
-  std::int64_t latency_us = 0;            // frame arrival (t_monotonic) -> published
+  std::int64_t latency_us = 0;  // frame arrival (t_monotonic) -> published
   // The frame this result was measured on, when the runtime publishes frames
   // (RuntimeOptions::publish_frames: the status page, output.save_frames).
   // The same pixels the measurement read, shared, never copied; readers must

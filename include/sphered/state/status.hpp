@@ -17,14 +17,14 @@ namespace sphered {
 // append only.
 enum class ErrorCode : std::uint16_t {
   none = 0,
-  no_sphere = 1,            // last frame measured had no sphere
-  fewer_spheres = 2,        // fewer valid spheres than sphere.expected_count
-  camera_lost = 3,          // control lost / device gone, reconnecting
-  frame_timeout = 4,        // no frame within camera.frame_timeout_ms
-  fit_rejected = 5,         // a sphere was found but failed the plausibility checks
-  frame_corrupt = 6,        // last frame incomplete or corrupt
-  plc_watchdog = 7,         // PLC heartbeat register stopped changing
-  internal = 8,             // unexpected exception on the frame path (a bug; logged)
+  no_sphere = 1,      // last frame measured had no sphere
+  fewer_spheres = 2,  // fewer valid spheres than sphere.expected_count
+  camera_lost = 3,    // control lost / device gone, reconnecting
+  frame_timeout = 4,  // no frame within camera.frame_timeout_ms
+  fit_rejected = 5,   // a sphere was found but failed the plausibility checks
+  frame_corrupt = 6,  // last frame incomplete or corrupt
+  plc_watchdog = 7,   // PLC heartbeat register stopped changing
+  internal = 8,       // unexpected exception on the frame path (a bug; logged)
 };
 inline constexpr EnumTable<ErrorCode, 9> kErrorCodeNames{{{ErrorCode::none, "none"},
                                                           {ErrorCode::no_sphere, "no_sphere"},
@@ -125,8 +125,8 @@ class MeasurementControl {
  public:
   struct Decision {
     bool measure = true;
-    bool triggered = false;       // this measurement answers a trigger
-    std::uint16_t tag = 0;        // trigger tag to echo
+    bool triggered = false;  // this measurement answers a trigger
+    std::uint16_t tag = 0;   // trigger tag to echo
   };
 
   // Modbus thread

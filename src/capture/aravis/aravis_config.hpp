@@ -20,20 +20,20 @@ namespace sphered {
 class ConfigSection;
 
 struct AravisConfig {
-  std::string device;               // camera.device: device id, serial or IP ("" = first found)
-  int roi_x = 0, roi_y = 0;         // camera.roi: [x, y, width, height]; width/height 0 = full sensor
+  std::string device;        // camera.device: device id, serial or IP ("" = first found)
+  int roi_x = 0, roi_y = 0;  // camera.roi: [x, y, width, height]; width/height 0 = full sensor
   int roi_width = 0, roi_height = 0;
-  double exposure_us = 10000;       // camera.exposure_us
-  double gain_db = 0;               // camera.gain_db
-  double frame_rate_hz = 25;        // camera.frame_rate_hz (free-run; default camera.fps)
+  double exposure_us = 10000;           // camera.exposure_us
+  double gain_db = 0;                   // camera.gain_db
+  double frame_rate_hz = 25;            // camera.frame_rate_hz (free-run; default camera.fps)
   Trigger trigger = Trigger::free_run;  // camera.trigger: free_run | software | line
-  std::string trigger_line = "Line0";  // camera.trigger_line (trigger: line)
-  int buffer_count = 8;             // camera.buffer_count
-  int packet_size = 0;              // camera.gige.packet_size: 0 = auto-negotiate
-  int packet_timeout_ms = 20;       // camera.gige.packet_timeout_ms
-  int frame_retention_ms = 200;     // camera.gige.frame_retention_ms
-  int socket_buffer_bytes = 0;      // camera.gige.socket_buffer_bytes: 0 = auto
-  bool packet_resend = true;        // camera.gige.packet_resend: ask the camera to resend lost GVSP packets
+  std::string trigger_line = "Line0";   // camera.trigger_line (trigger: line)
+  int buffer_count = 8;                 // camera.buffer_count
+  int packet_size = 0;                  // camera.gige.packet_size: 0 = auto-negotiate
+  int packet_timeout_ms = 20;           // camera.gige.packet_timeout_ms
+  int frame_retention_ms = 200;         // camera.gige.frame_retention_ms
+  int socket_buffer_bytes = 0;          // camera.gige.socket_buffer_bytes: 0 = auto
+  bool packet_resend = true;            // camera.gige.packet_resend: ask the camera to resend lost GVSP packets
 };
 
 // Reads the Aravis keys of the camera: section (it is always validated, whatever

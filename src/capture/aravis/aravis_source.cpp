@@ -129,7 +129,8 @@ void on_stream_event(void* /*user_data*/, ArvStreamCallbackType type, ArvBuffer*
   } else if (arv_make_thread_high_priority(-10)) {
     spdlog::debug("aravis: stream thread runs at nice -10");
   } else {
-    spdlog::info("aravis: stream thread keeps normal priority (no CAP_SYS_NICE / rtkit); frames may be lost under load");
+    spdlog::info(
+        "aravis: stream thread keeps normal priority (no CAP_SYS_NICE / rtkit); frames may be lost under load");
   }
 }
 
@@ -267,8 +268,8 @@ class AravisSource final : public FrameSource {
     apply_settings(*c);
 
     // Control-lost first, so a loss during stream set-up is not missed.
-    c->lost_handler = g_signal_connect(arv_camera_get_device(cam), "control-lost", G_CALLBACK(on_control_lost),
-                                       c->lost.get());
+    c->lost_handler =
+        g_signal_connect(arv_camera_get_device(cam), "control-lost", G_CALLBACK(on_control_lost), c->lost.get());
 
     const guint payload = arv_camera_get_payload(cam, err.out());
     if (err || payload == 0) throw OpenError("cannot read PayloadSize: " + err.message());
@@ -427,8 +428,8 @@ class AravisSource final : public FrameSource {
     const gint winc = arv_camera_get_width_increment(cam, nullptr);
     const gint hinc = arv_camera_get_height_increment(cam, nullptr);
     if (!aligned(w, winc) || !aligned(h, hinc)) {
-      throw SettingsError(roi_text() + ": width must be a multiple of " + std::to_string(winc) +
-                          " and height of " + std::to_string(hinc) + " on this camera");
+      throw SettingsError(roi_text() + ": width must be a multiple of " + std::to_string(winc) + " and height of " +
+                          std::to_string(hinc) + " on this camera");
     }
     if (x != 0 || y != 0) {
       if (!arv_camera_is_region_offset_available(cam, nullptr)) {
@@ -496,7 +497,8 @@ class AravisSource final : public FrameSource {
     }
     // FrameStart, TriggerMode On, rising edge, the source; frame rate control off.
     arv_camera_set_trigger(cam, source.c_str(), err.out());
-    check(err, "camera.trigger = " + std::string(enum_name(kTriggerNames, a_.trigger)) + " (TriggerSource = " + source + ")");
+    check(err, "camera.trigger = " + std::string(enum_name(kTriggerNames, a_.trigger)) + " (TriggerSource = " + source +
+                   ")");
   }
 
   void tune_gige_stream(ArvStream* stream) const {
@@ -554,8 +556,8 @@ class AravisSource final : public FrameSource {
       } else if (data == nullptr || w <= 0 || h <= 0 || size < stride * static_cast<size_t>(h - 1) + w) {
         status = FrameStatus::corrupt;
         kind = "size";
-        reason = "image " + std::to_string(w) + "x" + std::to_string(h) + " does not fit the " +
-                 std::to_string(size) + "-byte buffer";
+        reason = "image " + std::to_string(w) + "x" + std::to_string(h) + " does not fit the " + std::to_string(size) +
+                 "-byte buffer";
       } else {
         // Zero copy: the Mat views the buffer; the lease requeues it later.
         f.image = cv::Mat(h, w, CV_8UC1, const_cast<void*>(data), stride);
@@ -578,8 +580,8 @@ class AravisSource final : public FrameSource {
       const std::uint64_t before = stats_.errors["missed_frames"];
       stats_.errors["missed_frames"] = before + missed;
       if (before == 0 || (before + missed) / 2 >= before) {
-        spdlog::warn("aravis: {} camera frame(s) missed before frame id {} ({} so far)", missed,
-                     f.meta.source_frame_id, before + missed);
+        spdlog::warn("aravis: {} camera frame(s) missed before frame id {} ({} so far)", missed, f.meta.source_frame_id,
+                     before + missed);
       }
     }
     if (status == FrameStatus::incomplete) ++stats_.incomplete;
@@ -601,9 +603,10 @@ class AravisSource final : public FrameSource {
     arv_stream_get_statistics(conn_->stream.get(), &completed, &failures, &underruns);
     if (underruns > conn_->underruns_logged) {
       if (conn_->underruns_logged == 0 || underruns >= 2 * conn_->underruns_logged) {
-        spdlog::warn("aravis: stream underruns ({} packets found no free buffer): frames are held too long or "
-                     "camera.buffer_count ({}) is too small",
-                     underruns, a_.buffer_count);
+        spdlog::warn(
+            "aravis: stream underruns ({} packets found no free buffer): frames are held too long or "
+            "camera.buffer_count ({}) is too small",
+            underruns, a_.buffer_count);
         conn_->underruns_logged = underruns;
       }
     }

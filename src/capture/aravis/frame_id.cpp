@@ -11,9 +11,7 @@ std::uint64_t FrameIdUnwrapper::modulus() const {
   return 0;
 }
 
-std::uint64_t FrameIdUnwrapper::position(std::uint64_t raw) const {
-  return mode_ == Mode::gvsp16 ? raw - 1 : raw;
-}
+std::uint64_t FrameIdUnwrapper::position(std::uint64_t raw) const { return mode_ == Mode::gvsp16 ? raw - 1 : raw; }
 
 std::uint64_t FrameIdUnwrapper::unwrap(std::uint64_t raw) {
   // Mode changes are one-way: a single observation proves the counter's width.
@@ -38,15 +36,19 @@ std::uint64_t FrameIdUnwrapper::unwrap(std::uint64_t raw) {
 
   std::uint64_t forward = 0, backward = 0;
   if (mode_ == Mode::wide64) {
-    if (raw >= last_raw_) forward = raw - last_raw_;
-    else backward = last_raw_ - raw;
+    if (raw >= last_raw_)
+      forward = raw - last_raw_;
+    else
+      backward = last_raw_ - raw;
   } else {
     // In gvsp16 mode every id seen so far is >= 1 (a 0 switches the mode),
     // so position() never underflows.
     const std::uint64_t m = modulus();
     const std::uint64_t d = (position(raw) + m - position(last_raw_)) % m;
-    if (d <= m / 2) forward = d;
-    else backward = m - d;
+    if (d <= m / 2)
+      forward = d;
+    else
+      backward = m - d;
   }
 
   if (forward > 0 || backward == 0) {

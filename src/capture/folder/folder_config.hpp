@@ -10,8 +10,8 @@ namespace sphered {
 class ConfigSection;
 
 struct FolderConfig {
-  std::string path;                 // camera.folder.path (required for backend folder)
-  bool loop = true;                 // camera.folder.loop: start over after the last image
+  std::string path;                    // camera.folder.path (required for backend folder)
+  bool loop = true;                    // camera.folder.loop: start over after the last image
   std::optional<cv::Size> image_size;  // calibration.image_size (not a key here): other sizes refused from the header
 };
 

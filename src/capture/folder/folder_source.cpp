@@ -54,8 +54,10 @@ void FolderSource::start() {
   started_ = true;
   finished_ = false;
   passed_once_ = false;
-  if (!relist()) spdlog::warn("folder: {}: waiting for images", cfg_.path);
-  else spdlog::info("folder: {} image(s) in '{}'", files_.size(), cfg_.path);
+  if (!relist())
+    spdlog::warn("folder: {}: waiting for images", cfg_.path);
+  else
+    spdlog::info("folder: {} image(s) in '{}'", files_.size(), cfg_.path);
   pacer_.reset();
 }
 

@@ -41,12 +41,12 @@ class FolderSource final : public FrameSource {
   double fps_;
   FramePacer pacer_;
   bool started_ = false;
-  bool finished_ = false;   // loop: false and the pass is over
+  bool finished_ = false;  // loop: false and the pass is over
   bool passed_once_ = false;
   std::vector<std::filesystem::path> files_;
   std::size_t index_ = 0;
   std::uint64_t seq_ = 0;
-  mutable std::mutex mu_;   // guards stats_
+  mutable std::mutex mu_;  // guards stats_
   SourceStats stats_;
 };
 

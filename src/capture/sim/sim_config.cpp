@@ -77,7 +77,8 @@ void parse_sim_config(ConfigSection& s, const CameraModel& calibration, double s
     sim::SphereSpec spec;
     if (!sp.has("center_mm")) sp.fail("center_mm", "<missing>", "required: [x, y, z] in mm, camera frame");
     spec.center_mm = read_vec3(sp, "center_mm", {});
-    if (!(spec.center_mm[2] > 0)) sp.fail("center_mm", ConfigSection::render(sp.raw("center_mm")), "z must be > 0 (in front of the camera)");
+    if (!(spec.center_mm[2] > 0))
+      sp.fail("center_mm", ConfigSection::render(sp.raw("center_mm")), "z must be > 0 (in front of the camera)");
     spec.radius_mm = sp.number("radius_mm", default_radius, 0.1, 1000);
     sp.finish();
     sc_scene.spheres.push_back(spec);

@@ -17,10 +17,10 @@ inline constexpr EnumTable<MotionKind, 3> kMotionKindNames{
 
 struct SimMotion {
   MotionKind kind = MotionKind::still;  // camera.sim.motion.kind: static | linear | circular
-  cv::Vec3d velocity_mm_s{0, 0, 0}; // camera.sim.motion.velocity_mm_s (linear)
-  double radius_mm = 0;             // camera.sim.motion.radius_mm (circular, in the x-y plane)
-  double period_s = 10;             // camera.sim.motion.period_s (circular)
-  double travel_mm = 0;             // camera.sim.motion.travel_mm (linear: bounce within +-travel; 0 = unbounded)
+  cv::Vec3d velocity_mm_s{0, 0, 0};     // camera.sim.motion.velocity_mm_s (linear)
+  double radius_mm = 0;                 // camera.sim.motion.radius_mm (circular, in the x-y plane)
+  double period_s = 10;                 // camera.sim.motion.period_s (circular)
+  double travel_mm = 0;                 // camera.sim.motion.travel_mm (linear: bounce within +-travel; 0 = unbounded)
 };
 
 struct SimConfig {
@@ -29,9 +29,9 @@ struct SimConfig {
   // A sphere radius of 0 means "camera.sim.radius_mm, else sphere.radius_mm"; the
   // daemon fills it in (resolve_sim_radius) before the source starts.
   sim::SceneSpec scene;
-  SimMotion motion;                 // camera.sim.motion
-  bool use_own_calibration = false; // true when camera.sim.calibration was given
-  std::string truth_jsonl;          // camera.sim.truth_jsonl: ground truth per frame, JSON Lines ("" = off)
+  SimMotion motion;                  // camera.sim.motion
+  bool use_own_calibration = false;  // true when camera.sim.calibration was given
+  std::string truth_jsonl;           // camera.sim.truth_jsonl: ground truth per frame, JSON Lines ("" = off)
 };
 
 // Reads camera.sim; `calibration` is the daemon's (the sim renders with it

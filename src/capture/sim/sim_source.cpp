@@ -76,8 +76,8 @@ SimSource::SimSource(const CameraConfig& cfg) : cfg_(cfg), pacer_(cfg.fps) {
 SimSource::~SimSource() { stop(); }
 
 std::string SimSource::describe() const {
-  return fmt::format("sim {}x{} {} sphere(s) {} motion @ {} fps", cfg_.sim.scene.size.width,
-                     cfg_.sim.scene.size.height, cfg_.sim.scene.spheres.size(), enum_name(kMotionKindNames, cfg_.sim.motion.kind), cfg_.fps);
+  return fmt::format("sim {}x{} {} sphere(s) {} motion @ {} fps", cfg_.sim.scene.size.width, cfg_.sim.scene.size.height,
+                     cfg_.sim.scene.spheres.size(), enum_name(kMotionKindNames, cfg_.sim.motion.kind), cfg_.fps);
 }
 
 void SimSource::start() {

@@ -29,8 +29,8 @@ struct V4l2BufferSet {
   };
   std::shared_ptr<V4l2Io> io;
   int fd = -1;
-  std::mutex mu;               // serialises ioctls on fd across threads
-  bool streaming = false;      // under mu: false once STREAMOFF was issued
+  std::mutex mu;           // serialises ioctls on fd across threads
+  bool streaming = false;  // under mu: false once STREAMOFF was issued
   std::vector<Buf> bufs;
 
   V4l2BufferSet(std::shared_ptr<V4l2Io> i, int f) : io(std::move(i)), fd(f) {}
@@ -63,8 +63,7 @@ struct V4l2BufferSet {
     if (!streaming) return;
     streaming = false;
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    if (xioctl_locked(VIDIOC_STREAMOFF, &type) < 0)
-      spdlog::debug("v4l2: STREAMOFF failed: {}", std::strerror(errno));
+    if (xioctl_locked(VIDIOC_STREAMOFF, &type) < 0) spdlog::debug("v4l2: STREAMOFF failed: {}", std::strerror(errno));
   }
   ~V4l2BufferSet() {
     stream_off();
@@ -163,7 +162,9 @@ std::uint32_t choose_format(V4l2BufferSet& set, const std::string& dev, const st
   }
   std::string offered_text;
   for (auto f : offered) offered_text += (offered_text.empty() ? "" : ", ") + fourcc_to_text(f);
-  const auto is_offered = [&](std::uint32_t f) { return std::find(offered.begin(), offered.end(), f) != offered.end(); };
+  const auto is_offered = [&](std::uint32_t f) {
+    return std::find(offered.begin(), offered.end(), f) != offered.end();
+  };
   if (wanted == "auto") {
     for (auto f : kFormats)
       if (is_offered(f)) return f;
@@ -172,7 +173,8 @@ std::uint32_t choose_format(V4l2BufferSet& set, const std::string& dev, const st
   std::uint32_t chosen = 0;
   for (auto f : kFormats)
     if (fourcc_to_text(f) == wanted) chosen = f;
-  if (!is_offered(chosen)) open_failed(dev, "camera.pixel_format " + wanted + " not offered (offered: " + offered_text + ")");
+  if (!is_offered(chosen))
+    open_failed(dev, "camera.pixel_format " + wanted + " not offered (offered: " + offered_text + ")");
   return chosen;
 }
 
@@ -317,7 +319,8 @@ V4l2Source::OpenResult V4l2Source::reopen_device() {
 }
 
 std::optional<Frame> V4l2Source::next(std::chrono::milliseconds timeout) {
-  const std::int64_t deadline = now_monotonic_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(timeout).count();
+  const std::int64_t deadline =
+      now_monotonic_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(timeout).count();
   if (!started_) return std::nullopt;
   if (!set_) {
     const std::int64_t now = now_monotonic_ns();

@@ -51,7 +51,7 @@ class V4l2Source final : public FrameSource {
 
  private:
   enum class OpenResult { ok, absent };
-  OpenResult open_device();  // throws StartupError on a device that cannot work
+  OpenResult open_device();    // throws StartupError on a device that cannot work
   OpenResult reopen_device();  // open_device() after start-up: errors reported, not thrown
   void close_device();
   void lost(const std::string& why);
@@ -68,11 +68,11 @@ class V4l2Source final : public FrameSource {
   std::uint32_t sizeimage_ = 0;
   std::uint64_t seq_ = 0;
   bool have_driver_seq_ = false;
-  std::uint64_t driver_seq_ = 0;   // unwrapped
+  std::uint64_t driver_seq_ = 0;  // unwrapped
   std::int64_t retry_at_ns_ = 0;
   int backoff_ms_ = 100;
   bool was_lost_ = false;
-  mutable std::mutex mu_;          // guards stats_
+  mutable std::mutex mu_;  // guards stats_
   SourceStats stats_;
 };
 

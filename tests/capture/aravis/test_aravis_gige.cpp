@@ -29,7 +29,8 @@ sim::SceneSpec scene(cv::Vec3d shift = {0, 0, 0}) {
   sim::SceneSpec s;
   s.camera = sim::paper_camera();
   s.size = {kW, kH};
-  s.spheres = {{cv::Vec3d(60, 20, 300) + shift, 14}, {cv::Vec3d(-80, -30, 310) + shift, 14},
+  s.spheres = {{cv::Vec3d(60, 20, 300) + shift, 14},
+               {cv::Vec3d(-80, -30, 310) + shift, 14},
                {cv::Vec3d(0, 45, 290) + shift, 14}};
   s.blur_sigma_px = 1.2;
   s.noise.gaussian_sigma = 2;
@@ -279,8 +280,10 @@ TEST(AravisGige, RegionAndSixteenBitFrameIdWrap) {
     ASSERT_TRUE(f) << src->stats().last_error;
     if (f->meta.status != FrameStatus::ok) continue;  // loopback under load may drop one; ids must still rise
     ASSERT_TRUE(same_pixels(f->image, crop)) << "frame " << n;
-    if (n == 0) first = f->meta.source_frame_id;
-    else ASSERT_GT(f->meta.source_frame_id, prev);
+    if (n == 0)
+      first = f->meta.source_frame_id;
+    else
+      ASSERT_GT(f->meta.source_frame_id, prev);
     prev = f->meta.source_frame_id;
     ++n;
   }

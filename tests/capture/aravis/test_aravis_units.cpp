@@ -8,8 +8,8 @@
 #include "frame_id.hpp"
 
 using sphered::FrameStatus;
-using sphered::aravis::FrameIdUnwrapper;
 using sphered::aravis::describe_buffer_status;
+using sphered::aravis::FrameIdUnwrapper;
 
 namespace {
 std::vector<std::uint64_t> unwrap_all(FrameIdUnwrapper& u, const std::vector<std::uint64_t>& raw) {

@@ -33,7 +33,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "read: %s\n", modbus_strerror(errno));
     rc = 1;
   } else {
-    for (int i = 0; i < count; ++i) std::printf("%s%u", i ? " " : "", static_cast<unsigned>(regs[static_cast<std::size_t>(i)]));
+    for (int i = 0; i < count; ++i)
+      std::printf("%s%u", i ? " " : "", static_cast<unsigned>(regs[static_cast<std::size_t>(i)]));
     std::printf("\n");
   }
   modbus_close(ctx);
