@@ -418,6 +418,10 @@ Pipeline::FoundBlobs Pipeline::find_blobs(const cv::Mat& img) {
   return f;
 }
 
+// An edge-search blob with less of its rim than this is measured as a
+// partial arc (the share segment.cpp fixes the look of such a blob to flat at).
+constexpr double kPartialRim = 0.95;
+
 bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked) {
   SphereResult r;
   r.roi = blob.roi;
@@ -463,21 +467,26 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   // occluded sphere is solved from its free arc with the sphere model itself
   // (three parameters): on a partial arc the ellipse's two further shape
   // parameters are poorly held.
+  // An edge-search blob whose band covers only part of the rim (the rest had
+  // no sphere edge) is a partial arc too: its full-ellipse cone answer was
+  // 0.2-0.4 mm (4 sigma) off at 40 % of the rim missing.
+  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRim);
+  const std::string partial_why = bf.arc.occluded ? "partially occluded: " : "partial rim: ";
   auto& inliers = scratch_.inlier_pts;
   inliers.clear();
-  CenterMethod method = bf.arc.occluded ? CenterMethod::tangent : params_.center_method;
+  const CenterMethod method = partial ? CenterMethod::tangent : params_.center_method;
   if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
       if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-  SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
-  if (!sol.ok && bf.arc.occluded) {  // the free arc's ellipse and the cone, with their own sigma
-    method = CenterMethod::cone;
-    sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
-  }
+  // No fallback to the cone for an occluded sphere: on a partial arc the
+  // ellipse's size and shape are held so poorly that the cone's answer can lie
+  // five of its sigmas off (0.35 mm for a 35 %-occluded sphere).
+  const SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
+  if (!sol.ok && partial) return reject(partial_why + "the sphere fit on the free arc failed: " + sol.reason);
   if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
   r.center_px = sol.center_px;
   r.position_mm = sol.position_mm;
-  if (bf.arc.occluded && method == CenterMethod::tangent) {
+  if (partial) {
     const double shape = arc_shape_error_px(inliers, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px))
       return reject("not sphere-shaped: the free arc lies " + std::to_string(shape) +
@@ -503,11 +512,27 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
                   " % of the rim is free (< " +
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
   // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
-  const SphereSigma sg =
-      bf.arc.occluded && method == CenterMethod::tangent
-          ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
-          : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
+  SphereSigma sg = partial ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
+                           : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
   if (!sg.ok) return reject("no uncertainty: the fit's covariance is degenerate");
+  if (partial) {
+    // The free arc's two models must agree within their sigmas, or the sigma
+    // grows to cover their difference (measure/uncertainty.hpp); a gross
+    // disagreement is no number at all.
+    const SphereSolution cone = solve_sphere(CenterMethod::cone, fit.conic, inliers, camera_, params_.radius_mm);
+    const ModelAgreement agree =
+        cone.ok ? check_model_agreement(sol.position_mm, sg, cone.position_mm,
+                                        propagate_sphere_sigma(fit.ellipse, fit.param_cov, CenterMethod::cone, camera_,
+                                                               params_.radius_mm),
+                                        camera_)
+                : ModelAgreement{};
+    if (!agree.ok) return reject(partial_why + "no ellipse fit of the free arc to check the sphere fit against");
+    if (agree.chi2 > kModelDisagreementChi2)
+      return reject(partial_why + "the free arc's sphere and ellipse fits disagree by " +
+                    std::to_string(agree.distance_mm) + " mm (chi2 " + std::to_string(agree.chi2) + " > " +
+                    std::to_string(kModelDisagreementChi2) + ")");
+    sg = agree.widened;
+  }
   r.sigma_px = sg.sigma_px;
   r.sigma_mm = sg.sigma_mm;
   r.sigma_3d_mm = sg.sigma_3d_mm;

@@ -240,7 +240,14 @@ SphereSolution solve_sphere_tangent(std::span<const cv::Point2d> edge_undist_px,
     H = H.selfadjointView<Eigen::Lower>();
     const Eigen::Vector3d delta = -H.ldlt().solve(g);
     if (!delta.allFinite()) return failure("tangent fit: singular normal equations");
-    if (delta.norm() <= 1e-11 * X.norm()) {
+    // Converged when the full step would lower the cost by at most 1e-12 of
+    // itself: near the minimum the decrease is (step / sigma)^2 / (n - 3) of
+    // the cost, so X is then within ~1e-4 sigma of it. A test on the step's
+    // length alone sits at the rounding floor on a partial arc (the range is
+    // poorly held there, and rounding alone moves the step by 1e-11 of |X|):
+    // -O1 and -O2 builds then disagreed on whether it converged.
+    const double decrease = -g.dot(delta);
+    if (delta.norm() <= 1e-11 * X.norm() || decrease <= 1e-12 * cost) {
       X += delta;
       converged = true;
       break;
@@ -257,7 +264,7 @@ SphereSolution solve_sphere_tangent(std::span<const cv::Point2d> edge_undist_px,
     if (cand_cost > cost) {
       // No descent along the Gauss-Newton direction: at the minimum to
       // rounding if the step is tiny, otherwise stuck.
-      converged = delta.norm() <= 1e-8 * X.norm();
+      converged = delta.norm() <= 1e-8 * X.norm() || decrease <= 1e-10 * cost;
       break;
     }
     X = cand;

@@ -59,6 +59,52 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
   return out;
 }
 
+namespace {
+
+// u, v, x, y, z sigmas of a 3D covariance C at X: u = fx x / z + cx, v = fy y / z + cy.
+SphereSigma sigma_from_cov(const Eigen::Matrix3d& C, const Eigen::Vector3d& X, const CameraModel& cam) {
+  SphereSigma out;
+  if (!C.allFinite()) return out;
+  Eigen::Matrix<double, 2, 3> P;
+  P << cam.fx / X[2], 0, -cam.fx * X[0] / (X[2] * X[2]), 0, cam.fy / X[2], -cam.fy * X[1] / (X[2] * X[2]);
+  const Eigen::Matrix2d Cp = P * C * P.transpose();
+  out.sigma_px = {std::sqrt(std::max(0.0, Cp(0, 0))), std::sqrt(std::max(0.0, Cp(1, 1)))};
+  out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))),
+                  std::sqrt(std::max(0.0, C(2, 2)))};
+  out.sigma_3d_mm = std::sqrt(std::max(0.0, C.trace()));
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (C(i, j) + C(j, i));
+  out.ok = out.sigma_3d_mm > 0;
+  return out;
+}
+
+Eigen::Matrix3d to_eigen(const cv::Matx33d& m) {
+  Eigen::Matrix3d e;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) e(i, j) = m(i, j);
+  return e;
+}
+
+}  // namespace
+
+ModelAgreement check_model_agreement(const cv::Vec3d& primary_mm, const SphereSigma& primary, const cv::Vec3d& check_mm,
+                                     const SphereSigma& check, const CameraModel& cam) {
+  ModelAgreement out;
+  if (!primary.ok || !check.ok) return out;
+  const Eigen::Vector3d X(primary_mm[0], primary_mm[1], primary_mm[2]);
+  const Eigen::Vector3d d(check_mm[0] - primary_mm[0], check_mm[1] - primary_mm[1], check_mm[2] - primary_mm[2]);
+  const Eigen::Matrix3d Cp = to_eigen(primary.cov_mm);
+  const Eigen::LDLT<Eigen::Matrix3d> S(Cp + to_eigen(check.cov_mm));
+  if (S.info() != Eigen::Success || !S.isPositive()) return out;
+  out.chi2 = d.dot(S.solve(d));
+  if (!std::isfinite(out.chi2)) return out;
+  out.distance_mm = d.norm();
+  const double w = out.chi2 > kModelAgreementChi2 ? 1.0 - kModelAgreementChi2 / out.chi2 : 0.0;
+  out.widened = sigma_from_cov(Cp + w * d * d.transpose(), X, cam);
+  out.ok = out.widened.ok;
+  return out;
+}
+
 SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam, double radius_mm,
                                  const cv::Vec3d& X_mm, double corr_points) {
   SphereSigma out;
@@ -80,19 +126,7 @@ SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, co
   }
   if (n <= 3) return out;
   const Eigen::Matrix3d C = (ss / (n - 3)) * std::max(1.0, corr_points) * H.inverse();
-  if (!C.allFinite()) return out;
-  // Projected centre u = fx x / z + cx, v = fy y / z + cy.
-  Eigen::Matrix<double, 2, 3> P;
-  P << cam.fx / X[2], 0, -cam.fx * X[0] / (X[2] * X[2]), 0, cam.fy / X[2], -cam.fy * X[1] / (X[2] * X[2]);
-  const Eigen::Matrix2d Cp = P * C * P.transpose();
-  out.sigma_px = {std::sqrt(std::max(0.0, Cp(0, 0))), std::sqrt(std::max(0.0, Cp(1, 1)))};
-  out.sigma_mm = {std::sqrt(std::max(0.0, C(0, 0))), std::sqrt(std::max(0.0, C(1, 1))),
-                  std::sqrt(std::max(0.0, C(2, 2)))};
-  out.sigma_3d_mm = std::sqrt(std::max(0.0, C.trace()));
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) out.cov_mm(i, j) = 0.5 * (C(i, j) + C(j, i));
-  out.ok = out.sigma_3d_mm > 0;
-  return out;
+  return sigma_from_cov(C, X, cam);
 }
 
 }  // namespace sphered

@@ -38,4 +38,25 @@ SphereSigma propagate_sphere_sigma(const Ellipse& ellipse, const std::array<doub
 SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, const CameraModel& cam, double radius_mm,
                                  const cv::Vec3d& X_mm, double corr_points);
 
+// Partial occlusion: the free arc gives two estimates of one sphere, the
+// tangent-ray fit (3 parameters; `primary`) and the cone on the free arc's
+// ellipse (5 parameters, less precise; `check`). When the model is right they
+// differ by noise; an edge bent near the junctions moves them differently.
+// chi2 = d^T (C_p + C_c)^-1 d of their difference d (3 dof). Beyond
+// kModelAgreementChi2 (the mean of chi2(3)) the primary's covariance grows by
+// (1 - kModelAgreementChi2 / chi2) d d^T: continuous in chi2 (no switch that
+// a rounding difference can flip), the whole disagreement once it is large.
+// Thread-safe, pure.
+inline constexpr double kModelAgreementChi2 = 3.0;
+// Beyond this (chi2(3) at 0.999) the two disagree grossly: neither is trusted.
+inline constexpr double kModelDisagreementChi2 = 16.27;
+struct ModelAgreement {
+  bool ok = false;
+  double chi2 = 0;         // of the difference, 3 dof
+  double distance_mm = 0;  // |d|
+  SphereSigma widened;     // the primary's sigma, grown as above (ok = false when !ok)
+};
+ModelAgreement check_model_agreement(const cv::Vec3d& primary_mm, const SphereSigma& primary, const cv::Vec3d& check_mm,
+                                     const SphereSigma& check, const CameraModel& cam);
+
 }  // namespace sphered

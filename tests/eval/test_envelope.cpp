@@ -203,6 +203,49 @@ TEST(Occlusion, FreeArcMeasuredWithinItsSigmaAndTheBound) {
   }
 }
 
+// Around the free-rim gate (sphere.min_free_rim 0.6, so 40 % hidden) a
+// sphere may go either way, but never wrong: every sphere is valid with each
+// axis within 3 sigma (the RMS within 4x the bound, as above), or invalid
+// with a reason. Before the free arc's sphere fit was checked against its
+// ellipse fit, and while an edge-search blob missing 40 % of its rim was
+// solved by the cone, spheres here came out 0.2-0.4 mm (4-5 sigma) off as
+// valid; and the tangent fit's convergence test flipped with the compiler's
+// optimisation level (-O1: 0.35 mm at 35 %).
+TEST(Occlusion, NearTheFreeRimGateValidWithinThreeSigmaOrFlagged) {
+  int valid = 0, invalid = 0;
+  for (double share : {0.38, 0.40, 0.42}) {
+    for (double level : {0.0, 70.0}) {
+      EnvelopeCondition c =
+          base("occluded " + std::to_string(int(100 * share)) + " %, level " + std::to_string(int(level)),
+               10 + static_cast<std::uint64_t>(100 * share + level));
+      c.occlusion = share;
+      c.occluder_level = level;
+      c.frames = 5;
+      const EnvelopeRun r = run_envelope_condition(c);
+      print(r);
+      for (const SphereOutcome& o : r.spheres) {
+        if (!o.found) continue;
+        if (!o.valid) {
+          ++invalid;
+          EXPECT_FALSE(o.reason.empty()) << c.name;
+          continue;
+        }
+        ++valid;
+        for (int k = 0; k < 3; ++k)
+          EXPECT_LE(std::abs(o.error_mm[k]), 3 * o.sigma_mm[k])
+              << c.name << " axis " << k << ": error " << o.error_mm[k] << " mm, sigma " << o.sigma_mm[k] << ", hidden "
+              << o.hidden_fraction << ", free rim " << o.free_rim;
+      }
+      if (r.stats.valid > 0) {
+        EXPECT_LE(r.stats.rms_3d_mm, std::max(0.02, 4 * r.stats.bound_3d_mm)) << c.name;
+      }
+    }
+  }
+  // The sweep straddles the gate.
+  EXPECT_GT(valid, 20);
+  EXPECT_GT(invalid, 20);
+}
+
 TEST(Occlusion, TooMuchRimHiddenIsInvalid) {
   EnvelopeCondition c = base("occluded 50 %", 20);
   c.occlusion = 0.5;

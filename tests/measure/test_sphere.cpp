@@ -13,6 +13,7 @@
 #include "sphered/camera_model.hpp"
 #include "measure/conic_fit.hpp"
 #include "measure/sphere.hpp"
+#include "measure/uncertainty.hpp"
 #include "sim/renderer.hpp"
 
 namespace sphered {
@@ -310,6 +311,64 @@ TEST(SphereGeometry, SensitivityToEdgeNoise) {
   for (int m = 1; m < 4; ++m) EXPECT_LT(acc[m].max, 0.05) << names[m];
   // Without the correction the corner spheres are off by far more than noise.
   EXPECT_GT(acc_corner[0].max, 0.1);
+}
+
+// A partial arc (a third of the rim hidden) with edge noise: the range is
+// poorly held there and the Gauss-Newton step stalls at the rounding floor
+// (1e-11 of |X|); the tangent fit must still report convergence, from every
+// start, with the same answer (its convergence test once flipped between -O1
+// and -O2 builds, and the pipeline then solved the sphere another way).
+TEST(SphereGeometry, TangentFitConvergesOnAPartialArcAtTheRoundingFloor) {
+  const CameraModel cam = paper_camera();
+  const double R = 14;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> N(0.0, 0.03);
+  for (int k = 0; k < 40; ++k) {
+    const cv::Vec3d X = at_pixel(cam, 200 + 55 * k, 150 + 40 * k, 500 + 3 * k);
+    std::vector<cv::Point2d> arc;
+    const std::vector<cv::Point2d> rim = silhouette(X, R, cam, 900);
+    for (std::size_t i = 0; i < rim.size(); ++i)
+      if ((i + 25 * static_cast<std::size_t>(k)) % 900 < 590) arc.push_back(rim[i] + cv::Point2d{N(rng), N(rng)});
+    const SphereSolution a = solve_sphere_tangent(arc, cam, R, X + cv::Vec3d(0.5, -0.4, 3));
+    const SphereSolution b = solve_sphere_tangent(arc, cam, R, X + cv::Vec3d(-0.3, 0.2, -2));
+    ASSERT_TRUE(a.ok) << k << ": " << a.reason;
+    ASSERT_TRUE(b.ok) << k << ": " << b.reason;
+    EXPECT_LT(cv::norm(a.position_mm - b.position_mm), 1e-6) << k;
+    EXPECT_LT(cv::norm(a.position_mm - X), 0.2) << k;
+  }
+}
+
+// The free arc's model check (measure/uncertainty.hpp): no growth while the
+// two estimates agree within their combined sigma, growth continuous in chi2,
+// and nearly the whole difference once they disagree grossly.
+TEST(SphereGeometry, ModelAgreementWidensTheSigmaContinuously) {
+  const CameraModel cam = paper_camera();
+  SphereSigma p, c;
+  p.ok = c.ok = true;
+  p.cov_mm = cv::Matx33d::eye() * (0.01 * 0.01);
+  c.cov_mm = cv::Matx33d::eye() * (0.03 * 0.03);
+  const cv::Vec3d X(10, -20, 500);
+  const double s = std::sqrt(0.01 * 0.01 + 0.03 * 0.03);  // combined sigma per axis
+  double last = 0;
+  for (double z : {0.5, 1.0, 1.7, 1.8, 2.0, 3.0, 10.0, 40.0}) {
+    const ModelAgreement a = check_model_agreement(X, p, X + cv::Vec3d(0, 0, z * s), c, cam);
+    ASSERT_TRUE(a.ok);
+    EXPECT_NEAR(a.chi2, z * z, 1e-9);
+    const double sz = a.widened.sigma_mm[2];
+    EXPECT_NEAR(a.widened.sigma_mm[0], 0.01, 1e-12);  // only along the difference
+    if (z * z <= kModelAgreementChi2) {
+      EXPECT_NEAR(sz, 0.01, 1e-12) << z;
+    } else {
+      EXPECT_GT(sz, last) << z;
+      EXPECT_LT(sz, std::hypot(0.01, z * s) + 1e-12) << z;
+    }
+    last = sz;
+  }
+  // Gross disagreement: the sigma covers the difference itself.
+  const ModelAgreement g = check_model_agreement(X, p, X + cv::Vec3d(0, 0, 40 * s), c, cam);
+  EXPECT_GT(g.widened.sigma_mm[2], 0.95 * 40 * s);
+  SphereSigma bad;
+  EXPECT_FALSE(check_model_agreement(X, bad, X, c, cam).ok);
 }
 
 }  // namespace
