@@ -45,12 +45,13 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
   std::vector<std::vector<double>> res(static_cast<std::size_t>(K));
   std::vector<int> sector(n, -1);
   std::vector<double> arc(n, 0), resid(n, 0);
-  std::vector<std::uint8_t> bad(static_cast<std::size_t>(K)), drop(n, 0);
+  std::vector<std::uint8_t> bad(static_cast<std::size_t>(K)), drop(n, 0), last_drop;
   // Junction margin along the rim: the 9x9 window's half width, a pixel of
   // the band's reach, and the blur's tail.
   const double margin_px = 6.0 + 3.0 * std::max(0.0, edge_width_px);
   EllipseFit current = fit;
   bool searched = false, refitted = false;
+  int last_excluded = -1;
   for (int iter = 0; iter < 6; ++iter) {
     for (auto& r : res) r.clear();
     // The first pass reads the residuals the fit left in its scratch (every
@@ -191,6 +192,11 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
       }
       dropped += drop[i];
     }
+    // The same points dropped as for the fit in hand: the refit would be that
+    // fit again (the robust fit is deterministic), so the search has settled.
+    if (refitted && drop == last_drop && excluded_sectors == last_excluded) break;
+    last_drop = drop;
+    last_excluded = excluded_sectors;
     masked.assign(pts.begin(), pts.end());
     for (std::size_t i = 0; i < n; ++i)
       if (drop[i]) masked[i] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};

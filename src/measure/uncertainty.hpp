@@ -47,9 +47,8 @@ SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, co
 // (1 - kModelAgreementChi2 / chi2) d d^T: continuous in chi2 (no switch that
 // a rounding difference can flip), the whole disagreement once it is large.
 // Thread-safe, pure.
+// The widened sigma then meets sphere.max_sigma_mm like any other.
 inline constexpr double kModelAgreementChi2 = 3.0;
-// Beyond this (chi2(3) at 0.999) the two disagree grossly: neither is trusted.
-inline constexpr double kModelDisagreementChi2 = 16.27;
 struct ModelAgreement {
   bool ok = false;
   double chi2 = 0;         // of the difference, 3 dof
