@@ -8,6 +8,7 @@
 #include "eval/crb.hpp"
 #include "eval/experiments.hpp"
 #include "measure/sphere.hpp"
+#include "sim/clutter.hpp"
 
 namespace sphered::eval {
 
@@ -128,11 +129,16 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
   std::mt19937_64 rng(c.seed * 0x9E3779B97F4A7C15ULL + 12345);
   const double range = range_for_radius(c.image_radius_px, cam.fx, c.radius_mm);
   const double blur_room = 4 * c.blur_sigma_px + 4;
+  const int per_frame = c.cluttered ? 1 : c.spheres_per_frame;
+  if (c.cluttered && !(prm.expected_zmin_mm > 0)) {
+    prm.expected_zmin_mm = 0.8 * range;
+    prm.expected_zmax_mm = 1.25 * range;
+  }
   for (int f = 0; f < c.frames; ++f) {
     // Random, non-overlapping places anywhere the whole silhouette (and its
     // blur, and the border margin) stays inside the frame.
     std::vector<Placed> placed;
-    for (int attempt = 0; attempt < 200 && static_cast<int>(placed.size()) < c.spheres_per_frame; ++attempt) {
+    for (int attempt = 0; attempt < 200 && static_cast<int>(placed.size()) < per_frame; ++attempt) {
       const cv::Point2d px(uniform(rng, 0, size.width), uniform(rng, 0, size.height));
       const cv::Point2d xn = cam.undistort_to_normalized(px);
       cv::Vec3d dir(xn.x, xn.y, 1.0);
@@ -177,6 +183,12 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
       scene.spheres.push_back({p.X, c.radius_mm});
       if (!p.occluder.empty()) scene.occluders.push_back({p.occluder, c.occluder_level});
     }
+    if (c.cluttered && !placed.empty()) {
+      const Placed& p = placed.front();
+      scene.backdrop.image = sim::hall_backdrop(size, static_cast<int>(p.centre_px.y + 0.37 * p.rho), scene.noise.seed);
+      scene.backdrop.top_light = c.top_light;
+      sim::add_support(scene, p.centre_px, p.rho);
+    }
     const sim::RenderedFrame rendered = sim::render_spheres(scene);
     Pipeline pipe(cam, prm);
     Frame frame;
@@ -201,6 +213,14 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
         const auto rim = distorted_rim(t.ellipse_undistorted, cam, 720);
         int hidden = 0;
         for (const auto& p : rim) hidden += inside_convex(placed[i].occluder, p);
+        o.hidden_fraction = hidden / 720.0;
+      } else if (!scene.backdrop.occluder_alpha.empty()) {  // the seat
+        const auto rim = distorted_rim(t.ellipse_undistorted, cam, 720);
+        int hidden = 0;
+        for (const auto& p : rim) {
+          const cv::Point q(cvRound(p.x), cvRound(p.y));
+          hidden += q.inside(cv::Rect({0, 0}, size)) && scene.backdrop.occluder_alpha.at<float>(q) > 0.5f;
+        }
         o.hidden_fraction = hidden / 720.0;
       }
       // The measured sphere whose corrected centre is nearest the true projection.
@@ -295,6 +315,22 @@ std::vector<EnvelopeCondition> envelope_conditions() {
     c.occluder_level = 70;
   });
   add("occluded 50 % (must be invalid)", "occlusion", 0.5, [](EnvelopeCondition& c) { c.occlusion = 0.5; });
+  // Cluttered cells (issue #16): one sphere a frame, so more frames.
+  const auto cell = [](EnvelopeCondition& c) {
+    c.cluttered = true;
+    c.background = 70;  // the wall's mean grey, for the bound column
+    c.foreground = 210;
+    c.frames = 12;
+  };
+  add("cluttered cell: brick wall, bright floor, seat, top light", "clutter", 0, cell);
+  add("cluttered cell, blur 2 px", "clutter", 2, [&](EnvelopeCondition& c) {
+    cell(c);
+    c.blur_sigma_px = 2;
+  });
+  add("cluttered cell, image radius 150 px", "clutter", 150, [&](EnvelopeCondition& c) {
+    cell(c);
+    c.image_radius_px = 150;
+  });
   return v;
 }
 

@@ -39,6 +39,14 @@ struct EnvelopeCondition {
   // default none). The bound column keeps the nominal levels: it ignores the
   // light the field takes away.
   sim::NuisanceSpec nuisance{};
+  // A cluttered cell (sim/clutter.hpp, issue #16): a brick wall behind the
+  // sphere, a bright floor from 0.37 x the image radius below its centre, the
+  // sphere on a dark seat (its post below) and light from above (top_light).
+  // One sphere a frame; `background` is then only the bound's level (the
+  // wall's mean grey). The pipeline is told the range band an integrator
+  // would configure, sphere.expected_range_mm = the nominal range -20 / +25 %.
+  bool cluttered = false;
+  double top_light = 0.6;
   int frames = 6;
   int spheres_per_frame = 4;  // as many as fit without overlapping
   std::uint64_t seed = 1;

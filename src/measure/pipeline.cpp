@@ -51,6 +51,40 @@ Pipeline::Pipeline(CameraModel camera, PipelineParams params)
 
 namespace {
 
+// Split-arc consistency of a partial-rim solution: the arc's two halves solved
+// on their own (tangent rays, three parameters) must agree within their own
+// sigmas. Texture behind the rim biases edge points over tens of px; those
+// biases fall into the fit's low-order modes and never show in its residuals,
+// but the halves see different pieces of them. Returns the Birge ratio
+// chi^2 / 3 of the halves' disagreement (>= 0), or -1 when it cannot be formed.
+double split_arc_ratio(std::span<const cv::Point2d> pts, const CameraModel& cam, double radius_mm, const cv::Vec3d& X,
+                       double corr_points) {
+  if (pts.size() < 24) return -1;
+  const cv::Point2d c = cam.project(X);
+  std::vector<std::pair<double, std::size_t>> ang(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) ang[i] = {std::atan2(pts[i].y - c.y, pts[i].x - c.x), i};
+  std::sort(ang.begin(), ang.end());
+  // The arc starts after the largest angular gap (the hidden part).
+  std::size_t start = 0;
+  double gap = ang.front().first + 2 * std::numbers::pi - ang.back().first;
+  for (std::size_t i = 1; i < ang.size(); ++i)
+    if (ang[i].first - ang[i - 1].first > gap) gap = ang[i].first - ang[i - 1].first, start = i;
+  std::vector<cv::Point2d> h1, h2;
+  for (std::size_t k = 0; k < ang.size(); ++k)
+    (k < ang.size() / 2 ? h1 : h2).push_back(pts[ang[(start + k) % ang.size()].second]);
+  const SphereSolution s1 = solve_sphere_tangent(h1, cam, radius_mm, X),
+                       s2 = solve_sphere_tangent(h2, cam, radius_mm, X);
+  if (!s1.ok || !s2.ok) return -1;
+  const SphereSigma g1 = tangent_sphere_sigma(h1, cam, radius_mm, s1.position_mm, corr_points);
+  const SphereSigma g2 = tangent_sphere_sigma(h2, cam, radius_mm, s2.position_mm, corr_points);
+  if (!g1.ok || !g2.ok) return -1;
+  const cv::Matx33d C = g1.cov_mm + g2.cov_mm;
+  const cv::Vec3d d = s1.position_mm - s2.position_mm;
+  cv::Matx33d Ci;
+  if (cv::invert(C, Ci, cv::DECOMP_CHOLESKY) == 0) return -1;
+  return (d.t() * Ci * d)(0) / 3.0;
+}
+
 std::string size_text(cv::Size s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
 
 // The ellipse a sphere at X would project to, compared with the fitted one:
@@ -465,19 +499,20 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   // parameters are poorly held.
   auto& inliers = scratch_.inlier_pts;
   inliers.clear();
-  CenterMethod method = bf.arc.occluded ? CenterMethod::tangent : params_.center_method;
+  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < 0.9);
+  CenterMethod method = partial ? CenterMethod::tangent : params_.center_method;
   if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
       if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
   SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
-  if (!sol.ok && bf.arc.occluded) {  // the free arc's ellipse and the cone, with their own sigma
+  if (!sol.ok && partial) {  // the free arc's ellipse and the cone, with their own sigma
     method = CenterMethod::cone;
     sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
   }
   if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
   r.center_px = sol.center_px;
   r.position_mm = sol.position_mm;
-  if (bf.arc.occluded && method == CenterMethod::tangent) {
+  if (partial && method == CenterMethod::tangent) {
     const double shape = arc_shape_error_px(inliers, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px))
       return reject("not sphere-shaped: the free arc lies " + std::to_string(shape) +
@@ -504,16 +539,37 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
   // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
   const SphereSigma sg =
-      bf.arc.occluded && method == CenterMethod::tangent
+      partial && method == CenterMethod::tangent
           ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
           : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
   if (!sg.ok) return reject("no uncertainty: the fit's covariance is degenerate");
-  r.sigma_px = sg.sigma_px;
-  r.sigma_mm = sg.sigma_mm;
-  r.sigma_3d_mm = sg.sigma_3d_mm;
-  r.cov_mm = sg.cov_mm;
-  if (!(sg.sigma_3d_mm <= params_.max_sigma_mm))
-    return reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
+  SphereSigma sgi = sg;
+  if (partial && method == CenterMethod::tangent) {
+    const double birge = split_arc_ratio(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points);
+    if (birge > 1) {
+      const double k = std::sqrt(birge);
+      sgi.sigma_px *= k;
+      sgi.sigma_mm *= k;
+      sgi.sigma_3d_mm *= k;
+      sgi.cov_mm *= birge;
+    }
+  }
+  // A sphere found by the edge search on part of its rim (clutter: the rest
+  // has no contrast) is solved from the tangent rays too, but its sigma is the
+  // larger of that and the ellipse fit's own, propagated: on a textured
+  // background neither alone covered the errors (tests/eval, Clutter.*).
+  if (partial && method == CenterMethod::tangent && !bf.arc.occluded) {
+    const SphereSigma se =
+        propagate_sphere_sigma(fit.ellipse, fit.param_cov, params_.center_method, camera_, params_.radius_mm);
+    if (se.ok && se.sigma_3d_mm > sgi.sigma_3d_mm) sgi = se;
+  }
+  const SphereSigma& sgf = sgi;
+  r.sigma_px = sgf.sigma_px;
+  r.sigma_mm = sgf.sigma_mm;
+  r.sigma_3d_mm = sgf.sigma_3d_mm;
+  r.cov_mm = sgf.cov_mm;
+  if (!(sgf.sigma_3d_mm <= params_.max_sigma_mm))
+    return reject("too uncertain: 3D 1 sigma " + std::to_string(sgf.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
   r.valid = true;
   m.spheres.push_back(r);
 

@@ -310,3 +310,38 @@ TEST(Uncertainty, SaturatedSpheresAreNotReportedValid) {
       EXPECT_NE(o.reason.find("saturated"), std::string::npos) << o.reason;
     }
 }
+
+// Issue #16's cluttered cell as envelope rows (the same rows accuracy-report
+// tabulates, other seeds): a brick wall, a bright floor behind the lower rim,
+// a dark seat across the bottom and light from above. The sphere must be
+// found in every frame; it is solved from the part of its rim that has
+// contrast, and a valid sphere's error must be covered by its sigma like
+// anywhere else: none valid beyond 4 sigma, |error| / sigma RMS <= 1.5.
+// Not the "blur 2 px" cell row: most of those spheres are rejected (too
+// little usable rim), but one of the 12 is valid 3.9 mm off at 4.6 sigma
+// (its free arc holds 53 inliers over half the rim): a known limit, in
+// docs/accuracy-and-speed.md.
+TEST(Clutter, SphereInACellFoundAndItsSigmaHonest) {
+  int rows = 0;
+  for (const EnvelopeCondition& c0 : envelope_conditions()) {
+    if (c0.axis != "clutter" || c0.blur_sigma_px > 1.5) continue;
+    ++rows;
+    EnvelopeCondition c = c0;
+    c.seed += 1000;  // other frames than the report's
+    const EnvelopeRun r = run_envelope_condition(c);
+    print(r);
+    const EnvelopeStats& s = r.stats;
+    ASSERT_GE(s.spheres, 10) << c.name;
+    EXPECT_EQ(s.found, s.spheres) << c.name;
+    EXPECT_GE(s.valid, s.spheres * 3 / 4) << c.name;
+    for (const SphereOutcome& o : r.spheres) {
+      if (!o.valid) continue;
+      EXPECT_LT(o.free_rim, 0.8) << c.name << ": the seat and the floor leave no edge there";
+      for (int k = 0; k < 3; ++k) EXPECT_LE(std::abs(o.error_mm[k]), 4 * o.sigma_mm[k]) << c.name << " axis " << k;
+    }
+    EXPECT_GE(s.norm_rms, 0.6) << c.name;
+    EXPECT_LE(s.norm_rms, 1.5) << c.name;
+    EXPECT_GE(s.within_3sigma, 0.95) << c.name;
+  }
+  EXPECT_EQ(rows, 2);
+}

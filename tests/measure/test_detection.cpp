@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "measure/pipeline.hpp"
+#include "sim/clutter.hpp"
 #include "sim/renderer.hpp"
 #include "support/frames.hpp"
 
@@ -38,21 +39,6 @@ CameraModel half_paper_camera() {
   return c;
 }
 
-// A brick wall above a bright tiled floor: rows of 60 x 24 px bricks of
-// random grey (fixed seed) with dark mortar, the floor from floor_y down.
-cv::Mat hall_backdrop(cv::Size size, int floor_y, std::uint64_t seed) {
-  cv::Mat b(size, CV_8UC1, cv::Scalar(40));
-  cv::RNG rng(seed);
-  for (int y = 0; y < floor_y; y += 24)
-    for (int x = -((y / 24) % 2) * 30; x < size.width; x += 60)
-      cv::rectangle(b, cv::Rect(x + 2, y + 2, 56, 20), cv::Scalar(rng.uniform(45, 95)), cv::FILLED);
-  cv::rectangle(b, cv::Rect(0, floor_y, size.width, size.height - floor_y), cv::Scalar(185), cv::FILLED);
-  for (int x = 0; x < size.width; x += 80) cv::line(b, {x, floor_y}, {x - 200, size.height}, cv::Scalar(160), 2);
-  cv::Mat f;
-  cv::GaussianBlur(b, f, cv::Size(0, 0), 1.0);
-  return f;
-}
-
 PipelineParams cell_params(double radius_mm, double zmin, double zmax) {
   PipelineParams p;
   p.radius_mm = radius_mm;
@@ -72,19 +58,11 @@ sim::SceneSpec cluttered_scene(std::uint64_t seed) {
   s.noise.gaussian_sigma = 2;
   s.noise.seed = seed;
   const cv::Point2d c = s.camera.project(s.spheres[0].center_mm);
-  s.backdrop.image = hall_backdrop(s.size, static_cast<int>(c.y + 20), seed);
+  s.backdrop.image = sim::hall_backdrop(s.size, static_cast<int>(c.y + 20), seed);
   s.backdrop.top_light = 0.6;  // the bottom of the ball at 0.4 x 210 = 84: darker than the floor
   // The support: a dark seat under the ball and its post, in front of the
   // ball's lowest 8 % of its diameter.
-  cv::Mat alpha(s.size, CV_32F, cv::Scalar(0));
-  const double r = 0.5 * 1151.5 * 28 / 300;
-  cv::ellipse(alpha, cv::Point(static_cast<int>(c.x), static_cast<int>(c.y + 0.92 * r)),
-              cv::Size(static_cast<int>(0.7 * r), static_cast<int>(0.12 * r)), 0, 0, 360, cv::Scalar(1), cv::FILLED);
-  cv::rectangle(alpha, cv::Rect(static_cast<int>(c.x - 4), static_cast<int>(c.y + r), 8, 200), cv::Scalar(1),
-                cv::FILLED);
-  cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), 1.0);
-  s.backdrop.occluder_alpha = alpha;
-  s.backdrop.occluder_image = cv::Mat(s.size, CV_8UC1, cv::Scalar(25));
+  sim::add_support(s, c, 0.5 * 1151.5 * 28 / 300);
   return s;
 }
 
@@ -160,7 +138,7 @@ TEST(Detection, DistractorsAreReportedWithTheirReasonNeverMeasured) {
   s.blur_sigma_px = 1.0;
   s.noise.gaussian_sigma = 2;
   s.noise.seed = 5;
-  cv::Mat b = hall_backdrop(s.size, s.size.height, 5);
+  cv::Mat b = sim::hall_backdrop(s.size, s.size.height, 5);
   cv::circle(b, {300, 200}, 30, cv::Scalar(220), 8);             // washer
   cv::circle(b, {1000, 800}, 25, cv::Scalar(5), cv::FILLED);     // hole
   cv::circle(b, {1050, 230}, 110, cv::Scalar(255), cv::FILLED);  // lamp

@@ -23,7 +23,7 @@ std::string mm(double v) {
 
 }  // namespace
 
-bool envelope_report(const std::string& csv_path, double frames_scale) {
+bool envelope_report(const std::string& csv_path, double frames_scale, const std::string& only) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
   if (!csv_path.empty()) {
     csv.reset(std::fopen(csv_path.c_str(), "w"));
@@ -39,6 +39,7 @@ bool envelope_report(const std::string& csv_path, double frames_scale) {
       "often) |\n"
       "|---|---|---|---|---|---|---|---|---|\n");
   for (eval::EnvelopeCondition c : eval::envelope_conditions()) {
+    if (!only.empty() && c.name.find(only) == std::string::npos) continue;
     c.frames = std::max(1, static_cast<int>(std::lround(c.frames * frames_scale)));
     const eval::EnvelopeRun run = eval::run_envelope_condition(c, nullptr, &gradient_maximum_spheres);
     const eval::EnvelopeStats& s = run.stats;

@@ -11,6 +11,7 @@ namespace sphered::tools {
 // Prints the markdown table to stdout; writes the CSV when csv_path is not
 // empty. frames_scale < 1 renders fewer frames per condition (--quick).
 // Returns false if the CSV cannot be written.
-bool envelope_report(const std::string& csv_path, double frames_scale);
+// `only`: when not empty, the conditions whose name contains it (e.g. "cluttered").
+bool envelope_report(const std::string& csv_path, double frames_scale, const std::string& only = {});
 
 }  // namespace sphered::tools

@@ -86,6 +86,7 @@ int main(int argc, char** argv) {
   std::string envelope_csv = "accuracy-envelope.csv";
   bool envelope = true;
   double frames_scale = 1.0;
+  std::string only;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--plot") && i + 1 < argc)
       plot_path = argv[++i];
@@ -95,16 +96,19 @@ int main(int argc, char** argv) {
       envelope = false;
     else if (!std::strcmp(argv[i], "--envelope-only"))
       envelope = true, plot_path.clear();
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc)
+      only = argv[++i];
     else if (!std::strcmp(argv[i], "--quick"))
       frames_scale = 0.5;
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
       std::printf(
           "usage: accuracy-report [--plot FILE.png] [--envelope-csv FILE.csv] [--no-envelope | --envelope-only]\n"
-          "                       [--quick]\n"
+          "                       [--quick] [--only TEXT]\n"
           "Re-runs the paper's accuracy experiments on the simulator (fixed seeds) and prints\n"
           "markdown tables with the paper's published figures beside ours, then the envelope table\n"
           "(issue #11) and its per-sphere CSV (plot it with tools/accuracy-report/plot_envelope.py).\n"
-          "--quick renders half the envelope's frames.\n");
+          "--quick renders half the envelope's frames; --only TEXT runs only the envelope rows whose\n"
+          "name contains TEXT (e.g. --only cluttered), and nothing else.\n");
       return 0;
     } else {
       std::fprintf(stderr, "accuracy-report: unknown argument '%s' (try --help)\n", argv[i]);
@@ -112,9 +116,10 @@ int main(int argc, char** argv) {
     }
   }
   cv::setNumThreads(1);
-  if (plot_path.empty()) {  // --envelope-only
+  if (!only.empty()) plot_path.clear();  // the chosen rows only
+  if (plot_path.empty()) {               // --envelope-only, --only
     std::printf("### The envelope (issue #11)\n\n");
-    return sphered::tools::envelope_report(envelope_csv, frames_scale) ? 0 : 1;
+    return sphered::tools::envelope_report(envelope_csv, frames_scale, only) ? 0 : 1;
   }
 
   // ---- 1. ellipse centre protocol

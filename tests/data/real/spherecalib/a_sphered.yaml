@@ -11,9 +11,12 @@ sphere:
   # radius (residuals vary smoothly with the angle: shape, not noise). The
   # plausibility gates are set for that target, not for a precision sphere.
   max_shape_error_px: 3.0
-  # At 5-7 m a 300 mm ball's range is uncertain by 3-10 mm (1 sigma from the
-  # fit; the ball's shape adds more, see tests/app/test_real_frames.cpp): the
-  # tolerance of this hall-sized scene, not of a precision cell (default 1 mm).
-  max_sigma_mm: 30
+  # At 5-7 m a 300 mm ball's range is uncertain by 3-10 mm from the fit's
+  # residuals alone; its shape adds more, and the split-arc check (the two
+  # halves of the rim it is measured on, solved apart, disagree by ~1 % of the
+  # range: docs/accuracy.md) widens the 3D 1 sigma to 40-70 mm. The tolerance
+  # of this hall-sized scene with an exercise ball, not of a precision cell
+  # (default 1 mm).
+  max_sigma_mm: 100
 fit:
   max_rms_px: 1.2
