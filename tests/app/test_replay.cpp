@@ -8,21 +8,15 @@
 #include "sphered/error.hpp"
 #include "app/replay.hpp"
 #include "sim/renderer.hpp"
+#include "support/temp_dir.hpp"
 
 using namespace sphered;
 namespace fs = std::filesystem;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("sphered-replay-" + std::to_string(::getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
+struct TempDir : test_support::TempDir {
+  TempDir() : test_support::TempDir("sphered-replay") {}
 };
 
 Config config() {

@@ -14,6 +14,7 @@
 #include "sphered/config_section.hpp"
 #include "sphered/error.hpp"
 #include "sim/renderer.hpp"
+#include "support/temp_dir.hpp"
 #include "sim/target_scene.hpp"
 #include "targets/target_spec.hpp"
 
@@ -22,15 +23,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("sphered-teach-" + std::to_string(::getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
+struct TempDir : test_support::TempDir {
+  TempDir() : test_support::TempDir("sphered-teach") {}
 };
 
 }  // namespace

@@ -13,34 +13,27 @@
 
 namespace {
 
-TEST(FuzzCorpus, ModbusFramesReplayCleanly) {
-  const std::filesystem::path dir = std::filesystem::path(SPHERED_SOURCE_DIR) / "tests/fuzz/corpus/modbus_frames";
+// Every file of one corpus folder through a harness (it returns "" when the
+// input was handled cleanly); at least `min_files` seeds must be there.
+template <typename Harness>
+void replay_corpus(const char* folder, std::size_t min_files, Harness run) {
+  const std::filesystem::path dir = std::filesystem::path(SPHERED_SOURCE_DIR) / "tests/fuzz/corpus" / folder;
   ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
   std::size_t n = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     if (!e.is_regular_file()) continue;
     std::ifstream f(e.path(), std::ios::binary);
     const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    EXPECT_EQ(sphered::fuzz::run_modbus_frames(bytes.data(), bytes.size()), "") << e.path();
+    EXPECT_EQ(run(bytes.data(), bytes.size()), "") << e.path();
     ++n;
   }
-  EXPECT_GE(n, 20u) << "the corpus lost its seeds";
+  EXPECT_GE(n, min_files) << "the corpus lost its seeds";
 }
+
+TEST(FuzzCorpus, ModbusFramesReplayCleanly) { replay_corpus("modbus_frames", 20, sphered::fuzz::run_modbus_frames); }
 
 // The config loader's corpus (tests/fuzz/corpus/config: the hostile configs of
 // tests/data/hostile, the shipped configs and what fuzz_config found).
-TEST(FuzzCorpus, ConfigLoaderReplaysCleanly) {
-  const std::filesystem::path dir = std::filesystem::path(SPHERED_SOURCE_DIR) / "tests/fuzz/corpus/config";
-  ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
-  std::size_t n = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    std::ifstream f(e.path(), std::ios::binary);
-    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    EXPECT_EQ(sphered::fuzz::run_config(bytes.data(), bytes.size()), "") << e.path();
-    ++n;
-  }
-  EXPECT_GE(n, 15u) << "the corpus lost its seeds";
-}
+TEST(FuzzCorpus, ConfigLoaderReplaysCleanly) { replay_corpus("config", 15, sphered::fuzz::run_config); }
 
 }  // namespace
