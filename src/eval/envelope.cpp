@@ -131,7 +131,9 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
   const double blur_room = 4 * c.blur_sigma_px + 4;
   const int per_frame = c.cluttered ? 1 : c.spheres_per_frame;
   if (c.cluttered && !(prm.expected_zmin_mm > 0)) {
-    prm.expected_zmin_mm = 0.8 * range;
+    // In z, not range: a sphere in the paper camera's corner at this range
+    // has z down to 0.81 x range.
+    prm.expected_zmin_mm = 0.7 * range;
     prm.expected_zmax_mm = 1.25 * range;
   }
   for (int f = 0; f < c.frames; ++f) {

@@ -44,7 +44,8 @@ struct EnvelopeCondition {
   // sphere on a dark seat (its post below) and light from above (top_light).
   // One sphere a frame; `background` is then only the bound's level (the
   // wall's mean grey). The pipeline is told the range band an integrator
-  // would configure, sphere.expected_range_mm = the nominal range -20 / +25 %.
+  // would configure, sphere.expected_range_mm = [0.7, 1.25] x the nominal
+  // range (z: the corners of the paper camera's field hold z down to 0.81 x).
   bool cluttered = false;
   double top_light = 0.6;
   int frames = 6;

@@ -154,7 +154,10 @@ Eigen::Matrix3d residual_covariance(const Observation& o, const Eigen::Matrix3d&
          sr * sr * o.flange.R * Sp * Sp.transpose() * o.flange.R.transpose();
 }
 
-Solution solve_registration(std::span<const Observation> obs, const SolveOptions& opt) {
+namespace {
+
+// Bad input the solver cannot work with: a clear InputError before any maths.
+void check_observations(std::span<const Observation> obs, const SolveOptions& opt) {
   const int n = static_cast<int>(obs.size());
   if (n < opt.min_poses)
     throw InputError("too few poses: " + std::to_string(n) + " usable, at least " + std::to_string(opt.min_poses) +
@@ -167,8 +170,11 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
     if (es.eigenvalues().minCoeff() < 0)
       throw InputError("pose " + o.label + ": the measurement covariance is not positive semi-definite");
   }
+}
 
-  Solution s;
+// A pose set that cannot determine every unknown is refused with what to do
+// about it; the spread is recorded in the solution either way.
+RotationSpread check_spread(std::span<const Observation> obs, const SolveOptions& opt, Solution& s) {
   const RotationSpread rs = rotation_spread(obs);
   s.spread.rotation_rms_deg = rs.rms_deg;
   s.spread.weakest_rotation_axis_base = rs.weakest_base_axis;
@@ -190,65 +196,72 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
                      fmt(opt.min_position_spread_mm, 0) +
                      " mm needed): the rotation about that line cannot be solved; move the flange over the whole "
                      "measured volume");
+  return rs;
+}
 
+// The unknowns (base_R_cam, base_t_cam, the sphere's offset p on the flange)
+// and what each pose says about them: r_i = R x_i + t - F_i p - f_i = 0.
+struct Problem {
+  std::span<const Observation> obs;
+  const SolveOptions& opt;
   Eigen::Matrix3d R;
   Eigen::Vector3d t, p;
-  linear_start(obs, R, t, p);
+  std::vector<Eigen::Matrix3d> info;  // inverse residual covariance per pose
+  std::vector<bool> out;              // outlier poses (left out)
 
-  std::vector<double> w(static_cast<std::size_t>(n), 1.0);    // robust weights
-  std::vector<bool> out(static_cast<std::size_t>(n), false);  // outlier poses (left out)
-  std::vector<Eigen::Matrix3d> info(static_cast<std::size_t>(n));
-  auto residual = [&](int i) {
-    const auto& o = obs[static_cast<std::size_t>(i)];
-    return Eigen::Vector3d(R * o.sphere_cam_mm + t - o.flange.R * p - o.flange.t_mm);
-  };
-  auto normalised = [&](int i) {
+  Problem(std::span<const Observation> o, const SolveOptions& op)
+      : obs(o), opt(op), info(o.size()), out(o.size(), false) {
+    linear_start(obs, R, t, p);
+  }
+  int n() const { return static_cast<int>(obs.size()); }
+  Eigen::Vector3d residual(std::size_t i) const {
+    const auto& o = obs[i];
+    return R * o.sphere_cam_mm + t - o.flange.R * p - o.flange.t_mm;
+  }
+  double normalised(std::size_t i) const {
     const Eigen::Vector3d r = residual(i);
-    return std::sqrt(r.dot(info[static_cast<std::size_t>(i)] * r));
-  };
-  auto update_info = [&] {
-    for (int i = 0; i < n; ++i)
-      info[static_cast<std::size_t>(i)] =
-          residual_covariance(obs[static_cast<std::size_t>(i)], R, p, opt.robot).inverse();
-  };
-
+    return std::sqrt(r.dot(info[i] * r));
+  }
+  // d r_i / d(rotation increment, t, p).
+  Eigen::Matrix<double, 3, 9> jacobian(std::size_t i) const {
+    Eigen::Matrix<double, 3, 9> J;
+    J.block<3, 3>(0, 0) = -skew(R * obs[i].sphere_cam_mm);
+    J.block<3, 3>(0, 3).setIdentity();
+    J.block<3, 3>(0, 6) = -obs[i].flange.R;
+    return J;
+  }
+  void update_info() {
+    for (std::size_t i = 0; i < obs.size(); ++i) info[i] = residual_covariance(obs[i], R, p, opt.robot).inverse();
+  }
   // Robust scale: how much larger the residuals are than the stated noise,
   // from the median normalised residual (chi2(3) median 2.366), never below 1.
   // It keeps the Huber weights and the outlier test meaningful when the robot
   // is noisier than stated (otherwise every pose would look like an outlier).
-  auto robust_scale = [&] {
+  double robust_scale() const {
     std::vector<double> m2;
-    for (int i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < obs.size(); ++i) {
       const double m = normalised(i);
       m2.push_back(m * m);
     }
-    std::nth_element(m2.begin(), m2.begin() + n / 2, m2.end());
-    return std::max(1.0, std::sqrt(m2[static_cast<std::size_t>(n / 2)] / 2.366));
-  };
-  Mat9 H = Mat9::Zero();
-  int total_iter = 0;
-  double scale = 1;
-  // Rounds: Gauss-Newton with Huber weights to convergence, then the poses
-  // above outlier_sigma are left out and the rest solved again, until the
-  // outlier set is stable. The final round has unit weights for every inlier,
-  // so the covariance is the plain weighted least squares one.
-  for (int round = 0; round < 10; ++round) {
-    for (int it = 0; it < opt.max_iterations; ++it, ++total_iter) {
+    std::nth_element(m2.begin(), m2.begin() + n() / 2, m2.end());
+    return std::max(1.0, std::sqrt(m2[static_cast<std::size_t>(n() / 2)] / 2.366));
+  }
+  // One Gauss-Newton run to convergence over the inliers (Huber weights when
+  // `huber`); returns the iterations and the last robust scale.
+  int gauss_newton(bool huber, double& scale) {
+    int it = 0;
+    for (; it < opt.max_iterations; ++it) {
       update_info();
       scale = robust_scale();
-      H.setZero();
+      Mat9 H = Mat9::Zero();
       Vec9 g = Vec9::Zero();
-      for (int i = 0; i < n; ++i) {
-        const auto ui = static_cast<std::size_t>(i);
-        if (out[ui]) continue;
+      for (std::size_t i = 0; i < obs.size(); ++i) {
+        if (out[i]) continue;
         const Eigen::Vector3d r = residual(i);
-        const double m = std::sqrt(r.dot(info[ui] * r));
-        w[ui] = round == 0 && m > opt.huber_k * scale ? opt.huber_k * scale / m : 1.0;
-        Eigen::Matrix<double, 3, 9> J;
-        J.block<3, 3>(0, 0) = -skew(R * obs[ui].sphere_cam_mm);
-        J.block<3, 3>(0, 3).setIdentity();
-        J.block<3, 3>(0, 6) = -obs[ui].flange.R;
-        const Eigen::Matrix<double, 9, 3> JtW = w[ui] * J.transpose() * info[ui];
+        const double m = std::sqrt(r.dot(info[i] * r));
+        const double w = huber && m > opt.huber_k * scale ? opt.huber_k * scale / m : 1.0;
+        const Eigen::Matrix<double, 3, 9> J = jacobian(i);
+        const Eigen::Matrix<double, 9, 3> JtW = w * J.transpose() * info[i];
         H.noalias() += JtW * J;
         g.noalias() += JtW * r;
       }
@@ -258,51 +271,62 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
       p += d.tail<3>();
       if (d.head<3>().norm() < 1e-12 && d.tail<6>().norm() < 1e-9) break;
     }
-    bool changed = false;
-    scale = robust_scale();
-    for (int i = 0; i < n; ++i) {
-      const bool o = normalised(i) > opt.outlier_sigma * scale;
-      if (o != out[static_cast<std::size_t>(i)]) changed = true;
-      out[static_cast<std::size_t>(i)] = o;
-    }
-    const int inl = static_cast<int>(std::count(out.begin(), out.end(), false));
-    if (inl < opt.min_poses)
-      throw InputError("only " + std::to_string(inl) + " of " + std::to_string(n) +
-                       " poses agree with each other (the rest are outliers above " + fmt(opt.outlier_sigma, 1) +
-                       " sigma): check that the pose file and the measurements belong together and that the robot "
-                       "noise (--robot-sigma-mm, --robot-sigma-deg) is stated realistically");
-    if (!changed && round > 0) break;
+    return it;
   }
+  // Rounds: Gauss-Newton with Huber weights to convergence, then the poses
+  // above outlier_sigma are left out and the rest solved again, until the
+  // outlier set is stable. Later rounds have unit weights for every inlier,
+  // so the covariance is the plain weighted least squares one.
+  int solve_with_outliers(double& scale) {
+    int total = 0;
+    for (int round = 0; round < 10; ++round) {
+      total += gauss_newton(round == 0, scale);
+      bool changed = false;
+      scale = robust_scale();
+      for (std::size_t i = 0; i < obs.size(); ++i) {
+        const bool o = normalised(i) > opt.outlier_sigma * scale;
+        if (o != out[i]) changed = true;
+        out[i] = o;
+      }
+      const int inl = static_cast<int>(std::count(out.begin(), out.end(), false));
+      if (inl < opt.min_poses)
+        throw InputError("only " + std::to_string(inl) + " of " + std::to_string(n()) +
+                         " poses agree with each other (the rest are outliers above " + fmt(opt.outlier_sigma, 1) +
+                         " sigma): check that the pose file and the measurements belong together and that the robot "
+                         "noise (--robot-sigma-mm, --robot-sigma-deg) is stated realistically");
+      if (!changed && round > 0) break;
+    }
+    return total;
+  }
+};
 
-  // Final pass: covariance from the inliers with unit weights at the solution.
-  update_info();
-  H.setZero();
+// Covariance from the inliers with unit weights at the solution, the
+// per-pose residuals, and the variance factor's scaling when the stated noise
+// is too small.
+void final_pass(Problem& pb, double scale, Solution& s) {
+  pb.update_info();
+  Mat9 H = Mat9::Zero();
   s.chi2 = 0;
   double sum_sq = 0;
-  s.residuals.resize(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    const auto ui = static_cast<std::size_t>(i);
-    PoseResidual& pr = s.residuals[ui];
-    pr.label = obs[ui].label;
-    pr.residual_mm = residual(i);
+  s.residuals.resize(pb.obs.size());
+  for (std::size_t i = 0; i < pb.obs.size(); ++i) {
+    PoseResidual& pr = s.residuals[i];
+    pr.label = pb.obs[i].label;
+    pr.residual_mm = pb.residual(i);
     pr.norm_mm = pr.residual_mm.norm();
-    pr.normalised = normalised(i);
-    pr.outlier = out[ui];
-    if (out[ui]) continue;
-    Eigen::Matrix<double, 3, 9> J;
-    J.block<3, 3>(0, 0) = -skew(R * obs[ui].sphere_cam_mm);
-    J.block<3, 3>(0, 3).setIdentity();
-    J.block<3, 3>(0, 6) = -obs[ui].flange.R;
-    const Eigen::Matrix<double, 9, 3> JtW = J.transpose() * info[ui];
+    pr.normalised = pb.normalised(i);
+    pr.outlier = pb.out[i];
+    if (pb.out[i]) continue;
+    const Eigen::Matrix<double, 3, 9> J = pb.jacobian(i);
+    const Eigen::Matrix<double, 9, 3> JtW = J.transpose() * pb.info[i];
     H.noalias() += JtW * J;
     s.chi2 += pr.normalised * pr.normalised;
     sum_sq += pr.norm_mm * pr.norm_mm;
     ++s.poses_used;
   }
-  s.R = R;
-  s.t_mm = t;
-  s.flange_offset_mm = p;
-  s.iterations = total_iter;
+  s.R = pb.R;
+  s.t_mm = pb.t;
+  s.flange_offset_mm = pb.p;
   s.robust_scale = scale;
   s.dof = 3 * s.poses_used - 9;
   s.rms_mm = std::sqrt(sum_sq / s.poses_used);
@@ -324,14 +348,16 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
     s.sigma_translation_mm(k) = std::sqrt(s.covariance(3 + k, 3 + k));
     s.sigma_offset_mm(k) = std::sqrt(s.covariance(6 + k, 6 + k));
   }
-  const int outliers = n - s.poses_used;
+  const int outliers = pb.n() - s.poses_used;
   if (outliers > 0)
     s.warnings.push_back(
         std::to_string(outliers) + " outlier pose(s) left out (normalised residual above " +
-        fmt(opt.outlier_sigma * scale, 1) +
-        (scale > 1 ? " = " + fmt(opt.outlier_sigma, 1) + " x the residuals' robust scale " + fmt(scale) : "") + ")");
+        fmt(pb.opt.outlier_sigma * scale, 1) +
+        (scale > 1 ? " = " + fmt(pb.opt.outlier_sigma, 1) + " x the residuals' robust scale " + fmt(scale) : "") + ")");
+}
 
-  // Advice: the uncertainty falls like 1/sqrt(poses); the spread sets the constant.
+// Advice: the uncertainty falls like 1/sqrt(poses); the spread sets the constant.
+void pose_advice(const RotationSpread& rs, Solution& s) {
   auto& adv = s.spread.advice;
   if (s.poses_used < 15)
     adv.push_back(
@@ -350,6 +376,19 @@ Solution solve_registration(std::span<const Observation> obs, const SolveOptions
                   " mm along the principal axes): a flat pose set leaves the rotation about its plane's normal "
                   "and the range direction weaker");
   if (adv.empty()) adv.push_back("the pose set is well spread; for half the uncertainty use about 4x as many poses");
+}
+
+}  // namespace
+
+Solution solve_registration(std::span<const Observation> obs, const SolveOptions& opt) {
+  check_observations(obs, opt);
+  Solution s;
+  const RotationSpread rs = check_spread(obs, opt, s);
+  Problem pb(obs, opt);
+  double scale = 1;
+  s.iterations = pb.solve_with_outliers(scale);
+  final_pass(pb, scale, s);
+  pose_advice(rs, s);
   return s;
 }
 
