@@ -21,6 +21,8 @@ namespace sphered {
 // rotation_true = exp([w]x) * rotation, and dt (mm) of translation_mm. So the
 // first three rows are the rotation's uncertainty about the camera's x, y, z
 // axes, the last three the translation's, both in the camera frame.
+// TargetResult::pose_base is the same type in the robot base frame: there
+// "camera" reads "robot base" throughout (axes, sigmas, Euler angles).
 struct TargetPose {
   cv::Matx33d rotation = cv::Matx33d::eye();
   cv::Vec3d translation_mm{0, 0, 0};
@@ -63,6 +65,12 @@ struct TargetResult {
   double running_scale_error_ppm = std::numeric_limits<double>::quiet_NaN();  // over the last scale_window frames
   double running_scale_sigma_ppm = std::numeric_limits<double>::quiet_NaN();  // its 1 sigma
   bool scale_alarm = false;                                                   // |running| > max_scale_error_ppm
+  // Robot base frame (issue #12, docs/registration.md): base_T_target =
+  // base_T_camera * pose, its covariance the pose's and the registration's
+  // together. Set (base_valid) only for a valid pose with `registration:`
+  // configured; otherwise base_valid is false and pose_base is not meaningful.
+  bool base_valid = false;
+  TargetPose pose_base;
 };
 
 }  // namespace sphered

@@ -161,6 +161,20 @@ JsonlRotation jsonl_rotation(const OutputConfig& out) {
 
 namespace {
 
+// The measurement thread's function: the pipeline (which ends with the
+// targets' identification and poses), then the base frame. Built on the main
+// thread at start and at each reload; the Pipeline inside is only ever used by
+// the measurement thread.
+MeasureFn make_measure(const Config& cfg, bool collect_edges) {
+  auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
+  pipeline->set_collect_edges(collect_edges);  // the status page draws the edge points
+  return [pipeline, reg = cfg.registration](const Frame& f) {
+    Measurement m = pipeline->measure(f);
+    registration::to_base_frame(reg, m);  // no-op without registration:
+    return m;
+  };
+}
+
 // SIGHUP. `running` is the configuration in effect; on success its live parts
 // are replaced, the parts that need a restart keep their running values (and
 // running.source_text keeps their old text, so the next reload names them
@@ -224,16 +238,17 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
     }
   }
 
-  // Measurement: a new Pipeline (thresholds, geometry, calibration) is built
-  // here and handed to the measurement thread, which switches between frames;
-  // tracking starts again from a full search.
+  // Measurement: a new Pipeline (thresholds, geometry, calibration, targets)
+  // is built here and handed to the measurement thread, which switches
+  // between frames; tracking starts again from a full search and the targets'
+  // running scale errors start again. The registration goes with it: the
+  // same measure function applies the new one from the same frame on.
   RuntimeUpdate u;
   u.expected_spheres = next.pipeline.expected_spheres;
-  auto next_pipeline = std::make_shared<Pipeline>(next.calibration, next.pipeline);
-  next_pipeline->set_collect_edges(running.http.enabled);  // the status page draws the edge points
-  u.measure = [p = std::move(next_pipeline)](const Frame& f) { return p->measure(f); };
+  u.measure = make_measure(next, running.http.enabled);
   running.calibration = next.calibration;
   running.pipeline = next.pipeline;
+  running.registration = next.registration;
   // Outputs: a new output.jsonl path is opened here first, so a path that
   // cannot be opened rejects only that change.
   if (next.output.jsonl != running.output.jsonl) {
@@ -265,6 +280,15 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   }
   running.source_text = YAML::Dump(merged);
   spdlog::info("reload: applied {}", applied.empty() ? std::string("nothing") : join(applied));
+  if (std::find(applied.begin(), applied.end(), "targets") != applied.end()) {
+    std::vector<std::string> names;
+    for (const auto& t : running.pipeline.targets) names.push_back(t.name);
+    spdlog::info("reload: targets now {}", names.empty() ? std::string("none") : join(names));
+  }
+  if (std::find(applied.begin(), applied.end(), "registration") != applied.end())
+    spdlog::info("reload: registration {}", running.registration.enabled
+                                                ? std::string("applied: spheres and targets in the robot base frame")
+                                                : std::string("removed: camera frame only"));
   if (cal_changed && running.camera.backend == Backend::sim)
     spdlog::warn("reload: the simulator keeps rendering with the calibration it started with");
   if (!restart.empty())
@@ -289,14 +313,8 @@ int run_daemon(const Config& config, const DaemonOptions& dopts) {
   ResultStore results;
   StatusBoard status;
   MeasurementControl control;
-  auto pipeline = std::make_shared<Pipeline>(cfg.calibration, cfg.pipeline);
-  pipeline->set_collect_edges(cfg.http.enabled);  // the status page draws the edge points
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
-                  [pipeline, reg = cfg.registration](const Frame& f) {
-                    Measurement m = pipeline->measure(f);
-                    registration::to_base_frame(reg, m);  // no-op without registration:
-                    return m;
-                  });
+                  make_measure(cfg, cfg.http.enabled));
   // Live registration capture: the Modbus poll thread records robot pose + result pairs.
   std::shared_ptr<RegistrationCapture> capture;
   if (!cfg.output.registration_capture.empty())

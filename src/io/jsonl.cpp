@@ -135,18 +135,20 @@ void append_targets(Obj& o, std::string& out, const Measurement& m) {
     if (!t.reason.empty()) to.str("reason", t.reason);
     to.integer("spheres_matched", t.spheres_matched);
     to.integer("spheres_used", t.spheres_used);
-    if (t.valid) {
-      const auto xyz = [&](const char* k, const cv::Vec3d& v) {
-        to.key(k);
-        Obj p(out);
-        p.num("x", v[0]);
-        p.num("y", v[1]);
-        p.num("z", v[2]);
-        p.close();
+    // The pose in one frame: keys position<sfx>_mm, quaternion<sfx>,
+    // euler_zyx<sfx>_deg, sigma<sfx> (sfx "" = camera, "_base" = robot base).
+    const auto pose = [&](const TargetPose& p, const std::string& sfx) {
+      const auto xyz = [&](Obj& parent, const std::string& k, const cv::Vec3d& v) {
+        parent.key(k.c_str());
+        Obj o3(out);
+        o3.num("x", v[0]);
+        o3.num("y", v[1]);
+        o3.num("z", v[2]);
+        o3.close();
       };
-      xyz("position_mm", t.pose.translation_mm);
-      const auto q = t.pose.quaternion();
-      to.key("quaternion");
+      xyz(to, "position" + sfx + "_mm", p.translation_mm);
+      const auto q = p.quaternion();
+      to.key(("quaternion" + sfx).c_str());
       {
         Obj qo(out);
         qo.num("w", q[0], 9);
@@ -155,8 +157,8 @@ void append_targets(Obj& o, std::string& out, const Measurement& m) {
         qo.num("z", q[3], 9);
         qo.close();
       }
-      const auto e = t.pose.euler_zyx_deg();
-      to.key("euler_zyx_deg");
+      const auto e = p.euler_zyx_deg();
+      to.key(("euler_zyx" + sfx + "_deg").c_str());
       {
         Obj eo(out);
         eo.num("rz", e[0]);
@@ -164,26 +166,16 @@ void append_targets(Obj& o, std::string& out, const Measurement& m) {
         eo.num("rx", e[2]);
         eo.close();
       }
-      to.num("rms_mm", t.rms_mm);
-      to.key("sigma");
-      {
-        Obj so(out);
-        const cv::Vec3d st = t.pose.sigma_translation_mm(), sr = t.pose.sigma_rotation_deg();
-        so.key("position_mm");
-        Obj a(out);
-        a.num("x", st[0]);
-        a.num("y", st[1]);
-        a.num("z", st[2]);
-        a.close();
-        so.key("rotation_deg");
-        Obj b(out);
-        b.num("x", sr[0]);
-        b.num("y", sr[1]);
-        b.num("z", sr[2]);
-        b.close();
-        so.close();
-      }
-    }
+      if (sfx.empty()) to.num("rms_mm", t.rms_mm);
+      to.key(("sigma" + sfx).c_str());
+      Obj so(out);
+      xyz(so, "position_mm", p.sigma_translation_mm());
+      xyz(so, "rotation_deg", p.sigma_rotation_deg());
+      so.close();
+    };
+    if (t.valid) pose(t.pose, "");
+    // Robot base frame: only with registration: configured (docs/registration.md).
+    if (t.valid && t.base_valid) pose(t.pose_base, "_base");
     to.key("spheres");
     out += '[';
     for (std::size_t k = 0; k < t.spheres.size(); ++k) {

@@ -97,6 +97,31 @@ void encode_targets(const Measurement& m, std::uint32_t seq, FloatWordOrder orde
       f(ir::target::scale_error, tr.running_scale_error_ppm);
       f(ir::target::scale_sigma, tr.running_scale_sigma_ppm);
     }
+
+    // The same target in the robot base frame: served only when its pose is
+    // valid and a registration is loaded (valid bit), NaN otherwise.
+    namespace bt = ir::base_target;
+    std::uint16_t* bb = &b[kBaseTargetBase + kBaseTargetStride * t];
+    put_u32(bb + bt::seq_begin, seq);
+    put_u32(bb + bt::seq_end, seq);
+    const bool base_valid = m.base_frame && tr.valid && tr.base_valid;
+    bb[bt::flags] = static_cast<std::uint16_t>(bit(base_target_bit::configured) |
+                                               (m.base_frame ? bit(base_target_bit::registered) : 0) |
+                                               (base_valid ? bit(base_target_bit::valid) : 0));
+    if (base_valid) {
+      const TargetPose& p = tr.pose_base;
+      const auto g = [&](std::uint16_t off, double v) { put_f32(bb + off, static_cast<float>(v), order); };
+      const auto q = p.quaternion();
+      const auto e = p.euler_zyx_deg();
+      const cv::Vec3d st = p.sigma_translation_mm(), sr = p.sigma_rotation_deg();
+      for (int k = 0; k < 3; ++k) {
+        g(static_cast<std::uint16_t>(bt::position + 2 * k), p.translation_mm[k]);
+        g(static_cast<std::uint16_t>(bt::euler_zyx + 2 * k), e[static_cast<std::size_t>(k)]);
+        g(static_cast<std::uint16_t>(bt::sigma_position + 2 * k), st[k]);
+        g(static_cast<std::uint16_t>(bt::sigma_rotation + 2 * k), sr[k]);
+      }
+      for (int k = 0; k < 4; ++k) g(static_cast<std::uint16_t>(bt::quaternion + 2 * k), q[static_cast<std::size_t>(k)]);
+    }
   }
 }
 
@@ -120,6 +145,9 @@ void encode_result(const PublishedResult* r, std::span<const std::pair<int, int>
     for (std::uint16_t k = ir::target::position; k < ir::target::reserved; k += 2)
       put_f32(&b[kTargetBase + kTargetStride * t + k], nan, order);
   for (int i = 0; i < kMaxSpheres * ir::kBaseStride / 2; ++i) put_f32(&b[ir::base_spheres + 2 * i], nan, order);
+  for (int t = 0; t < kMaxTargets; ++t)
+    for (std::uint16_t k = ir::base_target::position; k < ir::base_target::reserved_end; k += 2)
+      put_f32(&b[kBaseTargetBase + kBaseTargetStride * t + k], nan, order);
   if (!r) return;
 
   const Measurement& m = r->measurement;

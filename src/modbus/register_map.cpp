@@ -56,6 +56,9 @@ constexpr std::array kInput{
                   "8 spheres × {x mm, y mm, z mm, 3D 1σ mm} in the robot base frame: sphere i at 338 + 8·i "
                   "(valid spheres; NaN otherwise; docs/registration.md)"},
     RegisterEntry{ir::base_seq_end, 2, RegType::u32, "result sequence number again (seq end of 334–403)"},
+    RegisterEntry{kBaseTargetBase, kMaxTargets* kBaseTargetStride, RegType::u16,
+                  "4 base-frame target blocks of 40 registers: target t's pose in the robot base frame at 404 + 40·t "
+                  "(table below; docs/registration.md)"},
 };
 
 constexpr std::array kTarget{
@@ -84,6 +87,30 @@ constexpr std::array kTargetBits{
     BitEntry{target_bit::configured, "configured", "a target is configured for this block"},
 };
 
+namespace bt = ir::base_target;
+constexpr std::array kBaseTarget{
+    RegisterEntry{bt::seq_begin, 2, RegType::u32, "result sequence number (= 6–7 of the same result)"},
+    RegisterEntry{bt::flags, 1, RegType::bits, "base-frame target flags (table below)"},
+    RegisterEntry{bt::reserved, 1, RegType::u16, "reserved, read 0"},
+    RegisterEntry{bt::position, 6, RegType::f32, "x, y, z of the target origin, mm (robot base frame)"},
+    RegisterEntry{bt::quaternion, 8, RegType::f32, "rotation target → robot base as a quaternion w, x, y, z"},
+    RegisterEntry{bt::euler_zyx, 6, RegType::f32,
+                  "the same as Euler angles rz, ry, rx, deg (R = Rz·Ry·Rx; KUKA A, B, C)"},
+    RegisterEntry{bt::sigma_position, 6, RegType::f32,
+                  "1σ of x, y, z, mm: the pose's and the registration's uncertainty together"},
+    RegisterEntry{bt::sigma_rotation, 6, RegType::f32, "1σ of the rotation about the base's x, y, z, deg (the same)"},
+    RegisterEntry{bt::reserved_end, 2, RegType::u16, "reserved, read 0"},
+    RegisterEntry{bt::seq_end, 2, RegType::u32, "result sequence number again (seq end of the block)"},
+};
+
+constexpr std::array kBaseTargetBits{
+    BitEntry{base_target_bit::valid, "valid",
+             "the base-frame pose (and its σ) is served: the target's pose is valid (target flags bit 0) and a "
+             "`registration:` is loaded; pose registers are NaN otherwise"},
+    BitEntry{base_target_bit::registered, "registered", "a `registration:` is configured (input 336 bit 0)"},
+    BitEntry{base_target_bit::configured, "configured", "a target is configured for this block"},
+};
+
 constexpr std::array kHolding{
     RegisterEntry{hr::control, 1, RegType::bits, "control bits (table below), read/write"},
     RegisterEntry{hr::trigger_tag, 1, RegType::u16, "trigger tag, latched on the trigger's rising edge, read/write"},
@@ -96,7 +123,7 @@ constexpr std::array kHolding{
     RegisterEntry{hr::pose_values, 2 * hr::kPoseValues, RegType::f32,
                   "7 flange pose values in the convention's column order and units (docs/registration.md); "
                   "6 used except abb"},
-    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–403 (FC03 only)"},
+    RegisterEntry{kMirrorBase, kInputCount, RegType::u16, "read-only mirror of input registers 0–563 (FC03 only)"},
 };
 
 constexpr std::array kStatus{
@@ -179,10 +206,13 @@ std::span<const BitEntry> control_bit_table() { return kControl; }
 std::span<const ErrorEntry> error_code_table() { return kErrors; }
 std::span<const RegisterEntry> target_block_table() { return kTarget; }
 std::span<const BitEntry> target_bit_table() { return kTargetBits; }
+std::span<const RegisterEntry> base_target_block_table() { return kBaseTarget; }
+std::span<const BitEntry> base_target_bit_table() { return kBaseTargetBits; }
 
 std::string register_map_markdown() {
   std::ostringstream o;
-  o << "### Input registers (FC04, read-only; mirrored at holding 1000–1403 for FC03)\n\n"
+  o << "### Input registers (FC04, read-only; mirrored at holding " << kMirrorBase << "–"
+    << kMirrorBase + kInputCount - 1 << " for FC03)\n\n"
     << "| PDU address | name | type | content |\n|---|---|---|---|\n";
   for (const auto& e : kInput)
     o << "| " << range(e.first, e.count, 30000) << " | " << to_string(e.type) << " | " << e.content << " |\n";
@@ -205,6 +235,16 @@ std::string register_map_markdown() {
   }
   o << "\n### Target flags (offset 2 of a target block)\n\n";
   bit_table(o, kTargetBits);
+  o << "\n### Base-frame target block (" << kBaseTargetStride << " registers per target, target t at input register "
+    << kBaseTargetBase << " + " << kBaseTargetStride << "·t)\n\n"
+    << "| offset | type | content |\n|---|---|---|\n";
+  for (const auto& e : kBaseTarget) {
+    o << "| " << e.first;
+    if (e.count > 1) o << "–" << e.first + e.count - 1;
+    o << " | " << to_string(e.type) << " | " << e.content << " |\n";
+  }
+  o << "\n### Base-frame target flags (offset 2 of a base-frame target block)\n\n";
+  bit_table(o, kBaseTargetBits);
   return o.str();
 }
 
@@ -248,6 +288,7 @@ const char* input_tag(std::uint16_t first) {
     case ir::seq_end: return "seq_end";
     case ir::sigma_seq_begin: return "sigma_seq_begin";
     case ir::sigma_seq_end: return "sigma_seq_end";
+    case kBaseTargetBase: return "base_target_blocks";
     default: return nullptr;
   }
 }

@@ -27,11 +27,14 @@ inline constexpr std::uint16_t kBlockSize = 122;
 // Appended blocks end here (input registers 0..kInputCount-1 exist; the
 // mirror covers them all). 122..141: the per-sphere uncertainty block of
 // issue #11; 142..333: the target blocks; 334..403: the base-frame block
-// (registration, issue #12).
+// (registration, issue #12); 404..563: the target poses in the robot base
+// frame (issue #12).
 inline constexpr int kMaxTargets = 4;
 inline constexpr std::uint16_t kTargetBase = 142;
 inline constexpr std::uint16_t kTargetStride = 48;
-inline constexpr std::uint16_t kInputCount = 404;
+inline constexpr std::uint16_t kBaseTargetBase = 404;
+inline constexpr std::uint16_t kBaseTargetStride = 40;
+inline constexpr std::uint16_t kInputCount = 564;
 inline constexpr std::uint16_t kMirrorBase = 1000;
 // Holding registers 0..kWritableCount-1 are the only writable ones.
 inline constexpr std::uint16_t kWritableCount = 26;
@@ -87,6 +90,21 @@ inline constexpr std::uint16_t base_recorded_pose = 337;  // robot pose index re
 inline constexpr std::uint16_t base_spheres = 338;        // + kBaseStride * i: x, y, z base mm, 3D 1 sigma mm (float32)
 inline constexpr std::uint16_t kBaseStride = 8;
 inline constexpr std::uint16_t base_seq_end = 402;  // u32
+// Appended (issue #12): target t's pose in the robot base frame at
+// kBaseTargetBase + kBaseTargetStride * t (the same target as the camera-frame
+// block 142 + 48 t), bracketed by its own copies of the sequence number.
+namespace base_target {
+inline constexpr std::uint16_t seq_begin = 0;        // u32, = 6-7 of the same result
+inline constexpr std::uint16_t flags = 2;            // bits: base_target_bit::*
+inline constexpr std::uint16_t reserved = 3;         // reads 0
+inline constexpr std::uint16_t position = 4;         // float32 x, y, z mm (robot base frame)
+inline constexpr std::uint16_t quaternion = 10;      // float32 w, x, y, z: rotation target -> base
+inline constexpr std::uint16_t euler_zyx = 18;       // float32 rz, ry, rx deg (R = Rz Ry Rx)
+inline constexpr std::uint16_t sigma_position = 24;  // float32 x, y, z mm (1 sigma, base axes)
+inline constexpr std::uint16_t sigma_rotation = 30;  // float32 about the base x, y, z deg (1 sigma)
+inline constexpr std::uint16_t reserved_end = 36;    // 36..37 read 0
+inline constexpr std::uint16_t seq_end = 38;         // u32
+}  // namespace base_target
 }  // namespace ir
 
 namespace target_bit {                 // bits of a target block's flags register
@@ -96,6 +114,12 @@ inline constexpr int outlier = 2;      // a matched sphere was left out (moved o
 inline constexpr int scale_alarm = 3;  // running scale error above targets[].max_scale_error_ppm
 inline constexpr int configured = 4;   // a target is configured for this block
 }  // namespace target_bit
+
+namespace base_target_bit {           // bits of a base-frame target block's flags register
+inline constexpr int valid = 0;       // the base-frame pose is served: target pose valid and registration loaded
+inline constexpr int registered = 1;  // `registration:` is configured
+inline constexpr int configured = 2;  // a target is configured for this block
+}  // namespace base_target_bit
 
 namespace hr {  // writable holding register addresses
 inline constexpr std::uint16_t control = 0;
@@ -174,6 +198,8 @@ std::span<const BitEntry> control_bit_table();
 std::span<const ErrorEntry> error_code_table();
 std::span<const RegisterEntry> target_block_table();  // offsets within one target block
 std::span<const BitEntry> target_bit_table();
+std::span<const RegisterEntry> base_target_block_table();  // offsets within one base-frame target block
+std::span<const BitEntry> base_target_bit_table();
 
 // The markdown tables of docs/modbus.md ("Register map v1" ... "Error codes"),
 // generated from the tables above.

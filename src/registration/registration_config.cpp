@@ -135,9 +135,44 @@ void to_base(const RegistrationConfig& reg, const Eigen::Vector3d& c, const Eige
   cov_x = reg.R * cov_c * reg.R.transpose() + J * reg.covariance * J.transpose();
 }
 
+TargetPose to_base(const RegistrationConfig& reg, const TargetPose& p) {
+  Eigen::Matrix3d Rt;
+  Eigen::Vector3d tt;
+  Eigen::Matrix<double, 6, 6> Ct;
+  for (int r = 0; r < 3; ++r) {
+    tt(r) = p.translation_mm[r];
+    for (int c = 0; c < 3; ++c) Rt(r, c) = p.rotation(r, c);
+  }
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) Ct(r, c) = p.covariance(r, c);
+  const Eigen::Matrix3d Rb = reg.R * Rt;
+  const Eigen::Vector3d rt = reg.R * tt;
+  const Eigen::Vector3d tb = rt + reg.t_mm;
+  // exp([w]) R exp([wt]) Rt = exp([w + R wt]) R Rt, and the translation moves
+  // by R dt + dt_reg - [R tt]x w (the lever arm of the transform's rotation).
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero(), B = Eigen::Matrix<double, 6, 6>::Identity();
+  A.topLeftCorner<3, 3>() = reg.R;
+  A.bottomRightCorner<3, 3>() = reg.R;
+  B.bottomLeftCorner<3, 3>() = -skew(rt);
+  Eigen::Matrix<double, 6, 6> Cb = A * Ct * A.transpose() + B * reg.covariance * B.transpose();
+  Cb = 0.5 * (Cb + Cb.transpose());
+  TargetPose out;
+  for (int r = 0; r < 3; ++r) {
+    out.translation_mm[r] = tb(r);
+    for (int c = 0; c < 3; ++c) out.rotation(r, c) = Rb(r, c);
+  }
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) out.covariance(r, c) = Cb(r, c);
+  return out;
+}
+
 void to_base_frame(const RegistrationConfig& reg, Measurement& m) {
   if (!reg.enabled) return;
   m.base_frame = true;
+  for (TargetResult& t : m.targets) {
+    t.base_valid = t.valid;
+    if (t.valid) t.pose_base = to_base(reg, t.pose);
+  }
   for (SphereResult& s : m.spheres) {
     if (!s.valid) continue;
     const Eigen::Vector3d c(s.position_mm[0], s.position_mm[1], s.position_mm[2]);

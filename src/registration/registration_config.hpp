@@ -38,10 +38,19 @@ RegistrationConfig parse_registration_config(ConfigSection& s);
 void to_base(const RegistrationConfig& reg, const Eigen::Vector3d& c_mm, const Eigen::Matrix3d& cov_c_mm2,
              Eigen::Vector3d& x_mm, Eigen::Matrix3d& cov_x_mm2);
 
+// A target pose (target -> camera, covariance in the camera frame, see
+// TargetPose) as target -> robot base: rotation R Rt, translation R tt + t,
+// and the covariance of (w about the base axes, dt in base mm)
+//   A Ct A' + B C B',  A = diag(R, R),  B = [[I, 0], [-[R tt]x, I]],
+// the pose's own and the transform's (C = reg.covariance, which is the same
+// in every frame: it does not average out). Pure; any thread.
+TargetPose to_base(const RegistrationConfig& reg, const TargetPose& camera_pose);
+
 // Fills position_base_mm, sigma_base_mm and sigma_base_3d_mm of every valid
-// sphere of `m` (measurement thread, after the pipeline). The camera-frame
-// covariance is the sphere's per-axis sigma_mm (diagonal); a sphere without
-// a finite sigma gets its base position and NaN sigmas.
+// sphere of `m` and pose_base / base_valid of every valid target (measurement
+// thread, after the pipeline). The camera-frame covariance of a sphere is its
+// per-axis sigma_mm (diagonal); a sphere without a finite sigma gets its base
+// position and NaN sigmas. A target's is its full 6x6 pose covariance.
 void to_base_frame(const RegistrationConfig& reg, Measurement& m);
 
 // The `registration:` YAML block for a solution (what sphered-register

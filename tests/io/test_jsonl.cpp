@@ -174,6 +174,48 @@ TEST(Jsonl, BaseFramePositionOnlyWhenRegistered) {
   EXPECT_FALSE(j["spheres"][1].contains("position_base_mm"));
 }
 
+// A target's pose in the robot base frame: its own keys beside the camera
+// frame's, only for a valid pose with registration: configured (base_valid).
+TEST(Jsonl, TargetBasePoseOnlyWhenRegistered) {
+  Measurement m = sample();
+  TargetResult t;
+  t.name = "plate";
+  t.valid = true;
+  t.spheres_matched = t.spheres_used = 3;
+  t.pose.translation_mm = {1, 2, 400};
+  for (int i = 0; i < 6; ++i) t.pose.covariance(i, i) = 1e-6;
+  t.spheres.resize(3);
+  TargetResult u = t;  // flagged base_valid but its pose is not valid: nothing
+  u.name = "other";
+  u.valid = false;
+  u.base_valid = true;
+  m.targets = {t, u};
+  {
+    const json j = parse(to_json_line(m));
+    for (const char* k : {"position_base_mm", "quaternion_base", "euler_zyx_base_deg", "sigma_base"})
+      EXPECT_FALSE(j["targets"][0].contains(k)) << k;
+  }
+  m.targets[0].base_valid = true;
+  TargetPose& b = m.targets[0].pose_base;
+  b.rotation = {0, -1, 0, 1, 0, 0, 0, 0, 1};  // Rz(90 deg)
+  b.translation_mm = {1200.5, -30.25, 845.125};
+  for (int i = 0; i < 6; ++i) b.covariance(i, i) = i < 3 ? std::pow(CV_PI / 180 * 0.02, 2) : 0.0025;
+  b.covariance(5, 5) = 0.0036;
+  const json j = parse(to_json_line(m));
+  const json& a = j["targets"][0];
+  EXPECT_DOUBLE_EQ(a.at("position_mm").at("z").get<double>(), 400.0);  // the camera frame is unchanged
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("x").get<double>(), 1200.5);
+  EXPECT_DOUBLE_EQ(a.at("position_base_mm").at("z").get<double>(), 845.125);
+  EXPECT_NEAR(a.at("quaternion_base").at("w").get<double>(), std::sqrt(0.5), 1e-9);
+  EXPECT_NEAR(a.at("quaternion_base").at("z").get<double>(), std::sqrt(0.5), 1e-9);
+  EXPECT_NEAR(a.at("euler_zyx_base_deg").at("rz").get<double>(), 90, 1e-6);
+  EXPECT_NEAR(a.at("sigma_base").at("position_mm").at("x").get<double>(), 0.05, 1e-9);
+  EXPECT_NEAR(a.at("sigma_base").at("position_mm").at("z").get<double>(), 0.06, 1e-9);
+  EXPECT_NEAR(a.at("sigma_base").at("rotation_deg").at("y").get<double>(), 0.02, 1e-6);
+  EXPECT_FALSE(a.contains("rms_base_mm"));
+  EXPECT_FALSE(j["targets"][1].contains("position_base_mm"));
+}
+
 TEST(Jsonl, TraceabilityKeys) {
   Measurement m = sample();
   m.frame.source_frame_id = 70000;                    // beyond 16 bits: the unwrapped id

@@ -98,7 +98,7 @@ TEST_F(MbapTest, Exceptions) {
   EXPECT_EQ(exception_of(out, 4), 3) << "quantity 0";
   handle(mbap(1, read_pdu(4, 0, 126)));
   EXPECT_EQ(exception_of(out, 4), 3) << "quantity 126";
-  handle(mbap(1, read_pdu(4, 390, 30)));  // past the last input register (403)
+  handle(mbap(1, read_pdu(4, static_cast<std::uint16_t>(kInputCount - 10), 30)));  // past the last input register
   EXPECT_EQ(exception_of(out, 4), 2);
   handle(mbap(1, read_pdu(3, 500, 1)));
   EXPECT_EQ(exception_of(out, 3), 2);

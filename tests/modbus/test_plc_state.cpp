@@ -287,8 +287,11 @@ TEST_F(PlcStateTest, AddressingAndValueRules) {
   EXPECT_EQ(sm->read_input(kInputCount, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_input(122, 125, out.data()), ex::none);
   EXPECT_EQ(sm->read_input(334, 70, out.data()), ex::none);  // the appended base-frame block
-  EXPECT_EQ(sm->read_input(334, 71, out.data()), ex::illegal_address);
-  EXPECT_EQ(sm->read_input(404, 1, out.data()), ex::illegal_address);
+  EXPECT_EQ(sm->read_input(334, 71, out.data()), ex::none);  // runs on into the base-frame target blocks
+  EXPECT_EQ(sm->read_input(kBaseTargetBase + 3 * kBaseTargetStride, kBaseTargetStride, out.data()), ex::none);
+  EXPECT_EQ(sm->read_input(kBaseTargetBase + 3 * kBaseTargetStride, kBaseTargetStride + 1, out.data()),
+            ex::illegal_address);
+  EXPECT_EQ(sm->read_input(kInputCount, 1, out.data()), ex::illegal_address);
   EXPECT_EQ(sm->read_holding(0, 10, out.data()), ex::none);
   EXPECT_EQ(sm->read_holding(25, 2, out.data()), ex::illegal_address);  // 10..25: the robot pose (issue #12)
   EXPECT_EQ(sm->read_holding(26, 1, out.data()), ex::illegal_address);
@@ -535,6 +538,67 @@ TEST_F(PlcStateTest, BaseFrameBlockServesRegisteredPositions) {
   EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 4], FloatWordOrder::abcd), 845.0f);
   EXPECT_FLOAT_EQ(get_f32(&b[ir::base_spheres + 6], FloatWordOrder::abcd), 0.071f);
   EXPECT_TRUE(std::isnan(get_f32(&b[ir::base_spheres + ir::kBaseStride], FloatWordOrder::abcd)));
+}
+
+// The base-frame target blocks (issue #12): valid only for a valid pose with
+// a registration loaded; NaN otherwise; bracketed by the result's sequence.
+TEST_F(PlcStateTest, BaseFrameTargetBlocksValidOnlyWithPoseAndRegistration) {
+  make();
+  namespace bt = ir::base_target;
+  const auto f = [](const std::uint16_t* base, std::uint16_t off) { return get_f32(base + off, FloatWordOrder::abcd); };
+  TargetResult t;
+  t.name = "plate";
+  t.valid = true;
+  t.spheres_matched = t.spheres_used = 3;
+  t.spheres.resize(3);
+  t.pose.translation_mm = {10, -20, 450};
+  TargetResult u;  // not in view
+  u.name = "other";
+  u.spheres.resize(3);
+  Measurement m = synthetic_measurement(1);
+  m.targets = {t, u};
+  {  // no registration: configured, nothing served
+    sm->on_result({store.publish(Measurement(m)), gate.observe()});
+    const std::uint16_t* a = &sm->image()[kBaseTargetBase];
+    EXPECT_EQ(a[bt::flags], bit(base_target_bit::configured));
+    for (std::uint16_t k = bt::position; k < bt::reserved_end; k += 2) EXPECT_TRUE(std::isnan(f(a, k))) << k;
+    EXPECT_EQ(get_u32(a + bt::seq_begin), get_u32(&sm->image()[ir::seq_begin]));
+  }
+  m.base_frame = true;
+  m.targets[0].base_valid = true;
+  TargetPose& p = m.targets[0].pose_base;
+  p.rotation = {0, -1, 0, 1, 0, 0, 0, 0, 1};  // Rz(90 deg)
+  p.translation_mm = {1250.5, -120.25, 880};
+  for (int i = 0; i < 6; ++i) p.covariance(i, i) = i < 3 ? std::pow(0.02 * CV_PI / 180, 2) : 0.05 * 0.05;
+  m.targets[1].base_valid = true;  // a target without a valid pose is never served, whatever the flag says
+  sm->on_result({store.publish(std::move(m)), gate.observe()});
+  const auto& b = sm->image();
+  const std::uint16_t* a = &b[kBaseTargetBase];
+  EXPECT_EQ(a[bt::flags],
+            bit(base_target_bit::valid) | bit(base_target_bit::registered) | bit(base_target_bit::configured));
+  EXPECT_EQ(get_u32(a + bt::seq_begin), get_u32(&b[ir::seq_begin]));
+  EXPECT_EQ(get_u32(a + bt::seq_end), get_u32(&b[ir::seq_begin]));
+  EXPECT_FLOAT_EQ(f(a, bt::position), 1250.5f);
+  EXPECT_FLOAT_EQ(f(a, bt::position + 4), 880.0f);
+  EXPECT_NEAR(f(a, bt::quaternion), std::sqrt(0.5), 1e-6);
+  EXPECT_NEAR(f(a, bt::quaternion + 6), std::sqrt(0.5), 1e-6);
+  EXPECT_NEAR(f(a, bt::euler_zyx), 90, 1e-4);
+  EXPECT_NEAR(f(a, bt::sigma_position + 2), 0.05, 1e-7);
+  EXPECT_NEAR(f(a, bt::sigma_rotation + 4), 0.02, 1e-6);
+  EXPECT_EQ(a[bt::reserved], 0);
+  // The camera-frame block of the same target is untouched by the base frame.
+  EXPECT_FLOAT_EQ(f(&b[kTargetBase], ir::target::position + 4), 450.0f);
+  const std::uint16_t* c = &b[kBaseTargetBase + kBaseTargetStride];
+  EXPECT_EQ(c[bt::flags], bit(base_target_bit::registered) | bit(base_target_bit::configured));
+  EXPECT_TRUE(std::isnan(f(c, bt::position)));
+  const std::uint16_t* none = &b[kBaseTargetBase + 2 * kBaseTargetStride];
+  EXPECT_EQ(none[bt::flags], 0);
+  // One read covers a block, also through the mirror; the last block ends the map.
+  std::vector<std::uint16_t> out(kBaseTargetStride);
+  EXPECT_EQ(sm->read_input(kBaseTargetBase + 3 * kBaseTargetStride, kBaseTargetStride, out.data()), ex::none);
+  EXPECT_EQ(kBaseTargetBase + 4 * kBaseTargetStride, kInputCount);
+  EXPECT_EQ(sm->read_holding(kMirrorBase + kBaseTargetBase, kBaseTargetStride, out.data()), ex::none);
+  EXPECT_EQ(out[bt::flags], a[bt::flags]);
 }
 
 // Live registration capture: the pose in holding 10..25 is latched at the

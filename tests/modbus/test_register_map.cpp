@@ -37,8 +37,10 @@ TEST(RegisterMap, InputTableTilesTheBlock) {
   EXPECT_EQ(ir::base_seq_begin + 2, ir::base_flags);
   EXPECT_EQ(ir::base_flags + 2, ir::base_spheres);
   EXPECT_EQ(ir::base_spheres + kMaxSpheres * ir::kBaseStride, ir::base_seq_end);
-  EXPECT_EQ(ir::base_seq_end + 2, kInputCount);
-  EXPECT_LE(kInputCount - ir::base_seq_begin, 125);
+  EXPECT_EQ(ir::base_seq_end + 2, kBaseTargetBase);
+  EXPECT_LE(kBaseTargetBase - ir::base_seq_begin, 125);
+  // The base-frame target blocks (issue #12) end the map.
+  EXPECT_EQ(kBaseTargetBase + kMaxTargets * kBaseTargetStride, kInputCount);
   EXPECT_EQ(ir::spheres + kMaxSpheres * ir::kSphereStride, ir::distances);
   EXPECT_EQ(ir::distances + 2 * kMaxDistances, ir::trigger_tag);
 }
@@ -76,7 +78,8 @@ TEST(RegisterMap, DocumentationCarriesTheGeneratedTables) {
       << path << " does not contain the generated register map; paste this:\n"
       << md;
   EXPECT_NE(md.find("| 120–121 | 30121–30122 | u32 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| 1000–1403 | 41001–41404 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1000–1563 | 41001–41564 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 404–563 | 30405–30564 | u16 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 338–401 | 30339–30402 | float32 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 124–139 | 30125–30140 | float32 |"), std::string::npos) << md;
 }
@@ -96,6 +99,26 @@ TEST(RegisterMap, TargetBlockTilesItsStrideAndFitsOneRead) {
   EXPECT_LE(kMirrorBase + kInputCount, 65536);
   int b = 0;
   for (const auto& e : target_bit_table()) EXPECT_EQ(e.bit, b++);
+}
+
+TEST(RegisterMap, BaseTargetBlockTilesItsStrideAndFitsOneRead) {
+  std::uint16_t next = 0;
+  for (const auto& e : base_target_block_table()) {
+    EXPECT_EQ(e.first, next) << e.content;
+    const int words = e.type == RegType::u32 || e.type == RegType::f32 ? 2 : 1;
+    EXPECT_EQ(e.count % words, 0) << e.content;
+    next = static_cast<std::uint16_t>(e.first + e.count);
+  }
+  EXPECT_EQ(next, kBaseTargetStride);
+  EXPECT_LE(kBaseTargetStride, 125);
+  EXPECT_EQ(ir::base_target::seq_end + 2, kBaseTargetStride);
+  // Position, quaternion and Euler angles keep the camera-frame block's spacing (shifted by 2).
+  EXPECT_EQ(ir::target::quaternion - ir::target::position, ir::base_target::quaternion - ir::base_target::position);
+  EXPECT_EQ(ir::target::euler_zyx - ir::target::position, ir::base_target::euler_zyx - ir::base_target::position);
+  int b = 0;
+  for (const auto& e : base_target_bit_table()) EXPECT_EQ(e.bit, b++);
+  // A valid base-frame pose needs a valid camera-frame one: the same bit number.
+  EXPECT_EQ(base_target_bit::valid, target_bit::valid);
 }
 
 // The map is written once: the README links to docs/modbus.md instead of

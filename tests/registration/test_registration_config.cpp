@@ -2,6 +2,10 @@
 // values name key, value and rule, and the propagation into the base frame.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <numbers>
+#include <random>
+
 #include <yaml-cpp/yaml.h>
 
 #include "registration/registration_config.hpp"
@@ -129,4 +133,148 @@ TEST(RegistrationConfig, ToBasePropagatesBothUncertainties) {
   }
   mc /= n;
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(std::sqrt(mc(k, k)) / std::sqrt(Sx(k, k)), 1.0, 0.03) << k;
+}
+
+namespace {
+
+Eigen::Matrix3d rot(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  return a > 0 ? Eigen::AngleAxisd(a, w / a).toRotationMatrix() : Eigen::Matrix3d::Identity();
+}
+
+Eigen::Vector3d log_rot(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd aa(R);
+  return aa.angle() * aa.axis();
+}
+
+// A random positive definite 6x6 covariance with rotation sigmas ~ rot_rad
+// and translation sigmas ~ t_mm, correlated between all six.
+Eigen::Matrix<double, 6, 6> random_cov(std::mt19937& rng, double rot_rad, double t_mm) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  Eigen::Matrix<double, 6, 6> A;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) A(r, c) = u(rng);
+  const Eigen::Matrix<double, 6, 1> d =
+      (Eigen::Matrix<double, 6, 1>() << rot_rad, rot_rad, rot_rad, t_mm, t_mm, t_mm).finished();
+  return d.asDiagonal() * (A * A.transpose() / 6 + 0.2 * Eigen::Matrix<double, 6, 6>::Identity()) * d.asDiagonal();
+}
+
+}  // namespace
+
+// base_T_target = base_T_camera * camera_T_target, and its 6x6 covariance
+// (the target pose's plus the registration's) against a Monte Carlo that
+// perturbs both transforms by their own covariances, composes them exactly
+// and reads the error back with the matrix logarithm (Eigen's AngleAxis, not
+// the code's own exp/skew). Fixed seed; 40000 draws give the sample
+// covariance to ~1 % of its diagonal.
+TEST(RegistrationConfig, TargetPoseToBaseComposesAndPropagatesBothCovariances) {
+  std::mt19937 rng(20261215);
+  RegistrationConfig reg;
+  reg.enabled = true;
+  reg.R = sim_robot::default_cell().R;
+  reg.t_mm = Eigen::Vector3d(1100, -250, 900);
+  // The registration: ~0.01 deg and ~0.05 mm; the target's pose: ~0.02 deg
+  // and ~0.01 / 0.03 mm, so both terms and the lever arm (|R tt| ~ 500 mm,
+  // 0.01 deg -> 0.09 mm) matter.
+  reg.covariance = random_cov(rng, 1.7e-4, 0.05);
+  TargetPose cam;
+  const Eigen::Matrix3d Rt = rot(Eigen::Vector3d(0.3, -1.1, 2.4));
+  const Eigen::Vector3d tt(-40, 25, 480);
+  for (int r = 0; r < 3; ++r) {
+    cam.translation_mm[r] = tt(r);
+    for (int c = 0; c < 3; ++c) cam.rotation(r, c) = Rt(r, c);
+  }
+  Eigen::Matrix<double, 6, 6> Ct = random_cov(rng, 3.5e-4, 0.02);
+  Ct.bottomRightCorner<3, 3>() += Eigen::Vector3d(0, 0, 0.03 * 0.03).asDiagonal().toDenseMatrix();
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) cam.covariance(r, c) = Ct(r, c);
+
+  const TargetPose base = to_base(reg, cam);
+  Eigen::Matrix3d Rb;
+  Eigen::Vector3d tb;
+  Eigen::Matrix<double, 6, 6> Cb;
+  for (int r = 0; r < 3; ++r) {
+    tb(r) = base.translation_mm[r];
+    for (int c = 0; c < 3; ++c) Rb(r, c) = base.rotation(r, c);
+  }
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) Cb(r, c) = base.covariance(r, c);
+  // The composition: a point of the target lands where the two transforms,
+  // applied one after the other, put it.
+  for (const Eigen::Vector3d x : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(70, 0, 0), Eigen::Vector3d(15, 48, -20)})
+    EXPECT_LT((Rb * x + tb - (reg.R * (Rt * x + tt) + reg.t_mm)).norm(), 1e-9);
+  EXPECT_LT((Rb.transpose() * Rb - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> Lr(reg.covariance), Lt(Ct);
+  std::normal_distribution<double> g;
+  const auto draw = [&](const Eigen::LLT<Eigen::Matrix<double, 6, 6>>& L) {
+    Eigen::Matrix<double, 6, 1> z;
+    for (int k = 0; k < 6; ++k) z(k) = g(rng);
+    return Eigen::Matrix<double, 6, 1>(L.matrixL() * z);
+  };
+  const int n = 40000;
+  Eigen::Matrix<double, 6, 6> mc = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Matrix<double, 6, 1> er = draw(Lr), et = draw(Lt);
+    const Eigen::Matrix3d Rr = rot(er.head<3>()) * reg.R, Rti = rot(et.head<3>()) * Rt;
+    const Eigen::Vector3d tr = reg.t_mm + er.tail<3>(), tti = tt + et.tail<3>();
+    Eigen::Matrix<double, 6, 1> e;
+    e.head<3>() = log_rot(Rr * Rti * Rb.transpose());
+    e.tail<3>() = Rr * tti + tr - tb;
+    mc += e * e.transpose();
+  }
+  mc /= n;
+  for (int r = 0; r < 6; ++r) {
+    EXPECT_NEAR(std::sqrt(mc(r, r) / Cb(r, r)), 1.0, 0.025) << "sigma " << r;
+    for (int c = 0; c < r; ++c)  // correlations to the sampling error of ~1/sqrt(n)
+      EXPECT_NEAR(mc(r, c) / std::sqrt(mc(r, r) * mc(c, c)), Cb(r, c) / std::sqrt(Cb(r, r) * Cb(c, c)), 0.02)
+          << r << "," << c;
+  }
+  // Neither term alone explains it: the registration's lever arm and the
+  // pose's own uncertainty both count.
+  RegistrationConfig exact = reg;
+  exact.covariance.setZero();
+  const TargetPose only_pose = to_base(exact, cam);
+  EXPECT_LT(only_pose.covariance(3, 3), 0.8 * Cb(3, 3));
+  TargetPose exact_pose = cam;
+  exact_pose.covariance = cv::Matx<double, 6, 6>::zeros();
+  const TargetPose only_reg = to_base(reg, exact_pose);
+  EXPECT_LT(only_reg.covariance(0, 0), 0.8 * Cb(0, 0));
+  // The sigmas the outputs publish are the roots of that diagonal, about the base axes.
+  const cv::Vec3d sr = base.sigma_rotation_deg(), st = base.sigma_translation_mm();
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(st[k], std::sqrt(Cb(3 + k, 3 + k)), 1e-12);
+    EXPECT_NEAR(sr[k], std::sqrt(Cb(k, k)) * 180 / std::numbers::pi, 1e-9);
+  }
+}
+
+// to_base_frame fills the base-frame pose of every valid target, and of none
+// without a registration or for a target without a valid pose.
+TEST(RegistrationConfig, ToBaseFrameSetsTargetPosesOnlyWhenValidAndRegistered) {
+  Measurement m;
+  TargetResult seen, unseen;
+  seen.name = "plate";
+  seen.valid = true;
+  seen.pose.translation_mm = {10, 20, 500};
+  for (int k = 0; k < 6; ++k) seen.pose.covariance(k, k) = 1e-6;
+  unseen.name = "other";
+  m.targets = {seen, unseen};
+  RegistrationConfig none;
+  Measurement a = m;
+  to_base_frame(none, a);
+  EXPECT_FALSE(a.base_frame);
+  EXPECT_FALSE(a.targets[0].base_valid);
+  EXPECT_FALSE(a.targets[1].base_valid);
+  RegistrationConfig reg;
+  reg.enabled = true;
+  reg.R = sim_robot::default_cell().R;
+  reg.t_mm = Eigen::Vector3d(1000, 0, 500);
+  for (int k = 0; k < 6; ++k) reg.covariance(k, k) = k < 3 ? 1e-8 : 1e-4;
+  to_base_frame(reg, m);
+  EXPECT_TRUE(m.base_frame);
+  ASSERT_TRUE(m.targets[0].base_valid);
+  EXPECT_FALSE(m.targets[1].base_valid);
+  const TargetPose want = to_base(reg, seen.pose);
+  EXPECT_LT(cv::norm(m.targets[0].pose_base.translation_mm - want.translation_mm), 1e-12);
+  EXPECT_LT(cv::norm(m.targets[0].pose_base.covariance - want.covariance, cv::NORM_INF), 1e-18);
 }
