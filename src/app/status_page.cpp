@@ -34,6 +34,9 @@ std::unique_ptr<HttpServer> start_status_page(const Config& cfg, ResultStore& re
       m.connections_refused = s.connections_refused;
       m.requests = s.requests;
       m.exceptions = s.exceptions;
+      m.last_request_realtime_ns = s.last_request_realtime_ns;
+      for (const auto& [fc, n] : s.requests_by_function) m.requests_by_fc[fc] = n;
+      for (const auto& [key, n] : s.exceptions_by_function) m.exceptions_by_fc[{key.first, key.second}] = n;
     }
     return m;
   };

@@ -37,6 +37,12 @@ void gauge(std::string& o, const std::string& name, const std::string& help, dou
 
 }  // namespace
 
+std::string modbus_code(int v) {
+  char b[8];
+  std::snprintf(b, sizeof b, "0x%02X", static_cast<unsigned>(v) & 0xFFu);
+  return b;
+}
+
 Histogram::Histogram(std::vector<double> bounds_s)
     : bounds_(std::move(bounds_s)), counts_(new std::atomic<std::uint64_t>[bounds_.size() + 1]) {
   for (std::size_t i = 0; i <= bounds_.size(); ++i) counts_[i] = 0;
@@ -129,20 +135,19 @@ std::string render_metrics(const MetricsInput& in, const ResultMetrics& rm) {
   gauge(o, "sphered_modbus_clients", "Modbus clients connected now.", in.modbus_clients);
   counter(o, "sphered_modbus_connections_refused_total", "Modbus connections refused (allow-list, max_clients).",
           in.modbus_connections_refused);
-  if (in.modbus_requests_by_fc.empty()) {
-    counter(o, "sphered_modbus_requests_total", "Modbus requests (all function codes).", in.modbus_requests);
-    counter(o, "sphered_modbus_exceptions_total", "Modbus exception responses (all function codes).",
-            in.modbus_exceptions);
-  } else {
-    o += "# HELP sphered_modbus_requests_total Modbus requests by function code.\n# TYPE sphered_modbus_requests_total "
-         "counter\n";
-    for (const auto& [fc, n] : in.modbus_requests_by_fc)
-      o += "sphered_modbus_requests_total{function=\"" + std::to_string(fc) + "\"} " + std::to_string(n) + "\n";
-    o += "# HELP sphered_modbus_exceptions_total Modbus exception responses by function code.\n# TYPE "
-         "sphered_modbus_exceptions_total counter\n";
-    for (const auto& [fc, n] : in.modbus_exceptions_by_fc)
-      o += "sphered_modbus_exceptions_total{function=\"" + std::to_string(fc) + "\"} " + std::to_string(n) + "\n";
-  }
+  // Labelled by function code only: a family with no sample (no request yet,
+  // or Modbus disabled) is valid text format, and no unlabelled series has to
+  // vanish when the first labelled one appears. The totals are the sums.
+  o += "# HELP sphered_modbus_requests_total Modbus requests answered, by the request's function code.\n"
+       "# TYPE sphered_modbus_requests_total counter\n";
+  for (const auto& [fc, n] : in.modbus_requests_by_fc)
+    o += "sphered_modbus_requests_total{function=\"" + modbus_code(fc) + "\"} " + std::to_string(n) + "\n";
+  o += "# HELP sphered_modbus_exceptions_total Modbus exception responses, by the request's function code and the "
+       "exception code.\n"
+       "# TYPE sphered_modbus_exceptions_total counter\n";
+  for (const auto& [key, n] : in.modbus_exceptions_by_fc)
+    o += "sphered_modbus_exceptions_total{function=\"" + modbus_code(key.first) + "\",exception=\"" +
+         modbus_code(key.second) + "\"} " + std::to_string(n) + "\n";
   counter(o, "sphered_http_requests_total", "HTTP requests answered by the status page.", in.http_requests);
   counter(o, "sphered_http_refused_total", "HTTP requests refused by http.allow.", in.http_refused);
   counter(o, "sphered_http_frames_encoded_total", "JPEG encodes of the status page (at most http.frame_rate_hz).",

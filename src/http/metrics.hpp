@@ -14,6 +14,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sphered/state/result_store.hpp"
@@ -64,12 +65,17 @@ struct MetricsInput {
   std::map<std::string, std::uint64_t> camera_errors_by_kind;
   bool modbus_enabled = false;
   std::uint32_t modbus_clients = 0;
-  std::uint64_t modbus_requests = 0, modbus_exceptions = 0, modbus_connections_refused = 0;
-  std::map<int, std::uint64_t> modbus_requests_by_fc,
-      modbus_exceptions_by_fc;  // empty when the server does not count them
+  std::uint64_t modbus_connections_refused = 0;
+  // By the request's function code byte; exceptions by (function, exception code). Only codes seen.
+  std::map<int, std::uint64_t> modbus_requests_by_fc;
+  std::map<std::pair<int, int>, std::uint64_t> modbus_exceptions_by_fc;
   std::shared_ptr<const PublishedResult> latest;
   std::uint64_t http_requests = 0, http_refused = 0, frames_encoded = 0;
 };
+
+// A Modbus function or exception code as the specification writes it and the
+// labels of /metrics carry it: "0x04", "0x2B".
+std::string modbus_code(int code);
 
 std::string render_metrics(const MetricsInput& in, const ResultMetrics& rm);
 

@@ -65,9 +65,11 @@ function render(s){
     "latency ms (last/max)":f(s.latency_ms.last,2)+" / "+f(s.latency_ms.max,2),"result seq":r?r.seq:0});
   const cam=s.camera,kinds=Object.entries(cam.errors_by_kind).map(([k,n])=>k+": "+n).join(", ");
   dl($("camera"),{"state":cam.ok?"ok":"NOT OK","source":cam.description,"last error":cam.last_error||"none","errors by kind":kinds||"none"});
-  const m=s.modbus;
+  const m=s.modbus,byfc=Object.entries(m.requests_by_function||{}).map(([k,n])=>k+": "+n).join(", "),
+    exfc=Object.entries(m.exceptions_by_function||{}).flatMap(([k,e])=>Object.entries(e).map(([x,n])=>k+"/"+x+": "+n)).join(", ");
   dl($("modbus"),m.enabled?{"listening":m.listen+":"+m.port,"clients connected":m.clients_now,"requests":m.requests,
-    "exceptions":m.exceptions,"connections refused":m.connections_refused,"last request":m.last_request_unix_ms?when(m.last_request_unix_ms):"n/a"}:{"state":"disabled (modbus.enabled: false)"});
+    "exceptions":m.exceptions,"requests by function":byfc||"none","exceptions (function/code)":exfc||"none",
+    "connections refused":m.connections_refused,"last request":m.last_request_unix_ms?when(m.last_request_unix_ms):"n/a"}:{"state":"disabled (modbus.enabled: false)"});
   $("errors").innerHTML=s.last_errors.length?s.last_errors.map(e=>"<li>"+esc(when(e.unix_ms))+" frame "+e.frame+": "+esc(e.text)+"</li>").join(""):"<li class=\"muted\">none</li>";
   dl($("config"),s.config);
 }

@@ -185,8 +185,6 @@ struct HttpServer::Impl {
       const HttpModbusInfo m = sources.modbus();
       in.modbus_enabled = m.enabled;
       in.modbus_clients = m.clients_now;
-      in.modbus_requests = m.requests;
-      in.modbus_exceptions = m.exceptions;
       in.modbus_connections_refused = m.connections_refused;
       in.modbus_requests_by_fc = m.requests_by_fc;
       in.modbus_exceptions_by_fc = m.exceptions_by_fc;
@@ -280,6 +278,12 @@ struct HttpServer::Impl {
                      {"exceptions", m.exceptions},
                      {"last_request_unix_ms",
                       m.last_request_realtime_ns ? json(m.last_request_realtime_ns / 1'000'000) : json(nullptr)}};
+      // The counters of /metrics, keyed as its labels are: {"0x04": n}, {"0x06": {"0x02": n}}.
+      json by_fc = json::object(), ex_by_fc = json::object();
+      for (const auto& [fc, n] : m.requests_by_fc) by_fc[modbus_code(fc)] = n;
+      for (const auto& [key, n] : m.exceptions_by_fc) ex_by_fc[modbus_code(key.first)][modbus_code(key.second)] = n;
+      j["modbus"]["requests_by_function"] = by_fc;
+      j["modbus"]["exceptions_by_function"] = ex_by_fc;
     }
     json errs = json::array();
     for (const auto& e : metrics->last_errors())

@@ -51,8 +51,10 @@ struct HttpModbusInfo {
   int port = 0;
   std::uint32_t clients_now = 0;
   std::uint64_t connections_accepted = 0, connections_refused = 0, requests = 0, exceptions = 0;
-  std::int64_t last_request_realtime_ns = 0;                      // 0 = not known (the server does not record it yet)
-  std::map<int, std::uint64_t> requests_by_fc, exceptions_by_fc;  // empty = not counted by function code
+  std::int64_t last_request_realtime_ns = 0;  // 0 = no request yet
+  // By the request's function code byte; exceptions by (function, exception code). Only codes seen.
+  std::map<int, std::uint64_t> requests_by_fc;
+  std::map<std::pair<int, int>, std::uint64_t> exceptions_by_fc;
 };
 
 // What the app hands the server besides the state: each provider is called on

@@ -20,6 +20,7 @@
 #include <mutex>
 
 #include "sphered/error.hpp"
+#include "sphered/frame.hpp"
 #include "sphered/unique_fd.hpp"
 #include "modbus/mbap.hpp"
 #include "modbus/plc_state.hpp"
@@ -488,6 +489,8 @@ void ModbusServer::Impl::process(Connection& c, SteadyTime now) {
       return;
     }
     sm->tick(now);
+    // scan_frame() guarantees an MBAP length >= 2: the unit id and the function code are there.
+    const std::uint8_t function = c.in[off + modbus::kMbapHeaderSize];
     const auto res =
         modbus::handle_frame(std::span<const std::uint8_t>(c.in.data() + off, scan.size), *sm, c.policy, c.out);
     off += scan.size;
@@ -501,7 +504,12 @@ void ModbusServer::Impl::process(Connection& c, SteadyTime now) {
     {
       std::lock_guard lk(stats_mu);
       ++st.requests;
-      if (res.exception != modbus::ex::none) ++st.exceptions;
+      ++st.requests_by_function[function];
+      st.last_request_realtime_ns = now_realtime_ns();
+      if (res.exception != modbus::ex::none) {
+        ++st.exceptions;
+        ++st.exceptions_by_function[{function, res.exception}];
+      }
       if (res.write && res.exception == modbus::ex::illegal_function && !c.policy.may_write) ++st.writes_refused;
     }
     flush(c);

@@ -18,12 +18,17 @@
 //    the measurement thread (inside ResultStore::publish), only queues the
 //    result and wakes the poll thread, and stays harmless after stop() and
 //    after the server is destroyed (the ResultStore may outlive the server).
-//  * stats() may be called from any thread.
+//  * stats() may be called from any thread: the poll thread updates the
+//    counters under a mutex, stats() copies them under the same mutex, so a
+//    reader sees every counter of one moment (requests_by_function sums to
+//    requests).
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <thread>
+#include <utility>
 
 #include "modbus/modbus_config.hpp"
 #include "sphered/state/result_store.hpp"
@@ -40,9 +45,16 @@ struct ModbusServerStats {
   std::uint64_t connections_closed_protocol = 0;  // malformed framing (bad protocol id, length, mismatch)
   std::uint64_t connections_closed_timeout = 0;   // idle or partial-request timeout
   std::uint64_t connections_evicted = 0;          // idle longest when a new client found every slot taken
-  std::uint64_t requests = 0;
-  std::uint64_t exceptions = 0;      // exception responses sent
-  std::uint64_t writes_refused = 0;  // writes from clients outside modbus.write_allow
+  std::uint64_t requests = 0;                     // requests answered (a framing violation closes instead: not counted)
+  std::uint64_t exceptions = 0;                   // exception responses sent
+  // The same two by the request's function code byte as sent (0x00..0xFF; an
+  // unknown code is counted under its own value), and the exceptions also by
+  // the exception code sent (mbap.hpp, namespace ex). Both hold only codes
+  // seen, so they are bounded (256 and 256 x 5 entries) whatever a client sends.
+  std::map<std::uint8_t, std::uint64_t> requests_by_function;
+  std::map<std::pair<std::uint8_t, std::uint8_t>, std::uint64_t> exceptions_by_function;  // (function, exception)
+  std::int64_t last_request_realtime_ns = 0;  // CLOCK_REALTIME of the last request answered; 0 = none yet
+  std::uint64_t writes_refused = 0;           // writes from clients outside modbus.write_allow
   std::uint64_t results_seen = 0;
   std::uint64_t results_dropped_overrun = 0;  // buffered mode: queue full
   std::uint32_t clients_now = 0;

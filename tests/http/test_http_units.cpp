@@ -54,6 +54,47 @@ TEST(HttpMetrics, HistogramIsCumulativeAndCounted) {
   EXPECT_NE(t.find("# TYPE sphered_frames_received_total counter"), std::string::npos);
 }
 
+TEST(HttpMetrics, ModbusCountersByFunctionAndExceptionCode) {
+  ResultMetrics rm;
+  MetricsInput in;
+  in.modbus_enabled = true;
+  in.modbus_requests_by_fc = {{0x04, 12}, {0x06, 3}, {0x2B, 1}, {0x83, 1}};
+  in.modbus_exceptions_by_fc = {{{0x06, 0x02}, 2}, {{0x06, 0x03}, 1}, {{0x83, 0x01}, 1}};
+  const std::string t = render_metrics(in, rm);
+  const std::string requests =
+      "# HELP sphered_modbus_requests_total Modbus requests answered, by the request's function code.\n"
+      "# TYPE sphered_modbus_requests_total counter\n"
+      "sphered_modbus_requests_total{function=\"0x04\"} 12\n"
+      "sphered_modbus_requests_total{function=\"0x06\"} 3\n"
+      "sphered_modbus_requests_total{function=\"0x2B\"} 1\n"
+      "sphered_modbus_requests_total{function=\"0x83\"} 1\n"
+      "# HELP sphered_modbus_exceptions_total ";
+  EXPECT_NE(t.find(requests), std::string::npos) << t;
+  const std::string exceptions =
+      "# TYPE sphered_modbus_exceptions_total counter\n"
+      "sphered_modbus_exceptions_total{function=\"0x06\",exception=\"0x02\"} 2\n"
+      "sphered_modbus_exceptions_total{function=\"0x06\",exception=\"0x03\"} 1\n"
+      "sphered_modbus_exceptions_total{function=\"0x83\",exception=\"0x01\"} 1\n"
+      "# HELP ";
+  EXPECT_NE(t.find(exceptions), std::string::npos) << t;
+}
+
+TEST(HttpMetrics, ModbusFamiliesWithoutRequestsHaveNoSamples) {
+  // No request yet (or Modbus off): the families are declared, no series is
+  // invented (an unlabelled 0 would vanish once labelled series appear).
+  ResultMetrics rm;
+  const std::string t = render_metrics(MetricsInput{}, rm);
+  EXPECT_NE(t.find("# TYPE sphered_modbus_requests_total counter\n# HELP sphered_modbus_exceptions_total"),
+            std::string::npos)
+      << t;
+  EXPECT_NE(t.find("# TYPE sphered_modbus_exceptions_total counter\n# HELP sphered_http_requests_total"),
+            std::string::npos)
+      << t;
+  EXPECT_EQ(t.find("\nsphered_modbus_requests_total"), std::string::npos);
+  EXPECT_EQ(modbus_code(0x2B), "0x2B");
+  EXPECT_EQ(modbus_code(4), "0x04");
+}
+
 TEST(HttpMetrics, LastErrorsRecordChangesOnly) {
   ResultMetrics rm;
   PublishedResult r;

@@ -6,10 +6,13 @@
 #include <modbus/modbus.h>
 
 #include <atomic>
+#include <map>
 #include <thread>
+#include <utility>
 
 #include "modbus_test_util.hpp"
 #include "sphered/error.hpp"
+#include "modbus/mbap.hpp"
 #include "modbus/server.hpp"
 
 using namespace sphered;
@@ -172,6 +175,66 @@ TEST_F(ServerTest, LibmodbusClientReadsTheBlockAndTheMirror) {
   EXPECT_EQ(idstr, "sphered");
   // The connection survives exceptions.
   EXPECT_EQ(c.input(0, 1).size(), 1u);
+}
+
+// Per function code counters (read by /metrics): every answered request
+// under its function code byte, every exception under (function, exception);
+// a framing violation closes the connection and is no request. A second
+// thread reads stats() throughout: each copy must be one consistent moment
+// (the per-code counts sum to the totals).
+TEST_F(ServerTest, CountsRequestsAndExceptionsByFunctionCode) {
+  start();
+  std::atomic<bool> done{false};
+  std::atomic<std::uint64_t> snapshots{0}, inconsistent{0};
+  std::thread reader([&] {
+    while (!done) {
+      const ModbusServerStats s = server->stats();
+      std::uint64_t req = 0, exc = 0;
+      for (const auto& [fc, n] : s.requests_by_function) req += n;
+      for (const auto& [key, n] : s.exceptions_by_function) exc += n;
+      if (req != s.requests || exc != s.exceptions) ++inconsistent;
+      ++snapshots;
+    }
+  });
+  const std::int64_t t0 = now_realtime_ns();
+  RawClient c(port);
+  std::uint16_t tid = 0;
+  auto ask = [&](const Bytes& pdu) -> int {  // the reply's function byte, -1 if none
+    if (!c.send(mbap(++tid, pdu))) return -1;
+    const auto r = c.recv_frame();
+    return r && r->size() >= 8 ? (*r)[7] : -1;
+  };
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(ask(read_pdu(fc::read_input, 0, 10)), 0x04);
+  for (int i = 0; i < 2; ++i) EXPECT_EQ(ask(read_pdu(fc::read_holding, kMirrorBase, 4)), 0x03);
+  EXPECT_EQ(ask(read_pdu(fc::read_input, kInputCount - 2, 4)), 0x84);  // 02 illegal address
+  EXPECT_EQ(ask(read_pdu(fc::read_holding, 0, 0)), 0x83);              // 03 illegal quantity
+  EXPECT_EQ(ask({fc::write_single, 0, hr::control, 0, 0}), 0x06);      // a write that is applied
+  EXPECT_EQ(ask({fc::write_single, 0, 26, 0, 1}), 0x86);               // 02: not writable
+  EXPECT_EQ(ask({fc::write_single, 0, hr::control, 0x80, 0}), 0x86);   // 03: reserved control bit
+  EXPECT_EQ(ask({0x07}), 0x87);                                        // 01: unknown function
+  EXPECT_EQ(ask({0x83, 0, 0, 0, 1}), 0x83);  // an exception code sent as a request: 01 under 0x83
+  EXPECT_EQ(ask({fc::report_server_id}), 0x11);
+  // A PDU longer than its function code allows: closed, not counted.
+  ASSERT_TRUE(c.send(mbap(++tid, {fc::read_input, 0, 0, 0, 1, 0xFF})));
+  EXPECT_TRUE(c.closed_by_peer());
+  // Each reply leaves after its request was counted (process() counts before
+  // flush()), so the counts are final once the last reply is in.
+  done = true;
+  reader.join();
+  const ModbusServerStats s = server->stats();
+  const std::map<std::uint8_t, std::uint64_t> want_req{{0x03, 3}, {0x04, 4}, {0x06, 3},
+                                                       {0x07, 1}, {0x11, 1}, {0x83, 1}};
+  const std::map<std::pair<std::uint8_t, std::uint8_t>, std::uint64_t> want_ex{
+      {{0x03, 0x03}, 1}, {{0x04, 0x02}, 1}, {{0x06, 0x02}, 1}, {{0x06, 0x03}, 1}, {{0x07, 0x01}, 1}, {{0x83, 0x01}, 1}};
+  EXPECT_EQ(s.requests_by_function, want_req);
+  EXPECT_EQ(s.exceptions_by_function, want_ex);
+  EXPECT_EQ(s.requests, 13u);
+  EXPECT_EQ(s.exceptions, 6u);
+  EXPECT_EQ(s.connections_closed_protocol, 1u);
+  EXPECT_GE(s.last_request_realtime_ns, t0);
+  EXPECT_LE(s.last_request_realtime_ns, now_realtime_ns());
+  EXPECT_GT(snapshots.load(), 0u);
+  EXPECT_EQ(inconsistent.load(), 0u) << "a stats() copy mixed two moments";
 }
 
 TEST_F(ServerTest, TriggerHandshakeFromALibmodbusClient) {
