@@ -5,7 +5,8 @@
 # finds the ELF files with it), lintian, man-db (man --warnings); the bring-up
 # guide's arv-tool-0.8 is in aravis-tools-cli. The status page (src/http/):
 # libcpp-httplib-dev (Debian builds it as a library whose header needs the
-# OpenSSL, zlib and brotli headers); its tests: curl, chromium (headless), python3-pil.
+# OpenSSL, zlib and brotli headers); its tests: curl, chromium (headless), python3-pil,
+# python3-prometheus-client (its text-format parser reads /metrics).
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -20,4 +21,5 @@ $SUDO apt-get install -y -q --no-install-recommends \
   python3 python3-numpy python3-pymodbus python3-yaml python3-matplotlib python3-jsonschema \
   python3-serial-asyncio mbpoll clang clang-format-14 libclang-rt-14-dev \
   dpkg-dev file lintian man-db aravis-tools-cli \
-  libcpp-httplib-dev libssl-dev zlib1g-dev libbrotli-dev curl chromium python3-pil
+  libcpp-httplib-dev libssl-dev zlib1g-dev libbrotli-dev curl chromium python3-pil \
+  python3-prometheus-client

@@ -22,7 +22,9 @@ import threading
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from case_runner import Failure, check, run_cases  # noqa: E402
+import prom_text  # noqa: E402
 
 CONFIG = """
 calibration:
@@ -50,6 +52,7 @@ http:
   enabled: true
   port: {port}
 {http}
+{extra}
 """
 
 
@@ -62,11 +65,11 @@ def free_port():
 
 
 class Daemon:
-    def __init__(self, a, tmp, fps=10, http="", output=""):
+    def __init__(self, a, tmp, fps=10, http="", output="", extra=""):
         self.port = free_port()
         self.cfg = os.path.join(tmp, "sphered.yaml")
         with open(self.cfg, "w") as f:
-            f.write(CONFIG.format(fps=fps, port=self.port, http=http, output=output))
+            f.write(CONFIG.format(fps=fps, port=self.port, http=http, output=output, extra=extra))
         self.log = open(os.path.join(tmp, "stderr.log"), "w+")
         self.p = subprocess.Popen([a.sphered, "--config", self.cfg], stdout=subprocess.DEVNULL, stderr=self.log)
         self.base = f"http://127.0.0.1:{self.port}"
@@ -177,6 +180,7 @@ def case_endpoints(a, tmp):
         code, ctype, body = curl(d.base + "/metrics")
         check(code == 200 and ctype.startswith("text/plain") and "version=0.0.4" in ctype, f"/metrics: {code} {ctype}")
         text = body.decode()
+        validate_metrics(text)
         values = {}
         for line in text.splitlines():
             if line.startswith("#") or not line:
@@ -186,8 +190,12 @@ def case_endpoints(a, tmp):
         for k in ("sphered_frames_received_total", "sphered_frames_measured_total", "sphered_frames_dropped_total",
                   "sphered_frames_incomplete_total", "sphered_frames_corrupt_total", "sphered_camera_reconnects_total",
                   "sphered_processing_seconds_count", "sphered_latency_seconds_count", 'sphered_sphere_valid{id="0"}',
-                  'sphered_sphere_valid{id="1"}', 'sphered_latency_seconds_bucket{le="+Inf"}', "sphered_modbus_requests_total"):
+                  'sphered_sphere_valid{id="1"}', 'sphered_latency_seconds_bucket{le="+Inf"}'):
             check(k in values, f"/metrics lacks {k}")
+        # Modbus off: its families are declared, with no series.
+        for fam in ("sphered_modbus_requests_total", "sphered_modbus_exceptions_total"):
+            check(f"# TYPE {fam} counter" in text and not any(k.startswith(fam) for k in values),
+                  f"/metrics with Modbus disabled: {fam}")
         check(values["sphered_frames_measured_total"] > 0, "measured counter")
         check(values['sphered_sphere_valid{id="0"}'] == 1, "sphere 0 valid gauge")
         check(values['sphered_latency_seconds_bucket{le="+Inf"}'] == values["sphered_latency_seconds_count"], "histogram +Inf")
@@ -444,6 +452,193 @@ def case_annotate_replay(a, tmp):
     check(yellow > 100, f"no edge points drawn ({yellow} yellow px)")
 
 
+def validate_metrics(text):
+    """The whole /metrics text: the strict reader (prom_text.py) and Debian's
+    prometheus_client parser must both accept it and read the same samples.
+    Returns prom_text's families."""
+    try:
+        fams = prom_text.parse(text)
+    except prom_text.FormatError as e:
+        raise Failure(f"/metrics is not valid Prometheus text: {e}\n{text[:3000]}")
+    try:
+        from prometheus_client.parser import text_string_to_metric_families
+    except ModuleNotFoundError:
+        print("SKIP: python3-prometheus-client not installed (tools/install-deps.sh)")
+        sys.exit(77)
+    try:
+        theirs = {(smp.name, tuple(sorted(smp.labels.items()))): smp.value
+                  for fam in text_string_to_metric_families(text) for smp in fam.samples}
+    except ValueError as e:
+        raise Failure(f"prometheus_client refuses /metrics: {e}")
+    mine = {k: v for f in fams.values() for k, v in f.samples.items()}
+    same = mine.keys() == theirs.keys() and all(
+        mine[k] == theirs[k] or (mine[k] != mine[k] and theirs[k] != theirs[k]) for k in mine)
+    check(same, f"the two parsers read different samples: {set(mine.items()) ^ set(theirs.items())}")
+    return fams
+
+
+def modbus_series(fams):
+    """{function: n} and {(function, exception): n} from the Modbus families."""
+    req = {dict(lb)["function"]: v for (_, lb), v in fams["sphered_modbus_requests_total"].samples.items()}
+    exc = {(dict(lb)["function"], dict(lb)["exception"]): v
+           for (_, lb), v in fams["sphered_modbus_exceptions_total"].samples.items()}
+    return req, exc
+
+
+def pymodbus_client(port):
+    try:
+        from pymodbus.client import ModbusTcpClient
+    except ModuleNotFoundError as e:  # Debian 12's pymodbus imports pyserial-asyncio even for TCP
+        if e.name == "serial_asyncio":
+            import types
+            sys.modules["serial_asyncio"] = types.SimpleNamespace(create_serial_connection=None)
+            from pymodbus.client import ModbusTcpClient
+        elif e.name == "pymodbus":
+            print("SKIP: python3-pymodbus not installed (tools/install-deps.sh)")
+            sys.exit(77)
+        else:
+            raise
+    c = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
+    check(c.connect(), f"pymodbus cannot connect to port {port}")
+    return c
+
+
+def raw_modbus(port, frames):
+    """Sends MBAP frames one at a time on one connection; returns each reply's
+    bytes (b"" once the server has closed)."""
+    replies = []
+    with socket.create_connection(("127.0.0.1", port), timeout=3) as s:
+        for f in frames:
+            s.sendall(f)
+            buf = b""
+            while len(buf) < 6 or len(buf) < 6 + int.from_bytes(buf[4:6], "big"):
+                chunk = s.recv(512)
+                if not chunk:
+                    break
+                buf += chunk
+            replies.append(buf)
+    return replies
+
+
+def mbap(tid, pdu, unit=1):
+    return tid.to_bytes(2, "big") + b"\0\0" + (len(pdu) + 1).to_bytes(2, "big") + bytes([unit]) + bytes(pdu)
+
+
+def case_modbus_metrics(a, tmp):
+    """/metrics counts Modbus requests by function code and exceptions by
+    function and exception code, exactly as real clients sent them."""
+    need("curl")
+    need("mbpoll")
+    mport = free_port()
+    modbus = f"modbus:\n  enabled: true\n  listen: 127.0.0.1\n  port: {mport}\n"
+    with Daemon(a, tmp, extra=modbus) as d:
+        def metrics():
+            code, ctype, body = curl(d.base + "/metrics")
+            check(code == 200 and "version=0.0.4" in ctype, f"/metrics: {code} {ctype}")
+            return validate_metrics(body.decode())
+
+        req, exc = modbus_series(metrics())
+        check(req == {} and exc == {}, f"before any Modbus client: {req} {exc}")
+
+        c = pymodbus_client(mport)
+        want_req, want_exc = {}, {}
+
+        def sent(fn, exc_code=None):
+            want_req[fn] = want_req.get(fn, 0) + 1
+            if exc_code:
+                want_exc[(fn, exc_code)] = want_exc.get((fn, exc_code), 0) + 1
+
+        def expect(r, exc_code, what):
+            if exc_code is None:
+                check(not r.isError(), f"pymodbus {what}: {r}")
+            else:
+                check(r.isError() and getattr(r, "exception_code", None) == exc_code,
+                      f"pymodbus {what}: {r}, expected exception {exc_code}")
+
+        # pymodbus: good reads and writes, then illegal ones.
+        for _ in range(5):
+            expect(c.read_input_registers(0, 122, slave=1), None, "FC04 block")
+            sent("0x04")
+        for _ in range(3):
+            expect(c.read_holding_registers(1000, 10, slave=1), None, "FC03 mirror")
+            sent("0x03")
+        for v in (7, 8):  # holding register 3 is reserved: stored, no effect
+            expect(c.write_register(3, v, slave=1), None, "FC06 register 3")
+            sent("0x06")
+        expect(c.write_registers(3, [1, 2], slave=1), None, "FC16 registers 3-4")
+        sent("0x10")
+        expect(c.read_input_registers(400, 10, slave=1), 2, "FC04 past the last input register")
+        sent("0x04", "0x02")
+        expect(c.read_holding_registers(1000, 126, slave=1), 3, "FC03 of 126 registers")
+        sent("0x03", "0x03")
+        expect(c.write_register(26, 1, slave=1), 2, "FC06 to a register that is not writable")
+        sent("0x06", "0x02")
+        expect(c.write_register(0, 0x8000, slave=1), 3, "FC06 with a reserved control bit")
+        sent("0x06", "0x03")
+        for _ in range(2):
+            expect(c.read_coils(0, 8, slave=1), 1, "FC01 (no coils)")
+            sent("0x01", "0x01")
+        expect(c.read_discrete_inputs(0, 8, slave=1), 1, "FC02 (no discrete inputs)")
+        sent("0x02", "0x01")
+        c.close()
+
+        # mbpoll (libmodbus): one request per run.
+        def mbpoll(*args, ok=True):
+            r = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(mport), "-a", "1", "-0", "-1", "-o", "2", *args],
+                               capture_output=True, text=True, timeout=30)
+            check((r.returncode == 0) == ok, f"mbpoll {args}: exit {r.returncode}: {r.stdout[-300:]} {r.stderr[-300:]}")
+        mbpoll("-t", "3", "-r", "0", "-c", "10", "127.0.0.1")
+        sent("0x04")
+        mbpoll("-t", "4", "-r", "1000", "-c", "4", "127.0.0.1")
+        sent("0x03")
+        mbpoll("-t", "4", "-r", "3", "127.0.0.1", "9")
+        sent("0x06")
+        mbpoll("-t", "3", "-r", "403", "-c", "2", "127.0.0.1", ok=False)
+        sent("0x04", "0x02")
+        mbpoll("-t", "0", "-r", "0", "-c", "4", "127.0.0.1", ok=False)
+        sent("0x01", "0x01")
+
+        # Raw frames no client library sends: unknown function codes (one an
+        # exception code sent as a request), report server id, then a PDU
+        # longer than its function code allows, which closes the connection
+        # unanswered and is no request.
+        replies = raw_modbus(mport, [mbap(1, [0x41]), mbap(2, [0x83, 0, 0, 0, 1]), mbap(3, [0x11]),
+                                     mbap(4, [0x04, 0, 0, 0, 1, 0xFF])])
+        check(replies[0][7:9] == b"\xc1\x01" and replies[1][7:9] == b"\x83\x01", f"unknown functions: {replies[:2]}")
+        check(replies[2][7:8] == b"\x11" and replies[3] == b"", f"report server id / smuggled frame: {replies[2:]}")
+        sent("0x41", "0x01")
+        sent("0x83", "0x01")
+        sent("0x11")
+
+        req, exc = modbus_series(metrics())
+        want_req_f = {k: float(v) for k, v in want_req.items()}
+        want_exc_f = {k: float(v) for k, v in want_exc.items()}
+        check(req == want_req_f, f"requests by function: /metrics {req}, sent {want_req_f}")
+        check(exc == want_exc_f, f"exceptions by function: /metrics {exc}, sent {want_exc_f}")
+        s = d.status()["modbus"]
+        check(s["requests"] == sum(want_req.values()) and s["exceptions"] == sum(want_exc.values()),
+              f"status.json totals {s['requests']} / {s['exceptions']}")
+        check(s["requests_by_function"] == want_req, f"status.json by function: {s['requests_by_function']}")
+        nested = {}
+        for (fn, ex), n in want_exc.items():
+            nested.setdefault(fn, {})[ex] = n
+        check(s["exceptions_by_function"] == nested, f"status.json exceptions: {s['exceptions_by_function']}")
+        check(isinstance(s["last_request_unix_ms"], int) and abs(s["last_request_unix_ms"] / 1000 - time.time()) < 60,
+              f"last_request_unix_ms: {s['last_request_unix_ms']}")
+        code, _, html = curl(d.base + "/")
+        check(code == 200 and b"requests by function" in html, "the page does not show the counts by function")
+        print(f"sent and counted: requests {want_req}, exceptions {want_exc}")
+        check(d.stop() == 0, "clean exit")
+
+
+def case_prometheus_parser_self_test(a, tmp):
+    """The strict reader refuses broken texts (else the checks above prove nothing)."""
+    try:
+        prom_text.self_test()
+    except AssertionError as e:
+        raise Failure(str(e))
+
+
 CASES = {
     "endpoints": case_endpoints,
     "allow_list": case_allow_list,
@@ -452,6 +647,8 @@ CASES = {
     "hostile_clients": case_hostile_clients,
     "save_frames_replay": case_save_frames_replay,
     "annotate_replay": case_annotate_replay,
+    "modbus_metrics": case_modbus_metrics,
+    "prometheus_parser_self_test": case_prometheus_parser_self_test,
 }
 
 if __name__ == "__main__":
