@@ -316,6 +316,11 @@ void HttpServer::start() {
   svr.set_keep_alive_timeout(std::max<time_t>(1, im.cfg.timeout_ms / 1000));
   svr.set_keep_alive_max_count(100);
   svr.set_payload_max_length(0);  // GET only: no request body is ever read
+  // cpp-httplib writes the headers and the body of a response separately; with
+  // Nagle's algorithm the body then waits for the client's delayed ACK, ~40 ms
+  // for every /status.json and /metrics on a keep-alive connection (what a
+  // browser polling the page has; tools/sphered-fake-camera/poll_http.py).
+  svr.set_tcp_nodelay(true);
   svr.set_pre_routing_handler([&im](const httplib::Request& req, httplib::Response& res) {
     im.requests.fetch_add(1);
     if (!peer_allowed(im.cfg.allow, req.remote_addr)) {
