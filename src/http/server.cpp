@@ -185,8 +185,6 @@ struct HttpServer::Impl {
       const HttpModbusInfo m = sources.modbus();
       in.modbus_enabled = m.enabled;
       in.modbus_clients = m.clients_now;
-      in.modbus_requests = m.requests;
-      in.modbus_exceptions = m.exceptions;
       in.modbus_connections_refused = m.connections_refused;
       in.modbus_requests_by_fc = m.requests_by_fc;
       in.modbus_exceptions_by_fc = m.exceptions_by_fc;
@@ -280,6 +278,12 @@ struct HttpServer::Impl {
                      {"exceptions", m.exceptions},
                      {"last_request_unix_ms",
                       m.last_request_realtime_ns ? json(m.last_request_realtime_ns / 1'000'000) : json(nullptr)}};
+      // The counters of /metrics, keyed as its labels are: {"0x04": n}, {"0x06": {"0x02": n}}.
+      json by_fc = json::object(), ex_by_fc = json::object();
+      for (const auto& [fc, n] : m.requests_by_fc) by_fc[modbus_code(fc)] = n;
+      for (const auto& [key, n] : m.exceptions_by_fc) ex_by_fc[modbus_code(key.first)][modbus_code(key.second)] = n;
+      j["modbus"]["requests_by_function"] = by_fc;
+      j["modbus"]["exceptions_by_function"] = ex_by_fc;
     }
     json errs = json::array();
     for (const auto& e : metrics->last_errors())
@@ -312,6 +316,11 @@ void HttpServer::start() {
   svr.set_keep_alive_timeout(std::max<time_t>(1, im.cfg.timeout_ms / 1000));
   svr.set_keep_alive_max_count(100);
   svr.set_payload_max_length(0);  // GET only: no request body is ever read
+  // cpp-httplib writes the headers and the body of a response separately; with
+  // Nagle's algorithm the body then waits for the client's delayed ACK, ~40 ms
+  // for every /status.json and /metrics on a keep-alive connection (what a
+  // browser polling the page has; tools/sphered-fake-camera/poll_http.py).
+  svr.set_tcp_nodelay(true);
   svr.set_pre_routing_handler([&im](const httplib::Request& req, httplib::Response& res) {
     im.requests.fetch_add(1);
     if (!peer_allowed(im.cfg.allow, req.remote_addr)) {
