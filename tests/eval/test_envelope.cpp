@@ -255,10 +255,11 @@ TEST(Occlusion, NearTheFreeRimGateValidWithinThreeSigmaOrFlagged) {
   EXPECT_GT(invalid, 3);  // the gate is near
 }
 
-// Known to fail (issue #11 leftover, docs/accuracy.md): at 39-42 % hidden a
-// sphere comes out 0.17 mm (5.9 sigma, 39 %, free arc: both models of the arc
-// share the error) and 0.2-0.4 mm (4-4.5 sigma, 40-42 %, an edge-search blob
-// with 57-62 % of its rim solved by the cone) off as valid. Enable once fixed.
+// Known to fail (issue #11 leftover, docs/accuracy.md): at 39 % hidden one
+// free-arc sphere comes out 0.17 mm (5.9 sigma in z) off as valid; its two
+// models share the error, and its x / y sigma (0.002 mm) is far below every
+// other free arc's. 40-42 % pass since the edge-search partial rim is solved
+// by the tangent rays too. Enable once fixed.
 TEST(Occlusion, DISABLED_AtTheFreeRimGateValidWithinThreeSigmaOrFlagged) {
   int valid = 0, invalid = 0;
   expect_valid_within_3_sigma_or_flagged({0.39, 0.40, 0.42}, valid, invalid);
