@@ -118,9 +118,12 @@ std::string join(const std::vector<std::string>& v) {
 }
 
 // What can change while running, and what only at the next start.
-// output.save_frames and http own threads, folders and sockets set up at start.
+// output.save_frames and http own threads, folders and sockets set up at start;
+// output.registration_capture's pose and measurement files are opened at start
+// and written by the Modbus thread's capture handler.
 bool needs_restart(const std::string& section) {
-  return section == "camera" || section == "modbus" || section == "http" || section == "output.save_frames";
+  return section == "camera" || section == "modbus" || section == "http" || section == "output.save_frames" ||
+         section == "output.registration_capture";
 }
 
 }  // namespace

@@ -561,7 +561,7 @@ TEST_F(PlcStateTest, BaseFrameTargetBlocksValidOnlyWithPoseAndRegistration) {
     sm->on_result({store.publish(Measurement(m)), gate.observe()});
     const std::uint16_t* a = &sm->image()[kBaseTargetBase];
     EXPECT_EQ(a[bt::flags], bit(base_target_bit::configured));
-    for (std::uint16_t k = bt::position; k < bt::reserved_end; k += 2) EXPECT_TRUE(std::isnan(f(a, k))) << k;
+    for (std::uint16_t reg = bt::position; reg < bt::reserved_end; reg += 2) EXPECT_TRUE(std::isnan(f(a, reg))) << reg;
     EXPECT_EQ(get_u32(a + bt::seq_begin), get_u32(&sm->image()[ir::seq_begin]));
   }
   m.base_frame = true;

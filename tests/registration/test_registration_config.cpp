@@ -201,7 +201,7 @@ TEST(RegistrationConfig, TargetPoseToBaseComposesAndPropagatesBothCovariances) {
     for (int c = 0; c < 6; ++c) Cb(r, c) = base.covariance(r, c);
   // The composition: a point of the target lands where the two transforms,
   // applied one after the other, put it.
-  for (const Eigen::Vector3d x : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(70, 0, 0), Eigen::Vector3d(15, 48, -20)})
+  for (const Eigen::Vector3d& x : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(70, 0, 0), Eigen::Vector3d(15, 48, -20)})
     EXPECT_LT((Rb * x + tb - (reg.R * (Rt * x + tt) + reg.t_mm)).norm(), 1e-9);
   EXPECT_LT((Rb.transpose() * Rb - Eigen::Matrix3d::Identity()).norm(), 1e-12);
 

@@ -319,11 +319,16 @@ def case_reload_modbus_allow(a, tmp):
         held.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, 0, 2))
         check(len(held.recv(64)) >= 9, "no reply on the held connection")
         with open(d.config, "w") as f:
-            f.write(cfg("[10.0.0.0/8]", p=port + 1))
+            # and a capture file: opened at start, so it too waits for a restart
+            f.write(cfg("[10.0.0.0/8]", p=port + 1).replace("output:\n", f"output:\n  registration_capture: {tmp}/capture\n", 1))
         d.proc.send_signal(signal.SIGHUP)
         wait_until(lambda: "access lists reloaded" in d.stderr(), 5, "the access lists to be applied", d)
         err = d.stderr()
-        check("modbus changed: needs a restart" in err, "the port change is not named as needing a restart:\n" + err)
+        check(re.search(r"reload: modbus[,\s][^\n]*needs a restart", err),
+              "the port change is not named as needing a restart:\n" + err)
+        check(re.search(r"reload: [^\n]*output\.registration_capture[^\n]*needs a restart", err),
+              "the capture path change is not named as needing a restart:\n" + err)
+        check(not os.path.exists(os.path.join(tmp, "capture")), "the capture folder was set up on reload")
         held.settimeout(2)
         try:
             closed = held.recv(64) == b""
