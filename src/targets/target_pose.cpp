@@ -150,6 +150,121 @@ std::pair<double, double> scale_error_ppm(const TargetSpec& target, std::span<co
   return {1e6 * swe / sw, 1e6 / std::sqrt(sw)};
 }
 
+namespace {
+
+// The matched spheres a pose can use, the target's tolerances, and the
+// weighted fit of any subset of them.
+struct PoseProblem {
+  const TargetSpec& target;
+  const TargetMatch& match;
+  std::span<const MeasuredSphere> spheres;
+  double g2 = 0, k2 = 0;  // geometry variance (mm^2), outlier threshold (sigma^2)
+
+  const MeasuredSphere& measured(std::size_t k) const { return spheres[static_cast<std::size_t>(match.index[k])]; }
+  PoseFit fit_of(const std::vector<int>& ks) const {
+    std::vector<cv::Vec3d> P, Q;
+    std::vector<cv::Matx33d> Cv;
+    for (int k : ks) {
+      const MeasuredSphere& m = measured(static_cast<std::size_t>(k));
+      P.push_back(target.spheres_mm[static_cast<std::size_t>(k)]);
+      Q.push_back(m.position_mm);
+      Cv.push_back(*m.cov);
+    }
+    return fit_pose(P, Q, Cv, target.geometry_sigma_mm);
+  }
+  // Squared normalised distance of sphere k from where the pose `o` (fitted
+  // without it) puts it: its own covariance, the geometry's and the pose's.
+  double held_out_d2(const PoseFit& o, std::size_t k) const {
+    const Mat3 R = E(o.pose.rotation);
+    const Vec3 RP = R * E(target.spheres_mm[k]);
+    const Vec3 e = E(measured(k).position_mm) - (RP + E(o.pose.translation_mm));
+    Eigen::Matrix<double, 3, 6> J;
+    J.leftCols<3>() = -skew(RP);
+    J.rightCols<3>() = Mat3::Identity();
+    Mat6 Pc;
+    for (int a = 0; a < 6; ++a)
+      for (int b = 0; b < 6; ++b) Pc(a, b) = o.pose.covariance(a, b);
+    const Mat3 S = E(*measured(k).cov) + g2 * Mat3::Identity() + J * Pc * J.transpose();
+    return e.dot(S.ldlt().solve(e));
+  }
+};
+
+// What makes a pose impossible before any fit; "" when one can be tried.
+std::string no_pose_reason(const TargetSpec& target, const TargetMatch& match, std::span<const MeasuredSphere> spheres,
+                           TargetResult& r) {
+  if (match.matched == 0) return "not in view (fewer than 2 spheres match its distances)";
+  if (match.matched == 2) {
+    if (match.distance_only)
+      std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(target, match.index, spheres);
+    return match.distance_only ? "2 spheres in view: a distance, no pose (and no identities: which end is which)"
+                               : "2 spheres in view, and their distance matches more than one of the target's";
+  }
+  if (match.ambiguous) return "ambiguous: the measured spheres match this target's distances in more than one way";
+  return {};
+}
+
+// Leave-one-out test while a pose from the others remains possible: the
+// sphere furthest (in its own sigma) from the pose of the others goes when it
+// exceeds outlier_sigma, and the rest are fitted again.
+PoseFit leave_outliers_out(const PoseProblem& pb, std::vector<int>& use, TargetResult& r,
+                           std::vector<std::string>& left_out) {
+  PoseFit fit = pb.fit_of(use);
+  while (fit.ok && use.size() >= 4) {
+    double worst = -1;
+    std::size_t worst_i = 0;
+    for (std::size_t i = 0; i < use.size(); ++i) {
+      std::vector<int> others = use;
+      others.erase(others.begin() + static_cast<std::ptrdiff_t>(i));
+      const PoseFit o = pb.fit_of(others);
+      if (!o.ok) continue;
+      const std::size_t k = static_cast<std::size_t>(use[i]);
+      const double d2 = pb.held_out_d2(o, k);
+      r.spheres[k].residual_sigma = std::sqrt(d2);
+      if (d2 > worst) worst = d2, worst_i = i;
+    }
+    if (!(worst > pb.k2)) break;
+    const std::size_t k = static_cast<std::size_t>(use[worst_i]);
+    r.spheres[k].outlier = true;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "sphere %zu moved or damaged (%.1f sigma off the others)", k, std::sqrt(worst));
+    left_out.emplace_back(buf);
+    use.erase(use.begin() + static_cast<std::ptrdiff_t>(worst_i));
+    fit = pb.fit_of(use);
+  }
+  return fit;
+}
+
+// Per-sphere residuals against the final pose (outliers keep theirs too), the
+// RMS, and the scale check from the spheres used.
+void record_residuals(const PoseProblem& pb, const PoseFit& fit, const std::vector<int>& use, TargetResult& r) {
+  const std::size_t n = pb.target.spheres_mm.size();
+  double ss = 0;
+  for (std::size_t i = 0; i < use.size(); ++i) {
+    const std::size_t k = static_cast<std::size_t>(use[i]);
+    TargetSphereMatch& s = r.spheres[k];
+    s.used = true;
+    s.residual_mm = fit.residual_mm[i];
+    ss += fit.residual_mm[i].dot(fit.residual_mm[i]);
+    if (use.size() == 3) {
+      // No leave-one-out with 3: the full fit's normalised residual.
+      const Vec3 e = E(fit.residual_mm[i]);
+      const Mat3 S = E(*pb.measured(k).cov) + pb.g2 * Mat3::Identity();
+      s.residual_sigma = std::sqrt(e.dot(S.ldlt().solve(e)));
+    }
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!r.spheres[k].outlier) continue;
+    r.spheres[k].residual_mm =
+        pb.measured(k).position_mm - (fit.pose.rotation * pb.target.spheres_mm[k] + fit.pose.translation_mm);
+  }
+  r.rms_mm = std::sqrt(ss / static_cast<double>(use.size()));
+  std::vector<int> used_index(n, -1);
+  for (int k : use) used_index[static_cast<std::size_t>(k)] = pb.match.index[static_cast<std::size_t>(k)];
+  std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(pb.target, used_index, pb.spheres);
+}
+
+}  // namespace
+
 TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, std::span<const MeasuredSphere> spheres) {
   TargetResult r;
   r.name = target.name;
@@ -159,22 +274,7 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
   if (match.matched >= 3 && !match.ambiguous)
     for (std::size_t k = 0; k < n; ++k)
       if (match.index[k] >= 0) r.spheres[k].id = spheres[static_cast<std::size_t>(match.index[k])].id;
-  if (match.matched == 0) {
-    r.reason = "not in view (fewer than 2 spheres match its distances)";
-    return r;
-  }
-  if (match.matched == 2) {
-    if (match.distance_only) {
-      std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(target, match.index, spheres);
-    }
-    r.reason = match.distance_only ? "2 spheres in view: a distance, no pose (and no identities: which end is which)"
-                                   : "2 spheres in view, and their distance matches more than one of the target's";
-    return r;
-  }
-  if (match.ambiguous) {
-    r.reason = "ambiguous: the measured spheres match this target's distances in more than one way";
-    return r;
-  }
+  if (r.reason = no_pose_reason(target, match, spheres, r); !r.reason.empty()) return r;
   // The scale check needs distances, not a pose: from every matched sphere
   // until a pose says which ones to leave out.
   std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(target, match.index, spheres);
@@ -190,62 +290,16 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
     else
       ++no_cov;
   }
-  const auto fit_of = [&](const std::vector<int>& ks) {
-    std::vector<cv::Vec3d> P, Q;
-    std::vector<cv::Matx33d> Cv;
-    for (int k : ks) {
-      const MeasuredSphere& m = spheres[static_cast<std::size_t>(match.index[static_cast<std::size_t>(k)])];
-      P.push_back(target.spheres_mm[static_cast<std::size_t>(k)]);
-      Q.push_back(m.position_mm);
-      Cv.push_back(*m.cov);
-    }
-    return fit_pose(P, Q, Cv, target.geometry_sigma_mm);
-  };
   if (use.size() < 3) {
     r.reason = std::to_string(match.matched) + " spheres matched, but " + std::to_string(no_cov) +
                " have no uncertainty (sigma): a pose needs 3 with a covariance to be weighted and to report its own "
                "uncertainty";
     return r;
   }
-  const double g2 = target.geometry_sigma_mm * target.geometry_sigma_mm;
-  const double k2 = target.outlier_sigma * target.outlier_sigma;
+  const PoseProblem pb{target, match, spheres, target.geometry_sigma_mm * target.geometry_sigma_mm,
+                       target.outlier_sigma * target.outlier_sigma};
   std::vector<std::string> left_out;
-  PoseFit fit = fit_of(use);
-  // Leave-one-out test while a pose from the others remains possible.
-  while (fit.ok && use.size() >= 4) {
-    double worst = -1;
-    std::size_t worst_i = 0;
-    std::vector<double> d2(use.size(), 0);
-    for (std::size_t i = 0; i < use.size(); ++i) {
-      std::vector<int> others = use;
-      others.erase(others.begin() + static_cast<std::ptrdiff_t>(i));
-      const PoseFit o = fit_of(others);
-      const std::size_t k = static_cast<std::size_t>(use[i]);
-      const MeasuredSphere& m = spheres[static_cast<std::size_t>(match.index[k])];
-      if (!o.ok) continue;
-      const Mat3 R = E(o.pose.rotation);
-      const Vec3 RP = R * E(target.spheres_mm[k]);
-      const Vec3 e = E(m.position_mm) - (RP + E(o.pose.translation_mm));
-      Eigen::Matrix<double, 3, 6> J;
-      J.leftCols<3>() = -skew(RP);
-      J.rightCols<3>() = Mat3::Identity();
-      Mat6 Pc;
-      for (int a = 0; a < 6; ++a)
-        for (int b = 0; b < 6; ++b) Pc(a, b) = o.pose.covariance(a, b);
-      const Mat3 S = E(*m.cov) + g2 * Mat3::Identity() + J * Pc * J.transpose();
-      d2[i] = e.dot(S.ldlt().solve(e));
-      r.spheres[k].residual_sigma = std::sqrt(d2[i]);
-      if (d2[i] > worst) worst = d2[i], worst_i = i;
-    }
-    if (!(worst > k2)) break;
-    const std::size_t k = static_cast<std::size_t>(use[worst_i]);
-    r.spheres[k].outlier = true;
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "sphere %zu moved or damaged (%.1f sigma off the others)", k, std::sqrt(worst));
-    left_out.emplace_back(buf);
-    use.erase(use.begin() + static_cast<std::ptrdiff_t>(worst_i));
-    fit = fit_of(use);
-  }
+  const PoseFit fit = leave_outliers_out(pb, use, r, left_out);
   if (!fit.ok) {
     r.reason = fit.reason;
     return r;
@@ -253,34 +307,10 @@ TargetResult solve_target(const TargetSpec& target, const TargetMatch& match, st
   r.pose = fit.pose;
   r.chi2 = fit.chi2;
   r.spheres_used = static_cast<int>(use.size());
-  double ss = 0;
-  for (std::size_t i = 0; i < use.size(); ++i) {
-    const std::size_t k = static_cast<std::size_t>(use[i]);
-    TargetSphereMatch& s = r.spheres[k];
-    s.used = true;
-    s.residual_mm = fit.residual_mm[i];
-    ss += fit.residual_mm[i].dot(fit.residual_mm[i]);
-    if (use.size() == 3) {
-      // No leave-one-out with 3: the full fit's normalised residual.
-      const MeasuredSphere& m = spheres[static_cast<std::size_t>(match.index[k])];
-      const Vec3 e = E(fit.residual_mm[i]);
-      const Mat3 S = E(*m.cov) + g2 * Mat3::Identity();
-      s.residual_sigma = std::sqrt(e.dot(S.ldlt().solve(e)));
-    }
-  }
-  // Outliers keep their residual against the final pose.
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!r.spheres[k].outlier) continue;
-    const MeasuredSphere& m = spheres[static_cast<std::size_t>(match.index[k])];
-    r.spheres[k].residual_mm = m.position_mm - (fit.pose.rotation * target.spheres_mm[k] + fit.pose.translation_mm);
-  }
-  r.rms_mm = std::sqrt(ss / static_cast<double>(use.size()));
-  std::vector<int> used_index(n, -1);
-  for (int k : use) used_index[static_cast<std::size_t>(k)] = match.index[static_cast<std::size_t>(k)];
-  std::tie(r.scale_error_ppm, r.scale_sigma_ppm) = scale_error_ppm(target, used_index, spheres);
+  record_residuals(pb, fit, use, r);
   // With 3 spheres (3 degrees of freedom left) a moved sphere shows only in
   // the fit as a whole.
-  if (use.size() == 3 && fit.chi2 > k2) {
+  if (use.size() == 3 && fit.chi2 > pb.k2) {
     // The geometry is inconsistent: no calibration signal in its distances.
     r.scale_error_ppm = r.scale_sigma_ppm = std::numeric_limits<double>::quiet_NaN();
     char buf[200];

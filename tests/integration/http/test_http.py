@@ -13,6 +13,7 @@ Exit 0 = pass, 1 = fail, 77 = skipped.
 import glob
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -55,6 +56,19 @@ http:
 {extra}
 """
 
+
+
+def _input_count():
+    """The number of input registers, from the map itself (src/modbus/register_map.hpp): blocks get appended."""
+    hdr = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "src", "modbus", "register_map.hpp")
+    with open(hdr) as f:
+        m = re.search(r"kInputCount\s*=\s*(\d+)", f.read())
+    if not m:
+        raise SystemExit(f"kInputCount not found in {hdr}")
+    return int(m.group(1))
+
+
+INPUT_COUNT = _input_count()
 
 def free_port():
     s = socket.socket()
@@ -567,7 +581,7 @@ def case_modbus_metrics(a, tmp):
             sent("0x06")
         expect(c.write_registers(3, [1, 2], slave=1), None, "FC16 registers 3-4")
         sent("0x10")
-        expect(c.read_input_registers(400, 10, slave=1), 2, "FC04 past the last input register")
+        expect(c.read_input_registers(INPUT_COUNT - 4, 10, slave=1), 2, "FC04 past the last input register")
         sent("0x04", "0x02")
         expect(c.read_holding_registers(1000, 126, slave=1), 3, "FC03 of 126 registers")
         sent("0x03", "0x03")
@@ -593,7 +607,7 @@ def case_modbus_metrics(a, tmp):
         sent("0x03")
         mbpoll("-t", "4", "-r", "3", "127.0.0.1", "9")
         sent("0x06")
-        mbpoll("-t", "3", "-r", "403", "-c", "2", "127.0.0.1", ok=False)
+        mbpoll("-t", "3", "-r", str(INPUT_COUNT - 1), "-c", "2", "127.0.0.1", ok=False)
         sent("0x04", "0x02")
         mbpoll("-t", "0", "-r", "0", "-c", "4", "127.0.0.1", ok=False)
         sent("0x01", "0x01")
