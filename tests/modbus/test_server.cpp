@@ -196,6 +196,9 @@ TEST_F(ServerTest, CountsRequestsAndExceptionsByFunctionCode) {
       ++snapshots;
     }
   });
+  // The requests take ~10 ms: let the reader be running before they start
+  // (on a loaded machine it may not be scheduled until they are over).
+  while (snapshots.load() == 0) std::this_thread::yield();
   const std::int64_t t0 = now_realtime_ns();
   RawClient c(port);
   std::uint16_t tid = 0;
