@@ -2,6 +2,8 @@
 named case in a scratch directory with the pass / fail exit code ctest reads
 (0 pass, 1 fail; a case may exit 77 itself to be reported as skipped)."""
 import argparse
+import socket
+import struct
 import sys
 import tempfile
 
@@ -33,3 +35,24 @@ def run_cases(cases, tmp_prefix, extra_args=()):
             return 1
     print(f"PASS {a.case}")
     return 0
+
+
+def free_port():
+    """A TCP port on 127.0.0.1 that nothing listens on (the kernel's choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def read_input_registers(port, address, count):
+    """One raw Modbus TCP FC04 request (MBAP framing by hand: no client library needed)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as c:
+        c.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, address, count))
+        data = b""
+        while len(data) < 9 + 2 * count:
+            chunk = c.recv(1024)
+            check(chunk, "Modbus connection closed early")
+            data += chunk
+    _, _, _, _, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
+    check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
+    return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))

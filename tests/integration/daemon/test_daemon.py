@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from case_runner import Failure, check, run_cases
+from case_runner import Failure, check, free_port, read_input_registers, run_cases
 
 CALIBRATION = """
 calibration:
@@ -333,25 +333,8 @@ def case_sim_measures_truth(a, tmp):
     check(max(xs) - min(xs) > 2.0, "the sphere did not move between results")
 
 
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def read_input_registers(port, address, count):
-    """One raw Modbus TCP FC04 request (MBAP framing by hand: no client library needed)."""
-    import struct
-    with socket.create_connection(("127.0.0.1", port), timeout=2) as c:
-        c.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, address, count))
-        data = b""
-        while len(data) < 9 + 2 * count:
-            chunk = c.recv(1024)
-            check(chunk, "Modbus connection closed early")
-            data += chunk
-    tid, proto, length, unit, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
-    check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
-    return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))
 
 
 def case_modbus_serves_results(a, tmp):

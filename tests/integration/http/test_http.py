@@ -24,7 +24,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from case_runner import Failure, check, run_cases  # noqa: E402
+from case_runner import Failure, check, free_port, run_cases  # noqa: E402
 import prom_text  # noqa: E402
 
 CONFIG = """
@@ -70,12 +70,6 @@ def _input_count():
 
 INPUT_COUNT = _input_count()
 
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 class Daemon:

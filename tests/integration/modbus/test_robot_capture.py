@@ -18,7 +18,6 @@ import struct
 import subprocess
 import sys
 import tempfile
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from test_modbus_clients import (CB_TRIGGER, CB_TRIGGER_ENABLE, ST_ACK, ST_BUSY, ST_READY, Daemon, Failure, Plc,  # noqa: E402

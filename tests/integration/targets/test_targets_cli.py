@@ -9,8 +9,6 @@ import json
 import math
 import os
 import signal
-import socket
-import struct
 import time
 import subprocess
 import sys
@@ -28,13 +26,8 @@ camera:
 GOOD = "  - name: plate\n    spheres: [[0, 0, 0], [70, 0, 0], [15, 48, 0]]\n"
 
 
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
+from case_runner import Failure, check, free_port, read_input_registers  # noqa: E402
 
 
 def run(*args):
@@ -82,24 +75,8 @@ def case_teach_arguments(a, tmp):
     check(r.returncode == 1 and "usable frame" in r.stderr, f"no frames: exit {r.returncode}: {r.stderr!r}")
 
 
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def read_input_registers(port, address, count):
-    """One raw Modbus TCP FC04 request (MBAP framing by hand)."""
-    with socket.create_connection(("127.0.0.1", port), timeout=2) as c:
-        c.sendall(struct.pack(">HHHBBHH", 1, 0, 6, 1, 4, address, count))
-        data = b""
-        while len(data) < 9 + 2 * count:
-            chunk = c.recv(1024)
-            check(chunk, "Modbus connection closed early")
-            data += chunk
-    _, _, _, _, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
-    check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
-    return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))
 
 
 GEOMETRY = [[0, 0, 0], [83, 0, 0], [20, 62, 0], [50, 25, 40]]
