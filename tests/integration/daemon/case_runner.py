@@ -2,6 +2,8 @@
 named case in a scratch directory with the pass / fail exit code ctest reads
 (0 pass, 1 fail; a case may exit 77 itself to be reported as skipped)."""
 import argparse
+import json
+import os
 import socket
 import struct
 import sys
@@ -56,3 +58,17 @@ def read_input_registers(port, address, count):
     _, _, _, _, fc, nbytes = struct.unpack(">HHHBBB", data[:9])
     check(fc == 4 and nbytes == 2 * count, f"Modbus reply fc={fc} bytes={nbytes}")
     return list(struct.unpack(f">{count}H", data[9:9 + 2 * count]))
+
+
+def load_schema(a):
+    """The JSON Lines schema (docs/jsonl.schema.json) as a validator; exits 77
+    (skipped) without python3-jsonschema."""
+    try:
+        import jsonschema
+    except ImportError:
+        print("python3-jsonschema is not installed", file=sys.stderr)
+        sys.exit(77)
+    with open(os.path.join(a.source_dir, "docs", "jsonl.schema.json")) as f:
+        schema = json.load(f)
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)

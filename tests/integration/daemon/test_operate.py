@@ -16,20 +16,8 @@ import subprocess
 import sys
 import time
 
-from case_runner import Failure, check, run_cases
+from case_runner import Failure, check, load_schema, run_cases
 from test_daemon import Daemon, NotifySocket, free_port, read_input_registers, sim_config
-
-
-def load_schema(a):
-    try:
-        import jsonschema
-    except ImportError:
-        print("python3-jsonschema is not installed", file=sys.stderr)
-        sys.exit(77)
-    with open(os.path.join(a.source_dir, "docs", "jsonl.schema.json")) as f:
-        schema = json.load(f)
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
 
 
 def read_lines(path):

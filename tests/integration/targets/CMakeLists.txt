@@ -3,7 +3,8 @@
 set(_py /usr/bin/python3)
 foreach(case too_few_spheres duplicate_geometries teach_arguments daemon_identifies_target)
   add_test(NAME targets.${case}
-    COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_targets_cli.py --sphered $<TARGET_FILE:sphered> ${case})
+    COMMAND ${_py} ${CMAKE_CURRENT_SOURCE_DIR}/test_targets_cli.py --sphered $<TARGET_FILE:sphered>
+            --source-dir ${PROJECT_SOURCE_DIR} ${case})
   set_tests_properties(targets.${case} PROPERTIES LABELS "integration" TIMEOUT 60)
 endforeach()
 

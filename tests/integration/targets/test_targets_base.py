@@ -22,14 +22,12 @@ log says what was applied, the new target is identified in the next lines,
 with its base-frame pose, and Modbus serves it, without a restart.
 Exit 0 = pass, 1 = fail, 77 = skipped (no jsonschema / pymodbus).
 """
-import argparse
 import json
 import math
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -83,21 +81,7 @@ SIG_REG_T_MM = 0.0002
 
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
-from case_runner import Failure, check, free_port  # noqa: E402
-
-
-
-
-def load_schema(a):
-    try:
-        import jsonschema
-    except ImportError:
-        print("python3-jsonschema is not installed", file=sys.stderr)
-        sys.exit(77)
-    with open(os.path.join(a.source_dir, "docs", "jsonl.schema.json")) as f:
-        schema = json.load(f)
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
+from case_runner import Failure, check, free_port, load_schema, run_cases  # noqa: E402
 
 
 def matrix_yaml(m):
@@ -399,25 +383,7 @@ def case_reload_applies_targets(a, tmp):
           f"identified; base-frame |error|/sigma max {np.abs(np.array(stats)).max():.2f}")
 
 
-def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--sphered", required=True)
-    p.add_argument("--source-dir", required=True)
-    p.add_argument("case")
-    a = p.parse_args()
-    fn = globals().get("case_" + a.case)
-    if not fn:
-        print(f"unknown case {a.case}")
-        return 1
-    with tempfile.TemporaryDirectory() as tmp:
-        try:
-            fn(a, tmp)
-        except Failure as e:
-            print(f"FAIL: {e}")
-            return 1
-    print("PASS")
-    return 0
-
+CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cases(CASES, "sphered-tbase-"))

@@ -4,7 +4,6 @@ exit 2 and a message naming the key (or option), the value and the rule.
 
     test_targets_cli.py --sphered PATH CASE
 """
-import argparse
 import json
 import math
 import os
@@ -12,7 +11,6 @@ import signal
 import time
 import subprocess
 import sys
-import tempfile
 
 CONFIG = """calibration:
   camera_matrix: [[2303.0, 0, 1344.9], [0, 2303.6, 1011.0], [0, 0, 1]]
@@ -27,7 +25,7 @@ GOOD = "  - name: plate\n    spheres: [[0, 0, 0], [70, 0, 0], [15, 48, 0]]\n"
 
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
-from case_runner import Failure, check, free_port, read_input_registers  # noqa: E402
+from case_runner import check, free_port, read_input_registers, run_cases  # noqa: E402
 
 
 def run(*args):
@@ -167,24 +165,7 @@ modbus:
             check(abs(dist["d"] - want) < 1.0, f"frame {r['seq']}: distance {dist} vs nominal {want:.3f}")
 
 
-def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--sphered", required=True)
-    p.add_argument("case")
-    a = p.parse_args()
-    fn = globals().get("case_" + a.case)
-    if not fn:
-        print(f"unknown case {a.case}")
-        return 1
-    with tempfile.TemporaryDirectory() as tmp:
-        try:
-            fn(a, tmp)
-        except Failure as e:
-            print(f"FAIL: {e}")
-            return 1
-    print("PASS")
-    return 0
-
+CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cases(CASES, "sphered-tcli-"))
