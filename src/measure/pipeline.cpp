@@ -515,9 +515,11 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
     sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
   }
   if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
+  // Solved from the rays of a partial rim (not from its ellipse).
+  const bool from_arc = partial && method == CenterMethod::tangent;
   r.center_px = sol.center_px;
   r.position_mm = sol.position_mm;
-  if (partial && method == CenterMethod::tangent) {
+  if (from_arc) {
     const double shape = arc_shape_error_px(inliers, sol.position_mm, params_.radius_mm, camera_);
     if (!(shape <= params_.max_shape_error_px))
       return reject("not sphere-shaped: the free arc lies " + std::to_string(shape) +
@@ -543,20 +545,18 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
                   " % of the rim is free (< " +
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
   // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
-  const SphereSigma sg =
-      partial && method == CenterMethod::tangent
-          ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
-          : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
+  SphereSigma sg = from_arc
+                       ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
+                       : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
   if (!sg.ok) return reject("no uncertainty: the fit's covariance is degenerate");
-  SphereSigma sgi = sg;
-  if (partial && method == CenterMethod::tangent) {
+  if (from_arc) {
     const double birge = split_arc_ratio(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points);
     if (birge > 1) {
       const double k = std::sqrt(birge);
-      sgi.sigma_px *= k;
-      sgi.sigma_mm *= k;
-      sgi.sigma_3d_mm *= k;
-      sgi.cov_mm *= birge;
+      sg.sigma_px *= k;
+      sg.sigma_mm *= k;
+      sg.sigma_3d_mm *= k;
+      sg.cov_mm *= birge;
     }
   }
   if (bf.arc.occluded) {
@@ -567,30 +567,29 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
     // tests/app/test_real_frames.cpp whose free-arc answer is good.
     const SphereSolution cone = solve_sphere(CenterMethod::cone, fit.conic, inliers, camera_, params_.radius_mm);
     const ModelAgreement agree =
-        cone.ok ? check_model_agreement(sol.position_mm, sgi, cone.position_mm,
+        cone.ok ? check_model_agreement(sol.position_mm, sg, cone.position_mm,
                                         propagate_sphere_sigma(fit.ellipse, fit.param_cov, CenterMethod::cone, camera_,
                                                                params_.radius_mm),
                                         camera_)
                 : ModelAgreement{};
     if (!agree.ok) return reject("partially occluded: no ellipse fit of the free arc to check the sphere fit against");
-    sgi = agree.widened;
+    sg = agree.widened;
   }
   // A sphere found by the edge search on part of its rim (clutter: the rest
   // has no contrast) is solved from the tangent rays too, but its sigma is the
   // larger of that and the ellipse fit's own, propagated: on a textured
   // background neither alone covered the errors (tests/eval, Clutter.*).
-  if (partial && method == CenterMethod::tangent && !bf.arc.occluded) {
+  if (from_arc && !bf.arc.occluded) {
     const SphereSigma se =
         propagate_sphere_sigma(fit.ellipse, fit.param_cov, params_.center_method, camera_, params_.radius_mm);
-    if (se.ok && se.sigma_3d_mm > sgi.sigma_3d_mm) sgi = se;
+    if (se.ok && se.sigma_3d_mm > sg.sigma_3d_mm) sg = se;
   }
-  const SphereSigma& sgf = sgi;
-  r.sigma_px = sgf.sigma_px;
-  r.sigma_mm = sgf.sigma_mm;
-  r.sigma_3d_mm = sgf.sigma_3d_mm;
-  r.cov_mm = sgf.cov_mm;
-  if (!(sgf.sigma_3d_mm <= params_.max_sigma_mm))
-    return reject("too uncertain: 3D 1 sigma " + std::to_string(sgf.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
+  r.sigma_px = sg.sigma_px;
+  r.sigma_mm = sg.sigma_mm;
+  r.sigma_3d_mm = sg.sigma_3d_mm;
+  r.cov_mm = sg.cov_mm;
+  if (!(sg.sigma_3d_mm <= params_.max_sigma_mm))
+    return reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
   r.valid = true;
   m.spheres.push_back(r);
 

@@ -36,6 +36,17 @@ void print(const EnvelopeRun& r) {
       s.norm_rms_px, 100 * s.within_3sigma);
 }
 
+// Spheres with `share` of their rim hidden by a straight-edged object of grey
+// `level`, 5 frames (the occlusion tests' condition; its seed from both).
+EnvelopeCondition occluded(double share, double level) {
+  EnvelopeCondition c = base("occluded " + std::to_string(int(100 * share)) + " %, level " + std::to_string(int(level)),
+                             10 + static_cast<std::uint64_t>(100 * share + level));
+  c.occlusion = share;
+  c.occluder_level = level;
+  c.frames = 5;
+  return c;
+}
+
 // Every sphere valid, and |error| / sigma per axis honest: RMS in [0.7, 1.5]
 // and at least 95 % within 3 sigma.
 void expect_honest(const EnvelopeCondition& c) {
@@ -183,12 +194,7 @@ TEST(Uncertainty, MaxSigmaTurnsUncertainSpheresInvalid) {
 TEST(Occlusion, FreeArcMeasuredWithinItsSigmaAndTheBound) {
   for (double share : {0.2, 0.35}) {
     for (double level : {0.0, 70.0}) {  // darker than the background, and brighter
-      EnvelopeCondition c =
-          base("occluded " + std::to_string(int(100 * share)) + " %, level " + std::to_string(int(level)),
-               10 + static_cast<std::uint64_t>(100 * share + level));
-      c.occlusion = share;
-      c.occluder_level = level;
-      c.frames = 5;
+      const EnvelopeCondition c = occluded(share, level);
       const EnvelopeRun r = run_envelope_condition(c);
       print(r);
       const EnvelopeStats& s = r.stats;
@@ -212,12 +218,7 @@ namespace {
 void expect_valid_within_3_sigma_or_flagged(std::initializer_list<double> shares, int& valid, int& invalid) {
   for (double share : shares) {
     for (double level : {0.0, 70.0}) {
-      EnvelopeCondition c =
-          base("occluded " + std::to_string(int(100 * share)) + " %, level " + std::to_string(int(level)),
-               10 + static_cast<std::uint64_t>(100 * share + level));
-      c.occlusion = share;
-      c.occluder_level = level;
-      c.frames = 5;
+      const EnvelopeCondition c = occluded(share, level);
       const EnvelopeRun r = run_envelope_condition(c);
       print(r);
       for (const SphereOutcome& o : r.spheres) {
