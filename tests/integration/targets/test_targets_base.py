@@ -22,11 +22,9 @@ log says what was applied, the new target is identified in the next lines,
 with its base-frame pose, and Modbus serves it, without a restart.
 Exit 0 = pass, 1 = fail, 77 = skipped (no jsonschema / pymodbus).
 """
-import json
 import math
 import os
 import signal
-import subprocess
 import sys
 import time
 
@@ -82,6 +80,8 @@ SIG_REG_T_MM = 0.0002
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
 from case_runner import Failure, check, free_port, load_schema, run_cases  # noqa: E402
+from test_daemon import Daemon  # noqa: E402
+from test_operate import lines_in, wait_until  # noqa: E402
 
 
 def matrix_yaml(m):
@@ -127,48 +127,6 @@ def target_yaml(name, geometry):
     # geometry_sigma_mm: 0 because the simulator draws the balls exactly at the
     # nominal geometry (as tests/measure/test_targets_rendered.cpp does).
     return f"  - name: {name}\n    spheres: {geometry}\n    geometry_sigma_mm: 0\n"
-
-
-class Daemon:
-    def __init__(self, exe, cfg_path, tmp):
-        self.log_path = os.path.join(tmp, "sphered.log")
-        self.log = open(self.log_path, "w")
-        self.p = subprocess.Popen([exe, "--config", cfg_path], stdout=subprocess.DEVNULL, stderr=self.log)
-
-    def log_text(self):
-        self.log.flush()
-        with open(self.log_path) as f:
-            return f.read()
-
-    def stop(self):
-        self.p.send_signal(signal.SIGTERM)
-        try:
-            return self.p.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-            return -999
-
-    def kill(self):
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait()
-
-
-def lines_in(path):
-    if not os.path.exists(path):
-        return []
-    with open(path) as f:
-        return [json.loads(l) for l in f.read().split("\n") if l.strip()]
-
-
-def wait_until(pred, seconds, what, d):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        if pred():
-            return
-        check(d.p.poll() is None, f"sphered exited ({d.p.returncode}) waiting for {what}:\n{d.log_text()[-2000:]}")
-        time.sleep(0.1)
-    raise Failure(f"timed out waiting for {what}:\n{d.log_text()[-2000:]}")
 
 
 def quat_to_matrix(q):
@@ -295,16 +253,14 @@ def write(path, text):
 def case_base_frame_pose(a, tmp):
     v = load_schema(a)
     out, port = os.path.join(tmp, "results.jsonl"), free_port()
-    path = os.path.join(tmp, "sphered.yaml")
-    write(path, config(out, port, target_yaml("plate", GEOMETRY), registration=True))
-    d = Daemon(a.sphered, path, tmp)
+    d = Daemon(a.sphered, config(out, port, target_yaml("plate", GEOMETRY), registration=True), tmp)
     try:
         wait_until(lambda: len(lines_in(out)) >= 12, 30, "12 result lines", d)
         cr, br = read_blocks(port)
-        rc = d.stop()
+        rc, _ = d.stop()
+        check(rc == 0, f"exit {rc}: {d.stderr()[-2000:]}")
     finally:
         d.kill()
-    check(rc == 0, f"exit {rc}: {d.log_text()[-2000:]}")
     lines = lines_in(out)
     stats = []
     for r in lines:
@@ -326,9 +282,7 @@ def case_base_frame_pose(a, tmp):
 def case_reload_applies_targets(a, tmp):
     v = load_schema(a)
     out, port = os.path.join(tmp, "results.jsonl"), free_port()
-    path = os.path.join(tmp, "sphered.yaml")
-    write(path, config(out, port, target_yaml("bar", NOT_IN_VIEW), registration=False))
-    d = Daemon(a.sphered, path, tmp)
+    d = Daemon(a.sphered, config(out, port, target_yaml("bar", NOT_IN_VIEW), registration=False), tmp)
     try:
         wait_until(lambda: len(lines_in(out)) >= 5, 30, "5 result lines", d)
         before = lines_in(out)
@@ -342,11 +296,11 @@ def case_reload_applies_targets(a, tmp):
         check(br[2] == 0b100, f"before reload: base-frame target block flags {br[2]:#06x}, want configured only")
         check(all(math.isnan(x) for x in modbus_floats(br[4:36])), "before reload: base-frame block not NaN")
         n_before = len(before)
-        pid = d.p.pid
-        write(path, config(out, port, target_yaml("plate", GEOMETRY), registration=True))
-        d.p.send_signal(signal.SIGHUP)
-        wait_until(lambda: "reload: targets now plate" in d.log_text(), 15, "the reload's log line", d)
-        log = d.log_text()
+        pid = d.proc.pid
+        write(d.config, config(out, port, target_yaml("plate", GEOMETRY), registration=True))
+        d.proc.send_signal(signal.SIGHUP)
+        wait_until(lambda: "reload: targets now plate" in d.stderr(), 15, "the reload's log line", d)
+        log = d.stderr()
         applied = [l for l in log.splitlines() if "reload: applied" in l]
         check(applied and "targets" in applied[-1] and "registration" in applied[-1],
               f"reload log does not name targets and registration as applied: {applied}")
@@ -358,11 +312,11 @@ def case_reload_applies_targets(a, tmp):
 
         wait_until(lambda: len(plate_lines()) >= 6, 30, "6 lines with the new target", d)
         cr, br = read_blocks(port)
-        check(d.p.poll() is None and d.p.pid == pid, "the daemon restarted")
-        rc = d.stop()
+        check(d.proc.poll() is None and d.proc.pid == pid, "the daemon restarted")
+        rc, _ = d.stop()
+        check(rc == 0, f"exit {rc}: {d.stderr()[-2000:]}")
     finally:
         d.kill()
-    check(rc == 0, f"exit {rc}: {d.log_text()[-2000:]}")
     after = lines_in(out)[n_before:]
     # Frames measured before the switch may still name 'bar'; from the first
     # 'plate' line on, every line has the new target, identified, in both frames.
