@@ -13,7 +13,6 @@ Exit 0 = pass, 1 = fail, 77 = skipped.
 import glob
 import json
 import os
-import re
 import shutil
 import signal
 import socket
@@ -58,17 +57,11 @@ http:
 
 
 
-def _input_count():
-    """The number of input registers, from the map itself (src/modbus/register_map.hpp): blocks get appended."""
-    hdr = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "src", "modbus", "register_map.hpp")
-    with open(hdr) as f:
-        m = re.search(r"kInputCount\s*=\s*(\d+)", f.read())
-    if not m:
-        raise SystemExit(f"kInputCount not found in {hdr}")
-    return int(m.group(1))
-
-
-INPUT_COUNT = _input_count()
+def input_count(sphered):
+    """The number of input registers, from the binary's own map (sphered --register-map json): blocks get appended."""
+    r = subprocess.run([sphered, "--register-map", "json"], capture_output=True, text=True, timeout=20)
+    check(r.returncode == 0, f"--register-map json: exit {r.returncode}: {r.stderr}")
+    return max(b["first"] + b["count"] for b in json.loads(r.stdout)["input_registers"])
 
 
 
@@ -536,6 +529,7 @@ def case_modbus_metrics(a, tmp):
     """/metrics counts Modbus requests by function code and exceptions by
     function and exception code, exactly as real clients sent them."""
     need("curl")
+    n_input = input_count(a.sphered)
     need("mbpoll")
     mport = free_port()
     modbus = f"modbus:\n  enabled: true\n  listen: 127.0.0.1\n  port: {mport}\n"
@@ -575,7 +569,7 @@ def case_modbus_metrics(a, tmp):
             sent("0x06")
         expect(c.write_registers(3, [1, 2], slave=1), None, "FC16 registers 3-4")
         sent("0x10")
-        expect(c.read_input_registers(INPUT_COUNT - 4, 10, slave=1), 2, "FC04 past the last input register")
+        expect(c.read_input_registers(n_input - 4, 10, slave=1), 2, "FC04 past the last input register")
         sent("0x04", "0x02")
         expect(c.read_holding_registers(1000, 126, slave=1), 3, "FC03 of 126 registers")
         sent("0x03", "0x03")
@@ -601,7 +595,7 @@ def case_modbus_metrics(a, tmp):
         sent("0x03")
         mbpoll("-t", "4", "-r", "3", "127.0.0.1", "9")
         sent("0x06")
-        mbpoll("-t", "3", "-r", str(INPUT_COUNT - 1), "-c", "2", "127.0.0.1", ok=False)
+        mbpoll("-t", "3", "-r", str(n_input - 1), "-c", "2", "127.0.0.1", ok=False)
         sent("0x04", "0x02")
         mbpoll("-t", "0", "-r", "0", "-c", "4", "127.0.0.1", ok=False)
         sent("0x01", "0x01")
