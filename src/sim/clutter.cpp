@@ -1,6 +1,7 @@
 #include "sim/clutter.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
 
@@ -21,6 +22,10 @@ cv::Mat hall_backdrop(cv::Size size, int floor_y, std::uint64_t seed) {
 }
 
 void add_support(SceneSpec& scene, cv::Point2d c, double r, double level) {
+  // One occluder layer a scene: a second one would need a compositing rule
+  // nobody has asked for yet.
+  if (!scene.backdrop.occluder_alpha.empty())
+    throw std::invalid_argument("add_support: the scene already has an occluder layer");
   cv::Mat alpha(scene.size, CV_32F, cv::Scalar(0));
   cv::ellipse(alpha, cv::Point(cvRound(c.x), cvRound(c.y + 0.92 * r)),
               cv::Size(std::max(1, cvRound(0.7 * r)), std::max(1, cvRound(0.12 * r))), 0, 0, 360, cv::Scalar(1),
@@ -29,21 +34,8 @@ void add_support(SceneSpec& scene, cv::Point2d c, double r, double level) {
   cv::rectangle(alpha, cv::Rect(cvRound(c.x) - post, cvRound(c.y + r), 2 * post, cvRound(4 * r)), cv::Scalar(1),
                 cv::FILLED);
   cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), 1.0);
-  if (scene.backdrop.occluder_alpha.empty()) {
-    scene.backdrop.occluder_alpha = alpha;
-    scene.backdrop.occluder_image = cv::Mat(scene.size, CV_32FC1, cv::Scalar(level));
-    return;
-  }
-  // Keep what is already in front: where the new support covers more, its
-  // level replaces the old one in proportion.
-  cv::Mat img;
-  scene.backdrop.occluder_image.convertTo(img, CV_32F);
-  cv::Mat old = scene.backdrop.occluder_alpha;
-  cv::Mat gain = cv::max(alpha - old, 0.0);
-  cv::Mat denom = cv::max(old + gain, 1e-6);
-  cv::Mat mixed = (img.mul(old) + gain * level) / denom;
-  scene.backdrop.occluder_alpha = cv::max(old, alpha);
-  scene.backdrop.occluder_image = mixed;
+  scene.backdrop.occluder_alpha = alpha;
+  scene.backdrop.occluder_image = cv::Mat(scene.size, CV_32FC1, cv::Scalar(level));
 }
 
 }  // namespace sphered::sim

@@ -19,8 +19,8 @@ cv::Mat hall_backdrop(cv::Size size, int floor_y, std::uint64_t seed);
 
 // The sphere's support in front of it: a dark seat (grey `level`) across the
 // lowest 8 % of the silhouette's diameter and a post below, for a silhouette
-// at `centre` (distorted px) with image radius `rho` px. Added to the scene's
-// occluder layer (alpha = max of the old and the new).
+// at `centre` (distorted px) with image radius `rho` px. It becomes the
+// scene's occluder layer (std::invalid_argument if the scene has one).
 void add_support(SceneSpec& scene, cv::Point2d centre, double rho, double level = 25);
 
 }  // namespace sphered::sim
