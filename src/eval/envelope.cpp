@@ -211,17 +211,15 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
       SphereOutcome o;
       o.range_mm = cv::norm(t.center_mm);
       o.image_radius_px = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
-      if (!placed[i].occluder.empty()) {
-        const auto rim = distorted_rim(t.ellipse_undistorted, cam, 720);
+      // The share of the true rim behind the occluder polygon, or behind the
+      // cluttered cell's seat (its alpha layer).
+      const cv::Mat& seat = scene.backdrop.occluder_alpha;
+      if (!placed[i].occluder.empty() || !seat.empty()) {
         int hidden = 0;
-        for (const auto& p : rim) hidden += inside_convex(placed[i].occluder, p);
-        o.hidden_fraction = hidden / 720.0;
-      } else if (!scene.backdrop.occluder_alpha.empty()) {  // the seat
-        const auto rim = distorted_rim(t.ellipse_undistorted, cam, 720);
-        int hidden = 0;
-        for (const auto& p : rim) {
+        for (const auto& p : distorted_rim(t.ellipse_undistorted, cam, 720)) {
           const cv::Point q(cvRound(p.x), cvRound(p.y));
-          hidden += q.inside(cv::Rect({0, 0}, size)) && scene.backdrop.occluder_alpha.at<float>(q) > 0.5f;
+          hidden += !placed[i].occluder.empty() ? inside_convex(placed[i].occluder, p)
+                                                : q.inside(cv::Rect({0, 0}, size)) && seat.at<float>(q) > 0.5f;
         }
         o.hidden_fraction = hidden / 720.0;
       }
