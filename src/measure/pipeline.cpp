@@ -197,6 +197,10 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
   }
 }
 
+// Below this share of its band's candidates accepted, an edge-search blob's
+// first window is not trusted to have estimated the width (detect_edges).
+constexpr double kSparseBandShare = 0.1;
+
 // The edge points of the band into s.edge_pts (full-image coordinates), on
 // the impulse-cleaned ROI when `cleaned`. The window pair follows the edge
 // width (EdgeDetector::level_for_width): a tracked blob starts at the level
@@ -243,6 +247,17 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
     return std::min(n, EdgeDetector::kWindowLevels - 1);
   };
   int next = wanted(st, level);
+  // A partial rim from the edge search (a cluttered cell) whose window kept
+  // under a tenth of its band: there the width estimate rests on the few
+  // points a too-narrow window accepts and falls short (a 2 px blur read as
+  // 2.7 px of ramp instead of 3.3, the size then 0.4 px off). The next level
+  // is tried too, and the one that keeps more of the rim measures it.
+  bool probe = false;
+  if (next == level && blob.from_edges && level + 1 < EdgeDetector::kWindowLevels &&
+      st.accepted < kSparseBandShare * st.candidates) {
+    next = level + 1;
+    probe = true;
+  }
   std::array<bool, EdgeDetector::kWindowLevels> tried{};
   tried[static_cast<std::size_t>(level)] = true;
   zernike::EdgeStats best = st;  // the level that kept the most points, should a later one lose them
@@ -259,7 +274,7 @@ zernike::EdgeStats detect_edges(const cv::Mat& gray, const Blob& blob, bool clea
     if (!st.width_estimated) break;
     next = wanted(st, level);
   }
-  if (st.accepted < params.fit.min_points && best.accepted > st.accepted) {
+  if ((st.accepted < params.fit.min_points || probe) && best.accepted > st.accepted) {
     st = best;
     s.edge_pts.swap(kept);
   }
@@ -576,13 +591,15 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
     sg = agree.widened;
   }
   // A sphere found by the edge search on part of its rim (clutter: the rest
-  // has no contrast) is solved from the tangent rays too, but its sigma is the
-  // larger of that and the ellipse fit's own, propagated: on a textured
-  // background neither alone covered the errors (tests/eval, Clutter.*).
+  // has no contrast) is solved from the tangent rays too, but its covariance
+  // covers both that and the ellipse fit's own, propagated, in every
+  // direction: on a textured background neither alone covered the errors
+  // (tests/eval, Clutter.*), and the larger of the two by trace kept the
+  // other's thin direction (7.4 sigma on one axis).
   if (from_arc && !bf.arc.occluded) {
     const SphereSigma se =
         propagate_sphere_sigma(fit.ellipse, fit.param_cov, params_.center_method, camera_, params_.radius_mm);
-    if (se.ok && se.sigma_3d_mm > sg.sigma_3d_mm) sg = se;
+    if (se.ok) sg = cover_sigma(sg, se, sol.position_mm, camera_);
   }
   r.sigma_px = sg.sigma_px;
   r.sigma_mm = sg.sigma_mm;

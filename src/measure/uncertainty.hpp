@@ -58,4 +58,13 @@ struct ModelAgreement {
 ModelAgreement check_model_agreement(const cv::Vec3d& primary_mm, const SphereSigma& primary, const cv::Vec3d& check_mm,
                                      const SphereSigma& check, const CameraModel& cam);
 
+// The smallest covariance (in the whitened sense) that is at least each of
+// a's and b's in every direction: C = L U max(Lambda, 1) U^T L^T with
+// a = L L^T and U Lambda U^T = L^-1 b L^-T. For two estimates of one sphere
+// whose covariances have different shapes (the tangent rays' and the partial
+// rim ellipse's), neither's correlation structure can be trusted alone: the
+// larger trace kept the other's thin direction (an off-axis sphere's lateral
+// sigma 0.002 mm against an error of 0.018 mm). Thread-safe, pure; a, b at X.
+SphereSigma cover_sigma(const SphereSigma& a, const SphereSigma& b, const cv::Vec3d& X_mm, const CameraModel& cam);
+
 }  // namespace sphered

@@ -382,31 +382,40 @@ TEST(Uncertainty, SaturatedSpheresAreNotReportedValid) {
 // found in every frame; it is solved from the part of its rim that has
 // contrast, and a valid sphere's error must be covered by its sigma like
 // anywhere else: none valid beyond 4 sigma, |error| / sigma RMS <= 1.5.
-// Not the "blur 2 px" cell row: most of those spheres are rejected (too
-// little usable rim), but one of the 12 is valid 3.9 mm off at 4.6 sigma
-// (its free arc holds 53 inliers over half the rim): a known limit, in
-// docs/accuracy-and-speed.md.
+// The "blur 2 px" cell row is held to the "never silently wrong" part only,
+// over two sets of frames: most of its spheres have too little usable rim
+// and are rejected with that reason. There a 7 x 7 window that kept 55 points
+// of a half rim once gave a sphere 3.9 mm off at 5.5 sigma (its width
+// estimate fell short; detect_edges now tries the next window too).
 TEST(Clutter, SphereInACellFoundAndItsSigmaHonest) {
   int rows = 0;
   for (const EnvelopeCondition& c0 : envelope_conditions()) {
-    if (c0.axis != "clutter" || c0.blur_sigma_px > 1.5) continue;
+    if (c0.axis != "clutter") continue;
     ++rows;
-    EnvelopeCondition c = c0;
-    c.seed += 1000;  // other frames than the report's
-    const EnvelopeRun r = run_envelope_condition(c);
-    print(r);
-    const EnvelopeStats& s = r.stats;
-    ASSERT_GE(s.spheres, 10) << c.name;
-    EXPECT_EQ(s.found, s.spheres) << c.name;
-    EXPECT_GE(s.valid, s.spheres * 3 / 4) << c.name;
-    for (const SphereOutcome& o : r.spheres) {
-      if (!o.valid) continue;
-      EXPECT_LT(o.free_rim, 0.8) << c.name << ": the seat and the floor leave no edge there";
-      for (int k = 0; k < 3; ++k) EXPECT_LE(std::abs(o.error_mm[k]), 4 * o.sigma_mm[k]) << c.name << " axis " << k;
+    const bool defocused = c0.blur_sigma_px > 1.5;
+    for (int set = 1; set <= (defocused ? 2 : 1); ++set) {
+      EnvelopeCondition c = c0;
+      c.seed += 1000 * static_cast<std::uint64_t>(set);  // other frames than the report's
+      const EnvelopeRun r = run_envelope_condition(c);
+      print(r);
+      const EnvelopeStats& s = r.stats;
+      ASSERT_GE(s.spheres, 10) << c.name;
+      EXPECT_EQ(s.found, s.spheres) << c.name;
+      for (const SphereOutcome& o : r.spheres) {
+        if (!o.valid) {
+          EXPECT_FALSE(o.reason.empty()) << c.name;
+          continue;
+        }
+        EXPECT_LT(o.free_rim, 0.8) << c.name << ": the seat and the floor leave no edge there";
+        for (int k = 0; k < 3; ++k)
+          EXPECT_LE(std::abs(o.error_mm[k]), 4 * o.sigma_mm[k]) << c.name << " seed " << c.seed << " axis " << k;
+      }
+      if (defocused) continue;
+      EXPECT_GE(s.valid, s.spheres * 3 / 4) << c.name;
+      EXPECT_GE(s.norm_rms, 0.6) << c.name;
+      EXPECT_LE(s.norm_rms, 1.5) << c.name;
+      EXPECT_GE(s.within_3sigma, 0.95) << c.name;
     }
-    EXPECT_GE(s.norm_rms, 0.6) << c.name;
-    EXPECT_LE(s.norm_rms, 1.5) << c.name;
-    EXPECT_GE(s.within_3sigma, 0.95) << c.name;
   }
-  EXPECT_EQ(rows, 2);
+  EXPECT_EQ(rows, 3);
 }

@@ -371,5 +371,56 @@ TEST(SphereGeometry, ModelAgreementWidensTheSigmaContinuously) {
   EXPECT_FALSE(check_model_agreement(X, bad, X, c, cam).ok);
 }
 
+// Two covariances of one sphere with different shapes (the tangent rays' and
+// the partial rim ellipse's): the cover is at least each in every direction,
+// no more than their sum, and the larger one itself when it already holds the
+// other.
+TEST(SphereGeometry, CoverSigmaHoldsBothCovariancesInEveryDirection) {
+  const CameraModel cam = paper_camera();
+  const cv::Vec3d X(-210, 26, 493);
+  const auto make = [&](const cv::Matx33d& C) {
+    SphereSigma g;
+    g.ok = true;
+    g.cov_mm = C;
+    return g;
+  };
+  // Long along the line of sight, thin across it, in two different tilts.
+  const cv::Matx33d A(0.006, 0.0, -0.01, 0.0, 0.0001, 0.0, -0.01, 0.0, 0.04);
+  const cv::Matx33d B(0.007, 0.001, 0.012, 0.001, 0.0016, 0.002, 0.012, 0.002, 0.043);
+  const SphereSigma c = cover_sigma(make(A), make(B), X, cam);
+  ASSERT_TRUE(c.ok);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> N(0, 1);
+  for (int k = 0; k < 2000; ++k) {
+    cv::Vec3d v(N(rng), N(rng), N(rng));
+    v /= cv::norm(v);
+    const double vc = (v.t() * c.cov_mm * v)(0), va = (v.t() * A * v)(0), vb = (v.t() * B * v)(0);
+    EXPECT_GE(vc, va * (1 - 1e-9)) << k;
+    EXPECT_GE(vc, vb * (1 - 1e-9)) << k;
+    EXPECT_LE(vc, (va + vb) * (1 + 1e-9)) << k;
+  }
+  // The larger trace (B's) alone is short of A in some direction: that was
+  // the old rule's gap. The cover keeps B's y sigma (A's thin axis).
+  double worst = 1;
+  for (int k = 0; k < 2000; ++k) {
+    cv::Vec3d v(N(rng), N(rng), N(rng));
+    v /= cv::norm(v);
+    worst = std::min(worst, (v.t() * B * v)(0) / (v.t() * A * v)(0));
+  }
+  EXPECT_GT(cv::trace(B), cv::trace(A));
+  EXPECT_LT(worst, 0.8);
+  EXPECT_GE(c.sigma_mm[1], 0.04 - 1e-12);
+  EXPECT_LT(c.sigma_mm[1], 0.041);
+  EXPECT_NEAR(c.sigma_3d_mm, std::sqrt(cv::trace(c.cov_mm)), 1e-12);
+  // A covariance that already holds the other is returned as it is.
+  const SphereSigma same = cover_sigma(make(B * 4.0), make(B), X, cam);
+  ASSERT_TRUE(same.ok);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(same.cov_mm(i, j), 4.0 * B(i, j), 1e-12);
+  // One side missing: the other.
+  SphereSigma bad;
+  EXPECT_NEAR(cover_sigma(bad, make(A), X, cam).cov_mm(2, 2), 0.04, 1e-15);
+}
+
 }  // namespace
 }  // namespace sphered
