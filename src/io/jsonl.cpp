@@ -3,7 +3,10 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <initializer_list>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "sphered/version.hpp"
 
@@ -90,6 +93,9 @@ void append_number(std::string& out, double v, int decimals = 6) {
   out += buf;
 }
 
+// One JSON object being written into `out`: keys in call order, the comma
+// before every key but the first. Every object of a line, nested or not, is
+// one of these, so the separators cannot go wrong in one place only.
 struct Obj {
   std::string& out;
   bool first = true;
@@ -118,87 +124,141 @@ struct Obj {
     out += v ? "true" : "false";
   }
   void close() { out += '}'; }
+
+  // A nested object under `k`, filled by fill(Obj&): the one place that opens
+  // and closes a child, whatever the child holds.
+  template <class Fill>
+  void object(const char* k, Fill fill) {
+    key(k);
+    Obj child(out);
+    fill(child);
+    child.close();
+  }
+  // The vectors, sigmas and angles of a line are all flat objects of numbers;
+  // naming each field with its decimals keeps the format of each one visible.
+  struct Field {
+    const char* name;
+    double v;
+    int dec = 6;
+  };
+  void numbers(const char* k, std::initializer_list<Field> fields) {
+    object(k, [&](Obj& o) {
+      for (const Field& f : fields) o.num(f.name, f.v, f.dec);
+    });
+  }
+  void xyz(const char* k, const cv::Vec3d& v) { numbers(k, {{"x", v[0]}, {"y", v[1]}, {"z", v[2]}}); }
+  // An array of objects under `k`, one per item, filled by fill(Obj&, item):
+  // spheres, distances, targets and a target's spheres share this shape.
+  template <class Items, class Fill>
+  void array(const char* k, const Items& items, Fill fill) {
+    key(k);
+    out += '[';
+    bool first_item = true;
+    for (const auto& item : items) {
+      if (!first_item) out += ", ";
+      first_item = false;
+      Obj element(out);
+      fill(element, item);
+      element.close();
+    }
+    out += ']';
+  }
 };
+
+// The keys that say which line, frame, run and build this is: what a reader
+// needs to trace a line back to its source before looking at any result.
+void append_header(Obj& o, const Measurement& m, std::uint64_t seq) {
+  o.integer("seq", static_cast<long long>(seq));
+  o.str("time", utc_timestamp(m.frame.t_realtime_ns));
+  if (!m.frame.name.empty()) o.str("frame", m.frame.name);
+  o.integer("frame_id", static_cast<long long>(m.frame.source_frame_id));
+  o.integer("frame_seq", static_cast<long long>(m.frame.sequence));
+  o.str("run_id", process_run_id());
+  o.str("version", kVersion);
+  o.str("status", to_string(m.status));
+  if (m.status == MeasureStatus::error) o.str("error", m.error);
+}
+
+// One sphere. The positions and their sigmas only for a valid sphere (an
+// invalid one has only its image-side evidence and the reason); the base
+// frame only when registration: filled it.
+void append_sphere(Obj& so, const SphereResult& s, const std::vector<TargetResult>& targets) {
+  so.integer("id", s.id);
+  so.boolean("valid", s.valid);
+  if (s.target >= 0 && static_cast<std::size_t>(s.target) < targets.size()) {
+    so.str("target", targets[static_cast<std::size_t>(s.target)].name);
+    so.integer("target_sphere", s.target_sphere);
+  }
+  if (!s.valid) so.str("reason", s.reason);
+  so.numbers("ellipse", {{"cx", s.ellipse.cx},
+                         {"cy", s.ellipse.cy},
+                         {"a", s.ellipse.a},
+                         {"b", s.ellipse.b},
+                         {"angle_deg", s.ellipse.angle_deg, 4}});
+  so.numbers("center_px", {{"u", s.center_px.x}, {"v", s.center_px.y}});
+  if (s.valid) {
+    so.xyz("position_mm", s.position_mm);
+    // 1 sigma of center_px and position_mm (docs/accuracy.md).
+    so.numbers("sigma_px", {{"u", s.sigma_px.x}, {"v", s.sigma_px.y}});
+    so.xyz("sigma_mm", s.sigma_mm);
+  }
+  if (s.free_rim < 1) so.num("free_rim", s.free_rim, 3);
+  if (s.valid && std::isfinite(s.position_base_mm[0])) {
+    // Robot base frame, with registration: configured (docs/registration.md).
+    so.xyz("position_base_mm", s.position_base_mm);
+    so.xyz("sigma_base_mm", s.sigma_base_mm);
+  }
+  so.integer("edge_points", s.edge_points);
+  so.num("fit_rms_px", s.fit_rms_px);
+  so.num("edge_width_px", s.edge_width_px, 4);
+}
+
+// A target's pose in one frame: keys position<sfx>_mm, quaternion<sfx>,
+// euler_zyx<sfx>_deg, sigma<sfx> (sfx "" = camera, "_base" = robot base). One
+// function for both frames, so the base-frame keys can never drift from the
+// camera frame's.
+void append_target_pose(Obj& to, const TargetResult& t, const TargetPose& p, const std::string& sfx) {
+  to.xyz(("position" + sfx + "_mm").c_str(), p.translation_mm);
+  const auto q = p.quaternion();
+  to.numbers(("quaternion" + sfx).c_str(), {{"w", q[0], 9}, {"x", q[1], 9}, {"y", q[2], 9}, {"z", q[3], 9}});
+  const auto e = p.euler_zyx_deg();
+  to.numbers(("euler_zyx" + sfx + "_deg").c_str(), {{"rz", e[0]}, {"ry", e[1]}, {"rx", e[2]}});
+  if (sfx.empty()) to.num("rms_mm", t.rms_mm);
+  to.object(("sigma" + sfx).c_str(), [&](Obj& so) {
+    so.xyz("position_mm", p.sigma_translation_mm());
+    so.xyz("rotation_deg", p.sigma_rotation_deg());
+  });
+}
+
+// One of a target's spheres: which frame sphere it matched and how well it
+// fits the posed nominal (the residual only where it was matched).
+void append_target_sphere(Obj& so, const TargetSphereMatch& s) {
+  so.integer("id", s.id);
+  so.boolean("used", s.used);
+  if (s.outlier) so.boolean("outlier", true);
+  if (s.used || s.outlier) {
+    so.num("residual_mm", cv::norm(s.residual_mm));
+    so.num("residual_sigma", s.residual_sigma, 3);
+  }
+}
 
 // targets: one object per configured target (docs/targets.md). The pose and
 // its sigma only when valid; the frame's scale error whenever distances were
 // measured.
-void append_targets(Obj& o, std::string& out, const Measurement& m) {
-  o.key("targets");
-  out += '[';
-  for (std::size_t i = 0; i < m.targets.size(); ++i) {
-    const TargetResult& t = m.targets[i];
-    if (i) out += ", ";
-    Obj to(out);
-    to.str("name", t.name);
-    to.boolean("valid", t.valid);
-    if (!t.reason.empty()) to.str("reason", t.reason);
-    to.integer("spheres_matched", t.spheres_matched);
-    to.integer("spheres_used", t.spheres_used);
-    // The pose in one frame: keys position<sfx>_mm, quaternion<sfx>,
-    // euler_zyx<sfx>_deg, sigma<sfx> (sfx "" = camera, "_base" = robot base).
-    const auto pose = [&](const TargetPose& p, const std::string& sfx) {
-      const auto xyz = [&](Obj& parent, const std::string& k, const cv::Vec3d& v) {
-        parent.key(k.c_str());
-        Obj o3(out);
-        o3.num("x", v[0]);
-        o3.num("y", v[1]);
-        o3.num("z", v[2]);
-        o3.close();
-      };
-      xyz(to, "position" + sfx + "_mm", p.translation_mm);
-      const auto q = p.quaternion();
-      to.key(("quaternion" + sfx).c_str());
-      {
-        Obj qo(out);
-        qo.num("w", q[0], 9);
-        qo.num("x", q[1], 9);
-        qo.num("y", q[2], 9);
-        qo.num("z", q[3], 9);
-        qo.close();
-      }
-      const auto e = p.euler_zyx_deg();
-      to.key(("euler_zyx" + sfx + "_deg").c_str());
-      {
-        Obj eo(out);
-        eo.num("rz", e[0]);
-        eo.num("ry", e[1]);
-        eo.num("rx", e[2]);
-        eo.close();
-      }
-      if (sfx.empty()) to.num("rms_mm", t.rms_mm);
-      to.key(("sigma" + sfx).c_str());
-      Obj so(out);
-      xyz(so, "position_mm", p.sigma_translation_mm());
-      xyz(so, "rotation_deg", p.sigma_rotation_deg());
-      so.close();
-    };
-    if (t.valid) pose(t.pose, "");
-    // Robot base frame: only with registration: configured (docs/registration.md).
-    if (t.valid && t.base_valid) pose(t.pose_base, "_base");
-    to.key("spheres");
-    out += '[';
-    for (std::size_t k = 0; k < t.spheres.size(); ++k) {
-      const TargetSphereMatch& s = t.spheres[k];
-      if (k) out += ", ";
-      Obj so(out);
-      so.integer("id", s.id);
-      so.boolean("used", s.used);
-      if (s.outlier) so.boolean("outlier", true);
-      if (s.used || s.outlier) {
-        so.num("residual_mm", cv::norm(s.residual_mm));
-        so.num("residual_sigma", s.residual_sigma, 3);
-      }
-      so.close();
-    }
-    out += ']';
-    to.num("scale_error_ppm", t.scale_error_ppm, 1);
-    to.num("running_scale_error_ppm", t.running_scale_error_ppm, 1);
-    to.num("running_scale_sigma_ppm", t.running_scale_sigma_ppm, 1);
-    to.boolean("scale_alarm", t.scale_alarm);
-    to.close();
-  }
-  out += ']';
+void append_target(Obj& to, const TargetResult& t) {
+  to.str("name", t.name);
+  to.boolean("valid", t.valid);
+  if (!t.reason.empty()) to.str("reason", t.reason);
+  to.integer("spheres_matched", t.spheres_matched);
+  to.integer("spheres_used", t.spheres_used);
+  if (t.valid) append_target_pose(to, t, t.pose, "");
+  // Robot base frame: only with registration: configured (docs/registration.md).
+  if (t.valid && t.base_valid) append_target_pose(to, t, t.pose_base, "_base");
+  to.array("spheres", t.spheres, append_target_sphere);
+  to.num("scale_error_ppm", t.scale_error_ppm, 1);
+  to.num("running_scale_error_ppm", t.running_scale_error_ppm, 1);
+  to.num("running_scale_sigma_ppm", t.running_scale_sigma_ppm, 1);
+  to.boolean("scale_alarm", t.scale_alarm);
 }
 
 }  // namespace
@@ -242,106 +302,16 @@ std::string to_json_line(const Measurement& m, std::uint64_t seq) {
   std::string out;
   out.reserve(640 + 400 * m.spheres.size());
   Obj o(out);
-  o.integer("seq", static_cast<long long>(seq));
-  o.str("time", utc_timestamp(m.frame.t_realtime_ns));
-  if (!m.frame.name.empty()) o.str("frame", m.frame.name);
-  o.integer("frame_id", static_cast<long long>(m.frame.source_frame_id));
-  o.integer("frame_seq", static_cast<long long>(m.frame.sequence));
-  o.str("run_id", process_run_id());
-  o.str("version", kVersion);
-  o.str("status", to_string(m.status));
-  if (m.status == MeasureStatus::error) o.str("error", m.error);
-  o.key("spheres");
-  out += '[';
-  for (std::size_t i = 0; i < m.spheres.size(); ++i) {
-    const SphereResult& s = m.spheres[i];
-    if (i) out += ", ";
-    Obj so(out);
-    so.integer("id", s.id);
-    so.boolean("valid", s.valid);
-    if (s.target >= 0 && static_cast<std::size_t>(s.target) < m.targets.size()) {
-      so.str("target", m.targets[static_cast<std::size_t>(s.target)].name);
-      so.integer("target_sphere", s.target_sphere);
-    }
-    if (!s.valid) so.str("reason", s.reason);
-    so.key("ellipse");
-    {
-      Obj e(out);
-      e.num("cx", s.ellipse.cx);
-      e.num("cy", s.ellipse.cy);
-      e.num("a", s.ellipse.a);
-      e.num("b", s.ellipse.b);
-      e.num("angle_deg", s.ellipse.angle_deg, 4);
-      e.close();
-    }
-    so.key("center_px");
-    {
-      Obj c(out);
-      c.num("u", s.center_px.x);
-      c.num("v", s.center_px.y);
-      c.close();
-    }
-    if (s.valid) {
-      so.key("position_mm");
-      Obj p(out);
-      p.num("x", s.position_mm[0]);
-      p.num("y", s.position_mm[1]);
-      p.num("z", s.position_mm[2]);
-      p.close();
-      // 1 sigma of center_px and position_mm (docs/accuracy.md).
-      so.key("sigma_px");
-      Obj sp(out);
-      sp.num("u", s.sigma_px.x);
-      sp.num("v", s.sigma_px.y);
-      sp.close();
-      so.key("sigma_mm");
-      Obj sm(out);
-      sm.num("x", s.sigma_mm[0]);
-      sm.num("y", s.sigma_mm[1]);
-      sm.num("z", s.sigma_mm[2]);
-      sm.close();
-    }
-    if (s.free_rim < 1) so.num("free_rim", s.free_rim, 3);
-    if (s.valid && std::isfinite(s.position_base_mm[0])) {
-      // Robot base frame, with registration: configured (docs/registration.md).
-      so.key("position_base_mm");
-      Obj pb(out);
-      pb.num("x", s.position_base_mm[0]);
-      pb.num("y", s.position_base_mm[1]);
-      pb.num("z", s.position_base_mm[2]);
-      pb.close();
-      so.key("sigma_base_mm");
-      Obj sb(out);
-      sb.num("x", s.sigma_base_mm[0]);
-      sb.num("y", s.sigma_base_mm[1]);
-      sb.num("z", s.sigma_base_mm[2]);
-      sb.close();
-    }
-    so.integer("edge_points", s.edge_points);
-    so.num("fit_rms_px", s.fit_rms_px);
-    so.num("edge_width_px", s.edge_width_px, 4);
-    so.close();
-  }
-  out += ']';
-  o.key("distances_mm");
-  out += '[';
-  for (std::size_t i = 0; i < m.distances.size(); ++i) {
-    if (i) out += ", ";
-    Obj d(out);
-    d.integer("a", m.distances[i].a);
-    d.integer("b", m.distances[i].b);
-    d.num("d", m.distances[i].d_mm);
-    d.close();
-  }
-  out += ']';
-  if (!m.targets.empty()) append_targets(o, out, m);
+  append_header(o, m, seq);
+  o.array("spheres", m.spheres, [&](Obj& so, const SphereResult& s) { append_sphere(so, s, m.targets); });
+  o.array("distances_mm", m.distances, [](Obj& d, const SphereDistance& x) {
+    d.integer("a", x.a);
+    d.integer("b", x.b);
+    d.num("d", x.d_mm);
+  });
+  if (!m.targets.empty()) o.array("targets", m.targets, append_target);
   if (m.trigger_tag) o.integer("trigger_tag", m.trigger_tag);
-  o.key("timing_ms");
-  {
-    Obj t(out);
-    t.num("total", m.total_ms, 3);
-    t.close();
-  }
+  o.numbers("timing_ms", {{"total", m.total_ms, 3}});
   o.close();
   return out;
 }
