@@ -9,6 +9,8 @@
 #include <csignal>
 #include <map>
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include <spdlog/spdlog.h>
@@ -178,43 +180,52 @@ MeasureFn make_measure(const Config& cfg, bool collect_edges) {
   };
 }
 
-// SIGHUP. `running` is the configuration in effect; on success its live parts
-// are replaced, the parts that need a restart keep their running values (and
-// running.source_text keeps their old text, so the next reload names them
-// again). A bad file changes nothing.
-void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool log_level_from_args) {
+// What a reload compares and applies, all read before anything changes: a
+// file that does not load, or whose text (or the running one) does not split
+// into sections, changes nothing.
+struct ReloadInput {
+  Config next;
+  std::map<std::string, std::string> old_sections, new_sections;
+};
+
+std::optional<ReloadInput> read_reload(const Config& running) {
   const std::string& path = running.source_path;
   spdlog::info("reload: reading {}", path);
-  Config next;
-  std::map<std::string, std::string> old_s, new_s;
+  ReloadInput in;
   try {
-    next = load_config(path);
-    resolve_sim_radius(next.camera, next.pipeline.radius_mm);
-    old_s = section_texts(running.source_text);
-    new_s = section_texts(next.source_text);
+    in.next = load_config(path);
+    resolve_sim_radius(in.next.camera, in.next.pipeline.radius_mm);
+    in.old_sections = section_texts(running.source_text);
+    in.new_sections = section_texts(in.next.source_text);
   } catch (const std::exception& e) {
     spdlog::error("reload: {}: {}; keeping the running configuration", path, e.what());
-    return;
+    return std::nullopt;
   }
-  std::vector<std::string> changed, restart;
+  return in;
+}
+
+// The sections whose text differs, added or removed, so the log can name
+// exactly what a reload did. A calibration_file whose contents changed under
+// the same key text counts too: the text alone would miss it.
+std::vector<std::string> changed_sections(const std::map<std::string, std::string>& old_s,
+                                          const std::map<std::string, std::string>& new_s, bool cal_changed) {
+  std::vector<std::string> changed;
   for (const auto& [k, v] : new_s)
-    if (!old_s.count(k) || old_s[k] != v) changed.push_back(k);
+    if (const auto it = old_s.find(k); it == old_s.end() || it->second != v) changed.push_back(k);
   for (const auto& [k, v] : old_s)
     if (!new_s.count(k)) changed.push_back(k);
-  const bool cal_changed = !same_calibration(running.calibration, next.calibration);
   if (cal_changed && std::find(changed.begin(), changed.end(), "calibration") == changed.end())
     changed.push_back("calibration (file contents)");
-  if (changed.empty()) {
-    spdlog::info("reload: {} unchanged", path);
-    return;
-  }
-  std::vector<std::string> applied;
-  for (const auto& k : changed) (needs_restart(k) ? restart : applied).push_back(k);
+  return changed;
+}
 
-  // The text the next reload compares against: new for what was applied, old
-  // for what still waits for a restart.
-  YAML::Node merged = YAML::Load(next.source_text);
-  const YAML::Node old_doc = YAML::Load(running.source_text);
+// The text the next reload compares against: new for what was applied, old
+// for what still waits for a restart, so a section that needs a restart is
+// named again at every reload until the daemon restarts.
+YAML::Node text_after_reload(const std::string& next_text, const std::string& running_text,
+                             const std::vector<std::string>& restart) {
+  YAML::Node merged = YAML::Load(next_text);
+  const YAML::Node old_doc = YAML::Load(running_text);
   for (const auto& k : restart) {
     if (const auto dot = k.find('.'); dot != std::string::npos) {  // output.save_frames: one key of a live section
       const std::string sec = k.substr(0, dot), sub = k.substr(dot + 1);
@@ -240,20 +251,28 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
       }
     }
   }
+  return merged;
+}
 
-  // Measurement: a new Pipeline (thresholds, geometry, calibration, targets)
-  // is built here and handed to the measurement thread, which switches
-  // between frames; tracking starts again from a full search and the targets'
-  // running scale errors start again. The registration goes with it: the
-  // same measure function applies the new one from the same frame on.
+// Measurement: a new Pipeline (thresholds, geometry, calibration, targets)
+// is built here and handed to the measurement thread, which switches
+// between frames; tracking starts again from a full search and the targets'
+// running scale errors start again. The registration goes with it: the
+// same measure function applies the new one from the same frame on.
+RuntimeUpdate measurement_update(const Config& next, Config& running) {
   RuntimeUpdate u;
   u.expected_spheres = next.pipeline.expected_spheres;
   u.measure = make_measure(next, running.http.enabled);
   running.calibration = next.calibration;
   running.pipeline = next.pipeline;
   running.registration = next.registration;
-  // Outputs: a new output.jsonl path is opened here first, so a path that
-  // cannot be opened rejects only that change.
+  return u;
+}
+
+// Outputs: a new output.jsonl path is opened here first, so a path that
+// cannot be opened rejects only that change (and `merged` keeps the old path,
+// so the next reload tries the new one again).
+void output_update(const Config& next, Config& running, RuntimeUpdate& u, YAML::Node& merged) {
   if (next.output.jsonl != running.output.jsonl) {
     try {
       u.replace_jsonl = true;
@@ -272,8 +291,12 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   running.output.jsonl_keep = next.output.jsonl_keep;
   running.output.stats_interval_s = next.output.stats_interval_s;
   u.jsonl_rotation = jsonl_rotation(running.output);
-  runtime.update(std::move(u));
+}
 
+// The parts that change in place on this thread, with no hand-over to the
+// measurement thread: the Modbus access lists and the log level (unless the
+// command line fixed it, which wins over any file).
+void apply_access_and_log_level(const Config& next, Config& running, ModbusServer* modbus, bool log_level_from_args) {
   if (modbus) modbus->set_access(next.modbus.allow, next.modbus.write_allow);
   running.modbus.allow = next.modbus.allow;
   running.modbus.write_allow = next.modbus.write_allow;
@@ -281,7 +304,13 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
     spdlog::set_level(spdlog::level::from_str(next.log_level));
     running.log_level = next.log_level;
   }
-  running.source_text = YAML::Dump(merged);
+}
+
+// An operator who sent SIGHUP has only the log to tell what took effect:
+// what was applied (and what that means for targets and registration), and
+// what keeps its old value until a restart.
+void log_reload_result(const Config& running, const std::vector<std::string>& applied,
+                       const std::vector<std::string>& restart, bool cal_changed) {
   spdlog::info("reload: applied {}", applied.empty() ? std::string("nothing") : join(applied));
   if (std::find(applied.begin(), applied.end(), "targets") != applied.end()) {
     std::vector<std::string> names;
@@ -297,6 +326,32 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   if (!restart.empty())
     spdlog::warn("reload: {} changed: needs a restart (systemctl restart sphered); running with the old values",
                  join(restart));
+}
+
+// SIGHUP. `running` is the configuration in effect; on success its live parts
+// are replaced, the parts that need a restart keep their running values (and
+// running.source_text keeps their old text, so the next reload names them
+// again). A bad file changes nothing.
+void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool log_level_from_args) {
+  const std::optional<ReloadInput> in = read_reload(running);
+  if (!in) return;
+  const Config& next = in->next;
+  const bool cal_changed = !same_calibration(running.calibration, next.calibration);
+  const std::vector<std::string> changed = changed_sections(in->old_sections, in->new_sections, cal_changed);
+  if (changed.empty()) {
+    spdlog::info("reload: {} unchanged", running.source_path);
+    return;
+  }
+  std::vector<std::string> applied, restart;
+  for (const auto& k : changed) (needs_restart(k) ? restart : applied).push_back(k);
+
+  YAML::Node merged = text_after_reload(next.source_text, running.source_text, restart);
+  RuntimeUpdate u = measurement_update(next, running);
+  output_update(next, running, u, merged);
+  runtime.update(std::move(u));
+  apply_access_and_log_level(next, running, modbus, log_level_from_args);
+  running.source_text = YAML::Dump(merged);
+  log_reload_result(running, applied, restart, cal_changed);
 }
 
 }  // namespace
