@@ -354,132 +354,239 @@ void reload_config(Config& running, Runtime& runtime, ModbusServer* modbus, bool
   log_reload_result(running, applied, restart, cal_changed);
 }
 
+// Before any thread exists: the handlers only set flags (cleared here) that
+// the main loop reads, and worker threads inherit the blocked mask, so only
+// the main loop ever takes SIGTERM/SIGINT (and no worker's system call sees a
+// stray EINTR from it).
+void prepare_signals() {
+  g_signal = 0;
+  g_reload = 0;
+  g_report = 0;
+  install_handlers();
+  set_stop_signals_blocked(true);
+}
+
+// The services around the measurement runtime, each only when configured.
+// Their order of declaration is their order of destruction in reverse.
+struct Services {
+  // Live registration capture: the Modbus poll thread records robot pose + result pairs.
+  std::shared_ptr<RegistrationCapture> capture;
+  std::unique_ptr<ModbusServer> modbus;
+  std::unique_ptr<FrameSaver> saver;
+  std::unique_ptr<HttpServer> http;
+};
+
+// Modbus opens its port before the runtime starts, so a PLC can connect as
+// soon as the daemon says it listens; the pose recorder is wired in first, so
+// no capture request can arrive without it.
+std::unique_ptr<ModbusServer> start_modbus(const Config& cfg, ResultStore& results, StatusBoard& status,
+                                           MeasurementControl& control,
+                                           const std::shared_ptr<RegistrationCapture>& capture) {
+  auto modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);
+  if (capture)
+    modbus->set_pose_recorder(
+        [capture](const modbus::RobotPoseSample& p, const PublishedResult& r) { return capture->record(p, r); });
+  modbus->start();
+  spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
+  return modbus;
+}
+
+// Everything that serves results, started before the runtime produces any.
+// `config` is the caller's configuration, `cfg` the running copy.
+Services start_services(const Config& config, const Config& cfg, ResultStore& results, StatusBoard& status,
+                        MeasurementControl& control, Runtime& runtime) {
+  Services s;
+  if (!cfg.output.registration_capture.empty())
+    s.capture = std::make_shared<RegistrationCapture>(cfg.output.registration_capture);
+  if (cfg.modbus.enabled) s.modbus = start_modbus(cfg, results, status, control, s.capture);
+  if (cfg.output.save_frames.enabled) {
+    s.saver = std::make_unique<FrameSaver>(cfg.output.save_frames, results);
+    s.saver->start();
+  }
+  // The page keeps pointers into the configuration it is given: the caller's,
+  // which no reload touches (cfg is rewritten by reload_config on this thread
+  // while the HTTP workers read). It shows the start-up configuration.
+  if (cfg.http.enabled) s.http = start_status_page(config, results, status, runtime, s.modbus.get());
+  return s;
+}
+
+// The main thread's duties once everything runs: the signal flags, the fps,
+// readiness, the watchdog, the systemd status text and the stats lines. One
+// 50 ms tick serves them all, so none needs a thread or a timer of its own,
+// and none of them ever runs in a signal handler.
+class MainLoop {
+ public:
+  MainLoop(Config& cfg, const DaemonOptions& dopts, Runtime& runtime, StatusBoard& status, ServiceNotifier& notifier,
+           const Services& services)
+      : cfg_(cfg),
+        dopts_(dopts),
+        runtime_(runtime),
+        status_(status),
+        notifier_(notifier),
+        modbus_(services.modbus.get()),
+        saver_(services.saver.get()),
+        wd_ns_(notifier.watchdog_interval().count() * 1000),
+        stats_ns_(std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000),
+        t_start_(now_monotonic_ns()),
+        last_stats_(t_start_),
+        last_fps_(t_start_) {}
+
+  // Until SIGTERM or SIGINT.
+  void run() {
+    spdlog::info("sphered running (camera {}, watchdog {}, moment loop {})", runtime_.source().describe(),
+                 wd_ns_ ? fmt::format("{} ms", wd_ns_ / 1'000'000) : std::string("off"), zernike::moment_loop());
+    while (g_signal == 0) {
+      sleep_ms(50);
+      if (g_signal != 0) break;
+      const std::int64_t now = now_monotonic_ns();
+      if (g_reload) {
+        g_reload = 0;
+        reload();
+      }
+      if (g_report) {
+        g_report = 0;
+        report();
+      }
+      update_fps(now);
+      check_ready(now);
+      feed_watchdog(now);
+      publish_status(now);
+      log_stats(now);
+    }
+  }
+
+ private:
+  // SIGHUP. systemd is told a reload is under way (RELOADING=1, then READY=1)
+  // so `systemctl reload` waits for it to end.
+  void reload() {
+    if (cfg_.source_path.empty() || cfg_.source_path == "<config>") {
+      spdlog::warn("reload: no configuration file to re-read");
+      return;
+    }
+    notifier_.reloading();
+    reload_config(cfg_, runtime_, modbus_, dopts_.log_level_from_args);
+    stats_ns_ = std::int64_t{cfg_.output.stats_interval_s} * 1'000'000'000;
+    notifier_.ready("reloaded; " + status_line(status_.snapshot(), fps_));
+  }
+
+  // SIGUSR1: the numbers now, without waiting for the next stats line, and
+  // the frames that led up to them (output.save_frames).
+  void report() {
+    spdlog::info("stats (SIGUSR1): {}", format_stats(runtime_.report(false)));
+    spdlog::info("stats (SIGUSR1, since start): {}", format_stats(runtime_.report_total()));
+    if (saver_) saver_->request_save("SIGUSR1");
+  }
+
+  // The published-result rate over the last second: what the status line, the
+  // page and the systemd status show.
+  void update_fps(std::int64_t now) {
+    if (now - last_fps_ < 1'000'000'000) return;
+    const std::uint64_t p = runtime_.results_published();
+    fps_ = static_cast<double>(p - fps_published_) * 1e9 / static_cast<double>(now - last_fps_);
+    fps_published_ = p;
+    last_fps_ = now;
+    status_.set_fps(fps_);
+  }
+
+  // READY=1 only once a frame has been measured: a daemon that cannot see its
+  // camera must not look started to systemd (or to what is ordered after it).
+  void check_ready(std::int64_t now) {
+    if (ready_ || !runtime_.first_frame_seen() || runtime_.last_processed_ns() <= 0) return;
+    ready_ = true;
+    notifier_.ready("first frame received; " + status_line(status_.snapshot(), fps_));
+    spdlog::info("ready: first frame {:.2f} s after start", static_cast<double>(now - t_start_) / 1e9);
+    last_status_ = now;
+  }
+
+  // WATCHDOG=1 only while frames are being processed, so systemd restarts a
+  // daemon whose measurement has stalled, not only one whose main loop has.
+  void feed_watchdog(std::int64_t now) {
+    if (wd_ns_ <= 0 || !ready_ || now - last_ping_ < wd_ns_ / 2) return;
+    const std::int64_t processed = runtime_.last_processed_ns();
+    if (processed > 0 && now - processed < wd_ns_) {
+      notifier_.watchdog();
+      last_ping_ = now;
+      if (withholding_) spdlog::info("watchdog: frames flowing again, pinging");
+      withholding_ = false;
+    } else if (!withholding_) {
+      withholding_ = true;
+      spdlog::warn("watchdog: no frame processed for {} ms, withholding WATCHDOG=1",
+                   processed > 0 ? (now - processed) / 1'000'000 : -1);
+    }
+  }
+
+  // The one-line state `systemctl status` shows, every 2 s, sent only when its
+  // text changed.
+  void publish_status(std::int64_t now) {
+    if (now - last_status_ < 2'000'000'000) return;
+    last_status_ = now;
+    const std::string text = ready_ ? status_line(status_.snapshot(), fps_)
+                                    : "waiting for the first frame from " + runtime_.source().describe();
+    if (text != last_status_text_) {
+      notifier_.status(text);
+      last_status_text_ = text;
+    }
+  }
+
+  // The periodic stats line (output.stats_interval_s; 0 = off): the journal's
+  // record of how the daemon ran.
+  void log_stats(std::int64_t now) {
+    if (stats_ns_ <= 0 || now - last_stats_ < stats_ns_) return;
+    last_stats_ = now;
+    spdlog::info("stats: {}", format_stats(runtime_.report(true)));
+  }
+
+  Config& cfg_;
+  const DaemonOptions& dopts_;
+  Runtime& runtime_;
+  StatusBoard& status_;
+  ServiceNotifier& notifier_;
+  ModbusServer* modbus_;
+  FrameSaver* saver_;
+  const std::int64_t wd_ns_;
+  std::int64_t stats_ns_;
+  const std::int64_t t_start_;
+  std::int64_t last_ping_ = 0, last_stats_, last_fps_, last_status_ = 0;
+  std::uint64_t fps_published_ = 0;
+  double fps_ = 0;
+  bool ready_ = false, withholding_ = false;
+  std::string last_status_text_;
+};
+
+// The page first (it calls into the runtime), then the runtime, then the
+// saver and Modbus, which only read the result store; the final stats line
+// last, so it counts every frame.
+void shut_down(Services& s, Runtime& runtime, ServiceNotifier& notifier) {
+  spdlog::info("stopping ({})", g_signal == SIGINT ? "SIGINT" : "SIGTERM");
+  notifier.stopping();
+  if (s.http) s.http->stop();
+  runtime.stop();
+  if (s.saver) s.saver->stop();
+  if (s.modbus) s.modbus->stop();
+  spdlog::info("final stats: {}", format_stats(runtime.report_total()));
+}
+
 }  // namespace
 
 int run_daemon(const Config& config, const DaemonOptions& dopts) {
   Config cfg = config;
   if (cfg.source_text.empty()) cfg.source_text = "{}";
   resolve_sim_radius(cfg.camera, cfg.pipeline.radius_mm);
-  g_signal = 0;
-  g_reload = 0;
-  g_report = 0;
-  install_handlers();
-  // Worker threads inherit this mask, so only the main loop ever takes
-  // SIGTERM/SIGINT (and no worker's system call sees a stray EINTR from it).
-  set_stop_signals_blocked(true);
+  prepare_signals();
 
   ResultStore results;
   StatusBoard status;
   MeasurementControl control;
   Runtime runtime(runtime_options(cfg), make_frame_source(cfg.camera), results, status, control,
                   make_measure(cfg, cfg.http.enabled));
-  // Live registration capture: the Modbus poll thread records robot pose + result pairs.
-  std::shared_ptr<RegistrationCapture> capture;
-  if (!cfg.output.registration_capture.empty())
-    capture = std::make_shared<RegistrationCapture>(cfg.output.registration_capture);
-  std::unique_ptr<ModbusServer> modbus;
-  if (cfg.modbus.enabled) {
-    modbus = std::make_unique<ModbusServer>(cfg.modbus, results, status, control);
-    if (capture)
-      modbus->set_pose_recorder(
-          [capture](const modbus::RobotPoseSample& p, const PublishedResult& r) { return capture->record(p, r); });
-    modbus->start();
-    spdlog::info("modbus: listening on {}:{}", cfg.modbus.listen, modbus->port());
-  }
-  std::unique_ptr<FrameSaver> saver;
-  if (cfg.output.save_frames.enabled) {
-    saver = std::make_unique<FrameSaver>(cfg.output.save_frames, results);
-    saver->start();
-  }
-  std::unique_ptr<HttpServer> http;
-  // The page keeps pointers into the configuration it is given: the caller's,
-  // which no reload touches (cfg is rewritten by reload_config on this thread
-  // while the HTTP workers read). It shows the start-up configuration.
-  if (cfg.http.enabled) http = start_status_page(config, results, status, runtime, modbus.get());
+  Services services = start_services(config, cfg, results, status, control, runtime);
   runtime.start();
   ServiceNotifier notifier;
   set_stop_signals_blocked(false);
 
-  const std::int64_t wd_ns = notifier.watchdog_interval().count() * 1000;
-  std::int64_t stats_ns = std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000;
-  const std::int64_t t_start = now_monotonic_ns();
-  std::int64_t last_ping = 0, last_stats = t_start, last_fps = t_start, last_status = 0;
-  std::uint64_t fps_published = 0;
-  double fps = 0;
-  bool ready = false, withholding = false;
-  std::string last_status_text;
-  spdlog::info("sphered running (camera {}, watchdog {}, moment loop {})", runtime.source().describe(),
-               wd_ns ? fmt::format("{} ms", wd_ns / 1'000'000) : std::string("off"), zernike::moment_loop());
-
-  while (g_signal == 0) {
-    sleep_ms(50);
-    if (g_signal != 0) break;
-    const std::int64_t now = now_monotonic_ns();
-
-    if (g_reload) {
-      g_reload = 0;
-      if (cfg.source_path.empty() || cfg.source_path == "<config>") {
-        spdlog::warn("reload: no configuration file to re-read");
-      } else {
-        notifier.reloading();
-        reload_config(cfg, runtime, modbus.get(), dopts.log_level_from_args);
-        stats_ns = std::int64_t{cfg.output.stats_interval_s} * 1'000'000'000;
-        notifier.ready("reloaded; " + status_line(status.snapshot(), fps));
-      }
-    }
-    if (g_report) {
-      g_report = 0;
-      spdlog::info("stats (SIGUSR1): {}", format_stats(runtime.report(false)));
-      spdlog::info("stats (SIGUSR1, since start): {}", format_stats(runtime.report_total()));
-      if (saver) saver->request_save("SIGUSR1");
-    }
-    if (now - last_fps >= 1'000'000'000) {
-      const std::uint64_t p = runtime.results_published();
-      fps = static_cast<double>(p - fps_published) * 1e9 / static_cast<double>(now - last_fps);
-      fps_published = p;
-      last_fps = now;
-      status.set_fps(fps);
-    }
-    if (!ready && runtime.first_frame_seen() && runtime.last_processed_ns() > 0) {
-      ready = true;
-      notifier.ready("first frame received; " + status_line(status.snapshot(), fps));
-      spdlog::info("ready: first frame {:.2f} s after start", static_cast<double>(now - t_start) / 1e9);
-      last_status = now;
-    }
-    if (wd_ns > 0 && ready && now - last_ping >= wd_ns / 2) {
-      const std::int64_t processed = runtime.last_processed_ns();
-      if (processed > 0 && now - processed < wd_ns) {
-        notifier.watchdog();
-        last_ping = now;
-        if (withholding) spdlog::info("watchdog: frames flowing again, pinging");
-        withholding = false;
-      } else if (!withholding) {
-        withholding = true;
-        spdlog::warn("watchdog: no frame processed for {} ms, withholding WATCHDOG=1",
-                     processed > 0 ? (now - processed) / 1'000'000 : -1);
-      }
-    }
-    if (now - last_status >= 2'000'000'000) {
-      last_status = now;
-      const std::string text = ready ? status_line(status.snapshot(), fps)
-                                     : "waiting for the first frame from " + runtime.source().describe();
-      if (text != last_status_text) {
-        notifier.status(text);
-        last_status_text = text;
-      }
-    }
-    if (stats_ns > 0 && now - last_stats >= stats_ns) {
-      last_stats = now;
-      spdlog::info("stats: {}", format_stats(runtime.report(true)));
-    }
-  }
-  spdlog::info("stopping ({})", g_signal == SIGINT ? "SIGINT" : "SIGTERM");
-  notifier.stopping();
-  if (http) http->stop();
-  runtime.stop();
-  if (saver) saver->stop();
-  if (modbus) modbus->stop();
-  spdlog::info("final stats: {}", format_stats(runtime.report_total()));
+  MainLoop loop(cfg, dopts, runtime, status, notifier, services);
+  loop.run();
+  shut_down(services, runtime, notifier);
   return 0;
 }
 
