@@ -2,12 +2,9 @@
 // its stderr and the file it writes.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -15,6 +12,7 @@
 
 #include "calib_views.hpp"
 #include "app/config.hpp"
+#include "support/tool_run.hpp"
 
 using namespace sphered;
 using ::testing::HasSubstr;
@@ -23,27 +21,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct ToolRun {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using test_support::ToolRun;
 
 ToolRun run_tool(const std::string& args, const std::string& scratch) {
-  const std::string out = scratch + "/stdout.txt", err = scratch + "/stderr.txt";
-  const std::string cmd = std::string("'") + SPHERED_CALIBRATE_EXE + "' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int status = std::system(cmd.c_str());
-  ToolRun r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
+  return test_support::run_tool(SPHERED_CALIBRATE_EXE, args, scratch);
 }
 
 std::string common_args(const std::string& images, const std::string& output) {

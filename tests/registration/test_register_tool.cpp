@@ -4,8 +4,6 @@
 // from rendered frames through the measurement pipeline.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -20,6 +18,8 @@
 #include "sim/renderer.hpp"
 #include "sim_robot.hpp"
 #include "sphered/config_section.hpp"
+#include "support/temp_dir.hpp"
+#include "support/tool_run.hpp"
 
 using namespace sphered;
 using namespace sphered::registration;
@@ -28,39 +28,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("sphered-register-" + std::to_string(::getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
+struct TempDir : test_support::TempDir {
+  TempDir() : test_support::TempDir("sphered-register") {}
   std::string operator/(const std::string& f) const { return (path / f).string(); }
 };
 
-struct ToolRun {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using test_support::slurp;
+using test_support::ToolRun;
 
 ToolRun run_tool(const TempDir& d, const std::string& args) {
-  const std::string out = d / "stdout.txt", err = d / "stderr.txt";
-  const std::string cmd = std::string("'") + SPHERED_REGISTER_EXE + "' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int st = std::system(cmd.c_str());
-  ToolRun r;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
+  return test_support::run_tool(SPHERED_REGISTER_EXE, args, d.path.string());
 }
 
 std::string frame_name(std::size_t i) {
