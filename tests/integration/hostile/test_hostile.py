@@ -176,13 +176,9 @@ output:
     p = subprocess.Popen([args.sphered, "--config", cfg], stderr=errf, text=True, preexec_fn=limit_memory(1024))
     try:
         deadline = time.monotonic() + 30
-        n = 0
         while time.monotonic() < deadline:
             time.sleep(0.2)
             check(p.poll() is None, f"daemon exited {p.returncode}")
-            if os.path.exists(out):
-                with open(out) as f:
-                    n = sum(1 for _ in f)
             if "one pass over" in open(os.path.join(tmp, "err.txt")).read():
                 time.sleep(0.5)
                 break
