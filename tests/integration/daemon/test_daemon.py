@@ -139,6 +139,10 @@ class Daemon:
         self.err.close()
         self.out.close()
 
+    def tail(self, lines=20):
+        """The end of stderr: enough to say why a case failed without burying the failure."""
+        return "".join(self.stderr().splitlines(keepends=True)[-lines:])
+
 
 def run(sphered, *args, timeout=20):
     return subprocess.run([sphered, *args], capture_output=True, text=True, timeout=timeout)

@@ -3,23 +3,20 @@
 Modbus TCP by independent clients: pymodbus 3.0 (Debian), mbpoll (Debian) and
 a libmodbus program (modbus_read_block).
 
-    test_modbus_clients.py --sphered PATH --libmodbus-client PATH CASE
+    test_modbus_clients.py --sphered PATH --source-dir DIR --libmodbus-client PATH CASE
 CASE: ABCD | CDAB  (positions and distances through FC04 and the FC03 mirror in
       that float word order, trigger/ack handshake, buffered mode)
       hostile      (smuggled-write frame refused, silent client does not delay)
 Exit 0 = pass, 1 = fail, 77 = skipped (a client tool is not installed).
 """
-import argparse
 import contextlib
 import math
 import os
 import shutil
-import signal
 import socket
 import struct
 import subprocess
 import sys
-import tempfile
 import time
 
 try:
@@ -34,6 +31,10 @@ from pymodbus.constants import Endian
 from pymodbus.other_message import ReportSlaveIdRequest
 from pymodbus.payload import BinaryPayloadDecoder
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "daemon"))
+from case_runner import Failure, check, free_port, run_cases  # noqa: E402
+from test_daemon import Daemon  # noqa: E402
+
 # The scene: sphere centres in mm (camera frame), radius 12 mm.
 SCENE = [(-45.0, -12.0, 320.0), (0.0, 18.0, 335.0), (50.0, -6.0, 310.0)]
 RADIUS_MM = 12.0
@@ -47,35 +48,23 @@ ST_RESULT_VALID, ST_BUSY, ST_READY, ST_ACK, ST_DONE, ST_OVERRUN = 3, 4, 5, 6, 8,
 CB_TRIGGER_ENABLE, CB_TRIGGER, CB_ACK, CB_BUFFER = 0, 1, 2, 5
 
 
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
-
-
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def config(port, word_order):
-    spheres = "\n".join(f"      - center_mm: [{x}, {y}, {z}]" for x, y, z in SCENE)
+def sim_scene_config(centres, radius_mm, sphere_extra="", camera_extra=""):
+    """The calibration and sim camera both Modbus scripts' daemons run (640x480,
+    f = 800 px, 25 fps, a bright look with blur 0.8 px and noise 2, seed 7) with
+    spheres at `centres` (mm, camera frame): one scene, so the tolerances
+    above hold for both. The extras are lines for the sphere: and camera:
+    sections."""
+    spheres = "\n".join(f"      - center_mm: [{x}, {y}, {z}]" for x, y, z in centres)
     return f"""
 calibration:
   camera_matrix: [[800, 0, 319.5], [0, 800, 239.5], [0, 0, 1]]
   image_size: [640, 480]
 sphere:
-  radius_mm: {RADIUS_MM}
-  expected_count: 3
-camera:
+  radius_mm: {radius_mm}
+{sphere_extra}camera:
   backend: sim
   fps: 25
-  frame_timeout_ms: 2000
-  sim:
+{camera_extra}  sim:
     look: bright
     background: 20
     foreground: 200
@@ -85,7 +74,12 @@ camera:
     supersample: 8
     spheres:
 {spheres}
-    motion: {{kind: static}}
+"""
+
+
+def config(port, word_order):
+    return sim_scene_config(SCENE, RADIUS_MM, sphere_extra="  expected_count: 3\n",
+                            camera_extra="  frame_timeout_ms: 2000\n") + f"""    motion: {{kind: static}}
 modbus:
   enabled: true
   listen: 127.0.0.1
@@ -96,33 +90,6 @@ output:
   stats_interval_s: 5
 log_level: info
 """
-
-
-class Daemon:
-    def __init__(self, exe, cfg_text, tmp):
-        path = os.path.join(tmp, "sphered.yaml")
-        with open(path, "w") as f:
-            f.write(cfg_text)
-        self.log = open(os.path.join(tmp, "sphered.log"), "w+")
-        self.p = subprocess.Popen([exe, "--config", path], stdout=subprocess.DEVNULL, stderr=self.log)
-
-    def stop(self):
-        self.p.send_signal(signal.SIGTERM)
-        try:
-            return self.p.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-            return -999
-
-    def kill(self):
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait()
-
-    def tail(self):
-        self.log.flush()
-        self.log.seek(0)
-        return "".join(self.log.readlines()[-20:])
 
 
 def u32(r, i):
@@ -182,7 +149,7 @@ class Plc:
         self.c = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
         end = time.monotonic() + timeout
         while not self.c.connect():  # the daemon opens the port once its pipeline is set up
-            check(daemon.p.poll() is None, f"sphered exited with {daemon.p.returncode}")
+            check(daemon.proc.poll() is None, f"sphered exited with {daemon.proc.returncode}")
             check(time.monotonic() < end, "pymodbus cannot connect")
             time.sleep(0.2)
         self.control = 0
@@ -233,28 +200,27 @@ def run_mbpoll(port, ref, count, word_order, table=3):
 
 
 @contextlib.contextmanager
-def daemon_session(a, cfg_text):
-    """A running daemon for one case, in a scratch directory: its log tail is
-    printed when the case fails, and it is always killed at the end."""
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Daemon(a.sphered, cfg_text, tmp)
-        try:
-            yield d
-        except Failure:
-            sys.stderr.write(d.tail())
-            raise
-        finally:
-            d.kill()
+def daemon_session(a, tmp, cfg_text):
+    """A running daemon for one case, in the case's scratch directory: its log
+    tail is printed when the case fails, and it is always killed at the end."""
+    d = Daemon(a.sphered, cfg_text, tmp)
+    try:
+        yield d
+    except Failure:
+        sys.stderr.write(d.tail())
+        raise
+    finally:
+        d.kill()
 
 
 def stop_cleanly(d):
-    rc = d.stop()
+    rc, _ = d.stop()
     check(rc == 0, f"sphered exit code {rc}")
 
 
-def case_word_order(a, word_order):
+def case_word_order(a, tmp, word_order):
     port = free_port()
-    with daemon_session(a, config(port, word_order)) as d:
+    with daemon_session(a, tmp, config(port, word_order)) as d:
         plc = Plc(port, d)
         wait_for_result(plc.c)
         # 1. pymodbus, FC04 and the FC03 mirror.
@@ -314,9 +280,9 @@ def case_word_order(a, word_order):
         stop_cleanly(d)
 
 
-def case_hostile(a):
+def case_hostile(a, tmp):
     port = free_port()
-    with daemon_session(a, config(port, "ABCD")) as d:
+    with daemon_session(a, tmp, config(port, "ABCD")) as d:
         plc = Plc(port, d)
         wait_for_result(plc.c)
         # A read whose MBAP length covers a hidden write of the control word.
@@ -356,28 +322,18 @@ def case_hostile(a):
         stop_cleanly(d)
 
 
+CASES = {
+    "ABCD": lambda a, tmp: case_word_order(a, tmp, "ABCD"),
+    "CDAB": lambda a, tmp: case_word_order(a, tmp, "CDAB"),
+    "hostile": case_hostile,
+}
+
+
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--sphered", default=os.environ.get("SPHERED_BIN"))
-    ap.add_argument("--libmodbus-client", required=True)
-    ap.add_argument("case", choices=["ABCD", "CDAB", "hostile"])
-    a = ap.parse_args()
-    if not a.sphered:
-        print("no sphered binary (--sphered or SPHERED_BIN)")
-        return 2
     if shutil.which("mbpoll") is None:
         print("SKIP: mbpoll not installed")
         return 77
-    try:
-        if a.case == "hostile":
-            case_hostile(a)
-        else:
-            case_word_order(a, a.case)
-    except Failure as e:
-        print(f"FAIL: {e}")
-        return 1
-    print("PASS")
-    return 0
+    return run_cases(CASES, "sphered-modbus-", extra_args=("--libmodbus-client",))
 
 
 if __name__ == "__main__":
