@@ -376,9 +376,8 @@ struct Services {
   std::unique_ptr<HttpServer> http;
 };
 
-// Modbus opens its port before the runtime starts, so a PLC can connect as
-// soon as the daemon says it listens; the pose recorder is wired in first, so
-// no capture request can arrive without it.
+// The pose recorder is wired in before the server starts, so no capture
+// request can arrive without it.
 std::unique_ptr<ModbusServer> start_modbus(const Config& cfg, ResultStore& results, StatusBoard& status,
                                            MeasurementControl& control,
                                            const std::shared_ptr<RegistrationCapture>& capture) {
