@@ -118,8 +118,8 @@ void draw_outline(Canvas& canvas, const SphereResult& r, const CameraModel* came
 }
 
 // Drawn over the ellipse: where the points leave the curve is what a reader
-// looks for. Single pixels when a dot would be one pixel anyway (the common
-// case on a downscaled image, and much cheaper than circles).
+// looks for. Single pixels when a dot would be one pixel anyway (outputs
+// narrower than about 2250 px), which is cheaper than drawing circles.
 void draw_edge_points(Canvas& canvas, const SphereResult& r) {
   for (const cv::Point2f& p : r.edge_px) {
     const cv::Point q(cvRound(static_cast<double>(p.x) * canvas.s), cvRound(static_cast<double>(p.y) * canvas.s));
