@@ -654,7 +654,8 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
   double ss = 0;
   const double rho = 0.5 * (st.ell.a + st.ell.b);
   const double rim = 2 * std::numbers::pi * rho;
-  const int batches = std::max(1, static_cast<int>(rim / kBatchPx));
+  const double window_scale = std::max(1.0, st.prm.edge_window_px / 7.0);
+  const int batches = std::max(1, static_cast<int>(rim / (kBatchPx * window_scale)));
   constexpr int kSectors = 72;
   std::array<double, 256> bsum{};
   std::array<std::uint8_t, kSectors> covered{};
@@ -673,7 +674,7 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
   double sb = 0;
   for (int b = 0; b < used_batches; ++b) sb += bsum[static_cast<std::size_t>(b)] * bsum[static_cast<std::size_t>(b)];
   const double tau_fit = sb / ss;  // batch means: var(sum of a batch) = m s^2 tau
-  const double tau_model = std::max(1.0, kCorrLengthPx * n / rim);
+  const double tau_model = std::max(1.0, kCorrLengthPx * window_scale * n / rim);
   const double tau =
       std::max(1.0, (used_batches * tau_fit + kPriorBatches * tau_model) / (used_batches + kPriorBatches));
   const double s2 = ss / (n - 5);

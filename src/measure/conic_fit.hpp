@@ -36,6 +36,12 @@ struct FitParams {
   double outlier_floor_px = 0.05;  // fit.outlier_floor_px: never reject residuals below this
   int max_rounds = 6;              // fit.max_rounds of reject-and-refit
   bool geometric_refine = true;    // fit.geometric_refine: Gauss-Newton on orthogonal distances
+  // Not a config key: the edge operator's main window (px) the points came
+  // from. Their noise stays correlated over a length that grows with it (a
+  // defocus level's 15 x 15 window shares pixels with neighbours twice as far
+  // off as the 7 x 7 does), so the correlation length and the batches that
+  // measure it scale with window / 7 (EllipseFit::corr_points).
+  double edge_window_px = 7;
 };
 
 // The fit's parametrisation: centre and the symmetric shape matrix L of
@@ -60,8 +66,9 @@ struct EllipseFit {
   double noise_px = 0;  // sd of one edge point's orthogonal residual (inliers, n - 5 dof)
   // Edge points per independent sample: neighbouring points share most of
   // their moment windows, so their noise is correlated along the contour.
-  // Estimated per fit from the residuals' batch means over 20 px of rim,
-  // shrunk toward the operator's measured value when the rim is short.
+  // Estimated per fit from the residuals' batch means over 20 px of rim
+  // (x FitParams::edge_window_px / 7), shrunk toward the operator's measured
+  // value when the rim is short.
   double corr_points = 1;
   double arc_coverage = 0;  // share of 5-degree sectors (of the ellipse's parameter angle) holding inliers
 };

@@ -358,13 +358,15 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   s.dist_pts.resize(s.edge_pts.size());
   for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
   camera.undistort_pixels(s.dist_pts, s.undist_pts);
-  out.fit = fit_ellipse_robust(s.undist_pts, params.fit, s.fit);
+  FitParams fit_params = params.fit;
+  fit_params.edge_window_px = out.edges.window_px > 0 ? out.edges.window_px : 7;
+  out.fit = fit_ellipse_robust(s.undist_pts, fit_params, s.fit);
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
   // Partial occlusion: measure from the free arc (measure/arc_select.hpp).
-  out.arc = select_free_arc(s.undist_pts, out.fit, params.fit, s.fit, out.edges.edge_width_px, s.arc_pts);
+  out.arc = select_free_arc(s.undist_pts, out.fit, fit_params, s.fit, out.edges.edge_width_px, s.arc_pts);
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
