@@ -197,6 +197,11 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
   }
 }
 
+// An edge-search rim with less of its circumference than this having a
+// sphere edge is a partial rim. A whole rim reads 0.996-1.0 (the rays'
+// sampling); 0.99 is the first share that is not the sampling's.
+constexpr double kPartialRimShare = 0.99;
+
 // Below this share of its band's candidates accepted, an edge-search blob's
 // first window is not trusted to have estimated the width (detect_edges).
 constexpr double kSparseBandShare = 0.1;
@@ -513,10 +518,13 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   // The tangent-ray method uses the inlier edge points only. A partially
   // occluded sphere is solved from its free arc with the sphere model itself
   // (three parameters): on a partial arc the ellipse's two further shape
-  // parameters are poorly held.
+  // parameters are poorly held. So is an edge-search rim with any arc
+  // missing (kPartialRimShare): where it meets a background of its own grey
+  // the edge fades, and the ellipse fitted across a gap of 4-9 % of the rim
+  // came out 1-3 sigma too large, every time (Clutter.PartialRimSwitch*).
   auto& inliers = scratch_.inlier_pts;
   inliers.clear();
-  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < 0.9);
+  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
   CenterMethod method = partial ? CenterMethod::tangent : params_.center_method;
   if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)

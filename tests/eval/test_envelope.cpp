@@ -7,11 +7,15 @@
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
+#include <numbers>
+#include <random>
 #include <string>
 #include <tuple>
 
 #include "eval/crb.hpp"
 #include "eval/envelope.hpp"
+
+#include <opencv2/imgproc.hpp>
 
 using namespace sphered;
 using namespace sphered::eval;
@@ -418,4 +422,118 @@ TEST(Clutter, SphereInACellFoundAndItsSigmaHonest) {
     }
   }
   EXPECT_EQ(rows, 3);
+}
+
+namespace {
+
+// One sphere of image radius ~60 px at a random place away from the border,
+// in front of a dark background that holds a wedge of the sphere's own grey
+// (from its centre outwards, `missing` of the circumference): there the rim
+// has no contrast, as where a sphere meets a fixture of its colour.
+struct WedgeOutcome {
+  bool found = false, valid = false;
+  std::string reason;
+  double free_rim = 1;
+  cv::Vec3d error_mm, sigma_mm;
+};
+
+WedgeOutcome measure_with_wedge(double missing, std::mt19937_64& rng) {
+  const CameraModel cam = sim::paper_camera();
+  const cv::Size size = *cam.image_size;
+  const double R = 14, range = cam.fx * R / 60.0;
+  std::uniform_real_distribution<double> U(0, 1);
+  const cv::Point2d px(size.width * (0.2 + 0.6 * U(rng)), size.height * (0.2 + 0.6 * U(rng)));
+  const cv::Point2d xn = cam.undistort_to_normalized(px);
+  cv::Vec3d dir(xn.x, xn.y, 1.0);
+  dir /= cv::norm(dir);
+  sim::SceneSpec scene;
+  scene.camera = cam;
+  scene.size = size;
+  scene.background = 20;
+  scene.foreground = 200;
+  scene.blur_sigma_px = 1.0;
+  scene.noise.gaussian_sigma = 2.0;
+  scene.noise.seed = rng();
+  scene.spheres.push_back({dir * range, R});
+  const cv::Point2d c = cam.project(dir * range);
+  const double a0 = 2 * std::numbers::pi * U(rng), a1 = a0 + 2 * std::numbers::pi * missing;
+  std::vector<cv::Point> wedge{cv::Point(cvRound(c.x), cvRound(c.y))};
+  for (int k = 0; k <= 32; ++k) {
+    const double a = a0 + (a1 - a0) * k / 32.0;
+    wedge.emplace_back(cvRound(c.x + 300 * std::cos(a)), cvRound(c.y + 300 * std::sin(a)));
+  }
+  scene.backdrop.image = cv::Mat(size, CV_8UC1, cv::Scalar(20));
+  cv::fillPoly(scene.backdrop.image, std::vector<std::vector<cv::Point>>{wedge}, cv::Scalar(200), cv::LINE_AA);
+  const sim::RenderedFrame rendered = sim::render_spheres(scene);
+  PipelineParams prm;
+  prm.radius_mm = R;
+  prm.segment.edge_search = EdgeSearch::always;
+  prm.expected_zmin_mm = 0.7 * range;
+  prm.expected_zmax_mm = 1.25 * range;
+  Pipeline pipe(cam, prm);
+  Frame frame;
+  frame.image = rendered.image;
+  const Measurement m = pipe.measure(frame);
+  const sim::SphereTruth& t = rendered.truth.front();
+  WedgeOutcome o;
+  for (const SphereResult& r : m.spheres) {
+    if (cv::norm(r.center_px - t.projected_center_px) > 10) continue;
+    o.found = true;
+    o.valid = r.valid;
+    o.reason = r.reason;
+    o.free_rim = r.free_rim;
+    if (r.valid) {
+      o.error_mm = r.position_mm - t.center_mm;
+      o.sigma_mm = r.sigma_mm;
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+// The switch in Pipeline::measure_blob between the two models of an edge-search
+// rim: with under 99 % of the circumference holding a sphere edge it is solved
+// from its tangent rays (split-arc check, covariance cover), a whole rim from
+// its ellipse. On both sides of it, close to it (whole rims read 0.996-1.0, a
+// 1 % wedge ~0.985) and well below, every sphere is valid and its error covered
+// by its sigma (none beyond 4 sigma, |error| / sigma RMS in [0.6, 1.5]). With
+// the switch at 90 %, the ellipse of a rim missing 4-9 % was 1-3 sigma too
+// large every time (RMS 1.49 over these frames).
+TEST(Clutter, PartialRimSwitchHonestOnBothSidesOfIt) {
+  std::mt19937_64 rng(20261222);
+  int below = 0, above = 0, n = 0;
+  double sq = 0;
+  double bias[2] = {0, 0};  // sum of the signed range error / sigma, below and at or above the switch
+  for (double missing : {0.0, 0.0, 0.01, 0.02, 0.04, 0.07, 0.11, 0.14}) {
+    for (int f = 0; f < 6; ++f) {
+      const WedgeOutcome o = measure_with_wedge(missing, rng);
+      ASSERT_TRUE(o.found) << missing << " frame " << f;
+      EXPECT_TRUE(o.valid) << missing << " frame " << f << ": " << o.reason;
+      if (!o.valid) continue;
+      (o.free_rim < 0.99 ? below : above) += 1;
+      bias[o.free_rim < 0.99 ? 0 : 1] += o.error_mm[2] / o.sigma_mm[2];
+      for (int k = 0; k < 3; ++k) {
+        const double z = o.error_mm[k] / o.sigma_mm[k];
+        EXPECT_LE(std::abs(z), 4.0) << missing << " frame " << f << " axis " << k << " free rim " << o.free_rim;
+        sq += z * z;
+        ++n;
+      }
+    }
+  }
+  std::printf("rim below the switch %d, at or above %d; |error| / sigma RMS %.2f over %d\n", below, above,
+              std::sqrt(sq / std::max(1, n)), n);
+  std::printf("mean range error / sigma: below %.2f, at or above %.2f\n", bias[0] / std::max(1, below),
+              bias[1] / std::max(1, above));
+  EXPECT_GE(below, 8);
+  EXPECT_GE(above, 8);
+  // Neither side biased by a whole sigma on average. The tangent rays of a
+  // wedged rim are still short by ~0.7 sigma (the edge fades into the wedge at
+  // the junctions; docs/accuracy.md); the ellipse across such a gap was 1-3
+  // sigma short every time (with the switch at 90 %: -1.0 over these frames).
+  EXPECT_LT(std::abs(bias[0] / std::max(1, below)), 1.0);
+  EXPECT_LT(std::abs(bias[1] / std::max(1, above)), 1.0);
+  ASSERT_GT(n, 0);
+  EXPECT_GE(std::sqrt(sq / n), 0.6);
+  EXPECT_LE(std::sqrt(sq / n), 1.5);
 }
