@@ -474,6 +474,151 @@ Pipeline::FoundBlobs Pipeline::find_blobs(const cv::Mat& img) {
   return f;
 }
 
+// The fit's ellipse, residual and (when asked for) its inlier edge points:
+// published for a rejected sphere too, so the page shows what was fitted.
+namespace {
+
+// What measure_blob's steps read: the pipeline's camera and parameters and its
+// per-frame scratch (the fit's points; measure() is single-threaded).
+struct BlobContext {
+  const CameraModel& camera;
+  const PipelineParams& params;
+  BlobScratch& scratch;
+};
+
+void publish_fit(const EllipseFit& fit, const BlobScratch& scratch, bool collect_edges, SphereResult& r) {
+  r.ellipse = fit.ellipse;
+  r.conic = fit.conic;
+  r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
+  r.edge_points = fit.inliers;
+  r.fit_rms_px = fit.rms_px;
+  if (!collect_edges) return;
+  r.edge_px.reserve(static_cast<std::size_t>(fit.inliers));
+  for (std::size_t i = 0; i < scratch.dist_pts.size() && i < fit.inlier_mask.size(); ++i)
+    if (fit.inlier_mask[i])
+      r.edge_px.emplace_back(static_cast<float>(scratch.dist_pts[i].x), static_cast<float>(scratch.dist_pts[i].y));
+}
+
+// The sphere from the fit, and the tests that the answer is a sphere of the
+// configured size where one can be: a shape a sphere there could have, inside
+// sphere.expected_range_mm. Sets r's centre and position (also when rejected);
+// returns why not, or empty. `from_arc`: solved from the rays of a partial rim.
+std::string solve_blob(const BlobContext& cx, const Blob& blob, const BlobFit& bf, SphereSolution& sol,
+                       CenterMethod& method, bool& from_arc, SphereResult& r) {
+  const EllipseFit& fit = bf.fit;
+  // The tangent-ray method uses the inlier edge points only. A partially
+  // occluded sphere is solved from its free arc with the sphere model itself
+  // (three parameters): on a partial arc the ellipse's two further shape
+  // parameters are poorly held. So is an edge-search rim with any arc
+  // missing (kPartialRimShare): where it meets a background of its own grey
+  // the edge fades, and the ellipse fitted across a gap of 4-9 % of the rim
+  // came out 1-3 sigma too large, every time (Clutter.PartialRimSwitch*).
+  auto& inliers = cx.scratch.inlier_pts;
+  inliers.clear();
+  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
+  method = partial ? CenterMethod::tangent : cx.params.center_method;
+  if (method == CenterMethod::tangent)
+    for (std::size_t i = 0; i < cx.scratch.undist_pts.size(); ++i)
+      if (fit.inlier_mask[i]) inliers.push_back(cx.scratch.undist_pts[i]);
+  sol = solve_sphere(method, fit.conic, inliers, cx.camera, cx.params.radius_mm);
+  // No fallback to the cone for an occluded sphere: on a free arc the
+  // ellipse's size and shape are held so poorly that the cone's answer lay
+  // five of its sigmas off (0.35 mm for a 35 %-occluded sphere).
+  if (!sol.ok && bf.arc.occluded) return "partially occluded: the sphere fit on the free arc failed: " + sol.reason;
+  if (!sol.ok && partial) {  // the partial rim's ellipse and the cone, with their own sigma
+    method = CenterMethod::cone;
+    sol = solve_sphere(method, fit.conic, inliers, cx.camera, cx.params.radius_mm);
+  }
+  if (!sol.ok) return "sphere solution failed: " + sol.reason;
+  from_arc = partial && method == CenterMethod::tangent;
+  r.center_px = sol.center_px;
+  r.position_mm = sol.position_mm;
+  if (from_arc) {
+    const double shape = arc_shape_error_px(inliers, sol.position_mm, cx.params.radius_mm, cx.camera);
+    if (!(shape <= cx.params.max_shape_error_px))
+      return "not sphere-shaped: the free arc lies " + std::to_string(shape) +
+             " px RMS from the silhouette of a sphere at that position";
+  } else {
+    const double shape = shape_error_px(fit.ellipse, sol.position_mm, cx.params.radius_mm, cx.camera);
+    if (!(shape <= cx.params.max_shape_error_px))
+      return "not sphere-shaped: axes differ by " + std::to_string(shape) + " px from a sphere at that position";
+  }
+  if (cx.params.expected_zmax_mm > 0 &&
+      (sol.position_mm[2] < cx.params.expected_zmin_mm || sol.position_mm[2] > cx.params.expected_zmax_mm))
+    return "z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm";
+  return {};
+}
+
+// Uncertainty: the fit's covariance through the sphere geometry
+// (measure/uncertainty.hpp), grown where a partial rim's own checks say its
+// errors are larger than its residuals show. Returns why there is none, or empty.
+std::string blob_sigma(const BlobContext& cx, const BlobFit& bf, const SphereSolution& sol, CenterMethod method,
+                       bool from_arc, SphereSigma& sg) {
+  const EllipseFit& fit = bf.fit;
+  const auto& inliers = cx.scratch.inlier_pts;
+  sg = from_arc ? tangent_sphere_sigma(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points)
+                : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, cx.camera, cx.params.radius_mm);
+  if (!sg.ok) return "no uncertainty: the fit's covariance is degenerate";
+  if (from_arc) {
+    const double birge = split_arc_ratio(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points);
+    if (birge > 1) {
+      const double k = std::sqrt(birge);
+      sg.sigma_px *= k;
+      sg.sigma_mm *= k;
+      sg.sigma_3d_mm *= k;
+      sg.cov_mm *= birge;
+    }
+  }
+  if (bf.arc.occluded) {
+    // The free arc's two models must agree within their sigmas, or the sigma
+    // grows to cover their difference (measure/uncertainty.hpp); a gross
+    // disagreement then fails sphere.max_sigma_mm. No hard chi2 gate: a real
+    // ball is not quite round, and one rejected frames of
+    // tests/app/test_real_frames.cpp whose free-arc answer is good.
+    const SphereSolution cone = solve_sphere(CenterMethod::cone, fit.conic, inliers, cx.camera, cx.params.radius_mm);
+    const ModelAgreement agree =
+        cone.ok ? check_model_agreement(sol.position_mm, sg, cone.position_mm,
+                                        propagate_sphere_sigma(fit.ellipse, fit.param_cov, CenterMethod::cone,
+                                                               cx.camera, cx.params.radius_mm),
+                                        cx.camera)
+                : ModelAgreement{};
+    if (!agree.ok) return "partially occluded: no ellipse fit of the free arc to check the sphere fit against";
+    sg = agree.widened;
+  }
+  // A sphere found by the edge search on part of its rim (clutter: the rest
+  // has no contrast) is solved from the tangent rays too, but its covariance
+  // covers both that and the ellipse fit's own, propagated, in every
+  // direction: on a textured background neither alone covered the errors
+  // (tests/eval, Clutter.*), and the larger of the two by trace kept the
+  // other's thin direction (7.4 sigma on one axis).
+  if (from_arc && !bf.arc.occluded) {
+    const SphereSigma se =
+        propagate_sphere_sigma(fit.ellipse, fit.param_cov, cx.params.center_method, cx.camera, cx.params.radius_mm);
+    if (se.ok) sg = cover_sigma(sg, se, sol.position_mm, cx.camera);
+  }
+  return {};
+}
+
+// The region, look and edge width a valid sphere hands to the next frame's
+// tracked search. Track from the distorted edge points' extent: exact even
+// near the corners.
+void track_blob(const BlobContext& cx, Blob&& blob, const BlobFit& bf, std::vector<Blob>& tracked) {
+  Blob next = std::move(blob);
+  next.contour = {};  // the next frame traces its own
+  next.shaded = bf.shaded;
+  next.shade_weight = bf.shade_weight;
+  next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
+  next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
+  if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
+    const cv::Rect ext = cv::boundingRect(cx.scratch.band);
+    next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
+    next.radius_px = 0.5 * std::max(ext.width, ext.height) - cx.params.band_half_width_px;
+  }
+  tracked.push_back(std::move(next));
+}
+
+}  // namespace
+
 bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std::vector<Blob>& tracked) {
   SphereResult r;
   r.roi = blob.roi;
@@ -501,63 +646,14 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
                   std::to_string(static_cast<int>(std::lround(bf.clipped_level))) +
                   " > 255), the size from the unclipped part is an extrapolation");
   }
-  const EllipseFit& fit = bf.fit;
-  r.ellipse = fit.ellipse;
-  r.conic = fit.conic;
-  r.ellipse_center_px = r.center_px = {fit.ellipse.cx, fit.ellipse.cy};
-  r.edge_points = fit.inliers;
-  r.fit_rms_px = fit.rms_px;
-  if (collect_edges_) {
-    r.edge_px.reserve(static_cast<std::size_t>(fit.inliers));
-    for (std::size_t i = 0; i < scratch_.dist_pts.size() && i < fit.inlier_mask.size(); ++i)
-      if (fit.inlier_mask[i])
-        r.edge_px.emplace_back(static_cast<float>(scratch_.dist_pts[i].x), static_cast<float>(scratch_.dist_pts[i].y));
-  }
-  if (fit.rms_px > params_.max_fit_rms_px)
-    return reject("fit residual " + std::to_string(fit.rms_px) + " px > fit.max_rms_px");
-  // The tangent-ray method uses the inlier edge points only. A partially
-  // occluded sphere is solved from its free arc with the sphere model itself
-  // (three parameters): on a partial arc the ellipse's two further shape
-  // parameters are poorly held. So is an edge-search rim with any arc
-  // missing (kPartialRimShare): where it meets a background of its own grey
-  // the edge fades, and the ellipse fitted across a gap of 4-9 % of the rim
-  // came out 1-3 sigma too large, every time (Clutter.PartialRimSwitch*).
-  auto& inliers = scratch_.inlier_pts;
-  inliers.clear();
-  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
-  CenterMethod method = partial ? CenterMethod::tangent : params_.center_method;
-  if (method == CenterMethod::tangent)
-    for (std::size_t i = 0; i < scratch_.undist_pts.size(); ++i)
-      if (fit.inlier_mask[i]) inliers.push_back(scratch_.undist_pts[i]);
-  SphereSolution sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
-  // No fallback to the cone for an occluded sphere: on a free arc the
-  // ellipse's size and shape are held so poorly that the cone's answer lay
-  // five of its sigmas off (0.35 mm for a 35 %-occluded sphere).
-  if (!sol.ok && bf.arc.occluded)
-    return reject("partially occluded: the sphere fit on the free arc failed: " + sol.reason);
-  if (!sol.ok && partial) {  // the partial rim's ellipse and the cone, with their own sigma
-    method = CenterMethod::cone;
-    sol = solve_sphere(method, fit.conic, inliers, camera_, params_.radius_mm);
-  }
-  if (!sol.ok) return reject("sphere solution failed: " + sol.reason);
-  // Solved from the rays of a partial rim (not from its ellipse).
-  const bool from_arc = partial && method == CenterMethod::tangent;
-  r.center_px = sol.center_px;
-  r.position_mm = sol.position_mm;
-  if (from_arc) {
-    const double shape = arc_shape_error_px(inliers, sol.position_mm, params_.radius_mm, camera_);
-    if (!(shape <= params_.max_shape_error_px))
-      return reject("not sphere-shaped: the free arc lies " + std::to_string(shape) +
-                    " px RMS from the silhouette of a sphere at that position");
-  } else {
-    const double shape = shape_error_px(fit.ellipse, sol.position_mm, params_.radius_mm, camera_);
-    if (!(shape <= params_.max_shape_error_px))
-      return reject("not sphere-shaped: axes differ by " + std::to_string(shape) +
-                    " px from a sphere at that position");
-  }
-  if (params_.expected_zmax_mm > 0 &&
-      (sol.position_mm[2] < params_.expected_zmin_mm || sol.position_mm[2] > params_.expected_zmax_mm))
-    return reject("z " + std::to_string(sol.position_mm[2]) + " mm outside sphere.expected_range_mm");
+  publish_fit(bf.fit, scratch_, collect_edges_, r);
+  const BlobContext cx{camera_, params_, scratch_};
+  if (bf.fit.rms_px > params_.max_fit_rms_px)
+    return reject("fit residual " + std::to_string(bf.fit.rms_px) + " px > fit.max_rms_px");
+  SphereSolution sol;
+  CenterMethod method = params_.center_method;
+  bool from_arc = false;
+  if (std::string why = solve_blob(cx, blob, bf, sol, method, from_arc, r); !why.empty()) return reject(std::move(why));
   r.sphere_shaped = true;
   // The rim share measured (published): the free arc's, and for an
   // edge-search blob at most the share of the circumference that had a sphere
@@ -569,48 +665,8 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
                   std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
                   " % of the rim is free (< " +
                   std::to_string(static_cast<int>(std::lround(100 * params_.min_free_rim))) + " %)");
-  // Uncertainty: the fit's covariance through the sphere geometry (measure/uncertainty.hpp).
-  SphereSigma sg = from_arc
-                       ? tangent_sphere_sigma(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points)
-                       : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, camera_, params_.radius_mm);
-  if (!sg.ok) return reject("no uncertainty: the fit's covariance is degenerate");
-  if (from_arc) {
-    const double birge = split_arc_ratio(inliers, camera_, params_.radius_mm, sol.position_mm, fit.corr_points);
-    if (birge > 1) {
-      const double k = std::sqrt(birge);
-      sg.sigma_px *= k;
-      sg.sigma_mm *= k;
-      sg.sigma_3d_mm *= k;
-      sg.cov_mm *= birge;
-    }
-  }
-  if (bf.arc.occluded) {
-    // The free arc's two models must agree within their sigmas, or the sigma
-    // grows to cover their difference (measure/uncertainty.hpp); a gross
-    // disagreement then fails sphere.max_sigma_mm. No hard chi2 gate: a real
-    // ball is not quite round, and one rejected frames of
-    // tests/app/test_real_frames.cpp whose free-arc answer is good.
-    const SphereSolution cone = solve_sphere(CenterMethod::cone, fit.conic, inliers, camera_, params_.radius_mm);
-    const ModelAgreement agree =
-        cone.ok ? check_model_agreement(sol.position_mm, sg, cone.position_mm,
-                                        propagate_sphere_sigma(fit.ellipse, fit.param_cov, CenterMethod::cone, camera_,
-                                                               params_.radius_mm),
-                                        camera_)
-                : ModelAgreement{};
-    if (!agree.ok) return reject("partially occluded: no ellipse fit of the free arc to check the sphere fit against");
-    sg = agree.widened;
-  }
-  // A sphere found by the edge search on part of its rim (clutter: the rest
-  // has no contrast) is solved from the tangent rays too, but its covariance
-  // covers both that and the ellipse fit's own, propagated, in every
-  // direction: on a textured background neither alone covered the errors
-  // (tests/eval, Clutter.*), and the larger of the two by trace kept the
-  // other's thin direction (7.4 sigma on one axis).
-  if (from_arc && !bf.arc.occluded) {
-    const SphereSigma se =
-        propagate_sphere_sigma(fit.ellipse, fit.param_cov, params_.center_method, camera_, params_.radius_mm);
-    if (se.ok) sg = cover_sigma(sg, se, sol.position_mm, camera_);
-  }
+  SphereSigma sg;
+  if (std::string why = blob_sigma(cx, bf, sol, method, from_arc, sg); !why.empty()) return reject(std::move(why));
   r.sigma_px = sg.sigma_px;
   r.sigma_mm = sg.sigma_mm;
   r.sigma_3d_mm = sg.sigma_3d_mm;
@@ -619,20 +675,7 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
     return reject("too uncertain: 3D 1 sigma " + std::to_string(sg.sigma_3d_mm) + " mm > sphere.max_sigma_mm");
   r.valid = true;
   m.spheres.push_back(r);
-
-  // Track from the distorted edge points' extent: exact even near the corners.
-  Blob next = std::move(blob);  // blob is not used after this
-  next.contour = {};            // the next frame traces its own
-  next.shaded = bf.shaded;
-  next.shade_weight = bf.shade_weight;
-  next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
-  next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
-  if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
-    const cv::Rect ext = cv::boundingRect(scratch_.band);
-    next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};
-    next.radius_px = 0.5 * std::max(ext.width, ext.height) - params_.band_half_width_px;
-  }
-  tracked.push_back(std::move(next));
+  track_blob(cx, std::move(blob), bf, tracked);  // blob is not used after this
   return true;
 }
 
