@@ -474,8 +474,6 @@ Pipeline::FoundBlobs Pipeline::find_blobs(const cv::Mat& img) {
   return f;
 }
 
-// The fit's ellipse, residual and (when asked for) its inlier edge points:
-// published for a rejected sphere too, so the page shows what was fitted.
 namespace {
 
 // What measure_blob's steps read: the pipeline's camera and parameters and its
@@ -486,6 +484,8 @@ struct BlobContext {
   BlobScratch& scratch;
 };
 
+// The fit's ellipse, residual and (when asked for) its inlier edge points:
+// published for a rejected sphere too, so the page shows what was fitted.
 void publish_fit(const EllipseFit& fit, const BlobScratch& scratch, bool collect_edges, SphereResult& r) {
   r.ellipse = fit.ellipse;
   r.conic = fit.conic;
