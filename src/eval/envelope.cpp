@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <random>
 
 #include "eval/crb.hpp"
@@ -58,6 +59,214 @@ struct Placed {
 double range_for_radius(double rho_px, double f_px, double radius_mm) {
   // On the axis the silhouette's radius is f tan(theta), sin(theta) = R / l.
   return radius_mm * std::sqrt(1 + (f_px / rho_px) * (f_px / rho_px));
+}
+
+// The pipeline is configured as an integrator would for this condition: the
+// sphere's radius and, in a cluttered cell, the range band to search
+// (EnvelopeCondition::cluttered in envelope.hpp); a caller's own band is kept.
+PipelineParams condition_params(const EnvelopeCondition& c, const PipelineParams* params, double range) {
+  PipelineParams prm = params ? *params : PipelineParams{};
+  prm.radius_mm = c.radius_mm;
+  if (c.cluttered && !(prm.expected_zmin_mm > 0)) {
+    // In z, not range: a sphere in the paper camera's corner at this range
+    // has z down to 0.81 x range.
+    prm.expected_zmin_mm = 0.7 * range;
+    prm.expected_zmax_mm = 1.25 * range;
+  }
+  return prm;
+}
+
+// Room the blur needs around a silhouette: without it a sphere near the border
+// or beside another would have its edge profile cut or mixed, which is a
+// different condition from the one being measured.
+double blur_room_px(const EnvelopeCondition& c) { return 4 * c.blur_sigma_px + 4; }
+
+// With lens distortion the silhouette is no circle about the projected
+// centre, so whether a random place fits the frame is decided on its
+// distorted rim; nullopt when it does not (or it has no ellipse image).
+std::optional<Placed> sphere_at(cv::Point2d px, const EnvelopeCondition& c, const CameraModel& cam, cv::Size size,
+                                double range) {
+  const cv::Point2d xn = cam.undistort_to_normalized(px);
+  cv::Vec3d dir(xn.x, xn.y, 1.0);
+  dir /= cv::norm(dir);
+  const cv::Vec3d X = dir * range;
+  const auto ell = sphere_image_conic(X, c.radius_mm, cam).ellipse();
+  if (!ell) return std::nullopt;
+  const auto rim = distorted_rim(*ell, cam, 64);
+  double minx = 1e9, miny = 1e9, maxx = -1e9, maxy = -1e9;
+  for (const auto& p : rim) {
+    minx = std::min(minx, p.x), maxx = std::max(maxx, p.x);
+    miny = std::min(miny, p.y), maxy = std::max(maxy, p.y);
+  }
+  const double m = 8 + blur_room_px(c);
+  if (minx < m || miny < m || maxx > size.width - 1 - m || maxy > size.height - 1 - m) return std::nullopt;
+  Placed p;
+  p.X = X;
+  p.centre_px = {0.5 * (minx + maxx), 0.5 * (miny + maxy)};
+  p.rho = 0.25 * (maxx - minx + maxy - miny);
+  return p;
+}
+
+// Each sphere must be scored on its own rim: two silhouettes (or one and
+// another's occluder, which reaches rho + 40 px out) must not touch.
+bool clashes(const Placed& p, const std::vector<Placed>& placed, const EnvelopeCondition& c) {
+  const double reach = c.occlusion > 0 ? 2.2 : 1.0;
+  for (const Placed& q : placed)
+    if (cv::norm(q.centre_px - p.centre_px) < reach * (p.rho + q.rho) + 2 * blur_room_px(c) + 60) return true;
+  return false;
+}
+
+// The envelope is claimed for the whole frame, corners included, so the
+// spheres go to random places rather than a grid. The draws (two for a place,
+// one for an occluder's direction once the place is taken) are the
+// condition's seed sequence: their order must not change, or every table
+// built from a seed changes.
+std::vector<Placed> place_spheres(const EnvelopeCondition& c, const CameraModel& cam, cv::Size size, double range,
+                                  std::mt19937_64& rng) {
+  const int per_frame = c.cluttered ? 1 : c.spheres_per_frame;
+  std::vector<Placed> placed;
+  for (int attempt = 0; attempt < 200 && static_cast<int>(placed.size()) < per_frame; ++attempt) {
+    // The order of these two draws is the compiler's (constructor arguments);
+    // the results depend on it, so this line stays exactly as it is.
+    const cv::Point2d px(uniform(rng, 0, size.width), uniform(rng, 0, size.height));
+    std::optional<Placed> p = sphere_at(px, c, cam, size, range);
+    if (!p || clashes(*p, placed, c)) continue;
+    if (c.occlusion > 0)
+      p->occluder = occluder_for(p->centre_px, p->rho, c.occlusion, uniform(rng, 0, 2 * std::numbers::pi));
+    placed.push_back(std::move(*p));
+  }
+  return placed;
+}
+
+// One place that turns a condition and its placed spheres into what the
+// renderer draws; frame f gets its own noise seed so frames are independent.
+sim::SceneSpec build_scene(const EnvelopeCondition& c, const CameraModel& cam, cv::Size size,
+                           const std::vector<Placed>& placed, int f) {
+  sim::SceneSpec scene;
+  scene.camera = cam;
+  scene.size = size;
+  scene.look = c.look;
+  scene.background = c.background;
+  scene.foreground = c.foreground;
+  scene.lambert_ambient = c.lambert_ambient;
+  scene.blur_sigma_px = c.blur_sigma_px;
+  scene.noise.gaussian_sigma = c.noise_sigma;
+  scene.nuisance = c.nuisance;
+  scene.noise.seed = c.seed * 1000 + static_cast<std::uint64_t>(f) + 1;
+  for (const Placed& p : placed) {
+    scene.spheres.push_back({p.X, c.radius_mm});
+    if (!p.occluder.empty()) scene.occluders.push_back({p.occluder, c.occluder_level});
+  }
+  if (c.cluttered && !placed.empty()) {
+    const Placed& p = placed.front();
+    scene.backdrop.image = sim::hall_backdrop(size, static_cast<int>(p.centre_px.y + 0.37 * p.rho), scene.noise.seed);
+    scene.backdrop.top_light = c.top_light;
+    sim::add_support(scene, p.centre_px, p.rho);
+  }
+  return scene;
+}
+
+// What each method found in one frame, so that all of them see the same image.
+struct FrameFinds {
+  Measurement pipeline;
+  std::vector<cv::Vec3d> plain, peer;
+};
+
+// A fresh Pipeline per frame: its tracking (ROIs from the previous frame)
+// would otherwise carry spheres that are no longer there, and every frame
+// must be a cold measurement of spheres at new places.
+FrameFinds measure_frame(const cv::Mat& image, const CameraModel& cam, const PipelineParams& prm, double radius_mm,
+                         const PeerMethod& peer) {
+  Pipeline pipe(cam, prm);
+  Frame frame;
+  frame.image = image;
+  FrameFinds finds;
+  finds.pipeline = pipe.measure(frame);
+  finds.plain = plain_opencv_centres(image, cam, radius_mm);
+  finds.peer = peer ? peer(image, cam, radius_mm) : std::vector<cv::Vec3d>{};
+  return finds;
+}
+
+// The other methods report bare 3D centres; a centre further than tol from the
+// truth is another sphere (or a false find), not this one's error. < 0: none.
+double nearest_error(const std::vector<cv::Vec3d>& found, const cv::Vec3d& X, double tol) {
+  double best = -1;
+  for (const auto& Y : found) {
+    const double d = cv::norm(Y - X);
+    if (d < tol && (best < 0 || d < best)) best = d;
+  }
+  return best;
+}
+
+// The bound and the free-rim gate are judged against how much rim was really
+// hidden, not the share the condition asked for: the occluder polygon and the
+// cluttered cell's seat (its alpha layer) are measured on the true rim.
+double hidden_rim_share(const Placed& placed, const cv::Mat& seat, const sim::SphereTruth& t, const CameraModel& cam,
+                        cv::Size size) {
+  if (placed.occluder.empty() && seat.empty()) return 0;
+  int hidden = 0;
+  for (const auto& p : distorted_rim(t.ellipse_undistorted, cam, 720)) {
+    const cv::Point q(cvRound(p.x), cvRound(p.y));
+    hidden += !placed.occluder.empty() ? inside_convex(placed.occluder, p)
+                                       : q.inside(cv::Rect({0, 0}, size)) && seat.at<float>(q) > 0.5f;
+  }
+  return hidden / 720.0;
+}
+
+// The pipeline reports spheres in its own order; the one scored against this
+// truth is the one whose corrected centre is nearest its true projection,
+// within half the image radius (further off it is not this sphere).
+const SphereResult* matching_result(const Measurement& m, const sim::SphereTruth& t, double image_radius_px) {
+  const SphereResult* best = nullptr;
+  double bd = 0.5 * image_radius_px;
+  for (const SphereResult& r : m.spheres) {
+    const double d = cv::norm(r.center_px - t.projected_center_px);
+    if (d < bd) bd = d, best = &r;
+  }
+  return best;
+}
+
+// The Cramer-Rao bound says how good any method could be on this sphere's
+// scene (its levels, noise, blur, size and hidden rim), the yardstick the
+// measured errors are read against.
+double cramer_rao_rms_3d(const EnvelopeCondition& c, const SphereOutcome& o, const CameraModel& cam) {
+  EdgeBoundSpec b;
+  const bool backlit = c.look == sim::Look::backlit;
+  b.background = backlit ? c.foreground : c.background;
+  b.sphere_level = backlit ? c.background : c.foreground;
+  b.ambient = c.look == sim::Look::lambert ? c.lambert_ambient : 1.0;
+  b.noise = c.noise_sigma;
+  b.blur_sigma_px = c.blur_sigma_px;
+  b.rho_px = o.image_radius_px;
+  b.hidden_share = o.hidden_fraction;
+  return sphere_bound(b, o.range_mm, cam.fx).rms_3d_mm;
+}
+
+// One sphere's line of the tables: the pipeline's error and reported sigma
+// against the renderer's truth, beside the bound and the other methods.
+SphereOutcome score_sphere(const EnvelopeCondition& c, const CameraModel& cam, cv::Size size, const Placed& placed,
+                           const cv::Mat& seat, const sim::SphereTruth& t, const FrameFinds& finds, bool with_peer) {
+  SphereOutcome o;
+  o.range_mm = cv::norm(t.center_mm);
+  o.image_radius_px = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
+  o.hidden_fraction = hidden_rim_share(placed, seat, t, cam, size);
+  if (const SphereResult* best = matching_result(finds.pipeline, t, o.image_radius_px)) {
+    o.found = true;
+    o.valid = best->valid;
+    o.reason = best->reason;
+    o.free_rim = best->free_rim;
+    if (best->valid) {
+      o.error_mm = best->position_mm - t.center_mm;
+      o.sigma_mm = best->sigma_mm;
+      o.error_px = best->center_px - t.projected_center_px;
+      o.sigma_px = best->sigma_px;
+      o.error_3d_mm = cv::norm(o.error_mm);
+    }
+  }
+  o.bound_3d_mm = cramer_rao_rms_3d(c, o, cam);
+  o.opencv_error_3d_mm = nearest_error(finds.plain, t.center_mm, c.radius_mm);
+  if (with_peer) o.peer_error_3d_mm = nearest_error(finds.peer, t.center_mm, c.radius_mm);
+  return o;
 }
 
 }  // namespace
@@ -124,139 +333,17 @@ EnvelopeRun run_envelope_condition(const EnvelopeCondition& c, const PipelinePar
   run.condition = c;
   const CameraModel cam = sim::paper_camera();
   const cv::Size size = cam.image_size.value_or(cv::Size(2592, 1944));
-  PipelineParams prm = params ? *params : PipelineParams{};
-  prm.radius_mm = c.radius_mm;
   std::mt19937_64 rng(c.seed * 0x9E3779B97F4A7C15ULL + 12345);
   const double range = range_for_radius(c.image_radius_px, cam.fx, c.radius_mm);
-  const double blur_room = 4 * c.blur_sigma_px + 4;
-  const int per_frame = c.cluttered ? 1 : c.spheres_per_frame;
-  if (c.cluttered && !(prm.expected_zmin_mm > 0)) {
-    // In z, not range: a sphere in the paper camera's corner at this range
-    // has z down to 0.81 x range.
-    prm.expected_zmin_mm = 0.7 * range;
-    prm.expected_zmax_mm = 1.25 * range;
-  }
+  const PipelineParams prm = condition_params(c, params, range);
   for (int f = 0; f < c.frames; ++f) {
-    // Random, non-overlapping places anywhere the whole silhouette (and its
-    // blur, and the border margin) stays inside the frame.
-    std::vector<Placed> placed;
-    for (int attempt = 0; attempt < 200 && static_cast<int>(placed.size()) < per_frame; ++attempt) {
-      const cv::Point2d px(uniform(rng, 0, size.width), uniform(rng, 0, size.height));
-      const cv::Point2d xn = cam.undistort_to_normalized(px);
-      cv::Vec3d dir(xn.x, xn.y, 1.0);
-      dir /= cv::norm(dir);
-      const cv::Vec3d X = dir * range;
-      const auto ell = sphere_image_conic(X, c.radius_mm, cam).ellipse();
-      if (!ell) continue;
-      const auto rim = distorted_rim(*ell, cam, 64);
-      double minx = 1e9, miny = 1e9, maxx = -1e9, maxy = -1e9;
-      for (const auto& p : rim) {
-        minx = std::min(minx, p.x), maxx = std::max(maxx, p.x);
-        miny = std::min(miny, p.y), maxy = std::max(maxy, p.y);
-      }
-      const double m = 8 + blur_room;
-      if (minx < m || miny < m || maxx > size.width - 1 - m || maxy > size.height - 1 - m) continue;
-      Placed p;
-      p.X = X;
-      p.centre_px = {0.5 * (minx + maxx), 0.5 * (miny + maxy)};
-      p.rho = 0.25 * (maxx - minx + maxy - miny);
-      // Keep spheres (and their occluders, which reach rho + 40 px out) apart.
-      const double reach = c.occlusion > 0 ? 2.2 : 1.0;
-      bool clash = false;
-      for (const Placed& q : placed)
-        if (cv::norm(q.centre_px - p.centre_px) < reach * (p.rho + q.rho) + 2 * blur_room + 60) clash = true;
-      if (clash) continue;
-      if (c.occlusion > 0)
-        p.occluder = occluder_for(p.centre_px, p.rho, c.occlusion, uniform(rng, 0, 2 * std::numbers::pi));
-      placed.push_back(std::move(p));
-    }
-    sim::SceneSpec scene;
-    scene.camera = cam;
-    scene.size = size;
-    scene.look = c.look;
-    scene.background = c.background;
-    scene.foreground = c.foreground;
-    scene.lambert_ambient = c.lambert_ambient;
-    scene.blur_sigma_px = c.blur_sigma_px;
-    scene.noise.gaussian_sigma = c.noise_sigma;
-    scene.nuisance = c.nuisance;
-    scene.noise.seed = c.seed * 1000 + static_cast<std::uint64_t>(f) + 1;
-    for (const Placed& p : placed) {
-      scene.spheres.push_back({p.X, c.radius_mm});
-      if (!p.occluder.empty()) scene.occluders.push_back({p.occluder, c.occluder_level});
-    }
-    if (c.cluttered && !placed.empty()) {
-      const Placed& p = placed.front();
-      scene.backdrop.image = sim::hall_backdrop(size, static_cast<int>(p.centre_px.y + 0.37 * p.rho), scene.noise.seed);
-      scene.backdrop.top_light = c.top_light;
-      sim::add_support(scene, p.centre_px, p.rho);
-    }
+    const std::vector<Placed> placed = place_spheres(c, cam, size, range, rng);
+    const sim::SceneSpec scene = build_scene(c, cam, size, placed, f);
     const sim::RenderedFrame rendered = sim::render_spheres(scene);
-    Pipeline pipe(cam, prm);
-    Frame frame;
-    frame.image = rendered.image;
-    const Measurement m = pipe.measure(frame);
-    const std::vector<cv::Vec3d> plain = plain_opencv_centres(rendered.image, cam, c.radius_mm);
-    const std::vector<cv::Vec3d> other = peer ? peer(rendered.image, cam, c.radius_mm) : std::vector<cv::Vec3d>{};
-    const auto nearest = [](const std::vector<cv::Vec3d>& found, const cv::Vec3d& X, double tol) {
-      double best = -1;
-      for (const auto& Y : found) {
-        const double d = cv::norm(Y - X);
-        if (d < tol && (best < 0 || d < best)) best = d;
-      }
-      return best;
-    };
-    for (std::size_t i = 0; i < placed.size(); ++i) {
-      const sim::SphereTruth& t = rendered.truth[i];
-      SphereOutcome o;
-      o.range_mm = cv::norm(t.center_mm);
-      o.image_radius_px = 0.5 * (t.ellipse_undistorted.a + t.ellipse_undistorted.b);
-      // The share of the true rim behind the occluder polygon, or behind the
-      // cluttered cell's seat (its alpha layer).
-      const cv::Mat& seat = scene.backdrop.occluder_alpha;
-      if (!placed[i].occluder.empty() || !seat.empty()) {
-        int hidden = 0;
-        for (const auto& p : distorted_rim(t.ellipse_undistorted, cam, 720)) {
-          const cv::Point q(cvRound(p.x), cvRound(p.y));
-          hidden += !placed[i].occluder.empty() ? inside_convex(placed[i].occluder, p)
-                                                : q.inside(cv::Rect({0, 0}, size)) && seat.at<float>(q) > 0.5f;
-        }
-        o.hidden_fraction = hidden / 720.0;
-      }
-      // The measured sphere whose corrected centre is nearest the true projection.
-      const SphereResult* best = nullptr;
-      double bd = 0.5 * o.image_radius_px;
-      for (const SphereResult& r : m.spheres) {
-        const double d = cv::norm(r.center_px - t.projected_center_px);
-        if (d < bd) bd = d, best = &r;
-      }
-      if (best) {
-        o.found = true;
-        o.valid = best->valid;
-        o.reason = best->reason;
-        o.free_rim = best->free_rim;
-        if (best->valid) {
-          o.error_mm = best->position_mm - t.center_mm;
-          o.sigma_mm = best->sigma_mm;
-          o.error_px = best->center_px - t.projected_center_px;
-          o.sigma_px = best->sigma_px;
-          o.error_3d_mm = cv::norm(o.error_mm);
-        }
-      }
-      EdgeBoundSpec b;
-      const bool backlit = c.look == sim::Look::backlit;
-      b.background = backlit ? c.foreground : c.background;
-      b.sphere_level = backlit ? c.background : c.foreground;
-      b.ambient = c.look == sim::Look::lambert ? c.lambert_ambient : 1.0;
-      b.noise = c.noise_sigma;
-      b.blur_sigma_px = c.blur_sigma_px;
-      b.rho_px = o.image_radius_px;
-      b.hidden_share = o.hidden_fraction;
-      o.bound_3d_mm = sphere_bound(b, o.range_mm, cam.fx).rms_3d_mm;
-      o.opencv_error_3d_mm = nearest(plain, t.center_mm, c.radius_mm);
-      if (peer) o.peer_error_3d_mm = nearest(other, t.center_mm, c.radius_mm);
-      run.spheres.push_back(o);
-    }
+    const FrameFinds finds = measure_frame(rendered.image, cam, prm, c.radius_mm, peer);
+    for (std::size_t i = 0; i < placed.size(); ++i)
+      run.spheres.push_back(score_sphere(c, cam, size, placed[i], scene.backdrop.occluder_alpha, rendered.truth[i],
+                                         finds, static_cast<bool>(peer)));
   }
   run.stats = summarise(run.spheres);
   return run;
