@@ -27,6 +27,9 @@ endfunction()
 
 # One folder per layer, mirroring src/; then the black-box and fuzz tests.
 foreach(area common io targets measure sim registration annotate capture state modbus http runtime app eval calib integration fuzz layering format package)
+  if(area STREQUAL "eval" AND NOT SPHERED_BUILD_ACCURACY)
+    continue()  # the sanitizer tree: these test numbers, not memory, and take the longest to build and run
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

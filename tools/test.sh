@@ -19,16 +19,20 @@ if command -v ccache >/dev/null 2>&1; then
 fi
 
 echo "== build ($BUILD_DIR)"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPHERED_WERROR=ON -DSPHERED_BUILD_FUZZERS=ON \
-  "${launcher[@]}"
+# -g1 (line tables): backtraces and sanitizer reports keep file:line, the build
+# is ~25 % faster than with full debug information (CI has 2 cores).
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+  -DSPHERED_WERROR=ON -DSPHERED_BUILD_FUZZERS=ON "${launcher[@]}"
 cmake --build "$BUILD_DIR" -j "$jobs"
 echo "== tests ($BUILD_DIR)"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$jobs" --timeout 600
 
 if [ "${SPHERED_SKIP_ASAN:-0}" != 1 ]; then
   echo "== build ($ASAN_DIR: AddressSanitizer + UndefinedBehaviorSanitizer)"
-  cmake -S . -B "$ASAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
-    -DSPHERED_SANITIZE=ON -DSPHERED_WERROR=ON -DSPHERED_BUILD_BENCHMARKS=OFF "${launcher[@]}"
+  # Without the accuracy experiments (tests/eval, accuracy-report): they test
+  # numbers, not memory, and are not run here (-LE accuracy).
+  cmake -S . -B "$ASAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
+    -DSPHERED_SANITIZE=ON -DSPHERED_WERROR=ON -DSPHERED_BUILD_BENCHMARKS=OFF -DSPHERED_BUILD_ACCURACY=OFF "${launcher[@]}"
   cmake --build "$ASAN_DIR" -j "$jobs"
   echo "== tests ($ASAN_DIR)"
   # halt_on_error: the first report fails the test that caused it.
