@@ -499,7 +499,8 @@ WedgeOutcome measure_with_wedge(double missing, std::mt19937_64& rng) {
 // 1 % wedge ~0.985) and well below, every sphere is valid and its error covered
 // by its sigma (none beyond 4 sigma, |error| / sigma RMS in [0.6, 1.5]). With
 // the switch at 90 %, the ellipse of a rim missing 4-9 % was 1-3 sigma too
-// large every time (RMS 1.49 over these frames).
+// large every time (over these frames RMS 1.24 and a mean range error of -1.0
+// sigma, against 0.91 and -0.67 now). 0.99 is the pipeline's kPartialRimShare.
 TEST(Clutter, PartialRimSwitchHonestOnBothSidesOfIt) {
   std::mt19937_64 rng(20261222);
   int below = 0, above = 0, n = 0;
