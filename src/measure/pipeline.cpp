@@ -364,7 +364,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
   camera.undistort_pixels(s.dist_pts, s.undist_pts);
   FitParams fit_params = params.fit;
-  fit_params.edge_window_px = out.edges.window_px > 0 ? out.edges.window_px : 7;
+  if (out.edges.window_px > 0) fit_params.edge_window_px = out.edges.window_px;
   out.fit = fit_ellipse_robust(s.undist_pts, fit_params, s.fit);
   if (!out.fit.ok) {
     out.reason = "ellipse fit failed: " + out.fit.reason;

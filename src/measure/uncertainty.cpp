@@ -132,17 +132,19 @@ SphereSigma tangent_sphere_sigma(std::span<const cv::Point2d> edge_undist_px, co
 SphereSigma cover_sigma(const SphereSigma& a, const SphereSigma& b, const cv::Vec3d& X_mm, const CameraModel& cam) {
   if (!a.ok) return b;
   if (!b.ok) return a;
+  // Where the cover cannot be formed (a degenerate a): the larger of the two.
+  const SphereSigma& larger = a.sigma_3d_mm >= b.sigma_3d_mm ? a : b;
   const Eigen::Matrix3d A = to_eigen(a.cov_mm), B = to_eigen(b.cov_mm);
   const Eigen::LLT<Eigen::Matrix3d> llt(A);
-  if (llt.info() != Eigen::Success) return a.sigma_3d_mm >= b.sigma_3d_mm ? a : b;
+  if (llt.info() != Eigen::Success) return larger;
   const Eigen::Matrix3d L = llt.matrixL();
   const Eigen::Matrix3d Li = L.inverse();
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Li * B * Li.transpose());
-  if (es.info() != Eigen::Success) return a.sigma_3d_mm >= b.sigma_3d_mm ? a : b;
+  if (es.info() != Eigen::Success) return larger;
   const Eigen::Vector3d lam = es.eigenvalues().cwiseMax(1.0);
   const Eigen::Matrix3d C = L * es.eigenvectors() * lam.asDiagonal() * es.eigenvectors().transpose() * L.transpose();
   SphereSigma out = sigma_from_cov(C, Eigen::Vector3d(X_mm[0], X_mm[1], X_mm[2]), cam);
-  return out.ok ? out : (a.sigma_3d_mm >= b.sigma_3d_mm ? a : b);
+  return out.ok ? out : larger;
 }
 
 }  // namespace sphered
