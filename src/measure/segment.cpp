@@ -550,9 +550,11 @@ std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& p) {
       const int rs_min = std::max(3, static_cast<int>(std::floor(b0 / d)));
       const int rs_max = std::max(rs_min + 1, static_cast<int>(std::ceil(b1 / d)) + 1);
       // HOUGH_GRADIENT_ALT: Scharr-gradient Canny (high threshold 150), circles
-      // whose edge pixels close to a "perfectness" of 0.8; no accumulator
-      // threshold to tune against the scene's contrast.
-      cv::HoughCircles(small(area), circles, cv::HOUGH_GRADIENT_ALT, 1.5, rs_min, 150, 0.8, rs_min, rs_max);
+      // whose edge pixels close to a "perfectness" of 0.7; no accumulator
+      // threshold to tune against the scene's contrast. 0.8 gave no circle
+      // for a sphere near the frame's corner (its image ~15 % longer
+      // radially); the rim refinement below decides what a circle is.
+      cv::HoughCircles(small(area), circles, cv::HOUGH_GRADIENT_ALT, 1.5, rs_min, 150, 0.7, rs_min, rs_max);
       for (const cv::Vec3f& ci : circles)
         found.push_back({{(static_cast<double>(ci[0]) + area.x + 0.5) * d - 0.5,
                           (static_cast<double>(ci[1]) + area.y + 0.5) * d - 0.5},
@@ -565,12 +567,24 @@ std::vector<Blob> segment_edges(const cv::Mat& gray, const SegmentParams& p) {
     if (!in_search_region(p, fc.c)) continue;
     Blob b;
     if (!refine_rim(gray, p, fc.c, fc.r, 2.0 * fc.d + 4 + 0.05 * fc.r, b)) continue;
-    bool dup = false;
-    for (const Blob& o : blobs)
-      dup |= cv::norm(o.center_px - b.center_px) < 0.3 * std::max(o.radius_px, b.radius_px) &&
-             std::abs(o.radius_px - b.radius_px) < 0.3 * std::max(o.radius_px, b.radius_px);
-    if (dup) continue;
     if (b.reason.empty()) b.reason = radius_reason(p, b.radius_px, 1.0);
+    // Two circles of one sphere (its rim, and its rim with the seat's shadow
+    // or a ring of bricks) refine to overlapping rims: the one with more rim
+    // evidence stands for the sphere, whichever the Hough listed first (the
+    // first once hid a sphere whose second circle held 54 % of its rim).
+    const auto better = [](const Blob& x, const Blob& y) {
+      if (x.reason.empty() != y.reason.empty()) return x.reason.empty();
+      return x.rim_fraction > y.rim_fraction;
+    };
+    Blob* dup = nullptr;
+    for (Blob& o : blobs)
+      if (cv::norm(o.center_px - b.center_px) < 0.3 * std::max(o.radius_px, b.radius_px) &&
+          std::abs(o.radius_px - b.radius_px) < 0.3 * std::max(o.radius_px, b.radius_px))
+        dup = &o;
+    if (dup) {
+      if (better(b, *dup)) *dup = std::move(b);
+      continue;
+    }
     blobs.push_back(std::move(b));
     if (static_cast<int>(blobs.size()) >= p.max_blobs) break;
   }

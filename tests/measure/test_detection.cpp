@@ -125,6 +125,59 @@ TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
   }
 }
 
+// Near the frame's corners perspective and distortion stretch a sphere's
+// image (~19 % radially at the paper lens' corners), and the seat's shadow
+// makes a second, larger circle around the same rim. The sphere must still be
+// reported there: measured (then within 4 sigma) or rejected with its reason,
+// never lost. Four corners, the ball ~1.5 image radii from both borders.
+// DISABLED: a known limit (docs/accuracy-and-speed.md, cluttered cells). On
+// 2026-12-22 the top-left ball gave no candidate at all, and the other three
+// were found but refined to a rim ~18 px off (a circle model, with the floor
+// and the shadow around an image 19 % longer one way) and rejected ("cut by
+// the image border", "too little usable rim"): nothing wrong reported valid,
+// but none measured. A rim search along the expected silhouette's shape is
+// the next step (it found more spheres in the cell rows but left one half-rim
+// at blur 2 px 4.1 sigma off, so it is not in yet).
+TEST(Detection, DISABLED_SphereNearEachCornerOfTheFrameIsFound) {
+  const CameraModel cam = half_paper_camera();
+  const cv::Size size = *cam.image_size;
+  const double rho = 0.5 * 1151.5 * 28 / 300, m = 1.5 * rho;
+  int valid = 0;
+  for (const cv::Point2d px : {cv::Point2d(m, m), cv::Point2d(size.width - m, m), cv::Point2d(m, size.height - m),
+                               cv::Point2d(size.width - m, size.height - m)}) {
+    sim::SceneSpec s = cluttered_scene(7);
+    const cv::Point2d xn = cam.undistort_to_normalized(px);
+    s.spheres = {{{300 * xn.x, 300 * xn.y, 300}, 14}};
+    const cv::Point2d c = cam.project(s.spheres[0].center_mm);
+    s.backdrop.image = sim::hall_backdrop(s.size, static_cast<int>(c.y + 20), 7);
+    s.backdrop.occluder_alpha.release();  // the seat goes under the ball's new place
+    sim::add_support(s, c, rho);
+    const auto r = sim::render_spheres(s);
+    Pipeline pipe(cam, cell_params(14, 250, 350));
+    const Measurement meas = pipe.measure(frame_of(r.image));
+    const SphereResult* found = nullptr;
+    for (const SphereResult& sp : meas.spheres)
+      if (cv::norm(sp.center_px - r.truth[0].projected_center_px) < 0.3 * rho) found = &sp;
+    for (const SphereResult& sp : meas.spheres)
+      std::printf("    reported (%.1f, %.1f) a %.1f valid %d %s\n", sp.center_px.x, sp.center_px.y, sp.ellipse.a,
+                  sp.valid, sp.reason.c_str());
+    std::printf("    truth projected (%.1f, %.1f) ellipse a %.1f b %.1f\n", r.truth[0].projected_center_px.x,
+                r.truth[0].projected_center_px.y, r.truth[0].ellipse_undistorted.a, r.truth[0].ellipse_undistorted.b);
+    EXPECT_NE(found, nullptr) << "no sphere reported near (" << px.x << ", " << px.y << ")";
+    if (!found) continue;
+    std::printf("  corner (%.0f, %.0f): valid %d free rim %.2f  %s\n", px.x, px.y, found->valid, found->free_rim,
+                found->reason.c_str());
+    if (!found->valid) {
+      EXPECT_FALSE(found->reason.empty());
+      continue;
+    }
+    ++valid;
+    const cv::Vec3d e = found->position_mm - r.truth[0].center_mm;
+    for (int k = 0; k < 3; ++k) EXPECT_LE(std::abs(e[k]), 4 * found->sigma_mm[k]) << "axis " << k;
+  }
+  std::printf("  %d of 4 valid\n", valid);
+}
+
 TEST(Detection, DistractorsAreReportedWithTheirReasonNeverMeasured) {
   // The reference ball (14 mm, z 300: ~54 px) among round things that are not
   // it: a second ball of another size at the same range (25 mm: it solves to
