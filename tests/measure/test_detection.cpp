@@ -131,13 +131,14 @@ TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
 // reported there: measured (then within 4 sigma) or rejected with its reason,
 // never lost. Four corners, the ball ~1.5 image radii from both borders.
 // DISABLED: a known limit (docs/accuracy-and-speed.md, cluttered cells). On
-// 2026-12-22 the top-left ball gave no candidate at all, and the other three
-// were found but refined to a rim ~18 px off (a circle model, with the floor
-// and the shadow around an image 19 % longer one way) and rejected ("cut by
-// the image border", "too little usable rim"): nothing wrong reported valid,
-// but none measured. A rim search along the expected silhouette's shape is
-// the next step (it found more spheres in the cell rows but left one half-rim
-// at blur 2 px 4.1 sigma off, so it is not in yet).
+// 2026-12-22 the top-left ball gave no candidate at all (the gradient Hough
+// at perfectness 0.7; 0.6 gives one), and the other three were found, but a
+// circle model refined them to a rim ~10 px off and too large, and they were
+// rejected ("cut by the image border" 20 px from it, "too little usable
+// rim"): nothing wrong reported valid, but none measured. A rim search along
+// the expected silhouette's shape is the next step (it measured one of the
+// four and found more spheres in the cell rows, but left one half rim at
+// blur 2 px 4.1 sigma off, so it is not in yet).
 TEST(Detection, DISABLED_SphereNearEachCornerOfTheFrameIsFound) {
   const CameraModel cam = half_paper_camera();
   const cv::Size size = *cam.image_size;
@@ -155,9 +156,14 @@ TEST(Detection, DISABLED_SphereNearEachCornerOfTheFrameIsFound) {
     const auto r = sim::render_spheres(s);
     Pipeline pipe(cam, cell_params(14, 250, 350));
     const Measurement meas = pipe.measure(frame_of(r.image));
+    // A blob rejected before any fit reports its own circle, in the raw
+    // frame's (distorted) pixels; a fitted one its corrected centre, undistorted.
     const SphereResult* found = nullptr;
-    for (const SphereResult& sp : meas.spheres)
-      if (cv::norm(sp.center_px - r.truth[0].projected_center_px) < 0.3 * rho) found = &sp;
+    for (const SphereResult& sp : meas.spheres) {
+      const bool fitted = sp.conic.A != 0 || sp.conic.B != 0 || sp.conic.C != 0;
+      const cv::Point2d truth = fitted ? r.truth[0].projected_center_px : cam.project(r.truth[0].center_mm);
+      if (cv::norm(sp.center_px - truth) < 0.3 * rho) found = &sp;
+    }
     for (const SphereResult& sp : meas.spheres)
       std::printf("    reported (%.1f, %.1f) a %.1f valid %d %s\n", sp.center_px.x, sp.center_px.y, sp.ellipse.a,
                   sp.valid, sp.reason.c_str());
