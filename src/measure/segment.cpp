@@ -239,6 +239,9 @@ bool circle_lsq(const std::vector<cv::Point2d>& pts, cv::Point2d& centre, double
 
 }  // namespace
 
+// Half the widest window the edge operator uses up to blur 2 px (15 px).
+constexpr double kJunctionPx = 7.5;
+
 bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, double r, double w, Blob& b,
                 bool from_prior) {
   if (gray.empty() || gray.type() != CV_8UC1 || !(r > 2) || gray.cols < 4 || gray.rows < 4) return false;
@@ -449,6 +452,29 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
         if (run < min_run)
           for (int q = 0; q < run; ++q) inlier[(start + i + q) % n] = 0;
         i += run;
+      }
+    }
+  }
+  // The junctions: where the rim's usable arc ends at the part without
+  // contrast (the floor behind the shaded half, the seat), the edge
+  // operator's window still holds that part's own edge for half its width,
+  // and the edge points there are pulled inward (0.3-0.5 px at blur 2 px in
+  // the cluttered cell, which moved the size and centre together). As on an
+  // occluded sphere's free arc, they are left out: kJunctionPx of arc at
+  // both ends of the largest gap, when it is a gap of the rim (>= 1 % of it).
+  {
+    int gap_len = 0, gap_start = -1;
+    for (int k = 0; k < n; ++k) {
+      if (inlier[k] || !inlier[(k - 1 + n) % n]) continue;  // not where a gap begins
+      int len_k = 0;
+      while (len_k < n && !inlier[(k + len_k) % n]) ++len_k;
+      if (len_k > gap_len) gap_len = len_k, gap_start = k;
+    }
+    if (gap_start >= 0 && gap_len >= std::max(1, n / 100)) {
+      const int m = static_cast<int>(std::lround(kJunctionPx / (2 * M_PI * r / n)));
+      for (int d = 1; d <= m; ++d) {
+        inlier[(gap_start - d + n) % n] = 0;
+        inlier[(gap_start + gap_len - 1 + d) % n] = 0;
       }
     }
   }

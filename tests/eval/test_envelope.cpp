@@ -500,7 +500,7 @@ WedgeOutcome measure_with_wedge(double missing, std::mt19937_64& rng) {
 // by its sigma (none beyond 4 sigma, |error| / sigma RMS in [0.6, 1.5]). With
 // the switch at 90 %, the ellipse of a rim missing 4-9 % was 1-3 sigma too
 // large every time (over these frames RMS 1.24 and a mean range error of -1.0
-// sigma, against 0.91 and -0.67 now). 0.99 is the pipeline's kPartialRimShare.
+// sigma, against 0.89 and +0.21 now). 0.99 is the pipeline's kPartialRimShare.
 TEST(Clutter, PartialRimSwitchHonestOnBothSidesOfIt) {
   std::mt19937_64 rng(20261222);
   int below = 0, above = 0, n = 0;
@@ -528,11 +528,13 @@ TEST(Clutter, PartialRimSwitchHonestOnBothSidesOfIt) {
               bias[1] / std::max(1, above));
   EXPECT_GE(below, 8);
   EXPECT_GE(above, 8);
-  // Neither side biased by a whole sigma on average. The tangent rays of a
-  // wedged rim are still short by ~0.7 sigma (the edge fades into the wedge at
-  // the junctions; docs/accuracy.md); the ellipse across such a gap was 1-3
-  // sigma short every time (with the switch at 90 %: -1.0 over these frames).
-  EXPECT_LT(std::abs(bias[0] / std::max(1, below)), 1.0);
+  // Neither side biased on average. The tangent rays of a wedged rim were
+  // short by 0.67 sigma over these frames while the edge points beside the
+  // junctions (whose operator window reaches into the wedge) were kept; with
+  // them left out (refine_rim, kJunctionPx) +0.21. The mean of 36 normalised
+  // errors scatters by ~0.17, of 12 by ~0.29: limits 0.6 and 1.0. The ellipse
+  // across such a gap was 1-3 sigma short every time (switch at 90 %: -1.0).
+  EXPECT_LT(std::abs(bias[0] / std::max(1, below)), 0.6);
   EXPECT_LT(std::abs(bias[1] / std::max(1, above)), 1.0);
   ASSERT_GT(n, 0);
   EXPECT_GE(std::sqrt(sq / n), 0.6);
