@@ -136,9 +136,8 @@ TEST(Detection, ClutteredCellSphereFoundAndAccurate) {
 // circle model refined them to a rim ~10 px off and too large, and they were
 // rejected ("cut by the image border" 20 px from it, "too little usable
 // rim"): nothing wrong reported valid, but none measured. A rim search along
-// the expected silhouette's shape is the next step (it measured one of the
-// four and found more spheres in the cell rows, but left one half rim at
-// blur 2 px 4.1 sigma off, so it is not in yet).
+// the expected silhouette's shape was tried (docs/accuracy-and-speed.md) and
+// is not in: it measured one corner, but cost honesty elsewhere.
 TEST(Detection, DISABLED_SphereNearEachCornerOfTheFrameIsFound) {
   const CameraModel cam = half_paper_camera();
   const cv::Size size = *cam.image_size;
