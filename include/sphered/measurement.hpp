@@ -28,10 +28,14 @@ struct SphereResult {
   int target = -1;         // index of the configured target it belongs to, -1 = none
   int target_sphere = -1;  // which of that target's spheres
   bool valid = false;
-  std::string reason;     // why !valid (plausibility, fit, border, ...)
-  Ellipse ellipse;        // undistorted pixels
-  Conic conic;            // undistorted pixels
-  cv::Point2d center_px;  // corrected projected sphere centre, undistorted px
+  std::string reason;  // why !valid (plausibility, fit, border, ...)
+  // ellipse, conic and center_px are in undistorted pixels once fitted
+  // (fitted()); a blob rejected before any fit (cut by the border, rejected by
+  // the segmentation, too few edge points or no ellipse fit, a clipped edge) reports the segmentation's own
+  // circle instead, in the raw frame's (distorted) pixels, with a zero conic.
+  Ellipse ellipse;
+  Conic conic;
+  cv::Point2d center_px;  // corrected projected sphere centre
   cv::Point2d ellipse_center_px;
   cv::Vec3d position_mm;  // camera frame (valid spheres only)
   int edge_points = 0;    // inliers used by the fit
@@ -55,6 +59,7 @@ struct SphereResult {
   // rejected later (range, free rim, uncertainty). Not published; the cold
   // search uses it to choose between its two reports.
   bool sphere_shaped = false;
+  bool fitted() const { return conic.A != 0 || conic.B != 0 || conic.C != 0; }
   // Robot base frame (issue #12): set only with `registration:` configured and
   // for valid spheres, NaN otherwise. sigma_base_mm: per-axis 1 sigma of
   // position_base_mm, the measurement's and the registration's together.

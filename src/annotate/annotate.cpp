@@ -27,14 +27,6 @@ std::string fmt(int digits, double v, const char* unit = "") {
   return b;
 }
 
-// Whether r.ellipse is a fit (undistorted pixels) or the segmentation's rough
-// circle (distorted pixels): the pipeline rejects some blobs before any fit
-// (border, failed edge detection) and then reports the blob's own circle.
-bool has_fit(const SphereResult& r) {
-  const Conic& c = r.conic;
-  return c.A != 0 || c.B != 0 || c.C != 0;
-}
-
 // Undistorted pixel -> distorted (raw frame) pixel.
 cv::Point2d to_raw(const CameraModel* cam, cv::Point2d p) {
   if (!cam || !cam->has_distortion()) return p;
@@ -159,7 +151,7 @@ void draw_labels(Canvas& canvas, const SphereResult& r, cv::Point2d c, const cv:
 // labels on top of the outline and the edge points.
 void draw_sphere(Canvas& canvas, const SphereResult& r, const CameraModel* camera, bool edge_points) {
   const cv::Scalar colour = r.valid ? kValid : kInvalid;
-  const bool fit = has_fit(r);
+  const bool fit = r.fitted();  // else the segmentation's circle, in raw-frame pixels
   draw_outline(canvas, r, camera, fit, colour);
   if (edge_points) draw_edge_points(canvas, r);
   const cv::Point2d c = to_raw(fit ? camera : nullptr, r.center_px);

@@ -156,11 +156,10 @@ TEST(Detection, DISABLED_SphereNearEachCornerOfTheFrameIsFound) {
     Pipeline pipe(cam, cell_params(14, 250, 350));
     const Measurement meas = pipe.measure(frame_of(r.image));
     // A blob rejected before any fit reports its own circle, in the raw
-    // frame's (distorted) pixels; a fitted one its corrected centre, undistorted.
+    // frame's (distorted) pixels (SphereResult::fitted).
     const SphereResult* found = nullptr;
     for (const SphereResult& sp : meas.spheres) {
-      const bool fitted = sp.conic.A != 0 || sp.conic.B != 0 || sp.conic.C != 0;
-      const cv::Point2d truth = fitted ? r.truth[0].projected_center_px : cam.project(r.truth[0].center_mm);
+      const cv::Point2d truth = sp.fitted() ? r.truth[0].projected_center_px : cam.project(r.truth[0].center_mm);
       if (cv::norm(sp.center_px - truth) < 0.3 * rho) found = &sp;
     }
     for (const SphereResult& sp : meas.spheres)
