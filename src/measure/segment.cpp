@@ -237,6 +237,21 @@ bool circle_lsq(const std::vector<cv::Point2d>& pts, cv::Point2d& centre, double
   return true;
 }
 
+// Calls f(start, length) for every maximal run of `value` in a ring of flags
+// (index n wraps to 0), in the order of their starts from index 0; none when
+// every flag has the same value. f may clear the run it is given.
+template <class F>
+void for_each_ring_run(const std::vector<char>& flags, bool value, F&& f) {
+  const int n = static_cast<int>(flags.size());
+  const auto is = [&](int k) { return (flags[static_cast<std::size_t>(k % n)] != 0) == value; };
+  for (int k = 0; k < n; ++k) {
+    if (!is(k) || is(k - 1 + n)) continue;  // not where a run begins
+    int len = 0;
+    while (len < n && is(k + len)) ++len;
+    f(k, len);
+  }
+}
+
 }  // namespace
 
 // Half the widest window the edge operator uses up to blur 2 px (15 px).
@@ -436,25 +451,10 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
   // Isolated rays that happen to sit on the circle (a support's edge crossing
   // it, texture) are not rim arcs: runs shorter than ~1 % of the circumference go.
   const int min_run = std::max(3, n / 100);
-  {
-    int start = -1;
-    for (int k = 0; k < n && start < 0; ++k)
-      if (!inlier[k]) start = k;
-    if (start >= 0) {
-      for (int i = 0; i < n;) {
-        const int k = (start + i) % n;
-        if (!inlier[k]) {
-          ++i;
-          continue;
-        }
-        int run = 0;
-        while (i + run < n && inlier[(start + i + run) % n]) ++run;
-        if (run < min_run)
-          for (int q = 0; q < run; ++q) inlier[(start + i + q) % n] = 0;
-        i += run;
-      }
-    }
-  }
+  for_each_ring_run(inlier, true, [&](int k, int run) {
+    if (run < min_run)
+      for (int q = 0; q < run; ++q) inlier[(k + q) % n] = 0;
+  });
   // The junctions: where the rim's usable arc ends at the part without
   // contrast (the floor behind the shaded half, the seat), the edge
   // operator's window still holds that part's own edge for half its width,
@@ -464,12 +464,9 @@ bool refine_rim(const cv::Mat& gray, const SegmentParams& p, cv::Point2d c, doub
   // both ends of the largest gap, when it is a gap of the rim (>= 1 % of it).
   {
     int gap_len = 0, gap_start = -1;
-    for (int k = 0; k < n; ++k) {
-      if (inlier[k] || !inlier[(k - 1 + n) % n]) continue;  // not where a gap begins
-      int len_k = 0;
-      while (len_k < n && !inlier[(k + len_k) % n]) ++len_k;
-      if (len_k > gap_len) gap_len = len_k, gap_start = k;
-    }
+    for_each_ring_run(inlier, false, [&](int k, int run) {
+      if (run > gap_len) gap_len = run, gap_start = k;
+    });
     if (gap_start >= 0 && gap_len >= std::max(1, n / 100)) {
       const int m = static_cast<int>(std::lround(kJunctionPx / (2 * M_PI * r / n)));
       for (int d = 1; d <= m; ++d) {
