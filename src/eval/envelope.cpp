@@ -152,7 +152,7 @@ sim::SceneSpec build_scene(const EnvelopeCondition& c, const CameraModel& cam, c
   scene.blur_sigma_px = c.blur_sigma_px;
   scene.noise.gaussian_sigma = c.noise_sigma;
   scene.nuisance = c.nuisance;
-  scene.noise.seed = c.seed * 1000 + static_cast<std::uint64_t>(f) + 1;
+  scene.noise.seed = (c.noise_seed != 0 ? c.noise_seed * 7919 : c.seed * 1000) + static_cast<std::uint64_t>(f) + 1;
   for (const Placed& p : placed) {
     scene.spheres.push_back({p.X, c.radius_mm});
     if (!p.occluder.empty()) scene.occluders.push_back({p.occluder, c.occluder_level});

@@ -51,6 +51,10 @@ struct EnvelopeCondition {
   int frames = 6;
   int spheres_per_frame = 4;  // as many as fit without overlapping
   std::uint64_t seed = 1;
+  // The frames' noise draws: 0 = from `seed`; another value gives the same
+  // scenes (placement, occluders) under new noise, for Monte-Carlo runs of
+  // one geometry (a cluttered cell's wall texture is drawn anew as well).
+  std::uint64_t noise_seed = 0;
 };
 
 struct SphereOutcome {

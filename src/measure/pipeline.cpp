@@ -346,6 +346,71 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   out.fit.conic = conic_from_ellipse(out.fit.ellipse);
 }
 
+// The free arc of a partially occluded sphere measured again on its own
+// candidates. The detector takes each point's curvature from its neighbours
+// over ~24 px (3 x 3 cells of 8 px) and the edge width from the whole call;
+// with the occluder's chord in the call, the curvature near the junctions mixes
+// rim and chord, and the free arc's ends - where a partial arc's size and
+// centre are decided - came out inward (0.011 px over their first 2 px, 0.003
+// px at 6-8 px; without the curvature correction there is no such dip), the
+// range on average +0.58 of its sigma too far at 39 % hidden, +0.43 at 30 %
+// (docs/accuracy.md, "The free arc measured on its own").
+// Candidates outside the free arc's angular span (about the fitted centre,
+// undistorted) are left out, and the arc is fitted again. The band itself is
+// kept (tracking and the page use it). Keeps the first fit when the second
+// cannot stand on its own.
+void remeasure_free_arc(const cv::Mat& gray, const Blob& blob, bool cleaned, const CameraModel& camera,
+                        const UndistortTable& table, const zernike::EdgeDetector& edges, const PipelineParams& params,
+                        const FitParams& fit_params, BlobScratch& s, BlobFit& out) {
+  const Ellipse& e = out.fit.ellipse;
+  std::vector<double> ang;
+  ang.reserve(s.undist_pts.size());
+  for (std::size_t i = 0; i < s.undist_pts.size() && i < out.fit.inlier_mask.size(); ++i)
+    if (out.fit.inlier_mask[i]) ang.push_back(std::atan2(s.undist_pts[i].y - e.cy, s.undist_pts[i].x - e.cx));
+  if (static_cast<int>(ang.size()) < params.fit.min_points) return;
+  std::sort(ang.begin(), ang.end());
+  double gap = ang.front() + 2 * std::numbers::pi - ang.back(), gap_end = ang.front();
+  for (std::size_t i = 1; i < ang.size(); ++i)
+    if (ang[i] - ang[i - 1] > gap) gap = ang[i] - ang[i - 1], gap_end = ang[i];
+  const double span = 2 * std::numbers::pi - gap;
+  std::vector<cv::Point> full;
+  full.swap(s.band);
+  s.band.reserve(full.size());
+  for (const cv::Point& p : full) {
+    const cv::Point2d q = table(p.x, p.y);
+    const double a = std::remainder(std::atan2(q.y - e.cy, q.x - e.cx) - gap_end, 2 * std::numbers::pi);
+    if ((a < 0 ? a + 2 * std::numbers::pi : a) <= span) s.band.push_back(p);
+  }
+  Blob arc_blob = blob;  // this frame's width as the start: the chord's edge has the rim's blur
+  if (out.edges.width_estimated) {
+    arc_blob.width_var_r = out.edges.width_var_r;
+    arc_blob.width_var_q = out.edges.width_var_q;
+  }
+  std::vector<zernike::EdgePoint> first_pts;
+  first_pts.swap(s.edge_pts);
+  const zernike::EdgeStats st = detect_edges(gray, arc_blob, cleaned, edges, params, s);
+  s.band.swap(full);
+  EllipseFit refit;
+  if (static_cast<int>(s.edge_pts.size()) >= params.fit.min_points) {
+    s.dist_pts.resize(s.edge_pts.size());
+    for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
+    camera.undistort_pixels(s.dist_pts, s.undist_pts);
+    FitParams fp = fit_params;
+    if (st.window_px > 0) fp.edge_window_px = st.window_px;
+    refit = fit_ellipse_robust(s.undist_pts, fp, s.fit);
+  }
+  if (refit.ok) {
+    out.fit = std::move(refit);
+    out.edges = st;
+    return;
+  }
+  // Back to the first measurement of the free arc.
+  s.edge_pts.swap(first_pts);
+  s.dist_pts.resize(s.edge_pts.size());
+  for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
+  camera.undistort_pixels(s.dist_pts, s.undist_pts);
+}
+
 }  // namespace
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
@@ -417,6 +482,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     }
     out.shaded = out.shade_weight >= 0.5 ? 1 : 0;
   }
+  if (out.arc.occluded) remeasure_free_arc(gray, blob, cleaned, camera, table, edges, params, fit_params, s, out);
   out.ok = true;
   return out;
 }
