@@ -27,6 +27,61 @@ double median(std::vector<double>& v) {
   return *mid;
 }
 
+// The share of the rim the excluded sectors hide, from the junctions
+// themselves rather than whole sectors: a sector at a junction holds rim and
+// chord, and counting it whole put a 61 %-free rim at 59.7-61.1 % (one sector
+// is 1.4 % at K = 72), either side of sphere.min_free_rim at random. A run of
+// excluded sectors starts half-way between the last rim point (residual
+// above -thr) before its first chord point (below -thr) and that chord point,
+// searched over the run's first sector and its neighbours (mirrored at its
+// end); where a run's end holds no chord point, at the sector's edge.
+double hidden_share(const std::vector<std::uint8_t>& run, const std::vector<int>& sector,
+                    const std::vector<double>& arc, const std::vector<double>& resid, double thr, int K) {
+  const double w = 2 * kPi / K;
+  const auto wrap = [](double a) { return a - 2 * kPi * std::floor(a / (2 * kPi)); };
+  const auto in = [&](int k) { return run[static_cast<std::size_t>((k % K + K) % K)] != 0; };
+  double hidden = 0;
+  for (int k0 = 0; k0 < K; ++k0) {
+    if (!in(k0) || in(k0 - 1)) continue;  // k0 starts a run
+    int len = 1;
+    while (len < K && in(k0 + len)) ++len;
+    if (len >= K) return 1.0;
+    const int k1 = k0 + len - 1;
+    // Angles relative to the sector before the run, so that the run and its
+    // neighbours read as one increasing interval.
+    const double base = -kPi + ((k0 - 1 + K) % K) * w;
+    const auto rel = [&](std::size_t i) { return wrap(arc[i] - base); };
+    const auto near = [&](std::size_t i, int ka, int kb) {
+      for (int k = ka; k <= kb; ++k)
+        if (sector[i] == (k % K + K) % K) return true;
+      return false;
+    };
+    double start = w, end = (len + 1) * w;  // the sector edges
+    double first_chord = std::numeric_limits<double>::infinity(), last_chord = -1;
+    for (std::size_t i = 0; i < sector.size(); ++i) {
+      if (sector[i] < 0) continue;
+      if (near(i, k0 - 1, k0 + 1) && resid[i] < -thr) first_chord = std::min(first_chord, rel(i));
+      if (near(i, k1 - 1, k1 + 1) && resid[i] < -thr) last_chord = std::max(last_chord, rel(i));
+    }
+    if (std::isfinite(first_chord)) {
+      double rim = -1;
+      for (std::size_t i = 0; i < sector.size(); ++i)
+        if (sector[i] >= 0 && near(i, k0 - 1, k0 + 1) && resid[i] >= -thr && rel(i) < first_chord)
+          rim = std::max(rim, rel(i));
+      start = rim >= 0 ? 0.5 * (rim + first_chord) : first_chord;
+    }
+    if (last_chord >= 0) {
+      double rim = std::numeric_limits<double>::infinity();
+      for (std::size_t i = 0; i < sector.size(); ++i)
+        if (sector[i] >= 0 && near(i, k1 - 1, k1 + 1) && resid[i] >= -thr && rel(i) > last_chord)
+          rim = std::min(rim, rel(i));
+      end = std::isfinite(rim) ? 0.5 * (rim + last_chord) : last_chord;
+    }
+    hidden += std::max(0.0, end - start);
+  }
+  return std::min(1.0, hidden / (2 * kPi));
+}
+
 }  // namespace
 
 ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, const FitParams& prm, FitScratch& ws,
@@ -114,6 +169,28 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
     for (int k = 0; k < K; ++k)
       bad[static_cast<std::size_t>(k)] =
           res[static_cast<std::size_t>(k)].size() >= 2 && -med[static_cast<std::size_t>(k)] > thr;
+    // Where the chord runs deep inside the disc (near the centre) its points
+    // are few per sector, and a sector can hold fewer than two: such empty
+    // sectors between disagreeing ones are part of the occluder. Left out,
+    // they split its run into pieces too short to count, and their chord
+    // points bent the refit (fit residual 3-4 px, the sphere lost, at 39 %).
+    // A chord's points per sector go with its distance from the centre, so
+    // sectors run empty only where it passes near the centre, deep inside
+    // (its middle lies 0.66 rho inside at 39 % hidden, 0.55 at 35 %): only
+    // between sectors at least 0.3 rho inside. A real ball's rim has no edge
+    // in its own shadow, and beside it the fit in hand can sit 0.1 rho off a
+    // rim that is still there (tests/app/test_real_frames.cpp: joined across
+    // such gaps, three frames left too little rim to an ellipse, too
+    // uncertain).
+    for (int k = 0; k < K; ++k) {
+      if (res[static_cast<std::size_t>(k)].size() >= 2) continue;
+      int before = 1, after = 1;
+      while (before < K && res[static_cast<std::size_t>((k - before + K) % K)].size() < 2) ++before;
+      while (after < K && res[static_cast<std::size_t>((k + after) % K)].size() < 2) ++after;
+      const auto kb = static_cast<std::size_t>((k - before + K) % K), ka = static_cast<std::size_t>((k + after) % K);
+      if (before < K && bad[kb] && bad[ka] && med[kb] < -0.3 * rho && med[ka] < -0.3 * rho)
+        bad[static_cast<std::size_t>(k)] = 1;
+    }
     // Only runs of >= 3 disagreeing sectors are an occluder; isolated ones
     // (a speck, an impulse) are the MAD rejection's business.
     std::vector<std::uint8_t> run(static_cast<std::size_t>(K), 0);
@@ -211,10 +288,10 @@ ArcSelection select_free_arc(std::span<const cv::Point2d> pts, EllipseFit& fit, 
     out.occluded = true;
     refitted = true;
     out.excluded_points = dropped;
-    // The free share: sectors neither excluded nor within the junction margin.
-    // The junction margins are rim that is free but unusable; the rule
-    // (PipelineParams::min_free_rim) is about the rim the object hides.
-    out.free_fraction = 1.0 - static_cast<double>(excluded_sectors) / K;
+    // The free share: the rim outside the junctions (hidden_share), the
+    // junction margins included. They are rim that is free but unusable; the
+    // rule (PipelineParams::min_free_rim) is about the rim the object hides.
+    out.free_fraction = 1.0 - hidden_share(run, sector, arc, resid, thr, K);
     current = std::move(refit);
   }
   if (!refitted) return ArcSelection{};

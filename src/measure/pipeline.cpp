@@ -778,6 +778,19 @@ void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement&
     edges_first_ = second_is_edges;
     found.blobs = std::move(more);
     found.used_edges = second_is_edges;
+    // The first search's spheres that were rejected as spheres (partially
+    // occluded, too uncertain: reasons about real spheres) stay in the report
+    // unless the second reports the same sphere; they used to vanish with the
+    // first report (at 42 % hidden, 9 of 20 spheres reported neither valid
+    // nor rejected).
+    const std::size_t second_count = m.spheres.size();
+    for (SphereResult& r : first) {
+      if (r.valid || !r.sphere_shaped) continue;
+      const double near = 0.5 * std::max(r.ellipse.a, 4.0);
+      const bool same = std::any_of(m.spheres.begin(), m.spheres.begin() + static_cast<std::ptrdiff_t>(second_count),
+                                    [&](const SphereResult& o) { return cv::norm(o.center_px - r.center_px) < near; });
+      if (!same) m.spheres.push_back(std::move(r));
+    }
   } else if (!(first_valid == 0 && second_is_edges && !m.spheres.empty() && shaped_count() >= first_shaped)) {
     // Otherwise the first search's report stands, unless neither found a
     // valid sphere and the edge search has candidates: its reasons (a rim too

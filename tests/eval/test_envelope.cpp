@@ -248,16 +248,19 @@ void expect_valid_within_3_sigma_or_flagged(std::initializer_list<double> shares
 }  // namespace
 
 // Where the free arc holds 62-63 % of the rim, just above sphere.min_free_rim:
-// a sphere may be measured or flagged, but never wrong. Before the free arc's
-// sphere fit was checked against its ellipse fit (and while the tangent fit's
+// every sphere is measured, and none is wrong. Before the free arc's sphere fit
+// was checked against its ellipse fit (and while the tangent fit's
 // convergence test flipped with the optimisation level, the cone answering
 // instead: 0.35 mm at 35 % under -O1), spheres of the occlusion envelope came
-// out 3-5 sigma off as valid.
+// out 3-5 sigma off as valid; before the free share was read at the junctions
+// (hidden_share in measure/arc_select.cpp) and empty sectors inside the chord
+// counted as hidden, some were flagged though measurable (a chord's points in
+// the refit: "fit residual 3-4 px"; a 62 % arc read as 59.7 %).
 TEST(Occlusion, NearTheFreeRimGateValidWithinThreeSigmaOrFlagged) {
   int valid = 0, invalid = 0;
   expect_valid_within_3_sigma_or_flagged({0.37, 0.38}, valid, invalid);
-  EXPECT_GT(valid, 60);
-  EXPECT_GT(invalid, 3);  // the gate is near
+  EXPECT_EQ(valid, 80);
+  EXPECT_EQ(invalid, 0);
 }
 
 namespace {
