@@ -418,6 +418,10 @@ std::vector<EnvelopeCondition> envelope_conditions() {
     cell(c);
     c.image_radius_px = 150;
   });
+  // The envelope's end (issue #11: up to 40 % of the rim hidden), last so that
+  // the rows above keep their seeds.
+  add("occluded 40 % (dark object, the envelope's end)", "occlusion", 0.4,
+      [](EnvelopeCondition& c) { c.occlusion = 0.4; });
   return v;
 }
 

@@ -202,6 +202,13 @@ void clean_impulses(const cv::Mat& roi, double impulse_threshold, BlobScratch& s
 // sampling); 0.99 is the first share that is not the sampling's.
 constexpr double kPartialRimShare = 0.99;
 
+// The free share is estimated to about a pixel of rim at each junction
+// (arc_select.cpp, hidden_share): at 60 % free it read 59.0-60.4 %. A rim
+// with sphere.min_free_rim free must pass, so the test allows this much below
+// it; there the free arc's sigma still holds (58 % free: |error|/sigma RMS
+// 0.92-0.97 over 12 noise draws, docs/accuracy.md).
+constexpr double kFreeShareResolution = 0.025;
+
 // Below this share of its band's candidates accepted, an edge-search blob's
 // first window is not trusted to have estimated the width (detect_edges).
 constexpr double kSparseBandShare = 0.1;
@@ -726,7 +733,7 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   // edge. The gates differ: an object hiding the rim here, a rim without
   // contrast in the segmentation (segmentation.min_rim_fraction).
   r.free_rim = std::min(bf.arc.free_fraction, blob.from_edges ? blob.rim_fraction : 1.0);
-  if (bf.arc.free_fraction < params_.min_free_rim)
+  if (bf.arc.free_fraction < params_.min_free_rim - kFreeShareResolution)
     return reject("partially occluded: only " +
                   std::to_string(static_cast<int>(std::lround(100 * bf.arc.free_fraction))) +
                   " % of the rim is free (< " +

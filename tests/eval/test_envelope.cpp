@@ -292,32 +292,38 @@ struct NormStats {
 
 }  // namespace
 
-// At 39-42 % hidden, past sphere.min_free_rim (the free arc holds 58-61 % of
-// the rim): a sphere is measured or flagged with its reason, and what is
-// measured obeys its sigma as the issue asks - RMS |error| / sigma in
-// [0.7, 1.5], >= 95 % within 3 sigma over these six conditions - and is never
-// grossly wrong (6 sigma). Not "every sphere within 3 sigma": one free arc of
-// "39 %, level 0" is a 3.9-sigma draw of its own noise (5.5 of its reported
-// sigma): the same scene under 156 other noise draws (78 measured) gave a
-// Gaussian image-radius error, kurtosis 2.9, sd 0.0047 px, about 1.6x the
-// Cramer-Rao bound of that 192-degree arc (FreeArcSigmaHonestOverNoiseDraws
-// checks such draws). No honest sigma covers a draw that far out.
+// The envelope's end and past it: at 39-40 % hidden (61-60 % of the rim
+// free, sphere.min_free_rim) every sphere is measured; at 42-45 % a sphere is
+// measured or flagged with its reason. What is measured obeys its sigma as the
+// issue asks - RMS |error| / sigma in [0.7, 1.5], >= 95 % within 3 sigma over
+// these conditions - and is never grossly wrong (6 sigma). Not "every sphere
+// within 3 sigma": one free arc of "39 %, level 0" is a 3.9-sigma draw of its
+// own noise (5.5 of its reported sigma): the same scene under 156 other noise
+// draws (78 measured) gave a Gaussian image-radius error, kurtosis 2.9, sd
+// 0.0047 px, about 1.6x the Cramer-Rao bound of that 192-degree arc
+// (FreeArcSigmaHonestOverNoiseDraws checks such draws). No honest sigma covers
+// a draw that far out.
 TEST(Occlusion, AtTheFreeRimGateHonestOrFlagged) {
   NormStats st;
-  for (double share : {0.39, 0.40, 0.42})
+  int beyond_invalid = 0;
+  for (double share : {0.39, 0.40, 0.42, 0.45})
     for (double level : {0.0, 70.0}) {
       const EnvelopeCondition c = occluded(share, level);
       const EnvelopeRun r = run_envelope_condition(c);
       print(r);
       for (const SphereOutcome& o : r.spheres) st.add(o);
+      if (share <= 0.40) {
+        EXPECT_EQ(r.stats.valid, r.stats.spheres) << c.name;
+      } else {
+        beyond_invalid += r.stats.spheres - r.stats.valid;
+      }
       if (r.stats.valid > 0) {
         EXPECT_LE(r.stats.rms_3d_mm, std::max(0.02, 4 * r.stats.bound_3d_mm)) << c.name;
       }
     }
   std::printf("pooled: valid %d invalid %d  |e|/sigma RMS %.2f  within 3 sigma %.1f %%  max %.2f\n", st.valid,
               st.invalid, st.rms(), 100 * st.share_within(), st.max);
-  EXPECT_GT(st.valid, 40);
-  EXPECT_GT(st.invalid, 20);  // the gate is here
+  EXPECT_GT(beyond_invalid, 20);  // the gate is here
   EXPECT_GE(st.rms(), 0.7);
   EXPECT_LE(st.rms(), 1.5);
   EXPECT_GE(st.share_within(), 0.95);
