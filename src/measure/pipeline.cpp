@@ -209,6 +209,15 @@ constexpr double kPartialRimShare = 0.99;
 // 0.92-0.97 over 12 noise draws, docs/accuracy.md).
 constexpr double kFreeShareResolution = 0.025;
 
+// The edge operator's curvature terms are first order in (window / radius):
+// on a disc of under ~2.7 half-widths of the wider (N + 2) window they no
+// longer hold, and the rim reads too large. Measured at blur 1 px with the
+// 7 x 7 / 9 x 9 pair (|error|/sigma RMS by image radius, sphere.max_sigma_mm
+// lifted): 10-12 px 2.4-3.1 with the range 2.3 sigma short on average, 12-12.5
+// px 1.28, 12.5-13 px 0.56, 12-15 px 0.97. Such a sphere is rejected with that
+// reason instead of left to sphere.max_sigma_mm.
+constexpr double kMinRadiusPerHalfWindow = 2.7;
+
 // Below this share of its band's candidates accepted, an edge-search blob's
 // first window is not trusted to have estimated the width (detect_edges).
 constexpr double kSparseBandShare = 0.1;
@@ -723,6 +732,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   const BlobContext cx{camera_, params_, scratch_};
   if (bf.fit.rms_px > params_.max_fit_rms_px)
     return reject("fit residual " + std::to_string(bf.fit.rms_px) + " px > fit.max_rms_px");
+  if (const double rho = 0.5 * (bf.fit.ellipse.a + bf.fit.ellipse.b),
+      lo = kMinRadiusPerHalfWindow * 0.5 * (bf.edges.window_px + 2);
+      bf.edges.window_px > 0 && rho < lo)
+    return reject("too small for the edge operator: image radius " + std::to_string(rho) + " px < " +
+                  std::to_string(lo) + " px, where the curvature model of its " +
+                  std::to_string(bf.edges.window_px + 2) + " px window ends");
   SphereSolution sol;
   CenterMethod method = params_.center_method;
   bool from_arc = false;

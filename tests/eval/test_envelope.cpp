@@ -145,6 +145,35 @@ TEST(Uncertainty, HonestUnderNoiseLowContrastDefocusAndNuisances) {
   }
 }
 
+namespace {
+
+struct NormStats {
+  int valid = 0, invalid = 0, n = 0, within = 0;
+  double sq = 0, max = 0, range_sum = 0;
+  void add(const SphereOutcome& o) {
+    if (!o.found) return;
+    if (!o.valid) {
+      ++invalid;
+      EXPECT_FALSE(o.reason.empty());
+      return;
+    }
+    ++valid;
+    for (int k = 0; k < 3; ++k) {
+      const double z = o.error_mm[k] / o.sigma_mm[k];
+      sq += z * z;
+      max = std::max(max, std::abs(z));
+      within += std::abs(z) <= 3;
+      ++n;
+    }
+    range_sum += o.error_mm[2] / o.sigma_mm[2];
+  }
+  double rms() const { return n ? std::sqrt(sq / n) : 0; }
+  double share_within() const { return n ? static_cast<double>(within) / n : 0; }
+  double mean_range() const { return valid ? range_sum / valid : 0; }
+};
+
+}  // namespace
+
 TEST(Uncertainty, HonestForSmallAndLargeImages) {
   EnvelopeCondition small = base("image radius 20 px", 5);
   small.image_radius_px = 20;
@@ -154,6 +183,46 @@ TEST(Uncertainty, HonestForSmallAndLargeImages) {
   large.spheres_per_frame = 2;
   large.frames = 10;
   expect_honest(large);
+}
+
+// Below ~12 px of image radius (2.7 half-widths of the 9 x 9 window) the edge
+// operator's first-order curvature terms no longer hold and the rim reads too
+// large: with sphere.max_sigma_mm lifted, spheres of 10-12 px came out with
+// |error| / sigma RMS 2.4-3.1, the range 2.3 sigma short on average. They are
+// rejected with that reason, whatever the tolerance; those just above (the
+// same frames, off-axis spheres image larger) are measured and honest, and so
+// is a 13 px condition.
+TEST(Uncertainty, SmallImagesBelowTheOperatorsRangeRejectedAboveItHonest) {
+  PipelineParams p;
+  p.max_sigma_mm = 100;  // the operator's limit decides here, not the tolerance
+  NormStats st;
+  int small = 0;
+  for (std::uint64_t set = 1; set <= 2; ++set) {
+    EnvelopeCondition c = base("image radius 10 px", 70 + set);
+    c.image_radius_px = 10;
+    const EnvelopeRun r = run_envelope_condition(c, &p);
+    print(r);
+    for (const SphereOutcome& o : r.spheres) {
+      ASSERT_TRUE(o.found) << c.name;
+      if (o.image_radius_px < 11.9) {
+        ++small;
+        EXPECT_FALSE(o.valid) << c.name << ": image radius " << o.image_radius_px;
+        EXPECT_NE(o.reason.find("too small for the edge operator"), std::string::npos) << o.reason;
+      }
+      st.add(o);
+    }
+  }
+  EXPECT_GT(small, 20);
+  EXPECT_GT(st.valid, 4);
+  EXPECT_LE(st.max, 4.0);
+  EnvelopeCondition c13 = base("image radius 13 px", 73);
+  c13.image_radius_px = 13;
+  const EnvelopeRun r13 = run_envelope_condition(c13, &p);
+  print(r13);
+  EXPECT_EQ(r13.stats.valid, r13.stats.spheres);
+  EXPECT_GE(r13.stats.norm_rms, 0.7);
+  EXPECT_LE(r13.stats.norm_rms, 1.5);
+  EXPECT_GE(r13.stats.within_3sigma, 0.95);
 }
 
 // The same conditions with the profile stage off: what the uncertainty model
@@ -262,35 +331,6 @@ TEST(Occlusion, NearTheFreeRimGateValidWithinThreeSigmaOrFlagged) {
   EXPECT_EQ(valid, 80);
   EXPECT_EQ(invalid, 0);
 }
-
-namespace {
-
-struct NormStats {
-  int valid = 0, invalid = 0, n = 0, within = 0;
-  double sq = 0, max = 0, range_sum = 0;
-  void add(const SphereOutcome& o) {
-    if (!o.found) return;
-    if (!o.valid) {
-      ++invalid;
-      EXPECT_FALSE(o.reason.empty());
-      return;
-    }
-    ++valid;
-    for (int k = 0; k < 3; ++k) {
-      const double z = o.error_mm[k] / o.sigma_mm[k];
-      sq += z * z;
-      max = std::max(max, std::abs(z));
-      within += std::abs(z) <= 3;
-      ++n;
-    }
-    range_sum += o.error_mm[2] / o.sigma_mm[2];
-  }
-  double rms() const { return n ? std::sqrt(sq / n) : 0; }
-  double share_within() const { return n ? static_cast<double>(within) / n : 0; }
-  double mean_range() const { return valid ? range_sum / valid : 0; }
-};
-
-}  // namespace
 
 // The envelope's end and past it: at 39-40 % hidden (61-60 % of the rim
 // free, sphere.min_free_rim) every sphere is measured; at 42-45 % a sphere is
