@@ -9,6 +9,7 @@
 #include <tuple>
 #include <utility>
 
+#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include "measure/uncertainty.hpp"
@@ -631,6 +632,43 @@ std::string solve_blob(const BlobContext& cx, const Blob& blob, const BlobFit& b
   return {};
 }
 
+// A shaded sphere's size is the profile fit's (apply_profile_shift grows the
+// Zernike ellipse by weight x the profile's growth, which is measured from that
+// ellipse: the Zernike size error enters (1 - weight)-fold, the profile's
+// weight-fold); its centre stays the Zernike fit's. The covariance of the
+// ellipse parameters becomes M C M^T + weight^2 sd^2 g g^T, with g the
+// parameters' change per px of uniform growth and M = I - weight g a^T, a the
+// gradient of the mean radius (a . g = 1). Before, the size's sigma was the
+// Zernike fit's, whose residuals the limb ramp inflates: |error|/sigma RMS
+// 0.56-0.64 at a 60 % limb.
+std::array<double, 25> shaded_size_cov(const Ellipse& e, const std::array<double, 25>& cov, double weight,
+                                       double grow_sd_px) {
+  const EllipseParams p0 = ellipse_params(e);
+  constexpr double h = 1e-3;
+  Ellipse grown = e;
+  grown.a += h;
+  grown.b += h;
+  const EllipseParams pg = ellipse_params(grown);
+  Eigen::Matrix<double, 5, 1> g, a;
+  for (int k = 0; k < 5; ++k) {
+    g(k) = (pg[static_cast<std::size_t>(k)] - p0[static_cast<std::size_t>(k)]) / h;
+    EllipseParams pk = p0;
+    const double step = 1e-6 * std::max(1.0, std::abs(p0[static_cast<std::size_t>(k)]));
+    pk[static_cast<std::size_t>(k)] += step;
+    const auto ek = ellipse_from_params(pk);
+    if (!ek) return cov;
+    a(k) = (0.5 * (ek->a + ek->b) - 0.5 * (e.a + e.b)) / step;
+  }
+  if (!(std::abs(a.dot(g) - 1) < 0.05)) return cov;  // not the mode it should be: leave the covariance alone
+  const double w = std::clamp(weight, 0.0, 1.0);
+  const Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Identity() - w * g * a.transpose();
+  const Eigen::Map<const Eigen::Matrix<double, 5, 5, Eigen::RowMajor>> C(cov.data());
+  const Eigen::Matrix<double, 5, 5> Cn = M * C * M.transpose() + (w * w * grow_sd_px * grow_sd_px) * g * g.transpose();
+  std::array<double, 25> out{};
+  Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.data()) = Cn;
+  return out;
+}
+
 // Uncertainty: the fit's covariance through the sphere geometry
 // (measure/uncertainty.hpp), grown where a partial rim's own checks say its
 // errors are larger than its residuals show. Returns why there is none, or empty.
@@ -638,8 +676,13 @@ std::string blob_sigma(const BlobContext& cx, const BlobFit& bf, const SphereSol
                        bool from_arc, SphereSigma& sg) {
   const EllipseFit& fit = bf.fit;
   const auto& inliers = cx.scratch.inlier_pts;
+  const bool shaded_size = !from_arc && bf.shade_weight > 0 && bf.profile.ok && bf.profile.grow_sd_px > 0;
   sg = from_arc ? tangent_sphere_sigma(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points)
-                : propagate_sphere_sigma(fit.ellipse, fit.param_cov, method, cx.camera, cx.params.radius_mm);
+                : propagate_sphere_sigma(
+                      fit.ellipse,
+                      shaded_size ? shaded_size_cov(fit.ellipse, fit.param_cov, bf.shade_weight, bf.profile.grow_sd_px)
+                                  : fit.param_cov,
+                      method, cx.camera, cx.params.radius_mm);
   if (!sg.ok) return "no uncertainty: the fit's covariance is degenerate";
   if (from_arc) {
     const double birge = split_arc_ratio(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points);

@@ -371,6 +371,27 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   out.ramp = model.lin(2);
   out.rms = std::sqrt(r.squaredNorm() / wsum);
   out.bins = static_cast<int>(bins.size());
+  if (out.ok && bins.size() > 6) {
+    // The growth's sigma from the Jacobian at the solution (the linear levels
+    // projected out, as in the fit); the model is evaluated there again last.
+    constexpr double h = 1e-4;
+    Eigen::VectorXd r1, r2;
+    if (model.eval(shift + h, sigma, r1) && model.eval(shift, sigma + h, r2)) {
+      Eigen::MatrixXd J(r.size(), 2);
+      J.col(0) = (r1 - r) / h;
+      J.col(1) = (r2 - r) / h;
+      const Eigen::Matrix2d H = J.transpose() * J;
+      const double s2 = r.squaredNorm() / (static_cast<double>(bins.size()) - 5);
+      const Eigen::Vector2d grad(1.0, sigma / model.rho);
+      const Eigen::LDLT<Eigen::Matrix2d> ldlt(H);
+      if (ldlt.info() == Eigen::Success) {
+        const double var = s2 * grad.dot(ldlt.solve(grad));
+        if (std::isfinite(var) && var > 0) out.grow_sd_px = std::sqrt(var);
+      }
+    }
+    Eigen::VectorXd r0;
+    model.eval(shift, sigma, r0);
+  }
   if (!(decide_trim > 0)) return out;
   // The look test: the plain blurred step fitted to the same bins (its own
   // shift and width, from the limb fit's and from the start) against the limb

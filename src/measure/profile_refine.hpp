@@ -58,6 +58,11 @@ struct ProfileFit {
   double rms = 0;                             // grey levels
   int samples = 0;
   int bins = 0;  // profile bins fitted
+  // 1 sigma of the growth apply_profile_shift applies at weight 1 (shift_px +
+  // sigma_px^2 / (2 rho)), from the fit's covariance over its bins (pooled
+  // pixels, residual variance with the five parameters' degrees of freedom);
+  // 0 when it cannot be formed. The size of a shaded sphere is this fit's.
+  double grow_sd_px = 0;
   // The look decision by model selection. limb_z: sqrt of the F statistic of
   // the limb term (the residual sum of squares of the plain blurred step
   // minus the limb model's, over the limb model's residual variance; ~|N(0,1)|

@@ -174,6 +174,43 @@ struct NormStats {
 
 }  // namespace
 
+// A Lambert-shaded sphere's size is the profile fit's, and so is its size's
+// sigma (shaded_size_cov in measure/pipeline.cpp). While the sigma was the
+// Zernike fit's, whose residuals the limb ramp inflates, these scenes gave
+// |error| / sigma RMS 0.56-0.64 at a 60 % limb (too cautious); each set below
+// is other placements than the report's.
+TEST(Uncertainty, HonestForShadedSpheres) {
+  for (double ambient : {0.2, 0.6}) {
+    NormStats st;
+    double sq_px = 0;
+    int n_px = 0;
+    for (std::uint64_t set = 1; set <= 4; ++set) {
+      EnvelopeCondition c = base("Lambert, limb at " + std::to_string(int(100 * ambient)) + " %",
+                                 80 + static_cast<std::uint64_t>(10 * ambient) + 1000 * set);
+      c.look = sim::Look::lambert;
+      c.lambert_ambient = ambient;
+      const EnvelopeRun r = run_envelope_condition(c);
+      print(r);
+      EXPECT_EQ(r.stats.valid, r.stats.spheres) << c.name;
+      for (const SphereOutcome& o : r.spheres) {
+        st.add(o);
+        if (!o.valid) continue;
+        for (double z : {o.error_px.x / o.sigma_px.x, o.error_px.y / o.sigma_px.y}) sq_px += z * z, ++n_px;
+      }
+    }
+    const double rms_px = n_px ? std::sqrt(sq_px / n_px) : 0;
+    std::printf("limb at %d %%, four sets: |e|/sigma RMS %.2f (px %.2f), within 3 sigma %.1f %%\n", int(100 * ambient),
+                st.rms(), rms_px, 100 * st.share_within());
+    EXPECT_GE(st.rms(), 0.7);
+    EXPECT_LE(st.rms(), 1.5);
+    EXPECT_GE(st.share_within(), 0.95);
+    // The centre's sigma is still the Zernike fit's, somewhat cautious on a
+    // limb (0.70-0.82 in px at 60 %, docs/accuracy-and-speed.md).
+    EXPECT_GE(rms_px, 0.6);
+    EXPECT_LE(rms_px, 1.5);
+  }
+}
+
 TEST(Uncertainty, HonestForSmallAndLargeImages) {
   EnvelopeCondition small = base("image radius 20 px", 5);
   small.image_radius_px = 20;
