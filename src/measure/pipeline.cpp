@@ -52,6 +52,18 @@ Pipeline::Pipeline(CameraModel camera, PipelineParams params)
 
 namespace {
 
+// Of n angles sorted ascending (angle(i), radians), the largest gap between
+// neighbours around the circle: the index of the angle that ends it, and its
+// size.
+template <class Angle>
+std::pair<std::size_t, double> largest_gap(std::size_t n, Angle angle) {
+  std::size_t end = 0;
+  double gap = angle(0) + 2 * std::numbers::pi - angle(n - 1);
+  for (std::size_t i = 1; i < n; ++i)
+    if (angle(i) - angle(i - 1) > gap) gap = angle(i) - angle(i - 1), end = i;
+  return {end, gap};
+}
+
 // Split-arc consistency of a partial-rim solution: the arc's two halves solved
 // on their own (tangent rays, three parameters) must agree within their own
 // sigmas. Texture behind the rim biases edge points over tens of px; those
@@ -66,10 +78,7 @@ double split_arc_ratio(std::span<const cv::Point2d> pts, const CameraModel& cam,
   for (std::size_t i = 0; i < pts.size(); ++i) ang[i] = {std::atan2(pts[i].y - c.y, pts[i].x - c.x), i};
   std::sort(ang.begin(), ang.end());
   // The arc starts after the largest angular gap (the hidden part).
-  std::size_t start = 0;
-  double gap = ang.front().first + 2 * std::numbers::pi - ang.back().first;
-  for (std::size_t i = 1; i < ang.size(); ++i)
-    if (ang[i].first - ang[i - 1].first > gap) gap = ang[i].first - ang[i - 1].first, start = i;
+  const std::size_t start = largest_gap(ang.size(), [&](std::size_t i) { return ang[i].first; }).first;
   std::vector<cv::Point2d> h1, h2;
   for (std::size_t k = 0; k < ang.size(); ++k)
     (k < ang.size() / 2 ? h1 : h2).push_back(pts[ang[(start + k) % ang.size()].second]);
@@ -363,6 +372,13 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   out.fit.conic = conic_from_ellipse(out.fit.ellipse);
 }
 
+// The edge points' positions into s.dist_pts (raw frame) and s.undist_pts.
+void undistort_edge_points(const CameraModel& camera, BlobScratch& s) {
+  s.dist_pts.resize(s.edge_pts.size());
+  for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
+  camera.undistort_pixels(s.dist_pts, s.undist_pts);
+}
+
 // The free arc of a partially occluded sphere measured again on its own
 // candidates. The detector takes each point's curvature from its neighbours
 // over ~24 px (3 x 3 cells of 8 px) and the edge width from the whole call;
@@ -386,10 +402,8 @@ void remeasure_free_arc(const cv::Mat& gray, const Blob& blob, bool cleaned, con
     if (out.fit.inlier_mask[i]) ang.push_back(std::atan2(s.undist_pts[i].y - e.cy, s.undist_pts[i].x - e.cx));
   if (static_cast<int>(ang.size()) < params.fit.min_points) return;
   std::sort(ang.begin(), ang.end());
-  double gap = ang.front() + 2 * std::numbers::pi - ang.back(), gap_end = ang.front();
-  for (std::size_t i = 1; i < ang.size(); ++i)
-    if (ang[i] - ang[i - 1] > gap) gap = ang[i] - ang[i - 1], gap_end = ang[i];
-  const double span = 2 * std::numbers::pi - gap;
+  const auto [end, gap] = largest_gap(ang.size(), [&](std::size_t i) { return ang[i]; });
+  const double gap_end = ang[end], span = 2 * std::numbers::pi - gap;
   std::vector<cv::Point> full;
   full.swap(s.band);
   s.band.reserve(full.size());
@@ -409,9 +423,7 @@ void remeasure_free_arc(const cv::Mat& gray, const Blob& blob, bool cleaned, con
   s.band.swap(full);
   EllipseFit refit;
   if (static_cast<int>(s.edge_pts.size()) >= params.fit.min_points) {
-    s.dist_pts.resize(s.edge_pts.size());
-    for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
-    camera.undistort_pixels(s.dist_pts, s.undist_pts);
+    undistort_edge_points(camera, s);
     FitParams fp = fit_params;
     if (st.window_px > 0) fp.edge_window_px = st.window_px;
     refit = fit_ellipse_robust(s.undist_pts, fp, s.fit);
@@ -423,9 +435,7 @@ void remeasure_free_arc(const cv::Mat& gray, const Blob& blob, bool cleaned, con
   }
   // Back to the first measurement of the free arc.
   s.edge_pts.swap(first_pts);
-  s.dist_pts.resize(s.edge_pts.size());
-  for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
-  camera.undistort_pixels(s.dist_pts, s.undist_pts);
+  undistort_edge_points(camera, s);
 }
 
 }  // namespace
@@ -442,9 +452,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
                  std::to_string(params.fit.min_points) + ")";
     return out;
   }
-  s.dist_pts.resize(s.edge_pts.size());
-  for (std::size_t i = 0; i < s.edge_pts.size(); ++i) s.dist_pts[i] = {s.edge_pts[i].x, s.edge_pts[i].y};
-  camera.undistort_pixels(s.dist_pts, s.undist_pts);
+  undistort_edge_points(camera, s);
   FitParams fit_params = params.fit;
   if (out.edges.window_px > 0) fit_params.edge_window_px = out.edges.window_px;
   out.fit = fit_ellipse_robust(s.undist_pts, fit_params, s.fit);

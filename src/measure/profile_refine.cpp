@@ -373,7 +373,8 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   out.bins = static_cast<int>(bins.size());
   if (out.ok && bins.size() > 6) {
     // The growth's sigma from the Jacobian at the solution (the linear levels
-    // projected out, as in the fit); the model is evaluated there again last.
+    // projected out, as in the fit; they were read above, so the model's
+    // state after these evaluations no longer matters).
     constexpr double h = 1e-4;
     Eigen::VectorXd r1, r2;
     if (model.eval(shift + h, sigma, r1) && model.eval(shift, sigma + h, r2)) {
@@ -389,8 +390,6 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
         if (std::isfinite(var) && var > 0) out.grow_sd_px = std::sqrt(var);
       }
     }
-    Eigen::VectorXd r0;
-    model.eval(shift, sigma, r0);
   }
   if (!(decide_trim > 0)) return out;
   // The look test: the plain blurred step fitted to the same bins (its own

@@ -147,28 +147,27 @@ TEST(Uncertainty, HonestUnderNoiseLowContrastDefocusAndNuisances) {
 
 namespace {
 
+// Spheres pooled over several runs: summarise() of them all, and what it does
+// not give - the largest |error| / sigma and the mean range error / sigma.
 struct NormStats {
-  int valid = 0, invalid = 0, n = 0, within = 0;
-  double sq = 0, max = 0, range_sum = 0;
+  std::vector<SphereOutcome> all;
+  int valid = 0, invalid = 0;
+  double max = 0, range_sum = 0;
   void add(const SphereOutcome& o) {
     if (!o.found) return;
+    all.push_back(o);
     if (!o.valid) {
       ++invalid;
       EXPECT_FALSE(o.reason.empty());
       return;
     }
     ++valid;
-    for (int k = 0; k < 3; ++k) {
-      const double z = o.error_mm[k] / o.sigma_mm[k];
-      sq += z * z;
-      max = std::max(max, std::abs(z));
-      within += std::abs(z) <= 3;
-      ++n;
-    }
+    for (int k = 0; k < 3; ++k) max = std::max(max, std::abs(o.error_mm[k] / o.sigma_mm[k]));
     range_sum += o.error_mm[2] / o.sigma_mm[2];
   }
-  double rms() const { return n ? std::sqrt(sq / n) : 0; }
-  double share_within() const { return n ? static_cast<double>(within) / n : 0; }
+  EnvelopeStats stats() const { return summarise(all); }
+  double rms() const { return stats().norm_rms; }
+  double share_within() const { return stats().within_3sigma; }
   double mean_range() const { return valid ? range_sum / valid : 0; }
 };
 
@@ -182,8 +181,6 @@ struct NormStats {
 TEST(Uncertainty, HonestForShadedSpheres) {
   for (double ambient : {0.2, 0.6}) {
     NormStats st;
-    double sq_px = 0;
-    int n_px = 0;
     for (std::uint64_t set = 1; set <= 4; ++set) {
       EnvelopeCondition c = base("Lambert, limb at " + std::to_string(int(100 * ambient)) + " %",
                                  80 + static_cast<std::uint64_t>(10 * ambient) + 1000 * set);
@@ -192,13 +189,9 @@ TEST(Uncertainty, HonestForShadedSpheres) {
       const EnvelopeRun r = run_envelope_condition(c);
       print(r);
       EXPECT_EQ(r.stats.valid, r.stats.spheres) << c.name;
-      for (const SphereOutcome& o : r.spheres) {
-        st.add(o);
-        if (!o.valid) continue;
-        for (double z : {o.error_px.x / o.sigma_px.x, o.error_px.y / o.sigma_px.y}) sq_px += z * z, ++n_px;
-      }
+      for (const SphereOutcome& o : r.spheres) st.add(o);
     }
-    const double rms_px = n_px ? std::sqrt(sq_px / n_px) : 0;
+    const double rms_px = st.stats().norm_rms_px;
     std::printf("limb at %d %%, four sets: |e|/sigma RMS %.2f (px %.2f), within 3 sigma %.1f %%\n", int(100 * ambient),
                 st.rms(), rms_px, 100 * st.share_within());
     EXPECT_GE(st.rms(), 0.7);
