@@ -4,6 +4,8 @@
 // Figures, not pass/fail: these machines are shared and noisy.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -18,15 +20,22 @@ using namespace sphered;
 
 namespace {
 
-sim::RenderedFrame render(sim::Look look, double blur = 1.2) {
+// Three balls of radius_mm at ~300 mm in the paper camera's full frame.
+sim::SceneSpec scene(double radius_mm = 14, std::uint64_t seed = 5) {
   sim::SceneSpec s;
   s.camera = sim::paper_camera();
   s.size = {2592, 1944};
-  s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
+  s.spheres = {{{-90, -30, 300}, radius_mm}, {{0, 20, 300}, radius_mm}, {{95, -10, 310}, radius_mm}};
+  s.blur_sigma_px = 1.2;
+  s.noise.gaussian_sigma = 2;
+  s.noise.seed = seed;
+  return s;
+}
+
+sim::RenderedFrame render(sim::Look look, double blur = 1.2) {
+  sim::SceneSpec s = scene();
   s.look = look;
   s.blur_sigma_px = blur;
-  s.noise.gaussian_sigma = 2;
-  s.noise.seed = 5;
   return sim::render_spheres(s);
 }
 
@@ -52,13 +61,7 @@ const sim::RenderedFrame& defocused_frame() {
 // sphere's rim: the free-arc selection and refit run on every frame.
 const sim::RenderedFrame& occluded_frame() {
   static const sim::RenderedFrame f = [] {
-    sim::SceneSpec s;
-    s.camera = sim::paper_camera();
-    s.size = {2592, 1944};
-    s.spheres = {{{-90, -30, 300}, 14}, {{0, 20, 300}, 14}, {{95, -10, 310}, 14}};
-    s.blur_sigma_px = 1.2;
-    s.noise.gaussian_sigma = 2;
-    s.noise.seed = 5;
+    sim::SceneSpec s = scene();
     const sim::RenderedFrame plain = sim::render_spheres(s);
     for (const sim::SphereTruth& t : plain.truth) {
       // A band right of the centre: its left edge a chord at 0.6 rho (a 30 %
@@ -73,19 +76,29 @@ const sim::RenderedFrame& occluded_frame() {
   return f;
 }
 
+// Three small balls (5 mm at 300 mm, ~11 px image radius): their size is the
+// profile fit's (the blurred disc's step) on every frame.
+const sim::RenderedFrame& small_frame() {
+  static const sim::RenderedFrame f = sim::render_spheres(scene(2.5, 6));
+  return f;
+}
+
 // Times pipe.measure on `image` after `warm_up` untimed frames (ROIs, widths).
 void run_pipeline(benchmark::State& st, const PipelineParams& p, const cv::Mat& image, int warm_up) {
   Pipeline pipe(sim::paper_camera(), p);
   Frame f;
   f.image = image;
   for (int k = 0; k < warm_up; ++k) pipe.measure(f);
-  std::size_t valid = 0;
+  std::size_t found = 0, valid = 0;
   for (auto _ : st) {
     Measurement m = pipe.measure(f);
-    valid = m.spheres.size();
+    found = m.spheres.size();
+    valid = static_cast<std::size_t>(
+        std::count_if(m.spheres.begin(), m.spheres.end(), [](const SphereResult& r) { return r.valid; }));
     benchmark::DoNotOptimize(m);
   }
-  st.counters["spheres"] = static_cast<double>(valid);
+  st.counters["spheres"] = static_cast<double>(found);
+  st.counters["valid"] = static_cast<double>(valid);
 }
 
 void BM_PipelineCold(benchmark::State& st) {
@@ -120,6 +133,13 @@ void BM_PipelineSteadyStateDefocused(benchmark::State& st) {
 void BM_PipelineSteadyStateOccluded(benchmark::State& st) {
   run_pipeline(st, PipelineParams{}, occluded_frame().image, 1);
 }
+
+void BM_PipelineColdSmall(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, small_frame().image, 0);
+}
+void BM_PipelineSteadyStateSmall(benchmark::State& st) { run_pipeline(st, PipelineParams{}, small_frame().image, 1); }
 
 // The periodic full search while tracking (segmentation.redetect_every): the
 // cold search plus the tracked spheres' carried state. Every frame is one here.
@@ -318,6 +338,8 @@ BENCHMARK(BM_PipelineColdShaded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateOccluded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdSmall)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateSmall)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThresholdFloor)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PlainOpenCV)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StageSegmentTracked)->Unit(benchmark::kMicrosecond);
@@ -377,6 +399,10 @@ int main(int argc, char** argv) {
     if (get("BM_PipelineSteadyStateOccluded") > 0)
       std::printf("  steady, 30 %% occluded  %8.3f ms  (free arc selected and refitted)\n",
                   get("BM_PipelineSteadyStateOccluded"));
+    if (get("BM_PipelineColdSmall") > 0)
+      std::printf("  cold, 11 px images     %8.3f ms  (sized by their profile)\n", get("BM_PipelineColdSmall"));
+    if (get("BM_PipelineSteadyStateSmall") > 0)
+      std::printf("  steady, 11 px images   %8.3f ms\n", get("BM_PipelineSteadyStateSmall"));
     std::printf("  cv::threshold floor    %8.3f ms\n", floor);
     std::printf("  plain OpenCV pipeline  %8.3f ms\n", plain);
     std::printf("  steady / threshold     %8.2f x\n", steady / floor);

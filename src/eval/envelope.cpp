@@ -377,12 +377,18 @@ std::vector<EnvelopeCondition> envelope_conditions() {
   add("saturated (sphere 320, clipped at 255)", "look", 2, [](EnvelopeCondition& c) { c.foreground = 320; });
   for (double n : {1.0, 4.0, 6.0, 10.0})
     add("noise " + std::to_string(int(n)), "noise", n, [n](EnvelopeCondition& c) { c.noise_sigma = n; });
+  // A 28 mm ball at 10 px is 3.2 m away, where its 1 sigma (~1 mm) exceeds
+  // the default sphere.max_sigma_mm and it is rightly "too uncertain": the
+  // 10 px row images a 14 mm ball at the 20 px row's range (1.6 m) instead.
+  // tests/eval/test_envelope.cpp measures the 28 mm ball there too.
   for (double r : {10.0, 20.0, 40.0, 120.0, 250.0, 400.0})
-    add("image radius " + std::to_string(int(r)) + " px", "radius", r, [r](EnvelopeCondition& c) {
-      c.image_radius_px = r;
-      c.spheres_per_frame = r > 200 ? 1 : (r > 100 ? 2 : 4);
-      c.frames = r > 200 ? 8 : 6;
-    });
+    add("image radius " + std::to_string(int(r)) + " px" + (r < 15 ? " (14 mm ball)" : ""), "radius", r,
+        [r](EnvelopeCondition& c) {
+          if (r < 15) c.radius_mm = 7;
+          c.image_radius_px = r;
+          c.spheres_per_frame = r > 200 ? 1 : (r > 100 ? 2 : 4);
+          c.frames = r > 200 ? 8 : 6;
+        });
   for (double a : {0.2, 0.6})
     add("Lambert, limb at " + std::to_string(int(100 * a)) + " %", "look", 3 + a, [a](EnvelopeCondition& c) {
       c.look = sim::Look::lambert;

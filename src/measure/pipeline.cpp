@@ -57,6 +57,7 @@ namespace {
 // size.
 template <class Angle>
 std::pair<std::size_t, double> largest_gap(std::size_t n, Angle angle) {
+  if (n == 0) return {0, 0.0};
   std::size_t end = 0;
   double gap = angle(0) + 2 * std::numbers::pi - angle(n - 1);
   for (std::size_t i = 1; i < n; ++i)
@@ -224,9 +225,29 @@ constexpr double kFreeShareResolution = 0.025;
 // longer hold, and the rim reads too large. Measured at blur 1 px with the
 // 7 x 7 / 9 x 9 pair (|error|/sigma RMS by image radius, sphere.max_sigma_mm
 // lifted): 10-12 px 2.4-3.1 with the range 2.3 sigma short on average, 12-12.5
-// px 1.28, 12.5-13 px 0.56, 12-15 px 0.97. Such a sphere is rejected with that
-// reason instead of left to sphere.max_sigma_mm.
+// px 1.28, 12.5-13 px 0.56, 12-15 px 0.97. Below it the size comes from the
+// profile fit alone (BlobFit::small_disc: the blurred disc's exact step,
+// refine_profile), without the profile stage the sphere is rejected.
 constexpr double kMinRadiusPerHalfWindow = 2.7;
+// Blur moves the switch too: the operator's curvature terms are first order in
+// blur / radius as well, and with the wider windows of the defocus levels the
+// Zernike size still read too large above the window rule (range mean error /
+// sigma, |error|/sigma RMS: blur 2 px at 18-22 px -1.30, 1.43; blur 3 px at
+// 32-40 px -0.82, 1.31). Below kMinRadiusPerBlur edge sigmas (the edge's
+// width, pixel included) the size is the profile's too: there -0.01, 0.99
+// and -0.16, 1.03. Where the profile cannot size such a sphere it keeps the
+// Zernike size (it did before); only below the window rule is it rejected.
+constexpr double kMinRadiusPerBlur = 12.0;
+double window_min_radius_px(const zernike::EdgeStats& e) { return kMinRadiusPerHalfWindow * 0.5 * (e.window_px + 2); }
+double small_disc_radius_px(const zernike::EdgeStats& e) {
+  return std::max(window_min_radius_px(e), kMinRadiusPerBlur * e.edge_width_px / std::sqrt(3.0));
+}
+// The profile's size at blur 1 px over 144 spheres per set (sphere.max_sigma_mm lifted),
+// |error|/sigma RMS 3D / centre px: 9-11.5 px 0.99 / 1.29, 10-12.5 px 1.05 /
+// 1.27, 11-14 px 0.93 / 0.99 - but 8-10 px 1.01 / 2.2: the centre there is
+// biased by a few hundredths of a px and its sigma no longer holds. Smaller
+// images are rejected.
+constexpr double kMinImageRadiusPx = 9.0;
 
 // Below this share of its band's candidates accepted, an edge-search blob's
 // first window is not trusted to have estimated the width (detect_edges).
@@ -353,7 +374,7 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   // which sees the clipped step, does not.
   const bool saturated = std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
                          std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel;
-  const bool decide = blob.shade_weight < 0 || saturated;
+  const bool decide = blob.shade_weight < 0 || saturated || out.small_disc;
   out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
                                        decide, saturated);
   const double weight = decide ? out.profile.weight : blob.shade_weight;
@@ -362,6 +383,38 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
     out.clipped_level = std::max(out.profile.step_level_in, out.profile.step_level_out) >= kSaturatedLevel
                             ? std::max(out.profile.step_level_in, out.profile.step_level_out)
                             : 255 - std::min(out.profile.step_level_in, out.profile.step_level_out);
+  // A small disc's size from its profile; where that cannot be formed, the
+  // paths below (the Zernike size; Pipeline::measure_blob rejects it below the
+  // window rule).
+  if (out.small_disc && [&] {
+        // The whole size from the profile: the limb model's growth with the
+        // look's weight, the plain step's with the rest (each the fit's own, from
+        // the same Zernike ellipse); the variance blended likewise (an upper bound
+        // of the blend's, the two fits share their pixels).
+        // The plain step is fitted again over the edge's own reach only (3 edge
+        // sigmas and 2 px inside): what lies deeper, a highlight, is not the
+        // step's (a highlight on 20-25 px spheres: |error|/sigma RMS 1.61 with
+        // the wide reach, 0.98 with this one).
+        const ProfileFit& f = out.profile;
+        if (weight > 0 && !(f.ok && f.grow_sd_px > 0)) return false;
+        const double w = std::clamp(weight, 0.0, 1.0);
+        ProfileFit near = f;
+        if (w < 1) {
+          const double sigma_e = out.edges.edge_width_px / std::sqrt(3.0);
+          const double reach = std::min(reach_in, std::max(4.0, 3 * sigma_e + 2));
+          near = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach,
+                                        std::min(reach_out, reach), s.profile, true, saturated);
+          if (!near.step_ok || !(near.step_grow_sd_px > 0)) return false;
+        }
+        const double grow = w * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho)) + (1 - w) * near.step_shift_px;
+        out.fit.ellipse.a += grow;
+        out.fit.ellipse.b += grow;
+        out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+        out.size_sd_px =
+            std::sqrt(w * f.grow_sd_px * f.grow_sd_px + (1 - w) * near.step_grow_sd_px * near.step_grow_sd_px);
+        return true;
+      }())
+    return;
   if (saturated && !(weight > 0)) {
     out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
     out.fit.conic = conic_from_ellipse(out.fit.ellipse);
@@ -466,6 +519,8 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
+  if (out.edges.window_px > 0)
+    out.small_disc = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b) < small_disc_radius_px(out.edges);
   if (params.profile_refine) {
     const cv::Mat& src = cleaned ? s.roi_clean : gray;
     const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
@@ -499,7 +554,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       }
       // Flat on its free arc; the look is decided again once the rim is whole.
       out.shade_weight = blob.shade_weight;
-    } else if (blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+    } else if (out.small_disc || blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
                std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel) {
       refine_profile(src, origin, blob, table, params, s, out);
     } else {
@@ -684,13 +739,15 @@ std::string blob_sigma(const BlobContext& cx, const BlobFit& bf, const SphereSol
                        bool from_arc, SphereSigma& sg) {
   const EllipseFit& fit = bf.fit;
   const auto& inliers = cx.scratch.inlier_pts;
+  const bool small_size = !from_arc && bf.small_disc && bf.size_sd_px > 0;
   const bool shaded_size = !from_arc && bf.shade_weight > 0 && bf.profile.ok && bf.profile.grow_sd_px > 0;
   sg = from_arc ? tangent_sphere_sigma(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points)
-                : propagate_sphere_sigma(
-                      fit.ellipse,
-                      shaded_size ? shaded_size_cov(fit.ellipse, fit.param_cov, bf.shade_weight, bf.profile.grow_sd_px)
-                                  : fit.param_cov,
-                      method, cx.camera, cx.params.radius_mm);
+                : propagate_sphere_sigma(fit.ellipse,
+                                         small_size    ? shaded_size_cov(fit.ellipse, fit.param_cov, 1.0, bf.size_sd_px)
+                                         : shaded_size ? shaded_size_cov(fit.ellipse, fit.param_cov, bf.shade_weight,
+                                                                         bf.profile.grow_sd_px)
+                                                       : fit.param_cov,
+                                         method, cx.camera, cx.params.radius_mm);
   if (!sg.ok) return "no uncertainty: the fit's covariance is degenerate";
   if (from_arc) {
     const double birge = split_arc_ratio(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points);
@@ -783,12 +840,17 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   const BlobContext cx{camera_, params_, scratch_};
   if (bf.fit.rms_px > params_.max_fit_rms_px)
     return reject("fit residual " + std::to_string(bf.fit.rms_px) + " px > fit.max_rms_px");
-  if (const double rho = 0.5 * (bf.fit.ellipse.a + bf.fit.ellipse.b),
-      lo = kMinRadiusPerHalfWindow * 0.5 * (bf.edges.window_px + 2);
-      bf.edges.window_px > 0 && rho < lo)
+  if (const double rho = 0.5 * (bf.fit.ellipse.a + bf.fit.ellipse.b); rho < kMinImageRadiusPx)
+    return reject("too small: image radius " + std::to_string(rho) + " px < " + std::to_string(kMinImageRadiusPx) +
+                  " px, where the centre's sigma no longer holds");
+  if (const double rho = 0.5 * (bf.fit.ellipse.a + bf.fit.ellipse.b), lo = window_min_radius_px(bf.edges);
+      bf.small_disc && !(bf.size_sd_px > 0) && rho < lo)
     return reject("too small for the edge operator: image radius " + std::to_string(rho) + " px < " +
                   std::to_string(lo) + " px, where the curvature model of its " +
-                  std::to_string(bf.edges.window_px + 2) + " px window ends");
+                  std::to_string(bf.edges.window_px + 2) + " px window ends, and " +
+                  (!params_.profile_refine ? std::string("edges.profile_refine is off")
+                   : bf.arc.occluded       ? std::string("a partly hidden rim cannot be sized by its profile")
+                                           : std::string("the profile's step fit failed")));
   SphereSolution sol;
   CenterMethod method = params_.center_method;
   bool from_arc = false;

@@ -111,6 +111,12 @@ struct BlobFit {
   // the 8-bit range: the level the unclipped step would reach (NaN when not
   // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
   double clipped_level = std::numeric_limits<double>::quiet_NaN();
+  // Under ~2.7 half-widths of the operator's wider window (kMinRadiusPerHalfWindow
+  // in pipeline.cpp) the Zernike size is biased: the size is then the profile
+  // fit's alone, with this 1 sigma (px of uniform growth); 0 when it could not
+  // be formed (the sphere is then rejected as too small).
+  bool small_disc = false;
+  double size_sd_px = 0;
 };
 
 // Every buffer the measurement of one blob reuses from call to call (no

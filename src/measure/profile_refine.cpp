@@ -135,6 +135,67 @@ const ProfileTable& profile_table() {
   return t;
 }
 
+// The plain step of a disc, blurred: a disc of radius R under a unit
+// Gaussian, read at distance R - a from its centre, is
+//   P(a, q) = E_y[ Phi(sqrt(R^2 - y^2) - R + a) ],  y ~ N(0, 1), q = 1 / R
+// (blur units): the tangential blur reaches round the curved edge. To first
+// order in q this is Phi(a - q/2), the sigma^2 / (2 rho) a blurred convex edge
+// reads inside its true position; the next terms are (q/2)^2 in the width and
+// q^3 in the position, which stop being small on small, blurred discs (at
+// blur 4 px and 11 px radius the first-order step put the range 1.6 sigma
+// short). Tabulated exactly (Gauss-Hermite in y) over a in [-8, 8] and
+// q in [0, 0.5], bilinear between nodes (~2e-5 of the step).
+class DiscStepTable {
+ public:
+  DiscStepTable() {
+    // Gauss-Hermite nodes for E over N(0, 1) by the Golub-Welsch eigenproblem
+    // of the probabilists' Hermite recurrence.
+    constexpr int kN = 48;
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(kN, kN);
+    for (int i = 1; i < kN; ++i) J(i, i - 1) = J(i - 1, i) = std::sqrt(static_cast<double>(i));
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(J);
+    const Eigen::VectorXd y = es.eigenvalues();
+    const Eigen::VectorXd w = es.eigenvectors().row(0).transpose().array().square();
+    v_.resize(static_cast<std::size_t>(kNa * kNq));
+    for (int iq = 0; iq < kNq; ++iq) {
+      const double q = iq * kDq;
+      for (int ia = 0; ia < kNa; ++ia) {
+        const double a = kA0 + ia * kDa;
+        double acc = 0;
+        for (int k = 0; k < kN; ++k) {
+          const double yy = y(k) * q;  // y in units of R
+          // Beyond the disc's width (|y| > R) the chord is empty.
+          const double chord = yy * yy < 1 ? (std::sqrt(1 - yy * yy) - 1) / q : -1e9;
+          acc += w(k) * 0.5 * std::erfc(-(chord + a) / std::sqrt(2.0));
+        }
+        v_[static_cast<std::size_t>(iq * kNa + ia)] = iq == 0 ? 0.5 * std::erfc(-a / std::sqrt(2.0)) : acc;
+      }
+    }
+  }
+  double operator()(double a, double q) const {
+    if (a <= kA0) return 0;
+    if (a >= kA1) return 1;
+    const double ga = (a - kA0) / kDa, gq = std::clamp(q, 0.0, kQ1) / kDq;
+    const int ia = std::min(static_cast<int>(ga), kNa - 2), iq = std::min(static_cast<int>(gq), kNq - 2);
+    const double fa = ga - ia, fq = gq - iq;
+    const double* r0 = &v_[static_cast<std::size_t>(iq * kNa + ia)];
+    const double* r1 = r0 + kNa;
+    return (r0[0] * (1 - fa) + r0[1] * fa) * (1 - fq) + (r1[0] * (1 - fa) + r1[1] * fa) * fq;
+  }
+  static constexpr double kQ1 = 0.5;  // the largest blur / radius tabulated
+
+ private:
+  static constexpr double kA0 = -8, kA1 = 8, kDa = 0.025, kDq = 0.0125;
+  static constexpr int kNa = 641, kNq = 41;
+  std::vector<double> v_;
+};
+
+const DiscStepTable& disc_step_table() {
+  static const DiscStepTable t;
+  return t;
+}
+
+using Bin = ProfileBin;
 using Bin = ProfileBin;
 
 // Signed radial distance of undistorted points to an ellipse (+ outside),
@@ -202,12 +263,20 @@ struct Model {
     cols.resize(n);
     const double ss = std::sqrt(sigma), inv_sigma = 1 / sigma, q = sigma / rho;
     const ProfileTable& table = profile_table();
+    const DiscStepTable& disc = disc_step_table();
     Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < n; ++k) {
       const Bin& bin = bins[k];
-      const ProfileTable::Values t = table((shift - bin.d) * inv_sigma, q);
-      const Eigen::Vector3d m(bin.sw, bin.sw * t.phi, bin.sw * ss * t.ramp);
+      const double x = (shift - bin.d) * inv_sigma;
+      // The limb model keeps the first-order step (its ramp is blurred across
+      // the edge only; growth shift + sigma^2 / (2 rho)); the plain step is
+      // the disc's exact one (growth shift).
+      const Eigen::Vector3d m = limb ? [&] {
+        const ProfileTable::Values t = table(x, q);
+        return Eigen::Vector3d(bin.sw, bin.sw * t.phi, bin.sw * ss * t.ramp);
+      }()
+                                     : Eigen::Vector3d(bin.sw, bin.sw * disc(x, q), 0.0);
       cols[k] = m;
       A.noalias() += m * m.transpose();
       b += (bin.sw * bin.i) * m;
@@ -297,6 +366,31 @@ double shaded_weight(const ProfileFit& f, double rho) {
 
 namespace {
 
+// 1 sigma of the growth (shift + sigma^2 / (2 rho), or shift) from the Jacobian of the
+// model's residuals r at (shift, sigma) (the linear levels projected out, as
+// in the fit), with the residual variance over bins - params degrees of
+// freedom; 0 when it cannot be formed. Evaluates the model again: read its
+// levels before.
+double growth_sd(Model& model, double shift, double sigma, const Eigen::VectorXd& r, int params) {
+  // The limb model's growth is shift + sigma^2 / (2 rho), the plain disc
+  // step's the shift alone.
+  const auto n = static_cast<double>(model.bins.size());
+  if (!(n > params + 1)) return 0;
+  constexpr double h = 1e-4;
+  Eigen::VectorXd r1, r2;
+  if (!model.eval(shift + h, sigma, r1) || !model.eval(shift, sigma + h, r2)) return 0;
+  Eigen::MatrixXd J(r.size(), 2);
+  J.col(0) = (r1 - r) / h;
+  J.col(1) = (r2 - r) / h;
+  const Eigen::Matrix2d H = J.transpose() * J;
+  const double s2 = r.squaredNorm() / (n - params);
+  const Eigen::Vector2d grad(1.0, model.limb ? sigma / model.rho : 0.0);
+  const Eigen::LDLT<Eigen::Matrix2d> ldlt(H);
+  if (ldlt.info() != Eigen::Success) return 0;
+  const double var = s2 * grad.dot(ldlt.solve(grad));
+  return std::isfinite(var) && var > 0 ? std::sqrt(var) : 0;
+}
+
 // Pools the pixels with signed distance d in (-reach_in, reach_out) to the
 // ellipse into 0.1 px bins, each summarised by its `trim`-trimmed mean.
 // for_each_pixel(add) calls add(pixel, its undistorted position) for each.
@@ -371,26 +465,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   out.ramp = model.lin(2);
   out.rms = std::sqrt(r.squaredNorm() / wsum);
   out.bins = static_cast<int>(bins.size());
-  if (out.ok && bins.size() > 6) {
-    // The growth's sigma from the Jacobian at the solution (the linear levels
-    // projected out, as in the fit; they were read above, so the model's
-    // state after these evaluations no longer matters).
-    constexpr double h = 1e-4;
-    Eigen::VectorXd r1, r2;
-    if (model.eval(shift + h, sigma, r1) && model.eval(shift, sigma + h, r2)) {
-      Eigen::MatrixXd J(r.size(), 2);
-      J.col(0) = (r1 - r) / h;
-      J.col(1) = (r2 - r) / h;
-      const Eigen::Matrix2d H = J.transpose() * J;
-      const double s2 = r.squaredNorm() / (static_cast<double>(bins.size()) - 5);
-      const Eigen::Vector2d grad(1.0, sigma / model.rho);
-      const Eigen::LDLT<Eigen::Matrix2d> ldlt(H);
-      if (ldlt.info() == Eigen::Success) {
-        const double var = s2 * grad.dot(ldlt.solve(grad));
-        if (std::isfinite(var) && var > 0) out.grow_sd_px = std::sqrt(var);
-      }
-    }
-  }
+  if (out.ok) out.grow_sd_px = growth_sd(model, shift, sigma, r, 5);
   if (!(decide_trim > 0)) return out;
   // The look test: the plain blurred step fitted to the same bins (its own
   // shift and width, from the limb fit's and from the start) against the limb
@@ -419,6 +494,7 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     t.ramp = limb_model.lin(2);
   }
   double rss0 = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_r0;
   for (const auto& [s0, g0] : {std::pair{sh1, sg1}, std::pair{0.0, 1.0}}) {
     double sh = s0, sg = g0;
     Eigen::VectorXd r0;
@@ -428,10 +504,12 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
       out.step_sigma_px = sg;
       out.step_level_out = step_model.lin(0);
       out.step_level_in = step_model.lin(0) + step_model.lin(1);
+      best_r0 = std::move(r0);
     }
   }
   out.step_ok = std::isfinite(rss0) && std::abs(out.step_shift_px) < 1.5 && out.step_sigma_px > 0.3 &&
                 out.step_sigma_px < kMaxSigma;
+  if (out.step_ok) out.step_grow_sd_px = growth_sd(step_model, out.step_shift_px, out.step_sigma_px, best_r0, 4);
   const double dof = std::max(1.0, static_cast<double>(test.size()) - 5);
   if (std::isfinite(rss0) && rss1 > 0) t.limb_z = std::sqrt(std::max(0.0, (rss0 - rss1) / (rss1 / dof)));
   out.limb_z = t.limb_z;
@@ -498,7 +576,10 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
                      });
 }
 
-void warm_up_profile_tables() { profile_table(); }
+void warm_up_profile_tables() {
+  profile_table();
+  disc_step_table();
+}
 
 bool ProfileFit::shaded() const { return ok && weight >= 0.5; }
 
@@ -506,8 +587,7 @@ Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f) { return appl
 
 Ellipse apply_step_shift(const Ellipse& e, const ProfileFit& f) {
   if (!f.step_ok) return e;
-  const double rho = 0.5 * (e.a + e.b);
-  const double grow = f.step_shift_px + f.step_sigma_px * f.step_sigma_px / (2 * rho);
+  const double grow = f.step_shift_px;  // the disc step's blur bias is in its model
   Ellipse out = e;
   out.a += grow;
   out.b += grow;

@@ -84,6 +84,11 @@ struct ProfileFit {
   // only touches 255.
   double step_level_out = 0, step_level_in = 0;
   bool step_ok = false;
+  // The plain step is the blurred disc's exact profile (its sigma^2 / (2 rho)
+  // blur bias and the higher terms are in the model): its growth is
+  // step_shift_px. Its 1 sigma, as grow_sd_px for the limb model (four
+  // parameters); 0 when it cannot be formed.
+  double step_grow_sd_px = 0;
   double limb_z = 0;
   double weight = 0;
   static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
@@ -142,7 +147,7 @@ Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f);
 // The same with the given share (0..1) of the correction (the look's weight
 // decided on another fit of the same sphere).
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight);
-// The ellipse grown by the plain step fit's shift (+ its convex-blur bias):
+// The ellipse grown by the plain step fit's shift (the blurred disc's model):
 // the size of a saturated flat sphere, whose clipped edge moves the Zernike
 // estimate toward the dark side (by ~0.55 sigma when the step is 1.7x the
 // headroom to 255).

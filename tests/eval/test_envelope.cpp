@@ -216,43 +216,82 @@ TEST(Uncertainty, HonestForSmallAndLargeImages) {
 }
 
 // Below ~12 px of image radius (2.7 half-widths of the 9 x 9 window) the edge
-// operator's first-order curvature terms no longer hold and the rim reads too
-// large: with sphere.max_sigma_mm lifted, spheres of 10-12 px came out with
-// |error| / sigma RMS 2.4-3.1, the range 2.3 sigma short on average. They are
-// rejected with that reason, whatever the tolerance; those just above (the
-// same frames, off-axis spheres image larger) are measured and honest, and so
-// is a 13 px condition.
-TEST(Uncertainty, SmallImagesBelowTheOperatorsRangeRejectedAboveItHonest) {
+// operator's first-order curvature terms no longer hold and its rim reads too
+// large (|error| / sigma RMS 2.4-3.1 at 10-12 px, the range 2.3 sigma short,
+// when the Zernike size was used there); the size of such a sphere is the
+// profile fit's, with the blurred disc's exact step and its own sigma. Blur
+// moves the switch (12 edge sigmas): at blur 2 px, 18-22 px images read the
+// range 1.3 sigma short with the Zernike size. The sets straddle the switches
+// (off-axis spheres image larger: 10-12.7 px at 10 px). Under 9 px the
+// centre's sigma no longer holds: rejected. The tolerance is lifted: a 28 mm
+// ball at 10 px is 3.2 m away (1 sigma ~1 mm).
+TEST(Uncertainty, SmallImagesSizedByTheirProfileHonest) {
   PipelineParams p;
-  p.max_sigma_mm = 100;  // the operator's limit decides here, not the tolerance
-  NormStats st;
-  int small = 0;
-  for (std::uint64_t set = 1; set <= 2; ++set) {
-    EnvelopeCondition c = base("image radius 10 px", 70 + set);
-    c.image_radius_px = 10;
-    const EnvelopeRun r = run_envelope_condition(c, &p);
-    print(r);
-    for (const SphereOutcome& o : r.spheres) {
-      ASSERT_TRUE(o.found) << c.name;
-      if (o.image_radius_px < 11.9) {
-        ++small;
-        EXPECT_FALSE(o.valid) << c.name << ": image radius " << o.image_radius_px;
-        EXPECT_NE(o.reason.find("too small for the edge operator"), std::string::npos) << o.reason;
+  p.max_sigma_mm = 100;
+  for (auto [blur, rho, threshold] :
+       {std::tuple{1.0, 10.0, 12.15}, std::tuple{2.0, 18.0, 22.0}, std::tuple{3.0, 11.0, 33.0}}) {
+    NormStats st;
+    int below = 0, above = 0;
+    for (std::uint64_t set = 1; set <= 3; ++set) {
+      EnvelopeCondition c = base("image radius " + std::to_string(int(rho)) + " px, blur " + std::to_string(int(blur)),
+                                 70 + set + 10 * static_cast<std::uint64_t>(blur));
+      c.image_radius_px = rho;
+      c.blur_sigma_px = blur;
+      const EnvelopeRun r = run_envelope_condition(c, &p);
+      print(r);
+      EXPECT_EQ(r.stats.valid, r.stats.spheres) << c.name;
+      for (const SphereOutcome& o : r.spheres) {
+        (o.image_radius_px < threshold ? below : above) += 1;
+        st.add(o);
       }
-      st.add(o);
+    }
+    const EnvelopeStats s = st.stats();
+    std::printf(
+        "blur %.0f, %.0f px: %d below ~%.1f px, %d above; |e|/sigma RMS %.2f (px %.2f), within 3 sigma "
+        "%.1f %%, mean range error %+.2f sigma\n",
+        blur, rho, below, threshold, above, s.norm_rms, s.norm_rms_px, 100 * s.within_3sigma, st.mean_range());
+    EXPECT_GT(below, 20);
+    if (blur < 3) {
+      EXPECT_GT(above, 4);
+    }
+    EXPECT_GE(s.norm_rms, 0.7);
+    EXPECT_LE(s.norm_rms, 1.5);
+    EXPECT_GE(s.within_3sigma, 0.95);
+    EXPECT_LE(s.norm_rms_px, 1.5);
+    EXPECT_LE(std::abs(st.mean_range()), 0.5);  // the Zernike size: -2.3 at 10-12 px, -1.3 at blur 2, 18-22 px
+  }
+  EnvelopeCondition tiny = base("image radius 7 px", 79);
+  tiny.image_radius_px = 7;
+  const EnvelopeRun r = run_envelope_condition(tiny, &p);
+  print(r);
+  int rejected = 0;
+  for (const SphereOutcome& o : r.spheres)
+    if (o.found && o.image_radius_px < 8.5) {
+      EXPECT_FALSE(o.valid) << o.image_radius_px;
+      rejected += o.reason.find("too small") != std::string::npos;
+    }
+  EXPECT_GT(rejected, 4);
+}
+
+// Without the profile stage there is no size below the operator's range.
+TEST(Uncertainty, SmallImagesRejectedWithoutTheProfileStage) {
+  PipelineParams p;
+  p.max_sigma_mm = 100;
+  p.profile_refine = false;
+  EnvelopeCondition c = base("image radius 10 px, no profile stage", 71);
+  c.image_radius_px = 10;
+  const EnvelopeRun r = run_envelope_condition(c, &p);
+  print(r);
+  int small = 0;
+  for (const SphereOutcome& o : r.spheres) {
+    ASSERT_TRUE(o.found);
+    if (o.image_radius_px < 11.9) {
+      ++small;
+      EXPECT_FALSE(o.valid) << o.image_radius_px;
+      EXPECT_NE(o.reason.find("edges.profile_refine is off"), std::string::npos) << o.reason;
     }
   }
-  EXPECT_GT(small, 20);
-  EXPECT_GT(st.valid, 4);
-  EXPECT_LE(st.max, 4.0);
-  EnvelopeCondition c13 = base("image radius 13 px", 73);
-  c13.image_radius_px = 13;
-  const EnvelopeRun r13 = run_envelope_condition(c13, &p);
-  print(r13);
-  EXPECT_EQ(r13.stats.valid, r13.stats.spheres);
-  EXPECT_GE(r13.stats.norm_rms, 0.7);
-  EXPECT_LE(r13.stats.norm_rms, 1.5);
-  EXPECT_GE(r13.stats.within_3sigma, 0.95);
+  EXPECT_GT(small, 10);
 }
 
 // The same conditions with the profile stage off: what the uncertainty model

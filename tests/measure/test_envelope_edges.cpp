@@ -252,15 +252,13 @@ TEST(EnvelopeEdges, Noise) {
   check_cases(cases);
 }
 
-// From 13 px up: below ~12 px the edge operator's curvature model ends and a
-// sphere is rejected with that reason (tests/eval/test_envelope.cpp,
-// Uncertainty.SmallImagesBelowTheOperatorsRangeRejectedAboveItHonest). Its
-// 10 px case (11.9 px here) used to pass within 4x the bound, with a sigma its
-// errors did not obey (|error|/sigma RMS 2.4-3.1 at 10-12 px).
+// From 10 px up. Below ~12 px the edge operator's curvature model ends and the
+// size is the profile fit's (tests/eval/test_envelope.cpp,
+// Uncertainty.SmallImagesSizedByTheirProfileHonest, for its sigma).
 TEST(EnvelopeEdges, ImageRadius) {
   std::vector<Case> cases;
   std::uint64_t seed = 500;
-  for (double rho : {13.0, 14.0, 19.0, 30.0, 150.0, 280.0, 400.0})
+  for (double rho : {10.0, 11.0, 12.0, 13.0, 14.0, 19.0, 30.0, 150.0, 280.0, 400.0})
     for (sim::Look look : {sim::Look::bright, sim::Look::lambert}) {
       Case c;
       c.family = "radius";

@@ -57,7 +57,7 @@ def main(src, dst):
         ax.set_ylabel("3D centre error (mm)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")
-    fig.suptitle("sphered over the envelope: 3D error against blur, contrast, noise and image radius (paper camera, 28 mm ball)")
+    fig.suptitle("sphered over the envelope: 3D error against blur, contrast, noise and image radius (paper camera, 28 mm ball, 14 mm at 10 px)")
     fig.tight_layout()
     fig.savefig(dst, dpi=110)
     print(f"plot written to {dst}")
