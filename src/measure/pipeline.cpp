@@ -360,6 +360,28 @@ constexpr double kSaturatedLevel = 250;
 // the step, where the size error is within the scene's bound.
 constexpr double kClipHeadroom = 262;
 
+// Whether the sphere's edge is clipped at 255 (or 0): a blob level at the
+// clipped level, or more than kClippedBandShare of the band's pixels at 0 or
+// 255. The blob levels alone miss it where they are medians of steps read
+// under blur (an edge-search blob of a backlit sphere before a clipped
+// background read 249: measured as a plain step, 1.2 mm off at 20 sigma).
+constexpr double kClippedBandShare = 0.1;
+bool edge_clipped(const cv::Mat& src, cv::Point origin, const Blob& blob, const BlobScratch& s) {
+  if (std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
+      std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel)
+    return true;
+  const std::vector<cv::Point>& band = s.band_full.empty() ? s.band : s.band_full;
+  std::size_t n = 0, clipped = 0;
+  for (const cv::Point& p : band) {
+    const cv::Point q = p - origin;
+    if (q.x < 0 || q.y < 0 || q.x >= src.cols || q.y >= src.rows) continue;
+    const std::uint8_t v = src.at<std::uint8_t>(q);
+    ++n;
+    clipped += v == 0 || v == 255;
+  }
+  return n > 0 && static_cast<double>(clipped) > kClippedBandShare * static_cast<double>(n);
+}
+
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
   const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
@@ -372,13 +394,15 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   // Clipped at 255 (or 0), inside or behind the sphere: the profile's
   // unclipped part gives the size (apply_step_shift), the Zernike edge,
   // which sees the clipped step, does not.
-  const bool saturated = std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
-                         std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel;
+  const bool saturated = out.clipped;
   const bool decide = blob.shade_weight < 0 || saturated || out.small_disc;
   out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
                                        decide, saturated);
   const double weight = decide ? out.profile.weight : blob.shade_weight;
   out.shade_weight = weight;
+  // A clipped edge whose unclipped part could not be fitted (too few bins
+  // left once the clipped ones are censored: a wide blur) has no size.
+  out.clipped_unfitted = saturated && !out.profile.step_ok;
   if (saturated && out.profile.step_ok)
     out.clipped_level = std::max(out.profile.step_level_in, out.profile.step_level_out) >= kSaturatedLevel
                             ? std::max(out.profile.step_level_in, out.profile.step_level_out)
@@ -524,6 +548,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   if (params.profile_refine) {
     const cv::Mat& src = cleaned ? s.roi_clean : gray;
     const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
+    out.clipped = edge_clipped(gray, cv::Point(0, 0), blob, s);  // the raw frame: the impulse filter evens out 255s
     if (out.arc.occluded) {
       // The profile stage pools the whole rim, the occluder's edge with it: it
       // cannot size a shaded sphere here, and a shaded sphere sized by the
@@ -547,15 +572,33 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
         std::vector<cv::Point> free_band;
         for (const cv::Point& p : s.band_full.empty() ? s.band : s.band_full)
           if (!hidden[static_cast<std::size_t>(dir(table(p.x, p.y)))]) free_band.push_back(p);
-        if (blob.shade_weight > 0 || fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0) {
+        // The band alone misses a limb under blur and noise (Lambert, limb
+        // at 37 %, blur 1.8 px, noise 5.5, 14 % hidden: read flat, 0.3 mm
+        // off at 8 sigma); the wide fit's look test on the free directions
+        // (as refine_profile's for a whole rim) sees it.
+        const auto shaded_wide = [&] {
+          const double rho = 0.5 * (e.a + e.b);
+          const double reach_in = std::min(std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
+          const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+          return fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in,
+                                        std::min(std::max(margin, 4.0), reach_in), s.profile, true, false, hidden)
+                     .weight > 0;
+        };
+        if (blob.shade_weight > 0 || fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0 ||
+            shaded_wide()) {
           out.reason = "partially occluded shaded sphere: its size needs the whole rim's profile";
           return out;
         }
       }
+      // A clipped step moves the Zernike edge toward the dark side; only the
+      // whole rim's censored profile can size it (refine_profile).
+      if (out.clipped) {
+        out.reason = "partially occluded saturated sphere: the clipped edge's size needs the whole rim's profile";
+        return out;
+      }
       // Flat on its free arc; the look is decided again once the rim is whole.
       out.shade_weight = blob.shade_weight;
-    } else if (out.small_disc || blob.shade_weight != 0 || std::max(blob.level_in, blob.level_out) >= kSaturatedLevel ||
-               std::min(blob.level_in, blob.level_out) <= 255 - kSaturatedLevel) {
+    } else if (out.small_disc || blob.shade_weight != 0 || out.clipped) {
       refine_profile(src, origin, blob, table, params, s, out);
     } else {
       out.shade_weight = 0;
@@ -662,6 +705,14 @@ std::string solve_blob(const BlobContext& cx, const Blob& blob, const BlobFit& b
   auto& inliers = cx.scratch.inlier_pts;
   inliers.clear();
   const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
+  // The tangent rays take the edge points as they are: a shaded sphere's size
+  // correction (the profile's growth, applied to the ellipse) does not reach
+  // them, and the limb pulls them inward by tenths of a pixel (Lambert at blur
+  // 2 px, an edge-search rim of 50-80 %: 0.8-1 mm off, 12-36 sigma, reported
+  // valid). An occluded shaded sphere is rejected in fit_blob already.
+  if (partial && bf.shade_weight > 0)
+    return "partial rim of a shaded sphere: its size needs the whole rim's profile (" +
+           std::to_string(static_cast<int>(std::lround(100 * blob.rim_fraction))) + " % of the rim found)";
   method = partial ? CenterMethod::tangent : cx.params.center_method;
   if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < cx.scratch.undist_pts.size(); ++i)
@@ -830,6 +881,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.edge_width_px = bf.edges.edge_width_px;
   r.edge_points = bf.edges.accepted;
   if (!bf.ok) return reject(bf.reason);
+  if (bf.clipped_unfitted) {
+    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;
+    return reject(
+        "saturated: the edge is clipped and its unclipped part could not be fitted (the Zernike size of a clipped "
+        "step is biased toward the dark side)");
+  }
   if (bf.clipped_level > kClipHeadroom) {
     r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped
     return reject("saturated: the edge is clipped (its step would reach grey level " +

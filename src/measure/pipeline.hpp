@@ -111,6 +111,8 @@ struct BlobFit {
   // the 8-bit range: the level the unclipped step would reach (NaN when not
   // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
   double clipped_level = std::numeric_limits<double>::quiet_NaN();
+  bool clipped = false;           // the edge is clipped at 255 or 0 (pipeline.cpp, edge_clipped)
+  bool clipped_unfitted = false;  // clipped, and the censored profile fit failed: invalid
   // Under ~2.7 half-widths of the operator's wider window (kMinRadiusPerHalfWindow
   // in pipeline.cpp) the Zernike size is biased: the size is then the profile
   // fit's alone, with this 1 sigma (px of uniform growth); 0 when it could not

@@ -542,7 +542,8 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
 
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& e,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch, bool decide_look, bool censor) {
+                                  ProfileScratch& scratch, bool decide_look, bool censor,
+                                  std::span<const std::uint8_t> skip_dirs) {
   // Only the ring within reach of the silhouette matters: blocks of one
   // undistortion-table cell (8 x 8 px) whose centre is further than the reach
   // + 7 px (half the block diagonal, 5.7 px, with room for the undistortion's
@@ -556,24 +557,34 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rec
     return d < -(reach_in_px + 7.0) || d > reach_out_px + 7.0;
   };
   const int x_end = region.x + region.width, y_end = region.y + region.height;
+  const std::size_t n_dirs = skip_dirs.size();
   // Every region pixel in reach enters, so a speck is the same small share of
   // every bin it touches: 10 % trimming suffices, and the size on shaded
   // spheres is noise-limited, so the efficiency counts (sd -4 % at 600 mm).
-  return fit_profile(gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, censor, scratch,
-                     [&](auto&& add) {
-                       std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
-                       for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
-                         const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
-                         for (int bx = std::max(0, region.x) / kBlock * kBlock; bx < x_end; bx += kBlock) {
-                           const int x0 = std::max(bx, region.x), xe = std::min(bx + kBlock, x_end);
-                           if (x0 >= xe || far_from_ring(0.5 * (x0 + xe - 1), 0.5 * (y0 + ye - 1))) continue;
-                           for (int y = y0; y < ye; ++y) {
-                             undistort.row_in_cell(x0, y, xe - x0, row.data());
-                             for (int x = x0; x < xe; ++x) add(cv::Point(x, y), row[static_cast<std::size_t>(x - x0)]);
-                           }
-                         }
-                       }
-                     });
+  return fit_profile(
+      gray, origin, e, reach_in_px, reach_out_px, 0.10, decide_look ? 0.25 : 0.0, censor, scratch, [&](auto&& add) {
+        std::array<cv::Point2d, 64> row;  // undistortion tables have steps of at most 64 px
+        for (int by = std::max(0, region.y) / kBlock * kBlock; by < y_end; by += kBlock) {
+          const int y0 = std::max(by, region.y), ye = std::min(by + kBlock, y_end);
+          for (int bx = std::max(0, region.x) / kBlock * kBlock; bx < x_end; bx += kBlock) {
+            const int x0 = std::max(bx, region.x), xe = std::min(bx + kBlock, x_end);
+            if (x0 >= xe || far_from_ring(0.5 * (x0 + xe - 1), 0.5 * (y0 + ye - 1))) continue;
+            for (int y = y0; y < ye; ++y) {
+              undistort.row_in_cell(x0, y, xe - x0, row.data());
+              for (int x = x0; x < xe; ++x) {
+                const cv::Point2d& q = row[static_cast<std::size_t>(x - x0)];
+                if (!skip_dirs.empty()) {
+                  const double t = std::atan2(q.y - e.cy, q.x - e.cx);
+                  const auto k = std::min(
+                      static_cast<std::size_t>((t + M_PI) / (2 * M_PI) * static_cast<double>(n_dirs)), n_dirs - 1);
+                  if (skip_dirs[k]) continue;
+                }
+                add(cv::Point(x, y), q);
+              }
+            }
+          }
+        }
+      });
 }
 
 void warm_up_profile_tables() {

@@ -133,9 +133,13 @@ ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, std::sp
 // censor: for a saturated sphere (or background), the bins in which the
 // clipped pixels (0 or 255) are more than the trimmed share are left out, so
 // the fit sees only the unclipped part of the edge profile.
+// skip_dirs: when not empty, n flags over the directions about the ellipse's
+// centre (flag k covers angles [-pi + 2 pi k / n, -pi + 2 pi (k + 1) / n));
+// the pixels of a flagged direction are left out (an occluder's).
 ProfileFit fit_silhouette_profile(const cv::Mat& gray, cv::Point origin, cv::Rect region, const Ellipse& ellipse,
                                   const UndistortTable& undistort, double reach_in_px, double reach_out_px,
-                                  ProfileScratch& scratch, bool decide_look = true, bool censor = false);
+                                  ProfileScratch& scratch, bool decide_look = true, bool censor = false,
+                                  std::span<const std::uint8_t> skip_dirs = {});
 
 // Builds the process-wide profile tables (a few ms, once) so the first frame
 // does not pay for them; called by the Pipeline constructor.

@@ -317,6 +317,59 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
   }
 }
 
+// Corners of the envelope where two of its axes meet, drawn by a random sweep
+// over the whole envelope (look x blur x contrast x noise x radius x
+// nuisances x occlusion, one frame each): each reported spheres valid 8-44
+// sigma off. A shaded sphere's limb went unseen on a partly hidden rim (the
+// band's look test) or was never corrected (an edge-search rim solved from
+// its edge points), a clipped edge behind an occluder kept the Zernike size.
+// Whatever is measured here must be within its sigma; what cannot be must say
+// why.
+TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
+  struct Corner {
+    const char* name;
+    sim::Look look;
+    double ambient, blur, fg, noise, rho, occlusion, occluder;
+    int spheres, frames;
+  };
+  const Corner corners[] = {
+      {"Lambert 37 %, blur 1.8, noise 5.5, 14 % hidden", sim::Look::lambert, 0.37, 1.77, 177, 5.5, 162, 0.14, 0, 2, 3},
+      {"Lambert 37 %, blur 2.2, noise 4.1 (edge-search rims)", sim::Look::lambert, 0.37, 2.18, 178, 4.1, 119, 0, 0, 2,
+       6},
+      {"clipped 320, blur 2.5, 38 % hidden", sim::Look::bright, 0.35, 2.51, 320, 1.5, 35, 0.38, 0, 4, 2},
+      {"clipped 320, blur 2.1, 15 % hidden by a grey object", sim::Look::bright, 0.35, 2.14, 320, 1.4, 109, 0.15, 120,
+       2, 3},
+      {"Lambert 47 %, blur 2.0, 15 % hidden, rho 218", sim::Look::lambert, 0.47, 1.98, 80, 1.4, 218, 0.15, 0, 1, 4},
+  };
+  std::uint64_t seed = 900;
+  for (const Corner& k : corners) {
+    EnvelopeCondition c = base(k.name, ++seed);
+    c.look = k.look;
+    c.lambert_ambient = k.ambient;
+    c.blur_sigma_px = k.blur;
+    c.foreground = k.fg;
+    c.noise_sigma = k.noise;
+    c.image_radius_px = k.rho;
+    c.occlusion = k.occlusion;
+    c.occluder_level = k.occluder;
+    c.spheres_per_frame = k.spheres;
+    c.frames = k.frames;
+    const EnvelopeRun r = run_envelope_condition(c);
+    print(r);
+    EXPECT_GT(r.stats.found, 0) << k.name;
+    for (const SphereOutcome& o : r.spheres) {
+      if (!o.found) continue;
+      if (!o.valid) {
+        EXPECT_FALSE(o.reason.empty());
+        continue;
+      }
+      for (int a = 0; a < 3; ++a)
+        EXPECT_LE(std::abs(o.error_mm[a] / o.sigma_mm[a]), 5.0)
+            << k.name << ": axis " << a << ", error " << o.error_mm[a] << " mm, sigma " << o.sigma_mm[a];
+    }
+  }
+}
+
 TEST(Uncertainty, MaxSigmaTurnsUncertainSpheresInvalid) {
   EnvelopeCondition c = base("max_sigma_mm 0.0001", 7);
   c.frames = 1;

@@ -4,6 +4,7 @@
 //   accuracy-report [--plot FILE.png] [--quick]
 // Fixed seeds: the same binary prints the same table.
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <string>
@@ -14,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "envelope_report.hpp"
+#include "sweep.hpp"
 #include "eval/experiments.hpp"
 
 using namespace sphered;
@@ -87,6 +89,8 @@ int main(int argc, char** argv) {
   bool envelope = true;
   double frames_scale = 1.0;
   std::string only;
+  int sweep = 0;
+  unsigned long long sweep_seed = 1;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--plot") && i + 1 < argc)
       plot_path = argv[++i];
@@ -100,15 +104,21 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (!std::strcmp(argv[i], "--quick"))
       frames_scale = 0.5;
+    else if (!std::strcmp(argv[i], "--sweep") && i + 1 < argc)
+      sweep = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--sweep-seed") && i + 1 < argc)
+      sweep_seed = std::strtoull(argv[++i], nullptr, 10);
     else if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
       std::printf(
           "usage: accuracy-report [--plot FILE.png] [--envelope-csv FILE.csv] [--no-envelope | --envelope-only]\n"
-          "                       [--quick] [--only TEXT]\n"
+          "                       [--quick] [--only TEXT] [--sweep N [--sweep-seed S]]\n"
           "Re-runs the paper's accuracy experiments on the simulator (fixed seeds) and prints\n"
           "markdown tables with the paper's published figures beside ours, then the envelope table\n"
           "(issue #11) and its per-sphere CSV (plot it with tools/accuracy-report/plot_envelope.py).\n"
           "--quick renders half the envelope's frames; --only TEXT runs only the envelope rows whose\n"
-          "name contains TEXT (e.g. --only cluttered), and nothing else.\n");
+          "name contains TEXT (e.g. --only cluttered), and nothing else. --sweep N draws N conditions of\n"
+          "the envelope at random, every axis at once (one frame each), prints them and the totals, and\n"
+          "exits 1 if any sphere was reported valid beyond 5 sigma.\n");
       return 0;
     } else {
       std::fprintf(stderr, "accuracy-report: unknown argument '%s' (try --help)\n", argv[i]);
@@ -116,6 +126,7 @@ int main(int argc, char** argv) {
     }
   }
   cv::setNumThreads(1);
+  if (sweep > 0) return sphered::tools::envelope_sweep(sweep, sweep_seed) ? 0 : 1;
   if (!only.empty()) plot_path.clear();  // the chosen rows only
   if (plot_path.empty()) {               // --envelope-only, --only
     std::printf("### The envelope (issue #11)\n\n");
