@@ -955,6 +955,17 @@ void Pipeline::second_search(const cv::Mat& img, FoundBlobs& found, Measurement&
   if (params_.segment.edge_search != EdgeSearch::automatic || valid_count() >= want) return;
   std::vector<Blob> more = found.used_edges ? segment_frame(img, params_.segment) : segment_edges(img, params_.segment);
   carry_widths(more);
+  // A sphere the first search rejected as clipped stays clipped: the edge
+  // search's levels are medians of steps read under blur and can miss it (a
+  // backlit sphere before a panel clipped at 255, blur 3-4 px: its edge blob
+  // read 249 and was measured as a plain step, 20-80 sigma off, valid).
+  for (Blob& b : more)
+    for (const SphereResult& r : m.spheres)
+      if (!r.valid && r.reason.rfind("saturated", 0) == 0 &&
+          cv::norm(r.center_px - b.center_px) < 0.5 * std::max(b.radius_px, 4.0)) {
+        (b.bright ? b.level_in : b.level_out) = 255;
+        break;
+      }
   const int first_valid = valid_count(), first_shaped = shaped_count();
   std::vector<SphereResult> first = std::move(m.spheres);
   std::vector<Blob> first_tracked = std::move(tracked);

@@ -322,7 +322,9 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
 // nuisances x occlusion, one frame each): each reported spheres valid 8-44
 // sigma off. A shaded sphere's limb went unseen on a partly hidden rim (the
 // band's look test) or was never corrected (an edge-search rim solved from
-// its edge points), a clipped edge behind an occluder kept the Zernike size.
+// its edge points), a clipped edge behind an occluder kept the Zernike size,
+// and a backlit sphere before a clipped panel, rejected as clipped by the
+// threshold search, was measured as a plain step by the edge search.
 // Whatever is measured here must be within its sigma; what cannot be must say
 // why.
 TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
@@ -340,6 +342,7 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
       {"clipped 320, blur 2.1, 15 % hidden by a grey object", sim::Look::bright, 0.35, 2.14, 320, 1.4, 109, 0.15, 120,
        2, 3},
       {"Lambert 47 %, blur 2.0, 15 % hidden, rho 218", sim::Look::lambert, 0.47, 1.98, 80, 1.4, 218, 0.15, 0, 1, 4},
+      {"backlit, panel clipped at 320, blur 3.9", sim::Look::backlit, 0.35, 3.9, 320, 2.1, 60, 0, 0, 4, 2},
   };
   std::uint64_t seed = 900;
   for (const Corner& k : corners) {
