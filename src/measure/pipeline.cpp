@@ -382,15 +382,21 @@ bool edge_clipped(const cv::Mat& src, cv::Point origin, const Blob& blob, const 
   return n > 0 && static_cast<double>(clipped) > kClippedBandShare * static_cast<double>(n);
 }
 
+// The wide profile fit's reach inside and outside the silhouette of image
+// radius rho (the rule above): inside 0.4 rho (or edges.profile_reach_px),
+// either way held to 0.6 rho, where the model ends (the 6 px floor would pass
+// it below rho = 10 px); outside as far as the ROI has background.
+std::pair<double, double> profile_reach(const Blob& blob, double rho, const PipelineParams& params) {
+  const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
+  const double reach_in =
+      std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
+  return {reach_in, std::min(std::max(margin, 4.0), reach_in)};
+}
+
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
   const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
-  const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-  // Either way held to 0.6 rho, where the model ends (the 6 px floor
-  // would pass it below rho = 10 px).
-  const double reach_in =
-      std::min(params.profile_reach_px > 0 ? params.profile_reach_px : std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-  const double reach_out = std::min(std::max(margin, 4.0), reach_in);
+  const auto [reach_in, reach_out] = profile_reach(blob, rho, params);
   // Clipped at 255 (or 0), inside or behind the sphere: the profile's
   // unclipped part gives the size (apply_step_shift), the Zernike edge,
   // which sees the clipped step, does not.
@@ -577,11 +583,9 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
         // off at 8 sigma); the wide fit's look test on the free directions
         // (as refine_profile's for a whole rim) sees it.
         const auto shaded_wide = [&] {
-          const double rho = 0.5 * (e.a + e.b);
-          const double reach_in = std::min(std::clamp(0.4 * rho, 6.0, 24.0), 0.6 * rho);
-          const double margin = 0.5 * std::min(blob.roi.width, blob.roi.height) - blob.radius_px - 3.0;
-          return fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in,
-                                        std::min(std::max(margin, 4.0), reach_in), s.profile, true, false, hidden)
+          const auto [reach_in, reach_out] = profile_reach(blob, 0.5 * (e.a + e.b), params);
+          return fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in, reach_out, s.profile, true, false,
+                                        hidden)
                      .weight > 0;
         };
         if (blob.shade_weight > 0 || fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0 ||

@@ -196,7 +196,6 @@ const DiscStepTable& disc_step_table() {
 }
 
 using Bin = ProfileBin;
-using Bin = ProfileBin;
 
 // Signed radial distance of undistorted points to an ellipse (+ outside),
 // along the ray from its centre: for the near-circles spheres make, the
@@ -366,14 +365,12 @@ double shaded_weight(const ProfileFit& f, double rho) {
 
 namespace {
 
-// 1 sigma of the growth (shift + sigma^2 / (2 rho), or shift) from the Jacobian of the
-// model's residuals r at (shift, sigma) (the linear levels projected out, as
+// 1 sigma of the growth (the limb model's shift + sigma^2 / (2 rho), the plain
+// disc step's shift alone) from the Jacobian of the model's residuals r at (shift, sigma) (the linear levels projected out, as
 // in the fit), with the residual variance over bins - params degrees of
 // freedom; 0 when it cannot be formed. Evaluates the model again: read its
 // levels before.
 double growth_sd(Model& model, double shift, double sigma, const Eigen::VectorXd& r, int params) {
-  // The limb model's growth is shift + sigma^2 / (2 rho), the plain disc
-  // step's the shift alone.
   const auto n = static_cast<double>(model.bins.size());
   if (!(n > params + 1)) return 0;
   constexpr double h = 1e-4;
