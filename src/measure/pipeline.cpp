@@ -359,6 +359,9 @@ constexpr double kSaturatedLevel = 250;
 // tests/measure/test_envelope_edges.cpp); 7 levels over 255 are about 3 % of
 // the step, where the size error is within the scene's bound.
 constexpr double kClipHeadroom = 262;
+// A clipped sphere whose limb term is more significant than this (and not
+// conclusive, weight < 1) has an unclear look (refine_profile).
+constexpr double kClippedLimbZFlat = 6;
 
 // Whether the sphere's edge is clipped at 255 (or 0): a blob level at the
 // clipped level, or more than kClippedBandShare of the band's pixels at 0 or
@@ -393,6 +396,90 @@ std::pair<double, double> profile_reach(const Blob& blob, double rho, const Pipe
   return {reach_in, std::min(std::max(margin, 4.0), reach_in)};
 }
 
+// The directions a partial rim's profile must leave out: each run of `raw`
+// (directions with no inlier or with an excluded edge point) and a margin
+// either side. A straight occluder hiding an arc of half-angle alpha crosses
+// the rim at alpha to its tangent: the pixels reach_in deep in the free
+// directions within reach_in / (rho tan alpha) of the junction are the
+// occluder's (a Lambert sphere 15 % hidden at rho 218: 8 sigma off with one
+// direction of margin, 5 degrees, where 12 degrees were the occluder's).
+// At least one direction; alpha taken as at least 10 degrees.
+constexpr int kDirs = 72;  // directions about the centre for the partial-rim masks (profile_refine's skip_dirs)
+
+// Directions (about the fit's centre, undistorted) whose rim holds an edge
+// point the fit excluded, or no inlier at all: where the rim is not the
+// sphere's (an occluder's chord, a junction) or not seen.
+std::array<std::uint8_t, kDirs> rim_gap_dirs(const BlobScratch& s, const EllipseFit& fit, bool unseen_only = false) {
+  const Ellipse& e = fit.ellipse;
+  std::array<std::uint8_t, kDirs> seen{}, raw{};
+  for (std::size_t i = 0; i < s.undist_pts.size() && i < fit.inlier_mask.size(); ++i)
+    if (std::isfinite(s.undist_pts[i].x)) {
+      const double t = std::atan2(s.undist_pts[i].y - e.cy, s.undist_pts[i].x - e.cx);
+      const auto k = static_cast<std::size_t>(
+          std::clamp(static_cast<int>((t + std::numbers::pi) / (2 * std::numbers::pi) * kDirs), 0, kDirs - 1));
+      (fit.inlier_mask[i] ? seen : raw)[k] = 1;
+    }
+  if (unseen_only) raw.fill(0);
+  for (int k = 0; k < kDirs; ++k) raw[static_cast<std::size_t>(k)] |= !seen[static_cast<std::size_t>(k)];
+  return raw;
+}
+
+// A gap in the inliers' directions of at least this many directions (30
+// degrees) and this much arc is a partial rim (fit_blob): under it, the
+// spacing of the edge points on a small image (one per px of rim: 5 degrees
+// are 0.9 px at rho 10) and points lost to impulse noise (salt and pepper at
+// 20 %: gaps of 4-5 directions).
+constexpr int kMinGapDirs = 6;
+constexpr double kMinGapArcPx = 12;
+constexpr double kMaxOtherGapShare = 0.25;
+constexpr int kGapRunRatio = 3;  // the gap at least this many times the longest empty run elsewhere
+constexpr int kGapJunctionDirs = 3;
+
+// The longest circular run of flagged directions.
+template <std::size_t N>
+int longest_run(const std::array<std::uint8_t, N>& f) {
+  int best = 0, cur = 0;
+  for (std::size_t i = 0; i < 2 * N; ++i) {
+    cur = f[i % N] ? cur + 1 : 0;
+    best = std::max(best, cur);
+  }
+  return std::min(best, static_cast<int>(N));
+}
+
+// Runs shorter than this (directions) are a few outliers, not an occluder:
+// one direction of margin. reach_in 0: one direction for every run (the look
+// test, which the occluder's own interior moves little).
+constexpr int kMinOccludedRun = 3;
+template <std::size_t N>
+void hide_with_margin(const std::array<std::uint8_t, N>& raw, double reach_in, double rho,
+                      std::array<std::uint8_t, N>& hidden) {
+  constexpr int n = static_cast<int>(N);
+  const double step = 2 * std::numbers::pi / n;
+  int first = -1;  // a direction not in a run: the circular scan starts after it
+  for (int k = 0; k < n; ++k)
+    if (!raw[static_cast<std::size_t>(k)]) {
+      first = k;
+      break;
+    }
+  if (first < 0) {
+    hidden.fill(1);
+    return;
+  }
+  for (int i = 1; i <= n; ++i) {
+    const int k = (first + i) % n;
+    if (!raw[static_cast<std::size_t>(k)] || raw[static_cast<std::size_t>((k - 1 + n) % n)]) continue;
+    int len = 0;  // a run starts at k
+    while (len < n && raw[static_cast<std::size_t>((k + len) % n)]) ++len;
+    const double alpha = std::max(0.5 * len * step, 10.0 * std::numbers::pi / 180);
+    const int margin =
+        len < kMinOccludedRun || reach_in <= 0
+            ? 1
+            : std::clamp(static_cast<int>(std::ceil((reach_in + 1.0) / (std::max(rho, 1.0) * std::tan(alpha)) / step)),
+                         1, n / 8);
+    for (int j = -margin; j < len + margin; ++j) hidden[static_cast<std::size_t>(((k + j) % n + n) % n)] = 1;
+  }
+}
+
 void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, const UndistortTable& table,
                     const PipelineParams& params, BlobScratch& s, BlobFit& out) {
   const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
@@ -400,15 +487,30 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
   // Clipped at 255 (or 0), inside or behind the sphere: the profile's
   // unclipped part gives the size (apply_step_shift), the Zernike edge,
   // which sees the clipped step, does not.
-  const bool saturated = out.clipped;
-  const bool decide = blob.shade_weight < 0 || saturated || out.small_disc;
+  bool saturated = out.clipped;
+  bool decide = blob.shade_weight < 0 || saturated || out.small_disc;
   out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
                                        decide, saturated);
+  if (!saturated && out.profile.white_bins > 0) {
+    // Clipped inside the limb, where the band does not reach: censored as
+    // any clipped sphere (its look decided again on the censored profile).
+    out.clipped = saturated = decide = true;
+    out.profile = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach_in, reach_out, s.profile,
+                                         decide, saturated);
+  }
   const double weight = decide ? out.profile.weight : blob.shade_weight;
   out.shade_weight = weight;
   // A clipped edge whose unclipped part could not be fitted (too few bins
   // left once the clipped ones are censored: a wide blur) has no size.
   out.clipped_unfitted = saturated && !out.profile.step_ok;
+  // Censored, the profile keeps only the rim's first few px of a shaded
+  // sphere's limb (a Lambert limb at 57 % of a sphere clipped at 320 reaches
+  // 255 some 11 px inside an 80 px rim): with a wide blur the limb and the
+  // plain step then explain it about equally (limb_z 7-12 at blur 2.8-3.4 px),
+  // their sizes 0.4-1 px apart, and the blend of the two was 5-40 sigma off.
+  // A flat clipped sphere reads limb_z under 5; a clearly shaded one (weight
+  // 1) is measured as such (blur 2.2 px: |error|/sigma RMS 1.3).
+  out.clipped_look_unclear = saturated && out.profile.ok && weight < 1 && out.profile.limb_z > kClippedLimbZFlat;
   if (saturated && out.profile.step_ok)
     out.clipped_level = std::max(out.profile.step_level_in, out.profile.step_level_out) >= kSaturatedLevel
                             ? std::max(out.profile.step_level_in, out.profile.step_level_out)
@@ -521,11 +623,54 @@ void remeasure_free_arc(const cv::Mat& gray, const Blob& blob, bool cleaned, con
   undistort_edge_points(camera, s);
 }
 
+// A shaded sphere's size is the profile fit's (apply_profile_shift grows the
+// Zernike ellipse by weight x the profile's growth, which is measured from that
+// ellipse: the Zernike size error enters (1 - weight)-fold, the profile's
+// weight-fold); its centre stays the Zernike fit's. The covariance of the
+// ellipse parameters becomes M C M^T + weight^2 sd^2 g g^T, with g the
+// parameters' change per px of uniform growth and M = I - weight g a^T, a the
+// gradient of the mean radius (a . g = 1). Before, the size's sigma was the
+// Zernike fit's, whose residuals the limb ramp inflates: |error|/sigma RMS
+// 0.56-0.64 at a 60 % limb.
+std::array<double, 25> shaded_size_cov(const Ellipse& e, const std::array<double, 25>& cov, double weight,
+                                       double grow_sd_px) {
+  const EllipseParams p0 = ellipse_params(e);
+  constexpr double h = 1e-3;
+  Ellipse grown = e;
+  grown.a += h;
+  grown.b += h;
+  const EllipseParams pg = ellipse_params(grown);
+  Eigen::Matrix<double, 5, 1> g, a;
+  for (int k = 0; k < 5; ++k) {
+    g(k) = (pg[static_cast<std::size_t>(k)] - p0[static_cast<std::size_t>(k)]) / h;
+    EllipseParams pk = p0;
+    const double step = 1e-6 * std::max(1.0, std::abs(p0[static_cast<std::size_t>(k)]));
+    pk[static_cast<std::size_t>(k)] += step;
+    const auto ek = ellipse_from_params(pk);
+    if (!ek) return cov;
+    a(k) = (0.5 * (ek->a + ek->b) - 0.5 * (e.a + e.b)) / step;
+  }
+  if (!(std::abs(a.dot(g) - 1) < 0.05)) return cov;  // not the mode it should be: leave the covariance alone
+  const double w = std::clamp(weight, 0.0, 1.0);
+  const Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Identity() - w * g * a.transpose();
+  const Eigen::Map<const Eigen::Matrix<double, 5, 5, Eigen::RowMajor>> C(cov.data());
+  const Eigen::Matrix<double, 5, 5> Cn = M * C * M.transpose() + (w * w * grow_sd_px * grow_sd_px) * g * g.transpose();
+  std::array<double, 25> out{};
+  Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.data()) = Cn;
+  return out;
+}
+
 }  // namespace
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
                  const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
   BlobFit out;
+  // A partial rim's hidden directions (as profile_refine's skip_dirs): for
+  // the look test, and with the margin the growth's deeper pixels need.
+  std::array<std::uint8_t, kDirs> hidden{}, hidden_deep{};
+  double partial_weight = 0;      // a shaded partial rim's look weight
+  bool interior_clipped = false;  // a partial rim clipped inside its limb: its profiles censored
+  double unclear_size_sd = 0;     // such a rim whose look is in doubt: sized flat, with this size sigma (px)
   build_band(gray, blob, params, s);
   const bool cleaned = params.impulse_filter && may_hold_impulses(gray(blob.roi));
   if (cleaned) clean_impulses(gray(blob.roi), params.impulse_threshold, s);
@@ -549,48 +694,114 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.reason = "ellipse fit failed: " + out.fit.reason;
     return out;
   }
+  // A rim with a gap the free-arc selection did not take for an occlusion
+  // (no edge points there at all: a dark object before a dark background
+  // hiding 15 % of a Lambert sphere's rim, its chord's points lost in the
+  // edge checks) is a partial rim all the same: measured as one (its size from
+  // the free arc's profile, its centre from the tangent rays), not as a whole
+  // rim whose profile pools the object (9-12 sigma off, valid).
+  if (!out.arc.occluded && !blob.from_edges) {  // an edge-search rim has its own share (Blob::rim_fraction)
+    const std::array<std::uint8_t, kDirs> gaps = rim_gap_dirs(s, out.fit, true);
+    const int run = longest_run(gaps);
+    const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+    // Empty directions elsewhere (beyond kGapJunctionDirs of the gap's ends,
+    // where the junctions' excluded points lie).
+    int run_start = -1;
+    for (int k = 0; k < kDirs && run_start < 0; ++k) {
+      int len = 0;
+      while (len < kDirs && gaps[static_cast<std::size_t>((k + len) % kDirs)]) ++len;
+      if (len == run && !gaps[static_cast<std::size_t>((k + kDirs - 1) % kDirs)]) run_start = k;
+    }
+    int others = 0, other_run = 0, cur = 0;  // empty directions elsewhere, and their longest run
+    for (int j = run + kGapJunctionDirs; j < kDirs - kGapJunctionDirs; ++j) {
+      const bool g = gaps[static_cast<std::size_t>((run_start + j) % kDirs)];
+      others += g;
+      cur = g ? cur + 1 : 0;
+      other_run = std::max(other_run, cur);
+    }
+    // One gap in an otherwise covered rim: under defocus the edge checks thin
+    // the points all round, and a run of empty directions there is no gap;
+    // on a large image (5 degrees are 20 px at rho 230) single empty
+    // directions between sparse points are common.
+    if (run >= kMinGapDirs && run * 2 * std::numbers::pi / kDirs * rho >= kMinGapArcPx && run_start >= 0 &&
+        others <= kMaxOtherGapShare * (kDirs - run) && run >= kGapRunRatio * other_run) {
+      out.rim_gap = true;
+      out.arc.free_fraction = std::min(out.arc.free_fraction, 1.0 - static_cast<double>(run) / kDirs);
+    }
+  }
   if (out.edges.window_px > 0)
     out.small_disc = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b) < small_disc_radius_px(out.edges);
   if (params.profile_refine) {
     const cv::Mat& src = cleaned ? s.roi_clean : gray;
     const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
     out.clipped = edge_clipped(gray, cv::Point(0, 0), blob, s);  // the raw frame: the impulse filter evens out 255s
-    if (out.arc.occluded) {
-      // The profile stage pools the whole rim, the occluder's edge with it: it
-      // cannot size a shaded sphere here, and a shaded sphere sized by the
-      // Zernike step model alone is a few tenths of a pixel small. The look is
-      // decided on the band of the free arc only: directions (about the
-      // centre) that hold an excluded edge point, and their neighbours, are
-      // left out, so the occluder's own edge cannot read as a limb.
+    // An edge-search rim with an arc missing is as good as occluded here:
+    // the profile pooled over the whole rim takes in what hides the arc (a
+    // Lambert sphere 21 % hidden whose edge search found 74 % of the rim and
+    // no occlusion: read flat, limb_z 7 against 130 unhidden, 0.35 mm off at
+    // 8-11 sigma, valid).
+    if (out.arc.occluded || out.rim_gap || (blob.from_edges && blob.rim_fraction < kPartialRimShare)) {
+      // The profile stage pools the whole rim, the occluder's edge with it.
+      // The look is decided on the free arc only: directions (about the
+      // centre) that hold an excluded edge point or no inlier, and their
+      // neighbours, are left out, so the occluder's own edge cannot read as
+      // a limb. A shaded sphere sized by the Zernike step model alone is a
+      // few tenths of a pixel small: its free arc's wide profile fit gives
+      // the growth (below, once the free arc is measured).
       if (blob.shade_weight != 0) {
         const Ellipse& e = out.fit.ellipse;
-        constexpr int kDirs = 72;
-        std::array<std::uint8_t, kDirs> hidden{};
         const auto dir = [&](cv::Point2d q) {
           const double t = std::atan2(q.y - e.cy, q.x - e.cx);
           return std::clamp(static_cast<int>((t + std::numbers::pi) / (2 * std::numbers::pi) * kDirs), 0, kDirs - 1);
         };
-        for (std::size_t i = 0; i < s.undist_pts.size(); ++i)
-          if (!out.fit.inlier_mask[i] && std::isfinite(s.undist_pts[i].x)) {
-            const int k = dir(s.undist_pts[i]);
-            for (int dk = -1; dk <= 1; ++dk) hidden[static_cast<std::size_t>((k + dk + kDirs) % kDirs)] = 1;
-          }
+        // Hidden: directions with an excluded edge point, or with no inlier
+        // at all (the occluder's chord may hold no candidate the fit kept or
+        // excluded: a Lambert sphere 21 % hidden read flat over a mask of
+        // outliers only, limb_z 7 against 130 on the whole rim, 0.35 mm off
+        // at 8-11 sigma), and their neighbours.
+        const std::array<std::uint8_t, kDirs> raw = rim_gap_dirs(s, out.fit);
+        const auto [reach_in, reach_out] = profile_reach(blob, 0.5 * (e.a + e.b), params);
+        hide_with_margin(raw, 0.0, 0.5 * (e.a + e.b), hidden);
+        hide_with_margin(raw, reach_in, 0.5 * (e.a + e.b), hidden_deep);
         std::vector<cv::Point> free_band;
         for (const cv::Point& p : s.band_full.empty() ? s.band : s.band_full)
           if (!hidden[static_cast<std::size_t>(dir(table(p.x, p.y)))]) free_band.push_back(p);
         // The band alone misses a limb under blur and noise (Lambert, limb
         // at 37 %, blur 1.8 px, noise 5.5, 14 % hidden: read flat, 0.3 mm
         // off at 8 sigma); the wide fit's look test on the free directions
-        // (as refine_profile's for a whole rim) sees it.
-        const auto shaded_wide = [&] {
-          const auto [reach_in, reach_out] = profile_reach(blob, 0.5 * (e.a + e.b), params);
-          return fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in, reach_out, s.profile, true, false,
-                                        hidden)
-                     .weight > 0;
-        };
-        if (blob.shade_weight > 0 || fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0 ||
-            shaded_wide()) {
-          out.reason = "partially occluded shaded sphere: its size needs the whole rim's profile";
+        // (as refine_profile's for a whole rim) sees it. Either reading a
+        // limb makes the sphere shaded; its weight is the wide test's (or the
+        // look carried while tracking).
+        ProfileFit wide = fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in, reach_out, s.profile, true,
+                                                 false, hidden);
+        if (wide.white_bins > 0) {
+          // Clipped inside the limb (the rim is not: out.clipped): censored,
+          // as refine_profile does for a whole rim, and as there a censored
+          // look in doubt has no size.
+          interior_clipped = true;
+          wide = fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in, reach_out, s.profile, true, true,
+                                        hidden);
+          if (wide.ok && wide.weight < 1 && wide.limb_z > kClippedLimbZFlat) {
+            if (!wide.step_ok) {
+              out.reason =
+                  "saturated inside the limb of a partial rim: its censored profile does not tell a shaded "
+                  "limb from a flat step";
+              return out;
+            }
+            // Sized as flat (the Zernike edge), with a sigma that covers the
+            // limb model's answer: half the two growths' difference (a real
+            // ball lit from above, clipped on its top: 0.7-1 px at rho 230).
+            unclear_size_sd =
+                0.5 * std::abs(wide.shift_px + wide.sigma_px * wide.sigma_px / (e.a + e.b) - wide.step_shift_px);
+            wide.weight = 0;
+          }
+        }
+        const double wide_weight = wide.weight;
+        const bool band_limb = fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0;
+        partial_weight = blob.shade_weight > 0 ? blob.shade_weight : wide_weight;
+        if (band_limb && !(partial_weight > 0)) {
+          out.reason =
+              "partially occluded sphere of unclear look: its free arc's band reads a limb, its wide profile does not";
           return out;
         }
       }
@@ -600,8 +811,9 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
         out.reason = "partially occluded saturated sphere: the clipped edge's size needs the whole rim's profile";
         return out;
       }
-      // Flat on its free arc; the look is decided again once the rim is whole.
-      out.shade_weight = blob.shade_weight;
+      // Flat on its free arc (the look is decided again once the rim is
+      // whole), or shaded with the weight found here.
+      out.shade_weight = partial_weight > 0 ? partial_weight : blob.shade_weight;
     } else if (out.small_disc || blob.shade_weight != 0 || out.clipped) {
       refine_profile(src, origin, blob, table, params, s, out);
     } else {
@@ -610,6 +822,35 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     out.shaded = out.shade_weight >= 0.5 ? 1 : 0;
   }
   if (out.arc.occluded) remeasure_free_arc(gray, blob, cleaned, camera, table, edges, params, fit_params, s, out);
+  if (unclear_size_sd > 0 && !(partial_weight > 0)) {
+    out.arc_grow_px = 0;
+    out.arc_grow_sd_px = unclear_size_sd;
+    out.fit.param_cov = shaded_size_cov(out.fit.ellipse, out.fit.param_cov, 1.0, unclear_size_sd);
+  }
+  if (partial_weight > 0) {
+    // A shaded partial rim: the growth from its free arc's wide profile on
+    // the final ellipse, as refine_profile's for a whole rim; the edge points
+    // the tangent rays take grow with it (solve_blob) and the size's sigma is
+    // the profile's (blob_sigma).
+    const cv::Mat& src = cleaned ? s.roi_clean : gray;
+    const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
+    const Ellipse e = out.fit.ellipse;
+    const double rho = 0.5 * (e.a + e.b);
+    const auto [reach_in, reach_out] = profile_reach(blob, rho, params);
+    const ProfileFit f = fit_silhouette_profile(src, origin, blob.roi, e, table, reach_in, reach_out, s.profile, false,
+                                                interior_clipped, hidden_deep);
+    if (!f.ok || !(f.grow_sd_px > 0)) {
+      out.reason = "partial rim of a shaded sphere: the limb profile of its free arc could not be fitted";
+      return out;
+    }
+    const double w = std::clamp(partial_weight, 0.0, 1.0);
+    out.profile = f;
+    out.arc_grow_px = w * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho));
+    out.arc_grow_sd_px = w * f.grow_sd_px;
+    out.fit.param_cov = shaded_size_cov(e, out.fit.param_cov, w, f.grow_sd_px);
+    out.fit.ellipse = apply_profile_shift(e, f, w);
+    out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+  }
   out.ok = true;
   return out;
 }
@@ -692,6 +933,16 @@ void publish_fit(const EllipseFit& fit, const BlobScratch& scratch, bool collect
       r.edge_px.emplace_back(static_cast<float>(scratch.dist_pts[i].x), static_cast<float>(scratch.dist_pts[i].y));
 }
 
+// Points moved away from the ellipse's centre by `grow` px each (a uniform
+// growth of the silhouette they lie on).
+void grow_radially(std::vector<cv::Point2d>& pts, const Ellipse& e, double grow) {
+  for (cv::Point2d& p : pts) {
+    const cv::Point2d d = p - cv::Point2d(e.cx, e.cy);
+    const double n = std::hypot(d.x, d.y);
+    if (n > 0) p += d * (grow / n);
+  }
+}
+
 // The sphere from the fit, and the tests that the answer is a sphere of the
 // configured size where one can be: a shape a sphere there could have, inside
 // sphere.expected_range_mm. Sets r's centre and position (also when rejected);
@@ -708,19 +959,21 @@ std::string solve_blob(const BlobContext& cx, const Blob& blob, const BlobFit& b
   // came out 1-3 sigma too large, every time (Clutter.PartialRimSwitch*).
   auto& inliers = cx.scratch.inlier_pts;
   inliers.clear();
-  const bool partial = bf.arc.occluded || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
-  // The tangent rays take the edge points as they are: a shaded sphere's size
-  // correction (the profile's growth, applied to the ellipse) does not reach
-  // them, and the limb pulls them inward by tenths of a pixel (Lambert at blur
-  // 2 px, an edge-search rim of 50-80 %: 0.8-1 mm off, 12-36 sigma, reported
-  // valid). An occluded shaded sphere is rejected in fit_blob already.
-  if (partial && bf.shade_weight > 0)
-    return "partial rim of a shaded sphere: its size needs the whole rim's profile (" +
+  const bool partial = bf.arc.occluded || bf.rim_gap || (blob.from_edges && blob.rim_fraction < kPartialRimShare);
+  // The limb of a shaded sphere pulls the edge points inward by tenths of a
+  // pixel (Lambert at blur 2 px, an edge-search rim of 50-80 %: 0.8-1 mm off,
+  // 12-36 sigma, when solved from them as they were): on a partial rim they
+  // grow by the free arc's profile growth (fit_blob), as the ellipse did.
+  // Without one (the profile stage off) a shaded partial rim cannot be sized.
+  const bool grown = bf.arc_grow_sd_px > 0;
+  if (partial && bf.shade_weight > 0 && !grown)
+    return "partial rim of a shaded sphere: its size needs the profile of its free arc (" +
            std::to_string(static_cast<int>(std::lround(100 * blob.rim_fraction))) + " % of the rim found)";
   method = partial ? CenterMethod::tangent : cx.params.center_method;
   if (method == CenterMethod::tangent)
     for (std::size_t i = 0; i < cx.scratch.undist_pts.size(); ++i)
       if (fit.inlier_mask[i]) inliers.push_back(cx.scratch.undist_pts[i]);
+  if (partial && grown) grow_radially(inliers, fit.ellipse, bf.arc_grow_px);
   sol = solve_sphere(method, fit.conic, inliers, cx.camera, cx.params.radius_mm);
   // No fallback to the cone for an occluded sphere: on a free arc the
   // ellipse's size and shape are held so poorly that the cone's answer lay
@@ -750,43 +1003,6 @@ std::string solve_blob(const BlobContext& cx, const Blob& blob, const BlobFit& b
   return {};
 }
 
-// A shaded sphere's size is the profile fit's (apply_profile_shift grows the
-// Zernike ellipse by weight x the profile's growth, which is measured from that
-// ellipse: the Zernike size error enters (1 - weight)-fold, the profile's
-// weight-fold); its centre stays the Zernike fit's. The covariance of the
-// ellipse parameters becomes M C M^T + weight^2 sd^2 g g^T, with g the
-// parameters' change per px of uniform growth and M = I - weight g a^T, a the
-// gradient of the mean radius (a . g = 1). Before, the size's sigma was the
-// Zernike fit's, whose residuals the limb ramp inflates: |error|/sigma RMS
-// 0.56-0.64 at a 60 % limb.
-std::array<double, 25> shaded_size_cov(const Ellipse& e, const std::array<double, 25>& cov, double weight,
-                                       double grow_sd_px) {
-  const EllipseParams p0 = ellipse_params(e);
-  constexpr double h = 1e-3;
-  Ellipse grown = e;
-  grown.a += h;
-  grown.b += h;
-  const EllipseParams pg = ellipse_params(grown);
-  Eigen::Matrix<double, 5, 1> g, a;
-  for (int k = 0; k < 5; ++k) {
-    g(k) = (pg[static_cast<std::size_t>(k)] - p0[static_cast<std::size_t>(k)]) / h;
-    EllipseParams pk = p0;
-    const double step = 1e-6 * std::max(1.0, std::abs(p0[static_cast<std::size_t>(k)]));
-    pk[static_cast<std::size_t>(k)] += step;
-    const auto ek = ellipse_from_params(pk);
-    if (!ek) return cov;
-    a(k) = (0.5 * (ek->a + ek->b) - 0.5 * (e.a + e.b)) / step;
-  }
-  if (!(std::abs(a.dot(g) - 1) < 0.05)) return cov;  // not the mode it should be: leave the covariance alone
-  const double w = std::clamp(weight, 0.0, 1.0);
-  const Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Identity() - w * g * a.transpose();
-  const Eigen::Map<const Eigen::Matrix<double, 5, 5, Eigen::RowMajor>> C(cov.data());
-  const Eigen::Matrix<double, 5, 5> Cn = M * C * M.transpose() + (w * w * grow_sd_px * grow_sd_px) * g * g.transpose();
-  std::array<double, 25> out{};
-  Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.data()) = Cn;
-  return out;
-}
-
 // Uncertainty: the fit's covariance through the sphere geometry
 // (measure/uncertainty.hpp), grown where a partial rim's own checks say its
 // errors are larger than its residuals show. Returns why there is none, or empty.
@@ -804,6 +1020,24 @@ std::string blob_sigma(const BlobContext& cx, const BlobFit& bf, const SphereSol
                                                        : fit.param_cov,
                                          method, cx.camera, cx.params.radius_mm);
   if (!sg.ok) return "no uncertainty: the fit's covariance is degenerate";
+  if (from_arc && bf.arc_grow_sd_px > 0) {
+    // The growth's own sigma through the tangent rays: the solution's change
+    // per px of growth, by a forward difference.
+    constexpr double h = 0.01;
+    auto& moved = cx.scratch.grown_pts;
+    moved.assign(inliers.begin(), inliers.end());
+    grow_radially(moved, fit.ellipse, h);
+    const SphereSolution sh = solve_sphere(CenterMethod::tangent, fit.conic, moved, cx.camera, cx.params.radius_mm);
+    if (!sh.ok) return "no uncertainty: the tangent rays of the grown free arc have no solution";
+    const cv::Vec3d dp = (sh.position_mm - sol.position_mm) / h;
+    const cv::Point2d dc = (sh.center_px - sol.center_px) / h;
+    const double v = bf.arc_grow_sd_px * bf.arc_grow_sd_px;
+    sg.cov_mm += v * (dp * dp.t());
+    for (int k = 0; k < 3; ++k) sg.sigma_mm[k] = std::sqrt(sg.cov_mm(k, k));
+    sg.sigma_3d_mm = std::sqrt(cv::trace(sg.cov_mm));
+    sg.sigma_px = {std::sqrt(sg.sigma_px.x * sg.sigma_px.x + v * dc.x * dc.x),
+                   std::sqrt(sg.sigma_px.y * sg.sigma_px.y + v * dc.y * dc.y)};
+  }
   if (from_arc) {
     const double birge = split_arc_ratio(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points);
     if (birge > 1) {
@@ -890,6 +1124,12 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
     return reject(
         "saturated: the edge is clipped and its unclipped part could not be fitted (the Zernike size of a clipped "
         "step is biased toward the dark side)");
+  }
+  if (bf.clipped_look_unclear) {
+    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;
+    return reject("saturated: the edge is clipped and its censored profile does not tell a shaded limb (limb_z " +
+                  std::to_string(static_cast<int>(std::lround(bf.profile.limb_z))) +
+                  ") from a flat step; their sizes differ by more than the sphere's sigma");
   }
   if (bf.clipped_level > kClipHeadroom) {
     r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped

@@ -107,12 +107,22 @@ struct BlobFit {
   int shaded = -1;           // the look decided or carried (Blob::shaded), -1 when refinement is off
   double shade_weight = -1;  // the look's weight decided or carried (Blob::shade_weight)
   ArcSelection arc;          // the free arc the fit used (partial occlusion)
+  bool rim_gap = false;      // a gap without edge points the arc selection did not take for an occlusion
   // A clipped sphere (or backlit background) whose step extrapolates beyond
   // the 8-bit range: the level the unclipped step would reach (NaN when not
   // saturated). Beyond kClipHeadroom the size is an extrapolation: invalid.
   double clipped_level = std::numeric_limits<double>::quiet_NaN();
   bool clipped = false;           // the edge is clipped at 255 or 0 (pipeline.cpp, edge_clipped)
   bool clipped_unfitted = false;  // clipped, and the censored profile fit failed: invalid
+  // clipped, and the censored profile leaves its look in doubt (a limb that
+  // is significant but not conclusive): the flat and shaded sizes differ by
+  // many sigmas there, and neither is known to be right: invalid.
+  bool clipped_look_unclear = false;
+  // A shaded partial rim (occluded, or an edge-search rim with an arc
+  // missing): the growth its free arc's profile gives (undistorted px, the
+  // ellipse already grown by it) and its 1 sigma; the tangent rays' edge
+  // points grow by it too (pipeline.cpp, solve_blob). 0 otherwise.
+  double arc_grow_px = 0, arc_grow_sd_px = 0;
   // Under ~2.7 half-widths of the operator's wider window (kMinRadiusPerHalfWindow
   // in pipeline.cpp) the Zernike size is biased: the size is then the profile
   // fit's alone, with this 1 sigma (px of uniform growth); 0 when it could not
@@ -129,7 +139,7 @@ struct BlobScratch {
   cv::Mat roi_clean, roi_median, impulse;
   std::vector<cv::Point> band, band_full, band_local;
   std::vector<zernike::EdgePoint> edge_pts, edge_pts_alt;
-  std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts;
+  std::vector<cv::Point2d> dist_pts, undist_pts, inlier_pts, grown_pts;
   zernike::EdgeScratch edges;
   ProfileScratch profile;
   SegmentScratch segment;

@@ -197,6 +197,152 @@ const DiscStepTable& disc_step_table() {
 
 using Bin = ProfileBin;
 
+// The direction screen (fit_profile): the wide fit's pixels in kScreenDirs
+// directions about the centre; a direction whose deep pixels stand out from
+// the other directions' at the same depth holds something that is not the
+// sphere's radial profile (a specular highlight reaching toward the limb).
+constexpr int kScreenDirs = 72;
+// Deep: the inner half of a reach of at least this (px); shallower fits
+// (the near fit, the band) have no interior worth screening.
+constexpr double kScreenMinReach = 8;
+// A direction stands out beyond kScreenMads robust sds of the directions'
+// excesses (and kScreenFloor grey levels: gradients and vignetting move the
+// excess smoothly by a few levels); it and kScreenDilate directions either
+// side (a Gaussian highlight's skirt: a highlight of sigma 0.12 rho at 0.39
+// rho from the centre moved a Lambert sphere's size by 0.2 px through the
+// directions within 40 degrees of its own, 8 directions) are left out.
+// The screen leaves out at most kScreenMaxShare of the directions.
+constexpr double kScreenMads = 6, kScreenFloor = 2.0;
+constexpr int kScreenDilate = 8;
+constexpr double kScreenMaxShare = 0.5;
+
+// Direction index in [0, n) of the vector (x, y), as the skip_dirs
+// convention (angles from -pi); a polynomial atan good to 0.1 degree.
+inline int direction_index(double x, double y, int n) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double mx = std::max(ax, ay);
+  if (!(mx > 0)) return 0;
+  const double z = std::min(ax, ay) / mx;
+  double t = M_PI / 4 * z - z * (z - 1) * (0.2447 + 0.0663 * z);
+  if (ay > ax) t = M_PI / 2 - t;
+  if (x < 0) t = M_PI - t;
+  if (y < 0) t = -t;
+  return std::clamp(static_cast<int>((t + M_PI) / (2 * M_PI) * n), 0, n - 1);
+}
+
+double median_of(std::vector<double>& v) {
+  if (v.empty()) return 0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// The direction screen over the pooled values (see kScreenDirs): leaves out
+// of `values` (and the bins' counts) the pixels of the directions that stand
+// out, with their neighbours. Returns how many directions it left out.
+int screen_directions(std::vector<Bin>& acc, ProfileScratch& scratch, double reach_in) {
+  constexpr int n = kScreenDirs;
+  const int ncoarse = static_cast<int>(std::ceil(0.5 * reach_in));
+  std::vector<double>& sum = scratch.cell_sum;
+  std::vector<double>& cnt = scratch.cell_n;
+  sum.assign(static_cast<std::size_t>(n * ncoarse), 0.0);
+  cnt.assign(static_cast<std::size_t>(n * ncoarse), 0.0);
+  // Fine bins of 0.1 px from -reach_in: the deep half is bins [0, 5 reach_in).
+  const std::size_t deep_end = std::min(acc.size(), static_cast<std::size_t>(5 * reach_in));
+  for (std::size_t k = 0; k < deep_end; ++k) {
+    const std::size_t j = std::min(k / 10, static_cast<std::size_t>(ncoarse - 1));
+    const auto& v = scratch.values[k];
+    const auto& d = scratch.dirs[k];
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      sum[j * n + d[i]] += v[i];
+      cnt[j * n + d[i]] += 1;
+    }
+  }
+  // Each depth's level: the median over the directions of their means.
+  std::vector<double>& level = scratch.level;
+  level.assign(static_cast<std::size_t>(ncoarse), 0.0);
+  std::vector<double>& tmp = scratch.dir_excess;
+  for (int j = 0; j < ncoarse; ++j) {
+    tmp.clear();
+    for (int k = 0; k < n; ++k)
+      if (cnt[static_cast<std::size_t>(j * n + k)] > 0)
+        tmp.push_back(sum[static_cast<std::size_t>(j * n + k)] / cnt[static_cast<std::size_t>(j * n + k)]);
+    level[static_cast<std::size_t>(j)] = median_of(tmp);
+  }
+  std::array<double, n> excess{};
+  std::array<bool, n> have{};
+  for (int k = 0; k < n; ++k) {
+    double s = 0, c = 0;
+    for (int j = 0; j < ncoarse; ++j) {
+      const std::size_t i = static_cast<std::size_t>(j * n + k);
+      s += sum[i] - cnt[i] * level[static_cast<std::size_t>(j)];
+      c += cnt[i];
+    }
+    have[static_cast<std::size_t>(k)] = c >= 4;
+    excess[static_cast<std::size_t>(k)] = c > 0 ? s / c : 0;
+  }
+  // Less the smooth part: a light gradient or vignetting across the sphere
+  // is a first harmonic of a few levels round it. Fitted by least squares
+  // over the directions within 3 robust sds of it, twice, from a fit to all.
+  int have_n = 0;
+  for (const bool h : have) have_n += h;
+  if (have_n < n / 2) return 0;
+  std::array<double, n> resid{};
+  std::array<bool, n> use = have;
+  double limit = 0;
+  for (int pass = 0; pass < 3; ++pass) {
+    Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+    for (int k = 0; k < n; ++k) {
+      if (!use[static_cast<std::size_t>(k)]) continue;
+      const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
+      const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
+      ata += row * row.transpose();
+      atb += row * excess[static_cast<std::size_t>(k)];
+    }
+    const Eigen::Vector3d c = ata.ldlt().solve(atb);
+    tmp.clear();
+    for (int k = 0; k < n; ++k) {
+      const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
+      resid[static_cast<std::size_t>(k)] =
+          excess[static_cast<std::size_t>(k)] - c(0) - c(1) * std::cos(t) - c(2) * std::sin(t);
+      if (have[static_cast<std::size_t>(k)]) tmp.push_back(std::abs(resid[static_cast<std::size_t>(k)]));
+    }
+    const double sd = 1.4826 * median_of(tmp);
+    limit = std::max(kScreenMads * sd, kScreenFloor);
+    int kept = 0;
+    for (int k = 0; k < n; ++k)
+      kept += use[static_cast<std::size_t>(k)] =
+          have[static_cast<std::size_t>(k)] && std::abs(resid[static_cast<std::size_t>(k)]) <= 3 * sd;
+    if (kept < n / 2) return 0;
+  }
+  std::array<std::uint8_t, n> out{};
+  int flagged = 0;
+  for (int k = 0; k < n; ++k)
+    if (have[static_cast<std::size_t>(k)] && std::abs(resid[static_cast<std::size_t>(k)]) > limit) {
+      ++flagged;
+      for (int dk = -kScreenDilate; dk <= kScreenDilate; ++dk) out[static_cast<std::size_t>((k + dk + n) % n)] = 1;
+    }
+  if (!flagged) return 0;
+  int left_out = 0;
+  for (const std::uint8_t f : out) left_out += f;
+  if (left_out > kScreenMaxShare * n) return 0;
+  for (std::size_t k = 0; k < acc.size(); ++k) {
+    auto& v = scratch.values[k];
+    const auto& d = scratch.dirs[k];
+    std::size_t m = 0;
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (!out[d[i]]) v[m++] = v[i];
+    if (m == v.size()) continue;
+    // The bin's mean distance kept: the directions left out cover its depth
+    // as the others do.
+    acc[k].d *= v.empty() ? 0.0 : static_cast<double>(m) / static_cast<double>(v.size());
+    acc[k].w = static_cast<double>(m);
+    v.resize(m);
+  }
+  return left_out;
+}
+
 // Signed radial distance of undistorted points to an ellipse (+ outside),
 // along the ray from its centre: for the near-circles spheres make, the
 // orthogonal distance to ~1e-3 px. NaN at the centre. Per-pixel hot loop on
@@ -405,9 +551,15 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
   const int nbins = std::max(1, static_cast<int>(std::ceil((reach_in + reach_out) / kBin)));
   std::vector<Bin>& acc = scratch.acc;
   std::vector<std::vector<std::uint8_t>>& values = scratch.values;
+  std::vector<std::vector<std::uint8_t>>& dirs = scratch.dirs;
   acc.assign(static_cast<std::size_t>(nbins), Bin{});
   values.resize(static_cast<std::size_t>(nbins));
   for (auto& v : values) v.clear();
+  const bool screen = reach_in >= kScreenMinReach;
+  if (screen) {
+    dirs.resize(static_cast<std::size_t>(nbins));
+    for (auto& v : dirs) v.clear();
+  }
   const RadialDistance distance(e);
   const double inv_bin = 1 / kBin;
   for_each_pixel([&](cv::Point p, cv::Point2d undistorted) {
@@ -419,8 +571,12 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     acc[k].d += d;
     acc[k].w += 1;
     values[k].push_back(gray.at<std::uint8_t>(q));
+    if (screen)
+      dirs[k].push_back(
+          static_cast<std::uint8_t>(direction_index(undistorted.x - e.cx, undistorted.y - e.cy, kScreenDirs)));
     ++out.samples;
   });
+  if (screen) out.screened_dirs = screen_directions(acc, scratch, reach_in);
   // A bin is a profile sample only if most of the circumference contributes
   // to it: where the band bulges (a dust speck notches the threshold contour)
   // a bin at the band's reach would hold only the speck's surroundings, and a
@@ -435,12 +591,16 @@ ProfileFit fit_profile(const cv::Mat& gray, cv::Point origin, const Ellipse& e, 
     std::nth_element(counts.begin(), mid, counts.end());
     min_w = std::max(min_w, 0.25 * *mid);
   }
-  if (censor)
-    for (std::size_t k = 0; k < acc.size(); ++k) {
-      std::size_t clipped = 0;
-      for (const std::uint8_t v : values[k]) clipped += v == 0 || v == 255;
-      if (static_cast<double>(clipped) > trim * static_cast<double>(values[k].size())) acc[k].w = 0;
+  for (std::size_t k = 0; k < acc.size(); ++k) {
+    std::size_t clipped = 0, white = 0;
+    for (const std::uint8_t v : values[k]) {
+      clipped += v == 0 || v == 255;
+      white += v == 255;
     }
+    const double share = trim * static_cast<double>(values[k].size());
+    out.white_bins += acc[k].w >= min_w && static_cast<double>(white) > share;
+    if (censor && static_cast<double>(clipped) > share) acc[k].w = 0;
+  }
   std::vector<Bin>& bins = scratch.bins;
   bins.clear();
   for (std::size_t k = 0; k < acc.size(); ++k)

@@ -91,6 +91,14 @@ struct ProfileFit {
   double step_grow_sd_px = 0;
   double limb_z = 0;
   double weight = 0;
+  // Directions (of 72) the direction screen left out of a wide fit: what
+  // stood out from the radial profile there (a highlight) and its skirt.
+  int screened_dirs = 0;
+  // Bins (of the pooled profile) more than the trimmed share of whose pixels
+  // are at 255: a sphere clipped inside its limb (a Lambert limb at 52 % of a
+  // sphere at 320 reaches 255 some 14 px inside an 85 px rim), which the band
+  // alone (pipeline.cpp, edge_clipped) does not see.
+  int white_bins = 0;
   static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
   static constexpr double kMaxRampRise = 10.0;
   bool shaded() const;  // weight >= 0.5 (the look carried while tracking)
@@ -109,6 +117,8 @@ struct ProfileBin {
 struct ProfileScratch {
   std::vector<ProfileBin> acc, bins, test_bins;
   std::vector<std::vector<std::uint8_t>> values;
+  std::vector<std::vector<std::uint8_t>> dirs;  // each value's direction (the direction screen)
+  std::vector<double> cell_sum, cell_n, dir_excess, level;
   std::vector<double> counts;
 };
 

@@ -325,6 +325,17 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
 // its edge points), a clipped edge behind an occluder kept the Zernike size,
 // and a backlit sphere before a clipped panel, rejected as clipped by the
 // threshold search, was measured as a plain step by the edge search.
+// Later sweeps (seeds 2-5) found four more, 5-40 sigma off and valid: a
+// Lambert sphere clipped inside its limb under a wide blur (the censored
+// profile's look in doubt, the blend of the two sizes wrong), a Lambert sphere
+// whose edge-search rim missed a fifth of the rim behind an object (read flat
+// from the whole rim's profile, the object in it), the same clipped inside its
+// limb (not censored: the band, at the rim, is not clipped). And the rho 218
+// corner gave 9-12 sigma where its rim's gap held no edge points at all and
+// was not taken for an occlusion. (A Lambert sphere whose specular highlight
+// reaches into the wide profile is screened in profile_refine.cpp, but not
+// always: one in twelve placements is still 6 sigma off, docs/accuracy-and-
+// speed.md.)
 // Whatever is measured here must be within its sigma; what cannot be must say
 // why.
 TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
@@ -343,6 +354,10 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
        2, 3},
       {"Lambert 47 %, blur 2.0, 15 % hidden, rho 218", sim::Look::lambert, 0.47, 1.98, 80, 1.4, 218, 0.15, 0, 1, 4},
       {"backlit, panel clipped at 320, blur 3.9", sim::Look::backlit, 0.35, 3.9, 320, 2.1, 60, 0, 0, 4, 2},
+      {"Lambert 57 %, clipped 320, blur 3.4, noise 6.4", sim::Look::lambert, 0.57, 3.4, 320, 6.4, 76, 0, 0, 4, 3},
+      {"Lambert 54 %, C 49, blur 1.2, 21 % hidden by a grey object", sim::Look::lambert, 0.54, 1.2, 69, 1.8, 114, 0.21,
+       120, 2, 4},
+      {"Lambert 52 %, clipped 320, noise 10, 12 % hidden", sim::Look::lambert, 0.52, 1.0, 320, 10, 81, 0.12, 0, 4, 2},
   };
   std::uint64_t seed = 900;
   for (const Corner& k : corners) {
