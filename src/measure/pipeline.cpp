@@ -396,14 +396,6 @@ std::pair<double, double> profile_reach(const Blob& blob, double rho, const Pipe
   return {reach_in, std::min(std::max(margin, 4.0), reach_in)};
 }
 
-// The directions a partial rim's profile must leave out: each run of `raw`
-// (directions with no inlier or with an excluded edge point) and a margin
-// either side. A straight occluder hiding an arc of half-angle alpha crosses
-// the rim at alpha to its tangent: the pixels reach_in deep in the free
-// directions within reach_in / (rho tan alpha) of the junction are the
-// occluder's (a Lambert sphere 15 % hidden at rho 218: 8 sigma off with one
-// direction of margin, 5 degrees, where 12 degrees were the occluder's).
-// At least one direction; alpha taken as at least 10 degrees.
 constexpr int kDirs = 72;  // directions about the centre for the partial-rim masks (profile_refine's skip_dirs)
 
 // Directions (about the fit's centre, undistorted) whose rim holds an edge
@@ -450,6 +442,15 @@ int longest_run(const std::array<std::uint8_t, N>& f) {
 // one direction of margin. reach_in 0: one direction for every run (the look
 // test, which the occluder's own interior moves little).
 constexpr int kMinOccludedRun = 3;
+
+// The directions a partial rim's profile must leave out: each run of `raw`
+// (directions with no inlier or with an excluded edge point) and a margin
+// either side. A straight occluder hiding an arc of half-angle alpha crosses
+// the rim at alpha to its tangent: the pixels reach_in deep in the free
+// directions within reach_in / (rho tan alpha) of the junction are the
+// occluder's (a Lambert sphere 15 % hidden at rho 218: 8 sigma off with one
+// direction of margin, 5 degrees, where 12 degrees were the occluder's).
+// At least one direction; alpha taken as at least 10 degrees.
 template <std::size_t N>
 void hide_with_margin(const std::array<std::uint8_t, N>& raw, double reach_in, double rho,
                       std::array<std::uint8_t, N>& hidden) {

@@ -323,9 +323,68 @@ int screen_directions(std::vector<Bin>& acc, ProfileScratch& scratch, double rea
       ++flagged;
       for (int dk = -kScreenDilate; dk <= kScreenDilate; ++dk) out[static_cast<std::size_t>((k + dk + n) % n)] = 1;
     }
+  // A wide bump (a highlight's skirt over a fifth of the directions) inflates
+  // the spread it is judged by (limits of 15-30 levels against a bump of 18):
+  // the largest residual left is tested again against the harmonic and the
+  // spread of the directions outside its own window, twice at most.
+  const std::array<std::uint8_t, n> first_out = out;
+  const int first_flagged = flagged;
+  for (int round = 0; round < 2; ++round) {
+    int peak = -1;
+    for (int k = 0; k < n; ++k)
+      if (have[static_cast<std::size_t>(k)] && !out[static_cast<std::size_t>(k)] &&
+          (peak < 0 || std::abs(resid[static_cast<std::size_t>(k)]) > std::abs(resid[static_cast<std::size_t>(peak)])))
+        peak = k;
+    if (peak < 0) break;
+    std::array<bool, n> fit_dirs{};
+    int fit_n = 0;
+    for (int k = 0; k < n; ++k) {
+      const int dist = std::abs(((k - peak) % n + n + n / 2) % n - n / 2);
+      fit_dirs[static_cast<std::size_t>(k)] =
+          have[static_cast<std::size_t>(k)] && !out[static_cast<std::size_t>(k)] && dist > kScreenDilate;
+      fit_n += fit_dirs[static_cast<std::size_t>(k)];
+    }
+    if (fit_n < n / 3) break;
+    double peak_resid = 0, sd = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+      for (int k = 0; k < n; ++k) {
+        if (!fit_dirs[static_cast<std::size_t>(k)]) continue;
+        const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
+        const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
+        ata += row * row.transpose();
+        atb += row * excess[static_cast<std::size_t>(k)];
+      }
+      const Eigen::Vector3d c = ata.ldlt().solve(atb);
+      const auto r_at = [&](int k) {
+        const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
+        return excess[static_cast<std::size_t>(k)] - c(0) - c(1) * std::cos(t) - c(2) * std::sin(t);
+      };
+      tmp.clear();
+      for (int k = 0; k < n; ++k)
+        if (fit_dirs[static_cast<std::size_t>(k)]) tmp.push_back(std::abs(r_at(k)));
+      sd = 1.4826 * median_of(tmp);
+      peak_resid = r_at(peak);
+      for (int k = 0; k < n; ++k)
+        if (fit_dirs[static_cast<std::size_t>(k)] && std::abs(r_at(k)) > 3 * sd)
+          fit_dirs[static_cast<std::size_t>(k)] = false;
+    }
+    if (!(std::abs(peak_resid) > std::max(kScreenMads * sd, kScreenFloor))) break;
+    ++flagged;
+    for (int dk = -kScreenDilate; dk <= kScreenDilate; ++dk) out[static_cast<std::size_t>((peak + dk + n) % n)] = 1;
+  }
+  const auto count = [](const std::array<std::uint8_t, n>& f) {
+    int c = 0;
+    for (const std::uint8_t x : f) c += x;
+    return c;
+  };
+  if (count(out) > kScreenMaxShare * n) {  // the second look went too far: the first one's
+    out = first_out;
+    flagged = first_flagged;
+  }
   if (!flagged) return 0;
-  int left_out = 0;
-  for (const std::uint8_t f : out) left_out += f;
+  const int left_out = count(out);
   if (left_out > kScreenMaxShare * n) return 0;
   for (std::size_t k = 0; k < acc.size(); ++k) {
     auto& v = scratch.values[k];

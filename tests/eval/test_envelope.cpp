@@ -332,10 +332,10 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
 // from the whole rim's profile, the object in it), the same clipped inside its
 // limb (not censored: the band, at the rim, is not clipped). And the rho 218
 // corner gave 9-12 sigma where its rim's gap held no edge points at all and
-// was not taken for an occlusion. (A Lambert sphere whose specular highlight
-// reaches into the wide profile is screened in profile_refine.cpp, but not
-// always: one in twelve placements is still 6 sigma off, docs/accuracy-and-
-// speed.md.)
+// was not taken for an occlusion. And a Lambert sphere whose specular
+// highlight reached into the wide profile (0.2 px of growth, 5-7 sigma; the
+// direction screen in profile_refine.cpp, whose second look caught the one
+// placement in twelve its first did not).
 // Whatever is measured here must be within its sigma; what cannot be must say
 // why.
 TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
@@ -344,6 +344,7 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
     sim::Look look;
     double ambient, blur, fg, noise, rho, occlusion, occluder;
     int spheres, frames;
+    bool highlight = false;  // with vignetting and a light gradient
   };
   const Corner corners[] = {
       {"Lambert 37 %, blur 1.8, noise 5.5, 14 % hidden", sim::Look::lambert, 0.37, 1.77, 177, 5.5, 162, 0.14, 0, 2, 3},
@@ -358,6 +359,7 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
       {"Lambert 54 %, C 49, blur 1.2, 21 % hidden by a grey object", sim::Look::lambert, 0.54, 1.2, 69, 1.8, 114, 0.21,
        120, 2, 4},
       {"Lambert 52 %, clipped 320, noise 10, 12 % hidden", sim::Look::lambert, 0.52, 1.0, 320, 10, 81, 0.12, 0, 4, 2},
+      {"Lambert 37 %, C 229, blur 3.1, highlight", sim::Look::lambert, 0.37, 3.1, 250, 2.7, 49, 0, 0, 4, 3, true},
   };
   std::uint64_t seed = 900;
   for (const Corner& k : corners) {
@@ -372,6 +374,12 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
     c.occluder_level = k.occluder;
     c.spheres_per_frame = k.spheres;
     c.frames = k.frames;
+    if (k.highlight) {
+      c.nuisance.highlight_level = 255;
+      c.nuisance.vignetting_corner = 0.35;
+      c.nuisance.gradient_x = 0.3;
+      c.nuisance.gradient_y = -0.2;
+    }
     const EnvelopeRun r = run_envelope_condition(c);
     print(r);
     EXPECT_GT(r.stats.found, 0) << k.name;
