@@ -237,6 +237,26 @@ double median_of(std::vector<double>& v) {
   return *mid;
 }
 
+// Least squares a + b cos t + c sin t over the directions `use` flags
+// (direction k at t = -pi + 2 pi (k + 1/2) / N), and its value at k.
+inline double first_harmonic_at(const Eigen::Vector3d& c, int k, int n) {
+  const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
+  return c(0) + c(1) * std::cos(t) + c(2) * std::sin(t);
+}
+template <std::size_t N>
+Eigen::Vector3d fit_first_harmonic(const std::array<double, N>& y, const std::array<bool, N>& use) {
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < N; ++k) {
+    if (!use[k]) continue;
+    const double t = -M_PI + 2 * M_PI * (static_cast<double>(k) + 0.5) / static_cast<double>(N);
+    const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
+    ata += row * row.transpose();
+    atb += row * y[k];
+  }
+  return ata.ldlt().solve(atb);
+}
+
 // The direction screen over the pooled values (see kScreenDirs): leaves out
 // of `values` (and the bins' counts) the pixels of the directions that stand
 // out, with their neighbours. Returns how many directions it left out.
@@ -291,21 +311,10 @@ int screen_directions(std::vector<Bin>& acc, ProfileScratch& scratch, double rea
   std::array<bool, n> use = have;
   double limit = 0;
   for (int pass = 0; pass < 3; ++pass) {
-    Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-    for (int k = 0; k < n; ++k) {
-      if (!use[static_cast<std::size_t>(k)]) continue;
-      const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
-      const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
-      ata += row * row.transpose();
-      atb += row * excess[static_cast<std::size_t>(k)];
-    }
-    const Eigen::Vector3d c = ata.ldlt().solve(atb);
+    const Eigen::Vector3d c = fit_first_harmonic(excess, use);
     tmp.clear();
     for (int k = 0; k < n; ++k) {
-      const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
-      resid[static_cast<std::size_t>(k)] =
-          excess[static_cast<std::size_t>(k)] - c(0) - c(1) * std::cos(t) - c(2) * std::sin(t);
+      resid[static_cast<std::size_t>(k)] = excess[static_cast<std::size_t>(k)] - first_harmonic_at(c, k, n);
       if (have[static_cast<std::size_t>(k)]) tmp.push_back(std::abs(resid[static_cast<std::size_t>(k)]));
     }
     const double sd = 1.4826 * median_of(tmp);
@@ -347,20 +356,8 @@ int screen_directions(std::vector<Bin>& acc, ProfileScratch& scratch, double rea
     if (fit_n < n / 3) break;
     double peak_resid = 0, sd = 0;
     for (int pass = 0; pass < 2; ++pass) {
-      Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-      for (int k = 0; k < n; ++k) {
-        if (!fit_dirs[static_cast<std::size_t>(k)]) continue;
-        const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
-        const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
-        ata += row * row.transpose();
-        atb += row * excess[static_cast<std::size_t>(k)];
-      }
-      const Eigen::Vector3d c = ata.ldlt().solve(atb);
-      const auto r_at = [&](int k) {
-        const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
-        return excess[static_cast<std::size_t>(k)] - c(0) - c(1) * std::cos(t) - c(2) * std::sin(t);
-      };
+      const Eigen::Vector3d c = fit_first_harmonic(excess, fit_dirs);
+      const auto r_at = [&](int k) { return excess[static_cast<std::size_t>(k)] - first_harmonic_at(c, k, n); };
       tmp.clear();
       for (int k = 0; k < n; ++k)
         if (fit_dirs[static_cast<std::size_t>(k)]) tmp.push_back(std::abs(r_at(k)));
