@@ -539,7 +539,7 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
                                         std::min(reach_out, reach), s.profile, true, saturated);
           if (!near.step_ok || !(near.step_grow_sd_px > 0)) return false;
         }
-        const double grow = w * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho)) + (1 - w) * near.step_shift_px;
+        const double grow = w * f.limb_growth_px(rho) + (1 - w) * near.step_shift_px;
         out.fit.ellipse.a += grow;
         out.fit.ellipse.b += grow;
         out.fit.conic = conic_from_ellipse(out.fit.ellipse);
@@ -792,8 +792,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
             // Sized as flat (the Zernike edge), with a sigma that covers the
             // limb model's answer: half the two growths' difference (a real
             // ball lit from above, clipped on its top: 0.7-1 px at rho 230).
-            unclear_size_sd =
-                0.5 * std::abs(wide.shift_px + wide.sigma_px * wide.sigma_px / (e.a + e.b) - wide.step_shift_px);
+            unclear_size_sd = 0.5 * std::abs(wide.limb_growth_px(0.5 * (e.a + e.b)) - wide.step_shift_px);
             wide.weight = 0;
           }
         }
@@ -846,7 +845,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
     }
     const double w = std::clamp(partial_weight, 0.0, 1.0);
     out.profile = f;
-    out.arc_grow_px = w * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho));
+    out.arc_grow_px = w * f.limb_growth_px(rho);
     out.arc_grow_sd_px = w * f.grow_sd_px;
     out.fit.param_cov = shaded_size_cov(e, out.fit.param_cov, w, f.grow_sd_px);
     out.fit.ellipse = apply_profile_shift(e, f, w);
@@ -1129,8 +1128,7 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   if (bf.clipped_look_unclear) {
     r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;
     return reject("saturated: the edge is clipped and its censored profile does not tell a shaded limb (limb_z " +
-                  std::to_string(static_cast<int>(std::lround(bf.profile.limb_z))) +
-                  ") from a flat step; their sizes differ by more than the sphere's sigma");
+                  std::to_string(static_cast<int>(std::lround(bf.profile.limb_z))) + ", weight < 1) from a flat step");
   }
   if (bf.clipped_level > kClipHeadroom) {
     r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped

@@ -820,9 +820,7 @@ Ellipse apply_step_shift(const Ellipse& e, const ProfileFit& f) {
 
 Ellipse apply_profile_shift(const Ellipse& e, const ProfileFit& f, double weight) {
   if (!f.ok || !(weight > 0)) return e;
-  // A blurred convex edge reads sigma^2 / (2 rho) inside its true position.
-  const double rho = 0.5 * (e.a + e.b);
-  const double grow = std::min(weight, 1.0) * (f.shift_px + f.sigma_px * f.sigma_px / (2 * rho));
+  const double grow = std::min(weight, 1.0) * f.limb_growth_px(0.5 * (e.a + e.b));
   Ellipse out = e;
   out.a += grow;
   out.b += grow;

@@ -102,6 +102,10 @@ struct ProfileFit {
   static constexpr double kLimbZFlat = 8.0, kLimbZShaded = 16.0;
   static constexpr double kMaxRampRise = 10.0;
   bool shaded() const;  // weight >= 0.5 (the look carried while tracking)
+  // The limb model's growth of a silhouette of image radius rho at weight 1:
+  // the fitted shift plus the convex-blur bias sigma^2 / (2 rho) (a blurred
+  // convex edge reads that much inside its true position).
+  double limb_growth_px(double rho) const { return shift_px + sigma_px * sigma_px / (2 * rho); }
 };
 
 // One 0.1 px bin of the pooled profile: mean signed distance d, summarised
