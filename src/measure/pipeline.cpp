@@ -396,6 +396,45 @@ std::pair<double, double> profile_reach(const Blob& blob, double rho, const Pipe
   return {reach_in, std::min(std::max(margin, 4.0), reach_in)};
 }
 
+// The edge width the wide profile fit measured (px^2, as
+// EdgeStats::width_var_r): its limb model's blur for a shaded sphere, the
+// plain step's otherwise.
+double profile_blur_var(const ProfileFit& f, double shade_weight) {
+  const double sg = shade_weight >= 0.5 ? f.sigma_px : f.step_sigma_px;
+  return sg * sg + zernike::kPixelVariance;
+}
+
+// Whether the edge operator's width estimate failed against the profile's
+// (var, px^2): the blur beyond what its level's model covers, or collapsed
+// to under a quarter of the profile's. A clear failure only: near a level's
+// hand-over the two differ by their noise and by a highlight the profile pools.
+bool width_failed(const zernike::EdgeStats& st, double var) {
+  return std::sqrt(var) > zernike::EdgeDetector::kModelWidthPerHalfWindow * 0.5 * st.window_px ||
+         st.width_var_r < 0.25 * var;
+}
+
+// Whether the profile f (of look weight w) asks for a wider window level than
+// the one out's edges were measured at, the operator's estimate having
+// clearly failed (width_failed); var: the profile's width.
+bool wider_level(const BlobFit& out, const ProfileFit& f, double w, const zernike::EdgeDetector& edges,
+                 const PipelineParams& params, double& var) {
+  // Not f.step_ok: a step 1.5 px off the ellipse (that test's limit) is just
+  // what a collapsed width leaves; its blur is still measured.
+  const double sg = w >= 0.5 ? f.sigma_px : f.step_sigma_px;
+  if (params.defocus == DefocusMethod::none || !(sg > 0.3) || !std::isfinite(sg) || out.edges.window_px <= 0)
+    return false;
+  var = profile_blur_var(f, w);
+  const int used = (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4;
+  return edges.level_for_width(var) > used && width_failed(out.edges, var);
+}
+
+// The blob measured again from the profile's width var (px^2).
+Blob widened_blob(const Blob& blob, double var) {
+  Blob b = blob;
+  b.width_var_r = b.width_var_q = var;
+  return b;
+}
+
 constexpr int kDirs = 72;  // directions about the centre for the partial-rim masks (profile_refine's skip_dirs)
 
 // Directions (about the fit's centre, undistorted) whose rim holds an edge
@@ -664,7 +703,7 @@ std::array<double, 25> shaded_size_cov(const Ellipse& e, const std::array<double
 }  // namespace
 
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
-                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s) {
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& s, bool widened) {
   BlobFit out;
   // A partial rim's hidden directions (as profile_refine's skip_dirs): for
   // the look test, and with the margin the growth's deeper pixels need.
@@ -796,6 +835,17 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
             wide.weight = 0;
           }
         }
+        // The edge width checked as for a whole rim (below): a defocused
+        // rim whose width estimate collapsed scatters its points into gaps.
+        // Measured again there; should it fail again, a partial rim has no
+        // size to fall back on.
+        if (double var = 0; !interior_clipped && wider_level(out, wide, wide.weight, edges, params, var)) {
+          if (!widened) return fit_blob(gray, widened_blob(blob, var), camera, table, edges, params, s, true);
+          out.reason =
+              "partial rim of a defocused sphere: the edge width could not be estimated at the window its "
+              "profile's blur asks for";
+          return out;
+        }
         const double wide_weight = wide.weight;
         const bool band_limb = fit_silhouette_profile(src, origin, free_band, e, table, s.profile).weight > 0;
         partial_weight = blob.shade_weight > 0 ? blob.shade_weight : wide_weight;
@@ -814,8 +864,38 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // Flat on its free arc (the look is decided again once the rim is
       // whole), or shaded with the weight found here.
       out.shade_weight = partial_weight > 0 ? partial_weight : blob.shade_weight;
-    } else if (out.small_disc || blob.shade_weight != 0 || out.clipped) {
+    } else if (out.small_disc || blob.shade_weight != 0 || out.clipped ||
+               (blob.profile_var > 0 && width_failed(out.edges, blob.profile_var))) {
       refine_profile(src, origin, blob, table, params, s, out);
+      // The wide profile measures the blur from every pixel of the rim; the
+      // edge operator's own width estimate rests on its window's moments and
+      // can fail outright when the blur outgrows the 7x7 pair under noise
+      // (blur 3.9 px, contrast 131, noise 5: read as 0, the 7x7 edge 1 px
+      // outside the silhouette, 8 sigma off, only fit.max_rms_px rejecting
+      // it). Where the profile's blur asks for a wider level than the one
+      // used, the edges are measured again from that width. Should the
+      // estimate fall short there again (noise 9: it does), the centre is the
+      // edge points' and the size the plain step's (as for a clipped edge),
+      // with the step fit's sigma.
+      if (double var = 0;
+          !out.small_disc && !out.clipped && wider_level(out, out.profile, out.shade_weight, edges, params, var)) {
+        if (!widened) return fit_blob(gray, widened_blob(blob, var), camera, table, edges, params, s, true);
+        if (!(out.shade_weight > 0) && out.profile.step_grow_sd_px > 0) {
+          out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
+          out.fit.conic = conic_from_ellipse(out.fit.ellipse);
+          out.size_sd_px = out.profile.step_grow_sd_px;
+        }
+      } else if (widened && !out.small_disc && !out.clipped && !(out.shade_weight > 0) && out.profile.step_ok) {
+        // Measured again at the wider window, its width estimate rests on
+        // few points (40-80 under noise 5-6, against 500 at noise 3) and
+        // falls short of the profile's by up to 4x: the size then 0.1-0.2 px
+        // small. The size's sigma covers the plain step's answer (as a clipped
+        // rim's unclear look: half the two models' difference is not enough
+        // here, the step being the better-founded of the two).
+        const double fit_var = out.fit.noise_px * out.fit.noise_px * out.fit.corr_points / std::max(1, out.fit.inliers);
+        out.size_sd_px = std::sqrt(fit_var + out.profile.step_shift_px * out.profile.step_shift_px +
+                                   out.profile.step_grow_sd_px * out.profile.step_grow_sd_px);
+      }
     } else {
       out.shade_weight = 0;
     }
@@ -1010,7 +1090,7 @@ std::string blob_sigma(const BlobContext& cx, const BlobFit& bf, const SphereSol
                        bool from_arc, SphereSigma& sg) {
   const EllipseFit& fit = bf.fit;
   const auto& inliers = cx.scratch.inlier_pts;
-  const bool small_size = !from_arc && bf.small_disc && bf.size_sd_px > 0;
+  const bool small_size = !from_arc && bf.size_sd_px > 0;  // a small disc's, or a step's the edges could not size
   const bool shaded_size = !from_arc && bf.shade_weight > 0 && bf.profile.ok && bf.profile.grow_sd_px > 0;
   sg = from_arc ? tangent_sphere_sigma(inliers, cx.camera, cx.params.radius_mm, sol.position_mm, fit.corr_points)
                 : propagate_sphere_sigma(fit.ellipse,
@@ -1088,6 +1168,7 @@ void track_blob(const BlobContext& cx, Blob&& blob, const BlobFit& bf, std::vect
   next.shade_weight = bf.shade_weight;
   next.width_var_r = bf.edges.width_estimated ? bf.edges.width_var_r : -1;
   next.width_var_q = bf.edges.width_estimated ? bf.edges.width_var_q : -1;
+  if (bf.profile.step_ok) next.profile_var = profile_blur_var(bf.profile, bf.shade_weight);
   if (!next.from_edges) {  // an edge blob keeps its rim ellipse: its band may cover only part of the rim
     const cv::Rect ext = cv::boundingRect(cx.scratch.band);
     next.center_px = {ext.x + 0.5 * (ext.width - 1), ext.y + 0.5 * (ext.height - 1)};

@@ -126,7 +126,9 @@ struct BlobFit {
   // Under ~2.7 half-widths of the operator's wider window (kMinRadiusPerHalfWindow
   // in pipeline.cpp) the Zernike size is biased: the size is then the profile
   // fit's alone, with this 1 sigma (px of uniform growth); 0 when it could not
-  // be formed (the sphere is then rejected as too small).
+  // be formed (the sphere is then rejected as too small). Also set for a
+  // flat sphere whose edge width the operator could not estimate at the
+  // level the profile's blur asks for (fit_blob): sized by the plain step.
   bool small_disc = false;
   double size_sd_px = 0;
 };
@@ -147,8 +149,11 @@ struct BlobScratch {
   std::vector<cv::Point2d> arc_pts;
 };
 
+// widened: the second call of a blob whose profile asked for a wider edge
+// window than the operator's own width estimate chose (at most one).
 BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camera, const UndistortTable& table,
-                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& scratch);
+                 const zernike::EdgeDetector& edges, const PipelineParams& params, BlobScratch& scratch,
+                 bool widened = false);
 
 class Pipeline {
  public:

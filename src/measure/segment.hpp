@@ -86,6 +86,11 @@ struct Blob {
   // The edge width estimated on the previous frame (EdgeStats::width_var_r / _q,
   // px^2), < 0 when none: the next frame's estimate starts from it.
   double width_var_r = -1, width_var_q = -1;
+  // The edge width (px^2, as width_var_r) the wide profile fit measured the
+  // last time it ran on this blob (a flat sphere's tracked frames skip it),
+  // < 0 when none: a frame whose own estimate collapses far below it is
+  // measured again (Pipeline, fit_blob).
+  double profile_var = -1;
   // The contour segment_tracked traced (at the previous frame's threshold, full-image
   // coordinates): the band is built from it instead of tracing the blob again.
   // Empty after the cold search.

@@ -22,9 +22,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr int kMoments = 7;  // Z00, Re Z11, Im Z11, Z20, Re Z31, Im Z31, Z40
 constexpr int kLanes = 8;    // packed stride (one padding lane keeps the loop 8-wide)
-// Area sampling of the image and area-integrated masks together act on Z20 like
-// a blur of ~1/6 px^2 (two unit boxes); reported blur excludes it.
-constexpr double kPixelVariance = 1.0 / 6.0;
 
 // ---------------------------------------------------------------------------
 // Quadrature
@@ -1070,7 +1067,7 @@ int EdgeDetector::level_for_width(double var_r) const {
 bool EdgeDetector::width_at_limit(const EdgeStats& st, int level) {
   // The estimate is clamped to the model table's widest s (0.8 of the main
   // window's half width): at the clamp the true width may be anything wider.
-  const double lim = 0.8 * 0.5 * window_of_level(level);
+  const double lim = kModelWidthPerHalfWindow * 0.5 * window_of_level(level);
   return st.width_estimated && st.width_var_r >= 0.98 * lim * lim;
 }
 

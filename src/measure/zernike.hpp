@@ -65,6 +65,11 @@
 
 namespace sphered::zernike {
 
+// Area sampling of the image and area-integrated masks together act on Z20 like
+// a blur of ~1/6 px^2 (two unit boxes): EdgeStats::width_var_r holds it, the
+// reported blur (EdgeStats::blur_sigma_px) excludes it.
+inline constexpr double kPixelVariance = 1.0 / 6.0;
+
 enum class Operator { classic, improved };
 // edges.operator
 inline constexpr EnumTable<Operator, 2> kOperatorNames{
@@ -188,8 +193,9 @@ class EdgeDetector {
   // table ends. Level L runs the pair (N, N + 2), N = 7 + 4 L, chosen as the
   // smallest with sqrt(var_r) <= kMaxWidthPerHalfWindow * N / 2. Measured
   // against two alternatives (docs/measurement.md): this is the most accurate.
-  static constexpr int kWindowLevels = 4;                 // N = 7, 11, 15, 19
-  static constexpr double kMaxWidthPerHalfWindow = 0.48;  // s at which a level hands over
+  static constexpr int kWindowLevels = 4;                  // N = 7, 11, 15, 19
+  static constexpr double kMaxWidthPerHalfWindow = 0.48;   // s at which a level hands over
+  static constexpr double kModelWidthPerHalfWindow = 0.8;  // s where the model table ends
   static constexpr int window_of_level(int level) { return 7 + 4 * level; }
   // The level whose window suits an edge of effective width var_r (px^2,
   // EdgeStats::width_var_r); 0 for the classic operator.

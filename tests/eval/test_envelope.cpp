@@ -396,6 +396,63 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
   }
 }
 
+// Defocused edges under noise: the edge operator's own width estimate rests
+// on its window's moments and collapses on some spheres (blur 3.9 px, noise
+// 5: read as 0 with the 7x7 pair, the edge 1-1.5 px outside the silhouette),
+// or falls short by up to 4x at the wider window it reaches: all were
+// rejected before (fit residual, or lost). The wide profile's blur has them
+// measured again at the window it asks for (fit_blob), the size's sigma then
+// covering the plain step's answer. Every sphere found, a quarter or more
+// valid (none before), every valid one within 5 sigma and >= 95 % within 3; the
+// sigma is cautious here (|error|/sigma RMS ~0.6). The rest stay rejected by
+// fit.max_rms_px (their points scatter by 0.3-1.3 px).
+TEST(Uncertainty, DefocusedNoisyEdgesMeasuredAgainAtTheProfilesWidth) {
+  struct Corner {
+    const char* name;
+    sim::Look look;
+    double blur, fg, noise, rho;
+  };
+  const Corner corners[] = {
+      {"bright, blur 3.9, C 131, noise 5, rho 100", sim::Look::bright, 3.9, 151, 5, 100},
+      {"backlit, blur 3.0, C 120, noise 6, rho 80", sim::Look::backlit, 3.0, 140, 6, 80},
+  };
+  std::uint64_t seed = 940;
+  double sq = 0;
+  int n = 0, within = 0, valid = 0, spheres = 0;
+  for (const Corner& k : corners) {
+    EnvelopeCondition c = base(k.name, ++seed);
+    c.look = k.look;
+    c.blur_sigma_px = k.blur;
+    c.foreground = k.fg;
+    c.noise_sigma = k.noise;
+    c.image_radius_px = k.rho;
+    c.frames = 3;
+    const EnvelopeRun r = run_envelope_condition(c);
+    print(r);
+    EXPECT_EQ(r.stats.found, r.stats.spheres) << k.name;
+    valid += r.stats.valid;
+    spheres += r.stats.spheres;
+    for (const SphereOutcome& o : r.spheres) {
+      if (!o.valid) {
+        EXPECT_FALSE(o.reason.empty());
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) {
+        const double z = o.error_mm[a] / o.sigma_mm[a];
+        EXPECT_LE(std::abs(z), 5.0) << k.name << ": axis " << a << ", error " << o.error_mm[a] << " mm";
+        sq += z * z;
+        within += std::abs(z) <= 3;
+        ++n;
+      }
+    }
+  }
+  EXPECT_GE(4 * valid, spheres);  // 7 of 24
+  ASSERT_GT(n, 0);
+  EXPECT_GE(std::sqrt(sq / n), 0.45);
+  EXPECT_LE(std::sqrt(sq / n), 1.5);
+  EXPECT_GE(within, 0.95 * n);
+}
+
 TEST(Uncertainty, MaxSigmaTurnsUncertainSpheresInvalid) {
   EnvelopeCondition c = base("max_sigma_mm 0.0001", 7);
   c.frames = 1;
