@@ -658,6 +658,7 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
   const int batches = std::max(1, static_cast<int>(rim / (kBatchPx * window_scale)));
   constexpr int kSectors = 72;
   std::array<double, 256> bsum{};
+  std::array<int, 256> bcount{};
   std::array<std::uint8_t, kSectors> covered{};
   for (std::size_t i = 0; i < ws.info.size(); ++i) {
     if (!ws.mask[i]) continue;
@@ -666,7 +667,10 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
     ss += fi.d * fi.d;
     const double t = (std::atan2(fi.uy, fi.ux) + std::numbers::pi) / (2 * std::numbers::pi);  // [0, 1]
     const int b = std::min(batches - 1, static_cast<int>(t * batches));
-    if (b < static_cast<int>(bsum.size())) bsum[static_cast<std::size_t>(b)] += fi.d;
+    if (b < static_cast<int>(bsum.size())) {
+      bsum[static_cast<std::size_t>(b)] += fi.d;
+      ++bcount[static_cast<std::size_t>(b)];
+    }
     covered[static_cast<std::size_t>(std::min(kSectors - 1, static_cast<int>(t * kSectors)))] = 1;
   }
   if (n <= 5 || !(ss > 0)) return;
@@ -682,6 +686,18 @@ void fit_covariance(RobustState& st, EllipseFit& out) {
   Eigen::Map<Eigen::Matrix<double, 5, 5, Eigen::RowMajor>>(out.param_cov.data()) = cov;
   out.noise_px = std::sqrt(s2);
   out.corr_points = tau;
+  // The residual's structure: each batch's mean squared, less what white
+  // noise of the operator's correlation gives a mean of its size.
+  double structure = 0;
+  int nb = 0;
+  for (int b = 0; b < used_batches; ++b) {
+    const int m = bcount[static_cast<std::size_t>(b)];
+    if (m < 3) continue;
+    const double mean = bsum[static_cast<std::size_t>(b)] / m;
+    structure += mean * mean - s2 * std::min<double>(m, tau_model) / m;
+    ++nb;
+  }
+  out.structure_rms_px = nb > 0 ? std::sqrt(std::max(0.0, structure / nb)) : std::sqrt(s2);
   int c = 0;
   for (auto v : covered) c += v;
   out.arc_coverage = static_cast<double>(c) / kSectors;

@@ -64,6 +64,11 @@ struct EllipseFit {
   // Jacobian of the inliers' orthogonal distances. All zero when not computed.
   std::array<double, 25> param_cov{};
   double noise_px = 0;  // sd of one edge point's orthogonal residual (inliers, n - 5 dof)
+  // The residual's part that is shape, not noise: RMS of the residual's means
+  // over the batches of rim corr_points is measured on, less what the points'
+  // white noise (at the operator's correlation) gives such a mean. A merged
+  // blob, a reflection or a bent edge shows here; a noisy elliptic edge does not.
+  double structure_rms_px = 0;
   // Edge points per independent sample: neighbouring points share most of
   // their moment windows, so their noise is correlated along the contour.
   // Estimated per fit from the residuals' batch means over 20 px of rim

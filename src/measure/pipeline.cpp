@@ -865,7 +865,10 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // whole), or shaded with the weight found here.
       out.shade_weight = partial_weight > 0 ? partial_weight : blob.shade_weight;
     } else if (out.small_disc || blob.shade_weight != 0 || out.clipped ||
-               (blob.profile_var > 0 && width_failed(out.edges, blob.profile_var))) {
+               (blob.profile_var > 0 && (widened || width_failed(out.edges, blob.profile_var)))) {
+      // (A tracked flat sphere, which otherwise skips it, runs it when its
+      // width failed against the last profile's, and again when measured
+      // again: the size's sigma below needs it.)
       refine_profile(src, origin, blob, table, params, s, out);
       // The wide profile measures the blur from every pixel of the rim; the
       // edge operator's own width estimate rests on its window's moments and
@@ -880,10 +883,33 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       if (double var = 0;
           !out.small_disc && !out.clipped && wider_level(out, out.profile, out.shade_weight, edges, params, var)) {
         if (!widened) return fit_blob(gray, widened_blob(blob, var), camera, table, edges, params, s, true);
-        if (!(out.shade_weight > 0) && out.profile.step_grow_sd_px > 0) {
-          out.fit.ellipse = apply_step_shift(out.fit.ellipse, out.profile);
+        if (!(out.shade_weight > 0)) {
+          // Sized by the plain step, as a small disc is: fitted again over
+          // the edge's own reach (3 blur sigmas and 2 px inside), what lies
+          // deeper (a highlight) not being the step's, its sigma covering the
+          // wide fit's answer too (a highlight and a dust speck at rho 45:
+          // 7 sigma with the wide fit's size and sigma alone). Not when the
+          // profile reads a limb it did not take (Lambert 24 %, limb_z 39,
+          // weight 0: 31 sigma as a step), nor when the step lies beyond the
+          // fit's 1.5 px (the edge points further off than it can say).
+          const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
+          const auto [reach_in, reach_out] = profile_reach(blob, rho, params);
+          const double reach = std::min(reach_in, std::max(4.0, 3 * out.profile.step_sigma_px + 2));
+          const ProfileFit near = out.profile.limb_z > kClippedLimbZFlat || !out.profile.step_ok
+                                      ? ProfileFit{}
+                                      : fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach,
+                                                               std::min(reach_out, reach), s.profile, true, false);
+          if (!near.step_ok || !(near.step_grow_sd_px > 0)) {
+            out.reason =
+                "defocused edge: its width could not be estimated at the window its profile's blur asks for, and the "
+                "profile's plain step could not size it (a limb, or a step beyond the fit)";
+            return out;
+          }
+          const double d = near.step_shift_px - out.profile.step_shift_px;
+          out.fit.ellipse.a += near.step_shift_px;
+          out.fit.ellipse.b += near.step_shift_px;
           out.fit.conic = conic_from_ellipse(out.fit.ellipse);
-          out.size_sd_px = out.profile.step_grow_sd_px;
+          out.size_sd_px = std::sqrt(near.step_grow_sd_px * near.step_grow_sd_px + d * d);
         }
       } else if (widened && !out.small_disc && !out.clipped && !(out.shade_weight > 0) && out.profile.step_ok) {
         // Measured again at the wider window, its width estimate rests on
@@ -997,6 +1023,15 @@ struct BlobContext {
   const PipelineParams& params;
   BlobScratch& scratch;
 };
+
+// The fit residual's plausibility gate. Its noise part is no reason to
+// reject: the covariance carries it. Its shape part is: a merged blob, a
+// reflection, a bent edge. An edge whose points scatter by several pixels is
+// no edge at all.
+constexpr double kMaxNoiseRmsShare = 4.0;
+bool fit_plausible(const EllipseFit& fit, const PipelineParams& params) {
+  return fit.structure_rms_px <= params.max_fit_rms_px && fit.rms_px <= kMaxNoiseRmsShare * params.max_fit_rms_px;
+}
 
 // The fit's ellipse, residual and (when asked for) its inlier edge points:
 // published for a rejected sphere too, so the page shows what was fitted.
@@ -1201,26 +1236,30 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.edge_points = bf.edges.accepted;
   if (!bf.ok) return reject(bf.reason);
   if (bf.clipped_unfitted) {
-    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;
+    r.sphere_shaped = fit_plausible(bf.fit, params_);
     return reject(
         "saturated: the edge is clipped and its unclipped part could not be fitted (the Zernike size of a clipped "
         "step is biased toward the dark side)");
   }
   if (bf.clipped_look_unclear) {
-    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;
+    r.sphere_shaped = fit_plausible(bf.fit, params_);
     return reject("saturated: the edge is clipped and its censored profile does not tell a shaded limb (limb_z " +
                   std::to_string(static_cast<int>(std::lround(bf.profile.limb_z))) + ", weight < 1) from a flat step");
   }
   if (bf.clipped_level > kClipHeadroom) {
-    r.sphere_shaped = bf.fit.rms_px <= params_.max_fit_rms_px;  // a sphere, only clipped
+    r.sphere_shaped = fit_plausible(bf.fit, params_);  // a sphere, only clipped
     return reject("saturated: the edge is clipped (its step would reach grey level " +
                   std::to_string(static_cast<int>(std::lround(bf.clipped_level))) +
                   " > 255), the size from the unclipped part is an extrapolation");
   }
   publish_fit(bf.fit, scratch_, collect_edges_, r);
   const BlobContext cx{camera_, params_, scratch_};
-  if (bf.fit.rms_px > params_.max_fit_rms_px)
-    return reject("fit residual " + std::to_string(bf.fit.rms_px) + " px > fit.max_rms_px");
+  if (!fit_plausible(bf.fit, params_))
+    return reject(bf.fit.structure_rms_px > params_.max_fit_rms_px
+                      ? "fit residual: its shape part " + std::to_string(bf.fit.structure_rms_px) + " px (RMS " +
+                            std::to_string(bf.fit.rms_px) + " px) > fit.max_rms_px"
+                      : "fit residual: RMS " + std::to_string(bf.fit.rms_px) + " px > " +
+                            std::to_string(kMaxNoiseRmsShare) + " x fit.max_rms_px, no usable edge");
   if (const double rho = 0.5 * (bf.fit.ellipse.a + bf.fit.ellipse.b); rho < kMinImageRadiusPx)
     return reject("too small: image radius " + std::to_string(rho) + " px < " + std::to_string(kMinImageRadiusPx) +
                   " px, where the centre's sigma no longer holds");

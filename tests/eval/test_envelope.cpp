@@ -402,10 +402,13 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
 // or falls short by up to 4x at the wider window it reaches: all were
 // rejected before (fit residual, or lost). The wide profile's blur has them
 // measured again at the window it asks for (fit_blob), the size's sigma then
-// covering the plain step's answer. Every sphere found, a quarter or more
-// valid (none before), every valid one within 5 sigma and >= 95 % within 3; the
-// sigma is cautious here (|error|/sigma RMS ~0.6). The rest stay rejected by
-// fit.max_rms_px (their points scatter by 0.3-1.3 px).
+// covering the plain step's answer; collapsed again, sized by the plain step
+// (one of those 1.5 px off the ellipse, beyond the step fit: 5.7 sigma, now
+// rejected). Their points scatter by 0.3-1.3 px of white residual, which
+// fit.max_rms_px no longer rejects (it limits the residual's shape part).
+// Every sphere found, 22 of 24 valid (none before), every valid one within
+// 5 sigma and >= 95 % within 3; the sigma is cautious on the first corner
+// (|error|/sigma RMS ~0.6).
 TEST(Uncertainty, DefocusedNoisyEdgesMeasuredAgainAtTheProfilesWidth) {
   struct Corner {
     const char* name;
@@ -446,7 +449,7 @@ TEST(Uncertainty, DefocusedNoisyEdgesMeasuredAgainAtTheProfilesWidth) {
       }
     }
   }
-  EXPECT_GE(4 * valid, spheres);  // 7 of 24
+  EXPECT_GE(4 * valid, 3 * spheres);  // 22 of 24
   ASSERT_GT(n, 0);
   EXPECT_GE(std::sqrt(sq / n), 0.45);
   EXPECT_LE(std::sqrt(sq / n), 1.5);

@@ -307,6 +307,37 @@ TEST(FitEllipseRobust, NoisyCentresAreUnbiased) {
   EXPECT_LT(ey.sd(), 0.01);
 }
 
+// The residual's shape part (EllipseFit::structure_rms_px, what fit.max_rms_px
+// limits): near zero for white noise of any size, about the bend's RMS for an
+// edge that is no ellipse (a harmonic of 6 periods, as a merged or dented rim).
+TEST(FitEllipseRobust, StructureSeparatesShapeFromNoise) {
+  std::mt19937_64 rng(777);
+  const Ellipse e{800, 600, 90, 88, 20};
+  for (double noise : {0.05, 0.5, 1.0}) {
+    std::normal_distribution<double> N(0, noise);
+    auto pts = sample(e, static_cast<int>(2 * kPi * 90));
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const double phi = 2 * kPi * static_cast<double>(i) / static_cast<double>(pts.size());
+      pts[i] += N(rng) * normal_at(e, phi);
+    }
+    const EllipseFit fit = fit_ellipse_robust(pts);
+    ASSERT_TRUE(fit.ok) << fit.reason;
+    EXPECT_NEAR(fit.rms_px, noise, 0.15 * noise);
+    EXPECT_LT(fit.structure_rms_px, 0.2 * noise + 0.01) << "white noise " << noise;
+  }
+  for (double bend : {0.3, 0.8}) {
+    std::normal_distribution<double> N(0, 0.05);
+    auto pts = sample(e, static_cast<int>(2 * kPi * 90));
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const double phi = 2 * kPi * static_cast<double>(i) / static_cast<double>(pts.size());
+      pts[i] += (bend * std::sqrt(2.0) * std::sin(6 * phi) + N(rng)) * normal_at(e, phi);
+    }
+    const EllipseFit fit = fit_ellipse_robust(pts);
+    ASSERT_TRUE(fit.ok) << fit.reason;
+    EXPECT_NEAR(fit.structure_rms_px, bend, 0.25 * bend) << "bend " << bend << ", RMS " << fit.rms_px;
+  }
+}
+
 TEST(FitEllipseRobust, GeometricRefinementRemovesAlgebraicBias) {
   // The algebraic (Fitzgibbon) fit shrinks noisy ellipses and, on a partial
   // arc, pulls the centre; the bias scales with sigma^2 / size. A small ellipse
