@@ -771,6 +771,20 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   }
   if (out.edges.window_px > 0)
     out.small_disc = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b) < small_disc_radius_px(out.edges);
+  // A tracked flat sphere skips the profile; the last one's width stands in
+  // for it (Blob::profile_var). Where this frame's width estimate failed
+  // against it (blur 3.9 px, noise 5: collapsed on most tracked frames, 2-4 mm
+  // off at 7-13 sigma, valid) the blob is measured again from that width as a
+  // new one, its look and profile fitted afresh (the size's sigma below needs
+  // the profile's step).
+  if (!widened && params.profile_refine && blob.shade_weight == 0 && blob.profile_var > 0 && out.edges.window_px > 0 &&
+      edges.level_for_width(blob.profile_var) > (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4 &&
+      width_failed(out.edges, blob.profile_var)) {
+    Blob again = widened_blob(blob, blob.profile_var);
+    again.shaded = -1;
+    again.shade_weight = -1;
+    return fit_blob(gray, again, camera, table, edges, params, s, true);
+  }
   if (params.profile_refine) {
     const cv::Mat& src = cleaned ? s.roi_clean : gray;
     const cv::Point origin = cleaned ? blob.roi.tl() : cv::Point(0, 0);
@@ -864,11 +878,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // Flat on its free arc (the look is decided again once the rim is
       // whole), or shaded with the weight found here.
       out.shade_weight = partial_weight > 0 ? partial_weight : blob.shade_weight;
-    } else if (out.small_disc || blob.shade_weight != 0 || out.clipped ||
-               (blob.profile_var > 0 && (widened || width_failed(out.edges, blob.profile_var)))) {
-      // (A tracked flat sphere, which otherwise skips it, runs it when its
-      // width failed against the last profile's, and again when measured
-      // again: the size's sigma below needs it.)
+    } else if (out.small_disc || blob.shade_weight != 0 || out.clipped) {
       refine_profile(src, origin, blob, table, params, s, out);
       // The wide profile measures the blur from every pixel of the rim; the
       // edge operator's own width estimate rests on its window's moments and

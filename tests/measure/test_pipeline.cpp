@@ -117,6 +117,47 @@ TEST(Pipeline, TrackedSequenceOfMovingSpheresStaysOnTruth) {
   }
 }
 
+// A defocused, noisy, flat sphere tracked from frame to frame: its tracked
+// frames skip the profile, and the edge operator's width estimate collapses
+// on most of them (blur 3.9 px, noise 5: 2-4 mm off at 7-13 sigma, valid,
+// before the last profile's width stood in for the profile: Blob::profile_var).
+// Every frame measured within its sigma.
+TEST(Pipeline, TrackedDefocusedNoisySpheresStayWithinTheirSigma) {
+  Pipeline p(sim::paper_camera(), params());
+  double sq = 0, worst = 0;
+  int n = 0, valid = 0, frames = 0;
+  for (int k = 0; k < 16; ++k) {
+    sim::SceneSpec s = three_spheres(300 + static_cast<std::uint64_t>(k));
+    s.spheres = {{{-60, -20, 330}, 14}, {{0, 40, 320}, 14}, {{70, -10, 310}, 14}};
+    s.foreground = 151;
+    s.blur_sigma_px = 3.9;
+    s.noise.gaussian_sigma = 5;
+    const auto r = sim::render_spheres(s);
+    const Measurement m = p.measure(frame_of(r.image, static_cast<std::uint64_t>(k)));
+    ASSERT_EQ(m.spheres.size(), 3u) << "frame " << k;
+    ++frames;
+    for (const SphereResult& sp : m.spheres) {
+      if (!sp.valid) continue;
+      ++valid;
+      const auto& t = *std::min_element(r.truth.begin(), r.truth.end(), [&](const auto& a, const auto& b) {
+        return cv::norm(a.center_mm - sp.position_mm) < cv::norm(b.center_mm - sp.position_mm);
+      });
+      for (int a = 0; a < 3; ++a) {
+        const double z = (sp.position_mm[a] - t.center_mm[a]) / sp.sigma_mm[a];
+        sq += z * z;
+        worst = std::max(worst, std::abs(z));
+        ++n;
+      }
+    }
+  }
+  ASSERT_GT(n, 0);
+  std::printf("tracked, blur 3.9, noise 5: %d of %d valid, |error|/sigma RMS %.2f, max %.1f\n", valid, 3 * frames,
+              std::sqrt(sq / n), worst);
+  EXPECT_GE(valid, 2 * frames);
+  EXPECT_LE(std::sqrt(sq / n), 1.5);
+  EXPECT_LE(worst, 5.0);
+}
+
 // The look (shaded or not) is carried while tracking but decided again by the
 // periodic full search: lighting that changes mid-run is followed.
 TEST(Pipeline, ChangeOfLookIsFollowedAfterTheNextFullSearch) {
