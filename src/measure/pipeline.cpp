@@ -1035,11 +1035,17 @@ struct BlobContext {
 };
 
 // The fit residual's plausibility gate. Its noise part is no reason to
-// reject: the covariance carries it. Its shape part is: a merged blob, a
-// reflection, a bent edge. An edge whose points scatter by several pixels is
-// no edge at all.
+// reject a flat sphere: the covariance carries it. Its shape part is: a
+// merged blob, a reflection, a bent edge. An edge whose points scatter by
+// several pixels is no edge at all. A shaded sphere keeps the whole RMS
+// gate: its size is the limb profile's, whose sigma the residuals do not
+// enter, and a noisy shaded rim is one whose limb a highlight or a wide blur
+// disturbs (5 of the 6 spheres valid beyond 5 sigma that the shape-part gate
+// let through on unseen sweep seeds 6-10 were shaded, 5 with a highlight).
 constexpr double kMaxNoiseRmsShare = 4.0;
-bool fit_plausible(const EllipseFit& fit, const PipelineParams& params) {
+bool fit_plausible(const BlobFit& bf, const PipelineParams& params) {
+  const EllipseFit& fit = bf.fit;
+  if (bf.shade_weight > 0) return fit.rms_px <= params.max_fit_rms_px;
   return fit.structure_rms_px <= params.max_fit_rms_px && fit.rms_px <= kMaxNoiseRmsShare * params.max_fit_rms_px;
 }
 
@@ -1246,26 +1252,28 @@ bool Pipeline::measure_blob(const cv::Mat& img, Blob& blob, Measurement& m, std:
   r.edge_points = bf.edges.accepted;
   if (!bf.ok) return reject(bf.reason);
   if (bf.clipped_unfitted) {
-    r.sphere_shaped = fit_plausible(bf.fit, params_);
+    r.sphere_shaped = fit_plausible(bf, params_);
     return reject(
         "saturated: the edge is clipped and its unclipped part could not be fitted (the Zernike size of a clipped "
         "step is biased toward the dark side)");
   }
   if (bf.clipped_look_unclear) {
-    r.sphere_shaped = fit_plausible(bf.fit, params_);
+    r.sphere_shaped = fit_plausible(bf, params_);
     return reject("saturated: the edge is clipped and its censored profile does not tell a shaded limb (limb_z " +
                   std::to_string(static_cast<int>(std::lround(bf.profile.limb_z))) + ", weight < 1) from a flat step");
   }
   if (bf.clipped_level > kClipHeadroom) {
-    r.sphere_shaped = fit_plausible(bf.fit, params_);  // a sphere, only clipped
+    r.sphere_shaped = fit_plausible(bf, params_);  // a sphere, only clipped
     return reject("saturated: the edge is clipped (its step would reach grey level " +
                   std::to_string(static_cast<int>(std::lround(bf.clipped_level))) +
                   " > 255), the size from the unclipped part is an extrapolation");
   }
   publish_fit(bf.fit, scratch_, collect_edges_, r);
   const BlobContext cx{camera_, params_, scratch_};
-  if (!fit_plausible(bf.fit, params_))
-    return reject(bf.fit.structure_rms_px > params_.max_fit_rms_px
+  if (!fit_plausible(bf, params_))
+    return reject(bf.shade_weight > 0
+                      ? "fit residual " + std::to_string(bf.fit.rms_px) + " px > fit.max_rms_px (a shaded sphere)"
+                  : bf.fit.structure_rms_px > params_.max_fit_rms_px
                       ? "fit residual: its shape part " + std::to_string(bf.fit.structure_rms_px) + " px (RMS " +
                             std::to_string(bf.fit.rms_px) + " px) > fit.max_rms_px"
                       : "fit residual: RMS " + std::to_string(bf.fit.rms_px) + " px > " +
