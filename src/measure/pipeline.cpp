@@ -420,8 +420,11 @@ bool wider_level(const BlobFit& out, const ProfileFit& f, double w, const zernik
                  const PipelineParams& params, double& var) {
   // Not f.step_ok: a step 1.5 px off the ellipse (that test's limit) is just
   // what a collapsed width leaves; its blur is still measured.
+  // Nor for a blob that is no ellipse (a sphere merged with an occluder of
+  // its own polarity): its profile is no edge's, and the residual gate names it.
   const double sg = w >= 0.5 ? f.sigma_px : f.step_sigma_px;
-  if (params.defocus == DefocusMethod::none || !(sg > 0.3) || !std::isfinite(sg) || out.edges.window_px <= 0)
+  if (params.defocus == DefocusMethod::none || !(sg > 0.3) || !std::isfinite(sg) || out.edges.window_px <= 0 ||
+      out.fit.structure_rms_px > params.max_fit_rms_px)
     return false;
   var = profile_blur_var(f, w);
   const int used = (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4;
@@ -778,6 +781,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   // new one, its look and profile fitted afresh (the size's sigma below needs
   // the profile's step).
   if (!widened && params.profile_refine && blob.shade_weight == 0 && blob.profile_var > 0 && out.edges.window_px > 0 &&
+      out.fit.structure_rms_px <= params.max_fit_rms_px &&
       edges.level_for_width(blob.profile_var) > (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4 &&
       width_failed(out.edges, blob.profile_var)) {
     Blob again = widened_blob(blob, blob.profile_var);
