@@ -59,6 +59,20 @@ const sim::RenderedFrame& defocused_frame() {
 
 // The nominal scene with a dark straight-edged object over ~30 % of each
 // sphere's rim: the free-arc selection and refit run on every frame.
+// Defocused under noise (blur 3.9 px, noise 5, sphere 151 on 20): the
+// operator's width estimate collapses on some spheres, which are measured
+// again from the wide profile's width (fit_blob), tracked ones too.
+const sim::RenderedFrame& defocused_noisy_frame() {
+  static const sim::RenderedFrame f = [] {
+    sim::SceneSpec s = scene();
+    s.blur_sigma_px = 3.9;
+    s.noise.gaussian_sigma = 5;
+    s.foreground = 151;
+    return sim::render_spheres(s);
+  }();
+  return f;
+}
+
 const sim::RenderedFrame& occluded_frame() {
   static const sim::RenderedFrame f = [] {
     sim::SceneSpec s = scene();
@@ -128,6 +142,15 @@ void BM_PipelineColdDefocused(benchmark::State& st) {
 }
 void BM_PipelineSteadyStateDefocused(benchmark::State& st) {
   run_pipeline(st, PipelineParams{}, defocused_frame().image, 1);
+}
+
+void BM_PipelineColdDefocusedNoisy(benchmark::State& st) {
+  PipelineParams p;
+  p.tracking = false;
+  run_pipeline(st, p, defocused_noisy_frame().image, 0);
+}
+void BM_PipelineSteadyStateDefocusedNoisy(benchmark::State& st) {
+  run_pipeline(st, PipelineParams{}, defocused_noisy_frame().image, 1);
 }
 
 void BM_PipelineSteadyStateOccluded(benchmark::State& st) {
@@ -337,6 +360,8 @@ BENCHMARK(BM_StageSegmentEdges)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdShaded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdDefocused)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateDefocused)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineColdDefocusedNoisy)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineSteadyStateDefocusedNoisy)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateOccluded)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineColdSmall)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineSteadyStateSmall)->Unit(benchmark::kMillisecond);
@@ -396,6 +421,11 @@ int main(int argc, char** argv) {
     if (get("BM_PipelineSteadyStateDefocused") > 0)
       std::printf("  steady, defocused 3 px %8.3f ms  (15x15 / 17x17 windows)\n",
                   get("BM_PipelineSteadyStateDefocused"));
+    if (get("BM_PipelineColdDefocusedNoisy") > 0)
+      std::printf("  cold, defocused 3.9 px, noise 5 %8.3f ms  (collapsed widths measured again)\n",
+                  get("BM_PipelineColdDefocusedNoisy"));
+    if (get("BM_PipelineSteadyStateDefocusedNoisy") > 0)
+      std::printf("  steady, defocused 3.9 px, noise 5 %6.3f ms\n", get("BM_PipelineSteadyStateDefocusedNoisy"));
     if (get("BM_PipelineSteadyStateOccluded") > 0)
       std::printf("  steady, 30 %% occluded  %8.3f ms  (free arc selected and refitted)\n",
                   get("BM_PipelineSteadyStateOccluded"));
