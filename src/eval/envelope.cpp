@@ -220,7 +220,10 @@ const SphereResult* matching_result(const Measurement& m, const sim::SphereTruth
   const SphereResult* best = nullptr;
   double bd = 0.5 * image_radius_px;
   for (const SphereResult& r : m.spheres) {
-    const double d = cv::norm(r.center_px - t.projected_center_px);
+    // A sphere rejected before its fit reports the segmentation's circle in
+    // the raw frame's (distorted) pixels (SphereResult::ellipse): compared
+    // there, or a clipped sphere near a corner counted as not found.
+    const double d = cv::norm(r.center_px - (r.fitted() ? t.projected_center_px : t.projected_center_distorted_px));
     if (d < bd) bd = d, best = &r;
   }
   return best;
