@@ -892,8 +892,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
       // it). Where the profile's blur asks for a wider level than the one
       // used, the edges are measured again from that width. Should the
       // estimate fall short there again (noise 9: it does), the centre is the
-      // edge points' and the size the plain step's (as for a clipped edge),
-      // with the step fit's sigma.
+      // edge points' and the size the plain step's (below).
       if (double var = 0;
           !out.small_disc && !out.clipped && wider_level(out, out.profile, out.shade_weight, edges, params, var)) {
         if (!widened) return fit_blob(gray, widened_blob(blob, var), camera, table, edges, params, s, true);
