@@ -91,8 +91,14 @@ bool envelope_sweep(int n, std::uint64_t seed) {
       }
       ++found;
       if (!o.valid) {
-        // Grouped by the reason's words before its first figure or colon.
-        ++reasons[o.reason.substr(0, o.reason.find_first_of(":0123456789"))];
+        // Grouped by the reason's words before its first figure or colon; a
+        // too uncertain sphere also by whether its scene's bound would have
+        // allowed it (4 x the Cramer-Rao bound under sphere.max_sigma_mm's
+        // default 1 mm: the pipeline, not the data, falls short there).
+        std::string key = o.reason.substr(0, o.reason.find_first_of(":0123456789"));
+        if (key.rfind("too uncertain", 0) == 0)
+          key += 4 * o.bound_3d_mm < 1.0 ? " (4 x bound < 1 mm)" : " (4 x bound >= 1 mm)";
+        ++reasons[key];
         continue;
       }
       ++valid;
