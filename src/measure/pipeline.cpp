@@ -413,6 +413,23 @@ bool width_failed(const zernike::EdgeStats& st, double var) {
          st.width_var_r < 0.25 * var;
 }
 
+// Whether a profile width var (px^2) asks for a wider window level than the
+// one st was measured at, the operator's estimate having clearly failed.
+bool needs_wider_level(const zernike::EdgeStats& st, double var, const zernike::EdgeDetector& edges) {
+  return edges.level_for_width(var) > zernike::EdgeDetector::level_of_window(st.window_px) && width_failed(st, var);
+}
+
+// The plain step fitted again over the edge's own reach (3 blur sigmas
+// sigma_px and 2 px inside, within the wide fit's reach_in / reach_out):
+// what lies deeper, a highlight, is not the step's.
+ProfileFit near_step_fit(const cv::Mat& src, cv::Point origin, const Blob& blob, const Ellipse& e,
+                         const UndistortTable& table, double reach_in, double reach_out, double sigma_px,
+                         bool saturated, BlobScratch& s) {
+  const double reach = std::min(reach_in, std::max(4.0, 3 * sigma_px + 2));
+  return fit_silhouette_profile(src, origin, blob.roi, e, table, reach, std::min(reach_out, reach), s.profile, true,
+                                saturated);
+}
+
 // Whether the profile f (of look weight w) asks for a wider window level than
 // the one out's edges were measured at, the operator's estimate having
 // clearly failed (width_failed); var: the profile's width.
@@ -427,8 +444,7 @@ bool wider_level(const BlobFit& out, const ProfileFit& f, double w, const zernik
       out.fit.structure_rms_px > params.max_fit_rms_px)
     return false;
   var = profile_blur_var(f, w);
-  const int used = (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4;
-  return edges.level_for_width(var) > used && width_failed(out.edges, var);
+  return needs_wider_level(out.edges, var, edges);
 }
 
 // The blob measured again from the profile's width var (px^2).
@@ -575,10 +591,8 @@ void refine_profile(const cv::Mat& src, cv::Point origin, const Blob& blob, cons
         const double w = std::clamp(weight, 0.0, 1.0);
         ProfileFit near = f;
         if (w < 1) {
-          const double sigma_e = out.edges.edge_width_px / std::sqrt(3.0);
-          const double reach = std::min(reach_in, std::max(4.0, 3 * sigma_e + 2));
-          near = fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach,
-                                        std::min(reach_out, reach), s.profile, true, saturated);
+          near = near_step_fit(src, origin, blob, out.fit.ellipse, table, reach_in, reach_out,
+                               out.edges.edge_width_px / std::sqrt(3.0), saturated, s);
           if (!near.step_ok || !(near.step_grow_sd_px > 0)) return false;
         }
         const double grow = w * f.limb_growth_px(rho) + (1 - w) * near.step_shift_px;
@@ -781,9 +795,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
   // new one, its look and profile fitted afresh (the size's sigma below needs
   // the profile's step).
   if (!widened && params.profile_refine && blob.shade_weight == 0 && blob.profile_var > 0 && out.edges.window_px > 0 &&
-      out.fit.structure_rms_px <= params.max_fit_rms_px &&
-      edges.level_for_width(blob.profile_var) > (out.edges.window_px - zernike::EdgeDetector::window_of_level(0)) / 4 &&
-      width_failed(out.edges, blob.profile_var)) {
+      out.fit.structure_rms_px <= params.max_fit_rms_px && needs_wider_level(out.edges, blob.profile_var, edges)) {
     Blob again = widened_blob(blob, blob.profile_var);
     again.shaded = -1;
     again.shade_weight = -1;
@@ -905,13 +917,11 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
           // profile reads a limb it did not take (Lambert 24 %, limb_z 39,
           // weight 0: 31 sigma as a step), nor when the step lies beyond the
           // fit's 1.5 px (the edge points further off than it can say).
-          const double rho = 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b);
-          const auto [reach_in, reach_out] = profile_reach(blob, rho, params);
-          const double reach = std::min(reach_in, std::max(4.0, 3 * out.profile.step_sigma_px + 2));
+          const auto [reach_in, reach_out] = profile_reach(blob, 0.5 * (out.fit.ellipse.a + out.fit.ellipse.b), params);
           const ProfileFit near = out.profile.limb_z > kClippedLimbZFlat || !out.profile.step_ok
                                       ? ProfileFit{}
-                                      : fit_silhouette_profile(src, origin, blob.roi, out.fit.ellipse, table, reach,
-                                                               std::min(reach_out, reach), s.profile, true, false);
+                                      : near_step_fit(src, origin, blob, out.fit.ellipse, table, reach_in, reach_out,
+                                                      out.profile.step_sigma_px, false, s);
           if (!near.step_ok || !(near.step_grow_sd_px > 0)) {
             out.reason =
                 "defocused edge: its width could not be estimated at the window its profile's blur asks for, and the "
@@ -919,8 +929,7 @@ BlobFit fit_blob(const cv::Mat& gray, const Blob& blob, const CameraModel& camer
             return out;
           }
           const double d = near.step_shift_px - out.profile.step_shift_px;
-          out.fit.ellipse.a += near.step_shift_px;
-          out.fit.ellipse.b += near.step_shift_px;
+          out.fit.ellipse = apply_step_shift(out.fit.ellipse, near);
           out.fit.conic = conic_from_ellipse(out.fit.ellipse);
           out.size_sd_px = std::sqrt(near.step_grow_sd_px * near.step_grow_sd_px + d * d);
         }

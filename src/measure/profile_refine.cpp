@@ -239,9 +239,13 @@ double median_of(std::vector<double>& v) {
 
 // Least squares a + b cos t + c sin t over the directions `use` flags
 // (direction k at t = -pi + 2 pi (k + 1/2) / N), and its value at k.
-inline double first_harmonic_at(const Eigen::Vector3d& c, int k, int n) {
+inline Eigen::Vector3d first_harmonic_row(int k, int n) {
   const double t = -M_PI + 2 * M_PI * (k + 0.5) / n;
-  return c(0) + c(1) * std::cos(t) + c(2) * std::sin(t);
+  return {1, std::cos(t), std::sin(t)};
+}
+inline double first_harmonic_at(const Eigen::Vector3d& c, int k, int n) {
+  const Eigen::Vector3d row = first_harmonic_row(k, n);
+  return c(0) + c(1) * row(1) + c(2) * row(2);
 }
 template <std::size_t N>
 Eigen::Vector3d fit_first_harmonic(const std::array<double, N>& y, const std::array<bool, N>& use) {
@@ -249,8 +253,7 @@ Eigen::Vector3d fit_first_harmonic(const std::array<double, N>& y, const std::ar
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   for (std::size_t k = 0; k < N; ++k) {
     if (!use[k]) continue;
-    const double t = -M_PI + 2 * M_PI * (static_cast<double>(k) + 0.5) / static_cast<double>(N);
-    const Eigen::Vector3d row(1, std::cos(t), std::sin(t));
+    const Eigen::Vector3d row = first_harmonic_row(static_cast<int>(k), static_cast<int>(N));
     ata += row * row.transpose();
     atb += row * y[k];
   }

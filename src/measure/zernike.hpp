@@ -197,6 +197,7 @@ class EdgeDetector {
   static constexpr double kMaxWidthPerHalfWindow = 0.48;   // s at which a level hands over
   static constexpr double kModelWidthPerHalfWindow = 0.8;  // s where the model table ends
   static constexpr int window_of_level(int level) { return 7 + 4 * level; }
+  static constexpr int level_of_window(int window_px) { return (window_px - 7) / 4; }  // EdgeStats::window_px
   // The level whose window suits an edge of effective width var_r (px^2,
   // EdgeStats::width_var_r); 0 for the classic operator.
   int level_for_width(double var_r) const;

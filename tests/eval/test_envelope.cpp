@@ -317,6 +317,41 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
   }
 }
 
+namespace {
+
+// A point of the envelope where several axes meet (the random sweep's
+// corners), as a condition: base() with these levels.
+struct Corner {
+  const char* name;
+  sim::Look look;
+  double ambient, blur, fg, noise, rho, occlusion, occluder;
+  int spheres, frames;
+  bool highlight = false;  // with vignetting and a light gradient
+};
+
+EnvelopeCondition condition_of(const Corner& k, std::uint64_t seed) {
+  EnvelopeCondition c = base(k.name, seed);
+  c.look = k.look;
+  c.lambert_ambient = k.ambient;
+  c.blur_sigma_px = k.blur;
+  c.foreground = k.fg;
+  c.noise_sigma = k.noise;
+  c.image_radius_px = k.rho;
+  c.occlusion = k.occlusion;
+  c.occluder_level = k.occluder;
+  c.spheres_per_frame = k.spheres;
+  c.frames = k.frames;
+  if (k.highlight) {
+    c.nuisance.highlight_level = 255;
+    c.nuisance.vignetting_corner = 0.35;
+    c.nuisance.gradient_x = 0.3;
+    c.nuisance.gradient_y = -0.2;
+  }
+  return c;
+}
+
+}  // namespace
+
 // Corners of the envelope where two of its axes meet, drawn by a random sweep
 // over the whole envelope (look x blur x contrast x noise x radius x
 // nuisances x occlusion, one frame each): each reported spheres valid 8-44
@@ -339,13 +374,6 @@ TEST(Uncertainty, HonestUnderNoiseAndLowContrastWithoutTheProfileStage) {
 // Whatever is measured here must be within its sigma; what cannot be must say
 // why.
 TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
-  struct Corner {
-    const char* name;
-    sim::Look look;
-    double ambient, blur, fg, noise, rho, occlusion, occluder;
-    int spheres, frames;
-    bool highlight = false;  // with vignetting and a light gradient
-  };
   const Corner corners[] = {
       {"Lambert 37 %, blur 1.8, noise 5.5, 14 % hidden", sim::Look::lambert, 0.37, 1.77, 177, 5.5, 162, 0.14, 0, 2, 3},
       {"Lambert 37 %, blur 2.2, noise 4.1 (edge-search rims)", sim::Look::lambert, 0.37, 2.18, 178, 4.1, 119, 0, 0, 2,
@@ -363,24 +391,7 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
   };
   std::uint64_t seed = 900;
   for (const Corner& k : corners) {
-    EnvelopeCondition c = base(k.name, ++seed);
-    c.look = k.look;
-    c.lambert_ambient = k.ambient;
-    c.blur_sigma_px = k.blur;
-    c.foreground = k.fg;
-    c.noise_sigma = k.noise;
-    c.image_radius_px = k.rho;
-    c.occlusion = k.occlusion;
-    c.occluder_level = k.occluder;
-    c.spheres_per_frame = k.spheres;
-    c.frames = k.frames;
-    if (k.highlight) {
-      c.nuisance.highlight_level = 255;
-      c.nuisance.vignetting_corner = 0.35;
-      c.nuisance.gradient_x = 0.3;
-      c.nuisance.gradient_y = -0.2;
-    }
-    const EnvelopeRun r = run_envelope_condition(c);
+    const EnvelopeRun r = run_envelope_condition(condition_of(k, ++seed));
     print(r);
     EXPECT_GT(r.stats.found, 0) << k.name;
     for (const SphereOutcome& o : r.spheres) {
@@ -410,27 +421,15 @@ TEST(Uncertainty, EnvelopeCornersNeverSilentlyWrong) {
 // 5 sigma and >= 95 % within 3; the sigma is cautious on the first corner
 // (|error|/sigma RMS ~0.6).
 TEST(Uncertainty, DefocusedNoisyEdgesMeasuredAgainAtTheProfilesWidth) {
-  struct Corner {
-    const char* name;
-    sim::Look look;
-    double blur, fg, noise, rho;
-  };
   const Corner corners[] = {
-      {"bright, blur 3.9, C 131, noise 5, rho 100", sim::Look::bright, 3.9, 151, 5, 100},
-      {"backlit, blur 3.0, C 120, noise 6, rho 80", sim::Look::backlit, 3.0, 140, 6, 80},
+      {"bright, blur 3.9, C 131, noise 5, rho 100", sim::Look::bright, 0.35, 3.9, 151, 5, 100, 0, 0, 4, 3},
+      {"backlit, blur 3.0, C 120, noise 6, rho 80", sim::Look::backlit, 0.35, 3.0, 140, 6, 80, 0, 0, 4, 3},
   };
   std::uint64_t seed = 940;
   double sq = 0;
   int n = 0, within = 0, valid = 0, spheres = 0;
   for (const Corner& k : corners) {
-    EnvelopeCondition c = base(k.name, ++seed);
-    c.look = k.look;
-    c.blur_sigma_px = k.blur;
-    c.foreground = k.fg;
-    c.noise_sigma = k.noise;
-    c.image_radius_px = k.rho;
-    c.frames = 3;
-    const EnvelopeRun r = run_envelope_condition(c);
+    const EnvelopeRun r = run_envelope_condition(condition_of(k, ++seed));
     print(r);
     EXPECT_EQ(r.stats.found, r.stats.spheres) << k.name;
     valid += r.stats.valid;
